@@ -1,0 +1,1 @@
+"""Motion data: source clips, retargeting to MyoLeg, transition sequences."""

@@ -1,0 +1,174 @@
+"""The retarget Parquet schema: one row per frame, MyoLeg reference quantities in SI units.
+
+Columns (all float32 unless noted; world frame, z up, MuJoCo quaternions w-first):
+
+| column                         | meaning                                                         |
+|--------------------------------|-----------------------------------------------------------------|
+| clip_id (string)               | clip or transition-sequence id                                  |
+| skill (string)                 | skill of this frame: walk, turn, backward, run or stand         |
+| frame (int32), time (float64)  | frame index from 0, time in s (100 Hz)                          |
+| root_pos_{x,y,z}               | free-joint position of MyoLeg's root (m)                        |
+| root_quat_{w,x,y,z}            | free-joint orientation                                          |
+| root_linvel_{x,y,z}            | root linear velocity, world frame (m/s)                         |
+| root_angvel_{x,y,z}            | root angular velocity, world frame (rad/s)                      |
+| q_<joint> (28)                 | MyoLeg joint angles/translations in `JOINT_NAMES` order (rad, m) |
+| qd_<joint> (28)                | their time derivatives                                          |
+| pos_<body>_{x,y,z} (7)         | world positions of `TRACKED_BODIES` (m)                         |
+| vel_<body>_{x,y,z} (7)         | their world linear velocities (m/s)                             |
+
+Arrays go in and out through `MotionClip`, so no stage indexes columns by hand.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, fields
+from pathlib import Path
+
+import numpy as np
+
+from uniexo.errors import InputError
+from uniexo.model.myoleg import JOINT_NAMES, NUM_JOINTS, TRACKED_BODIES
+
+FPS = 100.0
+XYZ = ("x", "y", "z")
+WXYZ = ("w", "x", "y", "z")
+
+ROOT_POS_COLS = [f"root_pos_{a}" for a in XYZ]
+ROOT_QUAT_COLS = [f"root_quat_{a}" for a in WXYZ]
+ROOT_LINVEL_COLS = [f"root_linvel_{a}" for a in XYZ]
+ROOT_ANGVEL_COLS = [f"root_angvel_{a}" for a in XYZ]
+Q_COLS = [f"q_{j}" for j in JOINT_NAMES]
+QD_COLS = [f"qd_{j}" for j in JOINT_NAMES]
+BODY_POS_COLS = [f"pos_{b}_{a}" for b in TRACKED_BODIES for a in XYZ]
+BODY_VEL_COLS = [f"vel_{b}_{a}" for b in TRACKED_BODIES for a in XYZ]
+FLOAT_COLS = ROOT_POS_COLS + ROOT_QUAT_COLS + ROOT_LINVEL_COLS + ROOT_ANGVEL_COLS + Q_COLS + QD_COLS + BODY_POS_COLS + BODY_VEL_COLS
+SCHEMA_VERSION = "1"
+
+
+def arrow_schema():
+    import pyarrow as pa
+
+    cols = [
+        pa.field("clip_id", pa.string()),
+        pa.field("skill", pa.string()),
+        pa.field("frame", pa.int32()),
+        pa.field("time", pa.float64()),
+    ] + [pa.field(c, pa.float32()) for c in FLOAT_COLS]
+    return pa.schema(cols, metadata={b"uniexo_motion_schema": SCHEMA_VERSION.encode(), b"fps": str(FPS).encode()})
+
+
+@dataclass
+class MotionClip:
+    """A retargeted clip as arrays; T frames at 100 Hz."""
+
+    clip_id: str
+    skill: np.ndarray  # (T,) str: per-frame skill label
+    time: np.ndarray  # (T,)
+    root_pos: np.ndarray  # (T, 3)
+    root_quat: np.ndarray  # (T, 4) wxyz
+    root_linvel: np.ndarray  # (T, 3)
+    root_angvel: np.ndarray  # (T, 3)
+    q: np.ndarray  # (T, 28)
+    qd: np.ndarray  # (T, 28)
+    body_pos: np.ndarray  # (T, 7, 3)
+    body_vel: np.ndarray  # (T, 7, 3)
+
+    @property
+    def num_frames(self) -> int:
+        return int(self.time.shape[0])
+
+    def slice(self, start: int, stop: int) -> "MotionClip":
+        kw = {f.name: getattr(self, f.name) for f in fields(self)}
+        return MotionClip(**{k: (v if k == "clip_id" else v[start:stop]) for k, v in kw.items()})
+
+    def check(self, where: str = "motion") -> "MotionClip":
+        T = self.num_frames
+        shapes = {
+            "skill": (T,), "root_pos": (T, 3), "root_quat": (T, 4), "root_linvel": (T, 3),
+            "root_angvel": (T, 3), "q": (T, NUM_JOINTS), "qd": (T, NUM_JOINTS),
+            "body_pos": (T, len(TRACKED_BODIES), 3), "body_vel": (T, len(TRACKED_BODIES), 3),
+        }
+        for name, shape in shapes.items():
+            value = getattr(self, name)
+            if value.shape != shape:
+                raise InputError(where, f"clip {self.clip_id}: shape {value.shape}, expected {shape}", field=name)
+            if name != "skill" and not np.all(np.isfinite(value)):
+                raise InputError(where, f"clip {self.clip_id}: non-finite values", field=name)
+        return self
+
+
+def to_table(clips: list[MotionClip]):
+    """Concatenate clips into one Arrow table in the retarget schema."""
+    import pyarrow as pa
+
+    schema = arrow_schema()
+    if not clips:
+        return schema.empty_table()
+    columns: dict[str, np.ndarray] = {
+        "clip_id": np.concatenate([np.full(c.num_frames, c.clip_id, dtype=object) for c in clips]),
+        "skill": np.concatenate([np.asarray(c.skill, dtype=object) for c in clips]),
+        "frame": np.concatenate([np.arange(c.num_frames, dtype=np.int32) for c in clips]),
+        "time": np.concatenate([c.time for c in clips]).astype(np.float64),
+    }
+    flat = np.concatenate([_flat(c) for c in clips], axis=0)
+    for i, name in enumerate(FLOAT_COLS):
+        columns[name] = flat[:, i]
+    return pa.table({f.name: pa.array(columns[f.name], type=f.type) for f in schema}, schema=schema)
+
+
+def _flat(c: MotionClip) -> np.ndarray:
+    T = c.num_frames
+    return np.concatenate(
+        [c.root_pos, c.root_quat, c.root_linvel, c.root_angvel, c.q, c.qd,
+         c.body_pos.reshape(T, -1), c.body_vel.reshape(T, -1)], axis=1
+    ).astype(np.float32)
+
+
+def from_table(table, where: str = "motion table") -> list[MotionClip]:
+    """Split an Arrow table in the retarget schema back into clips (in order of appearance)."""
+    missing = [f.name for f in arrow_schema() if f.name not in table.column_names]
+    if missing:
+        raise InputError(where, f"not a uniexo motion table: missing columns {missing[:5]}{'...' if len(missing) > 5 else ''}")
+    clip_ids = np.asarray(table.column("clip_id").to_pylist(), dtype=object)
+    skills = np.asarray(table.column("skill").to_pylist(), dtype=object)
+    time = table.column("time").to_numpy()
+    flat = np.stack([table.column(c).to_numpy().astype(np.float64) for c in FLOAT_COLS], axis=1) if len(time) else np.zeros((0, len(FLOAT_COLS)))
+    out: list[MotionClip] = []
+    if len(time) == 0:
+        return out
+    change = np.flatnonzero(clip_ids[1:] != clip_ids[:-1]) + 1
+    bounds = np.concatenate([[0], change, [len(time)]])
+    nb = len(TRACKED_BODIES)
+    for s, e in zip(bounds[:-1], bounds[1:]):
+        f = flat[s:e]
+        i = 0
+
+        def take(n: int) -> np.ndarray:
+            nonlocal i
+            v = f[:, i:i + n]
+            i += n
+            return v
+
+        root_pos, root_quat, root_linvel, root_angvel = take(3), take(4), take(3), take(3)
+        q, qd = take(NUM_JOINTS), take(NUM_JOINTS)
+        body_pos, body_vel = take(3 * nb).reshape(-1, nb, 3), take(3 * nb).reshape(-1, nb, 3)
+        out.append(MotionClip(str(clip_ids[s]), skills[s:e], time[s:e], root_pos, root_quat, root_linvel,
+                              root_angvel, q, qd, body_pos, body_vel))
+    return out
+
+
+def read_motion(path: str | Path) -> list[MotionClip]:
+    import pyarrow.parquet as pq
+
+    path = Path(path)
+    if not path.exists():
+        raise InputError(path, "motion table not found (run the stage that writes it: `dvc repro`)")
+    return from_table(pq.read_table(path), where=str(path))
+
+
+def write_motion(path: str | Path, clips: list[MotionClip], metadata: dict[str, str] | None = None) -> None:
+    from uniexo.io import write_parquet
+
+    for c in clips:
+        c.check(str(path))
+    write_parquet(path, to_table(clips), metadata)
