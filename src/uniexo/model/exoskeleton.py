@@ -1,0 +1,268 @@
+"""The bilateral hip exoskeleton (paper Sec. "Device design and electronics"), composed onto MyoLeg.
+
+No CAD is available, so the device is built from primitive geoms whose sizes and masses are the
+`ExoGeometry` fields below (4.23 kg in all). Kinematic chain per side, all bodies under the pelvis:
+
+    pelvis ─(rigid)─ exo_belt ─[exo_flexion_<s>: hinge, coaxial with hip_flexion_<s>]─ exo_motor_<s>
+           ─[exo_abduction_<s>: passive hinge just below the motor]─ exo_link_<s>
+           ─[exo_slide_<s>: passive slide along the link]─ exo_cuff_<s> ═(soft connect)═ femur_<s>
+
+Why this attachment: the exo's ab/adduction axis sits lateral of the hip, not through the hip
+centre, so a rigid cuff would lock hip ab/adduction. The flexion hinge, the ab/adduction hinge and
+the slide give the cuff point three free coordinates; a soft `connect` equality (3 rows, compliant
+solref/solimp) then ties the cuff point to a point on the lateral thigh. The femur keeps all three
+hip rotations; the exo follows it. Because the exo flexion axis is the hip flexion axis, the motor
+torque reaches the femur as the same moment about the same line (through the cuff force).
+
+Frames: MyoLeg's pelvis frame is OpenSim's (x anterior, y superior, z to the right). Both hip
+flexion axes point along +z of their femur frames, so positive exo_flexion (and positive motor
+torque) is hip flexion on both sides, like hip_flexion_l/_r. Exo geoms never collide (contype 0,
+conaffinity 0): the device adds no contacts to the solver.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+if TYPE_CHECKING:
+    import mujoco
+
+SIDES = ("l", "r")  # left first, like myoleg.HIP_FLEXION_JOINTS
+BELT_BODY = "exo_belt"
+EXO_FLEXION_JOINTS = tuple(f"exo_flexion_{s}" for s in SIDES)
+EXO_ABDUCTION_JOINTS = tuple(f"exo_abduction_{s}" for s in SIDES)
+EXO_SLIDE_JOINTS = tuple(f"exo_slide_{s}" for s in SIDES)
+EXO_JOINTS = EXO_FLEXION_JOINTS + EXO_ABDUCTION_JOINTS + EXO_SLIDE_JOINTS
+EXO_ACTUATORS = tuple(f"exo_motor_{s}" for s in SIDES)
+EXO_CUFF_EQUALITIES = tuple(f"exo_cuff_{s}" for s in SIDES)
+EXO_BODIES = (BELT_BODY,) + tuple(f"exo_{part}_{s}" for s in SIDES for part in ("motor", "link", "cuff"))
+
+# Colours: anodised blue frame, orange motors; neither appears in MyoLeg (bone white, muscle red).
+FRAME_RGBA = (0.10, 0.45, 0.95, 1.0)
+MOTOR_RGBA = (1.00, 0.55, 0.05, 1.0)
+STRAP_RGBA = (0.10, 0.45, 0.95, 0.45)
+
+
+@dataclass(frozen=True)
+class ExoGeometry:
+    """Sizes (m, half-extents as MuJoCo takes them) and masses (kg) of the device's parts.
+
+    Mass split of the 4.23 kg device: belt 1.23 (lumbar pad with the Raspberry Pi 5, battery and
+    CAN boards 0.55, two hip plates 0.25 each, front strap 0.18), two motor housings 0.90 each
+    (MyActuator X8-25 about 0.71 kg plus flange and bolts), two thigh links 0.40 each with cuffs
+    0.20 each.
+    """
+
+    # belt (rigid on the pelvis)
+    belt_pad_mass: float = 0.55
+    belt_pad_half: tuple[float, float, float] = (0.02, 0.06, 0.12)  # x (thickness), y (height), z (width)
+    belt_pad_gap: float = 0.01  # behind the sacrum's posterior surface
+    hip_plate_mass: float = 0.25
+    hip_plate_half: tuple[float, float, float] = (0.07, 0.06, 0.005)
+    front_strap_mass: float = 0.18
+    front_strap_half: tuple[float, float, float] = (0.01, 0.025, 0.17)
+    belt_height: float = 0.075  # belt centre above the hip centres (iliac crest level)
+    # motor housing (rotates with the exo flexion hinge; axisymmetric about it)
+    motor_mass: float = 0.90
+    motor_radius: float = 0.049  # X8-25 is about 98 mm across
+    motor_half_length: float = 0.03
+    motor_lateral: float = 0.14  # motor centre from the hip centre, along the flexion axis
+    # thigh link: ab/adduction hinge just below the motor, then a bar down the lateral thigh
+    link_mass: float = 0.40
+    abduction_drop: float = 0.07  # abduction hinge below the motor centre
+    link_radius: float = 0.012
+    # cuff on the lateral thigh, tied to the femur by the soft connect
+    cuff_mass: float = 0.20
+    cuff_drop: float = 0.20  # cuff point below the hip centre
+    cuff_lateral: float = 0.10  # cuff point lateral of the femur's hip centre (thigh surface)
+    cuff_plate_half: tuple[float, float, float] = (0.04, 0.035, 0.006)
+    strap_radius: float = 0.085
+    strap_half_height: float = 0.025
+
+    @property
+    def belt_mass(self) -> float:
+        return self.belt_pad_mass + 2 * self.hip_plate_mass + self.front_strap_mass
+
+    @property
+    def total_mass(self) -> float:
+        return self.belt_mass + 2 * (self.motor_mass + self.link_mass + self.cuff_mass)
+
+
+@dataclass(frozen=True)
+class HipFrame:
+    """One hip's flexion axis in the pelvis frame: a point on it (the hip centre) and its direction."""
+
+    centre: np.ndarray
+    axis: np.ndarray
+
+
+def hip_frames(model: "mujoco.MjModel") -> dict[str, HipFrame]:
+    """Hip flexion axes of a compiled MyoLeg, expressed in the pelvis frame, keyed by side."""
+    from scipy.spatial.transform import Rotation
+
+    out = {}
+    for s in SIDES:
+        femur = model.body(f"femur_{s}")
+        if model.body(int(femur.parentid[0])).name != "pelvis":
+            raise ValueError(f"femur_{s} is not a child of pelvis")
+        joint = model.joint(f"hip_flexion_{s}")
+        rot = Rotation.from_quat(np.roll(femur.quat, -1))  # femur frame -> pelvis frame
+        centre = femur.pos + rot.apply(joint.pos)
+        axis = rot.apply(joint.axis)
+        out[s] = HipFrame(centre=np.asarray(centre, float), axis=axis / np.linalg.norm(axis))
+    return out
+
+
+def _axis_quat(z_dir: np.ndarray) -> np.ndarray:
+    """MuJoCo quaternion rotating local +z onto `z_dir` (for cylinders/capsules along an axis)."""
+    from scipy.spatial.transform import Rotation
+
+    z_dir = np.asarray(z_dir, float) / np.linalg.norm(z_dir)
+    rot, _ = Rotation.align_vectors([z_dir], [[0.0, 0.0, 1.0]])
+    return np.roll(rot.as_quat(), 1)
+
+
+def _geom(body: "mujoco.MjsBody", name: str, gtype, size, pos, mass: float, rgba, quat=None) -> None:
+    import mujoco
+
+    g = body.add_geom()
+    g.name = name
+    g.type = gtype
+    g.size = np.array(list(size) + [0.0] * (3 - len(size)))
+    g.pos = np.asarray(pos, float)
+    if quat is not None:
+        g.quat = np.asarray(quat, float)
+    g.mass = mass
+    g.rgba = np.asarray(rgba, float)
+    g.contype = 0
+    g.conaffinity = 0
+    g.group = 1
+    assert g.type in (mujoco.mjtGeom.mjGEOM_BOX, mujoco.mjtGeom.mjGEOM_CYLINDER, mujoco.mjtGeom.mjGEOM_CAPSULE)
+
+
+def add_exoskeleton(
+    spec: "mujoco.MjSpec",
+    hips: dict[str, HipFrame],
+    geo: ExoGeometry,
+    *,
+    tau_max: float,
+    tau_peak: float,
+    cuff_solref: tuple[float, float],
+    cuff_solimp: tuple[float, float, float, float, float],
+    joint_damping: float = 0.0,
+) -> None:
+    """Add the device's bodies, joints, cuff constraints and two motors to a MyoLeg spec, in place.
+
+    `hips` comes from `hip_frames` on the compiled stock model (the spec alone has no resolved
+    frames). Requires the pelvis frame to be OpenSim's (x anterior, y up, z right), which holds for
+    myo-sim's MyoLeg.
+    """
+    import mujoco
+
+    pelvis = spec.body("pelvis")
+    if pelvis is None:
+        raise ValueError("spec has no body 'pelvis'")
+    if spec.body(BELT_BODY) is not None:
+        raise ValueError("spec already carries the exoskeleton")
+    up, fwd = np.array([0.0, 1.0, 0.0]), np.array([1.0, 0.0, 0.0])
+    box, cyl, cap = mujoco.mjtGeom.mjGEOM_BOX, mujoco.mjtGeom.mjGEOM_CYLINDER, mujoco.mjtGeom.mjGEOM_CAPSULE
+
+    # Belt: a rigid child of the pelvis (no joint), origin = pelvis origin, same orientation.
+    belt = pelvis.add_body()
+    belt.name = BELT_BODY
+    hip_y = float(np.mean([h.centre[1] for h in hips.values()]))
+    hip_x = float(np.mean([h.centre[0] for h in hips.values()]))
+    belt_y = hip_y + geo.belt_height
+    sacrum_back = -0.16  # posterior extent of MyoLeg's sacrum/pelvis meshes in the pelvis frame
+    _geom(belt, "exo_belt_pad", box, geo.belt_pad_half,
+          (sacrum_back - geo.belt_pad_gap - geo.belt_pad_half[0], belt_y, 0.0), geo.belt_pad_mass, FRAME_RGBA)
+    _geom(belt, "exo_belt_front", box, geo.front_strap_half,
+          (0.07, belt_y - 0.02, 0.0), geo.front_strap_mass, STRAP_RGBA)
+
+    for s in SIDES:
+        h = hips[s]
+        # lateral = along the flexion axis, pointing away from the body midline
+        lateral = h.axis * np.sign(h.axis[2] * h.centre[2])
+        motor_pos = h.centre + geo.motor_lateral * lateral
+        plate_pos = np.array([hip_x - 0.03, belt_y - 0.045, 0.0]) + (
+            np.dot(motor_pos, lateral) - geo.motor_half_length - geo.hip_plate_half[2]) * lateral
+        _geom(belt, f"exo_hip_plate_{s}", box, geo.hip_plate_half, plate_pos, geo.hip_plate_mass, FRAME_RGBA)
+
+        # Motor housing on the exo flexion hinge, coaxial with the hip flexion axis.
+        motor = belt.add_body()
+        motor.name = f"exo_motor_{s}"
+        motor.pos = motor_pos
+        _geom(motor, f"exo_motor_housing_{s}", cyl, (geo.motor_radius, geo.motor_half_length),
+              (0, 0, 0), geo.motor_mass, MOTOR_RGBA, quat=_axis_quat(h.axis))
+        j = motor.add_joint()
+        j.name = f"exo_flexion_{s}"
+        j.type = mujoco.mjtJoint.mjJNT_HINGE
+        j.axis = h.axis
+        j.pos = np.zeros(3)
+        j.damping = [joint_damping, 0.0, 0.0]
+        j.limited = mujoco.mjtLimited.mjLIMITED_FALSE  # the cuff connect bounds them
+        j.armature = 0.0
+        j.frictionloss = 0.0
+
+        # Thigh link on the passive ab/adduction hinge just below the motor (axis anterior).
+        abd_pos = motor_pos - geo.abduction_drop * up
+        cuff_pos = h.centre - geo.cuff_drop * up + geo.cuff_lateral * lateral
+        link_dir = (cuff_pos - abd_pos) / np.linalg.norm(cuff_pos - abd_pos)
+        link = motor.add_body()
+        link.name = f"exo_link_{s}"
+        link.pos = abd_pos - motor_pos
+        jl = link.add_joint()
+        jl.name = f"exo_abduction_{s}"
+        jl.type = mujoco.mjtJoint.mjJNT_HINGE
+        jl.axis = fwd
+        jl.damping = [joint_damping, 0.0, 0.0]
+        jl.limited = mujoco.mjtLimited.mjLIMITED_FALSE  # the cuff connect bounds them
+        jl.armature = 0.0
+        jl.frictionloss = 0.0
+        bar_len = float(np.linalg.norm(cuff_pos - abd_pos))
+        _geom(link, f"exo_link_bar_{s}", cap, (geo.link_radius, 0.5 * bar_len), 0.5 * bar_len * link_dir,
+              geo.link_mass, FRAME_RGBA, quat=_axis_quat(link_dir))
+
+        # Cuff on a slide along the link, tied to the femur by the soft connect.
+        cuff = link.add_body()
+        cuff.name = f"exo_cuff_{s}"
+        cuff.pos = cuff_pos - abd_pos
+        js = cuff.add_joint()
+        js.name = f"exo_slide_{s}"
+        js.type = mujoco.mjtJoint.mjJNT_SLIDE
+        js.axis = link_dir
+        js.damping = [joint_damping, 0.0, 0.0]
+        js.limited = mujoco.mjtLimited.mjLIMITED_FALSE  # the cuff connect bounds them
+        js.armature = 0.0
+        js.frictionloss = 0.0
+        thigh_axis_pos = h.centre - geo.cuff_drop * up - cuff_pos  # femur shaft, in the cuff frame
+        _geom(cuff, f"exo_cuff_plate_{s}", box, geo.cuff_plate_half, geo.cuff_plate_half[2] * lateral,
+              0.6 * geo.cuff_mass, FRAME_RGBA, quat=_axis_quat(lateral))
+        _geom(cuff, f"exo_cuff_strap_{s}", cyl, (geo.strap_radius, geo.strap_half_height), thigh_axis_pos,
+              0.4 * geo.cuff_mass, STRAP_RGBA, quat=_axis_quat(up))
+
+        eq = spec.add_equality()
+        eq.name = f"exo_cuff_{s}"
+        eq.type = mujoco.mjtEq.mjEQ_CONNECT
+        eq.objtype = mujoco.mjtObj.mjOBJ_BODY
+        eq.name1 = f"exo_cuff_{s}"
+        eq.name2 = f"femur_{s}"
+        data = np.zeros(11)  # anchor in the cuff frame: its origin, the cuff point
+        eq.data = data
+        eq.solref = np.asarray(cuff_solref, float)
+        eq.solimp = np.asarray(cuff_solimp, float)
+
+    for s in SIDES:  # actuators after all bodies, left then right
+        act = spec.add_actuator()
+        act.name = f"exo_motor_{s}"
+        act.set_to_motor()
+        act.trntype = mujoco.mjtTrn.mjTRN_JOINT
+        act.target = f"exo_flexion_{s}"
+        act.gear = np.array([1.0, 0, 0, 0, 0, 0])
+        act.ctrllimited = mujoco.mjtLimited.mjLIMITED_TRUE
+        act.ctrlrange = np.array([-tau_max, tau_max])
+        act.forcelimited = mujoco.mjtLimited.mjLIMITED_TRUE
+        act.forcerange = np.array([-tau_peak, tau_peak])
