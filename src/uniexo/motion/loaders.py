@@ -1,0 +1,104 @@
+"""Load any supported motion file into `SourceClip`s, detecting the format from content and extension.
+
+Formats: BVH (text starting with HIERARCHY), SMPL joint-position `.npz`, MyoSkeleton joint-angle
+`.npz` (LocoMuJoCo). A clip's skill comes from the caller or, if not given, from a MANIFEST.tsv
+(columns `file` and `skill`) in the file's folder or one of its two parents.
+"""
+
+from __future__ import annotations
+
+import csv
+from pathlib import Path
+
+import numpy as np
+
+from uniexo.errors import InputError
+from uniexo.motion.clip import SourceClip
+from uniexo.motion.skills import ALL_LABELS
+
+FORMATS = ("bvh", "smpl_npz", "myoskeleton")
+
+
+def detect_format(path: str | Path) -> str:
+    path = Path(path)
+    if not path.is_file():
+        raise InputError(path, "file not found")
+    with open(path, "rb") as fh:
+        head = fh.read(64)
+    if head.lstrip().startswith(b"HIERARCHY") or path.suffix.lower() == ".bvh":
+        return "bvh"
+    if head.startswith(b"PK") or path.suffix.lower() == ".npz":
+        from uniexo.motion.myoskeleton import is_myoskeleton_npz
+        from uniexo.motion.smpl_npz import is_smpl_npz
+
+        try:
+            with np.load(path, allow_pickle=False) as data:
+                files = list(data.files)
+        except (OSError, ValueError) as exc:
+            raise InputError(path, f"cannot read npz file: {exc}") from exc
+        if is_smpl_npz(files):
+            return "smpl_npz"
+        if is_myoskeleton_npz(files):
+            return "myoskeleton"
+        raise InputError(path, f"npz holds neither SMPL joint positions nor MyoSkeleton joint angles (keys {files})")
+    raise InputError(path, "unknown motion file format (expected .bvh or .npz)")
+
+
+def skill_from_label(text: str) -> str | None:
+    """Map a manifest's free-text skill (e.g. 'walk_turn (90-deg left)', 'run_jog') to a label."""
+    word = text.strip().split(" ")[0].split("(")[0].lower()
+    if "->" in word:  # a sequence of activities has no single skill
+        return None
+    for label, prefixes in (("turn", ("walk_turn", "turn")), ("backward", ("walk_back", "backward")),
+                            ("run", ("run", "jog")), ("walk", ("walk",)), ("stand", ("stand", "idle"))):
+        if word.startswith(prefixes):
+            return label
+    return None
+
+
+def skill_from_manifest(path: str | Path) -> str | None:
+    path = Path(path).resolve()
+    for folder in (path.parent, path.parent.parent, path.parent.parent.parent):
+        manifest = folder / "MANIFEST.tsv"
+        if not manifest.is_file():
+            continue
+        rel = path.relative_to(folder).as_posix()
+        with open(manifest, newline="") as fh:
+            for row in csv.DictReader(fh, delimiter="\t"):
+                if row.get("file") == rel and row.get("skill"):
+                    return skill_from_label(row["skill"])
+    return None
+
+
+def load_source(path: str | Path, skill: str | None = None, clip_id: str | None = None, **options) -> list[SourceClip]:
+    """Read one file -> validated SourceClips (several for multi-trajectory MyoSkeleton files).
+
+    options: `unit` for BVH (see uniexo.motion.bvh.UNITS), `yaw_offset` for MyoSkeleton.
+    """
+    path = Path(path)
+    fmt = detect_format(path)
+    if skill is None:
+        skill = skill_from_manifest(path)
+        if skill is None:
+            raise InputError(path, "no skill label (pass --skill/skill= or list the file in a MANIFEST.tsv)", field="skill")
+    if skill not in ALL_LABELS:
+        raise InputError(path, f"skill label {skill!r} is not one of {ALL_LABELS}", field="skill")
+    clip_id = clip_id or path.stem
+    if fmt == "bvh":
+        from uniexo.motion.bvh import load_bvh
+
+        joints, fps, meta = load_bvh(path, unit=options.get("unit"))
+        clips = [SourceClip(clip_id, skill, fps, "bvh", str(path), joints=joints, meta=meta)]
+    elif fmt == "smpl_npz":
+        from uniexo.motion.smpl_npz import load_smpl_npz
+
+        joints, fps, meta = load_smpl_npz(path)
+        clips = [SourceClip(clip_id, skill, fps, "smpl_npz", str(path), joints=joints, meta=meta)]
+    else:
+        from uniexo.motion.myoskeleton import load_myoskeleton
+
+        trajs = load_myoskeleton(path, yaw_offset=float(options.get("yaw_offset", 0.0)))
+        clips = [SourceClip(clip_id if len(trajs) == 1 else f"{clip_id}_{i:03d}", skill, t["fps"], "myoskeleton",
+                            str(path), joint_angles=t["joint_angles"], root_pos=t["root_pos"],
+                            root_quat=t["root_quat"], meta=t["meta"]) for i, t in enumerate(trajs)]
+    return [c.validate() for c in clips]
