@@ -1,0 +1,42 @@
+# uniexo: the two commands a newcomer runs are `make repro` and `make test` (see README.md).
+PYTHON ?= python3.11
+VENV   ?= .venv
+BIN    := $(VENV)/bin
+STAMP  := $(VENV)/.installed
+export PATH := $(abspath $(BIN)):$(PATH)
+export MUJOCO_GL ?= disable
+
+.PHONY: help install repro test test-fast ui metrics clean-artifacts deploy
+
+help:
+	@echo "make repro   - set up .venv and run the default (smoke) pipeline with dvc repro"
+	@echo "make test    - set up .venv and run the test suite (includes a smoke dvc repro)"
+	@echo "make ui      - MLflow dashboard on http://127.0.0.1:5000"
+
+$(STAMP): pyproject.toml deploy/pyproject.toml
+	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
+	$(BIN)/python -m pip install -q --upgrade pip
+	$(BIN)/python -m pip install -q -e ".[test]" -e ./deploy
+	touch $(STAMP)
+
+install: $(STAMP)
+
+repro: $(STAMP)
+	test -d .dvc || $(BIN)/dvc init -q
+	$(BIN)/dvc repro
+	$(BIN)/dvc metrics show
+
+test: $(STAMP)
+	$(BIN)/python -m pytest
+
+test-fast: $(STAMP)
+	$(BIN)/python -m pytest -m "not slow"
+
+metrics: $(STAMP)
+	$(BIN)/dvc metrics show
+
+ui: $(STAMP)
+	$(BIN)/mlflow ui --backend-store-uri "$${MLFLOW_TRACKING_URI:-sqlite:///$(CURDIR)/mlflow.db}" --host 127.0.0.1 --port 5000 --workers 1
+
+clean-artifacts:
+	rm -rf artifacts

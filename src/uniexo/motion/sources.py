@@ -1,0 +1,88 @@
+"""Where the `data` stage's clips come from: the synthetic generator or a folder of real clips.
+
+A real-data folder holds BVH / SMPL `.npz` / MyoSkeleton files and a manifest (TSV with at
+least the columns `file` and `skill`) that labels each one. Skill labels are the canonical names
+(walk, turn, backward, run, stand) or one of the documented aliases below.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from uniexo.errors import InputError
+from uniexo.motion.clip import SourceClip
+from uniexo.motion.skills import ALL_LABELS
+
+# Labels as real manifests write them (e.g. ../shared/mocap/MANIFEST.tsv) -> canonical skill.
+SKILL_ALIASES = {
+    "walk_straight": "walk",
+    "walk_forward": "walk",
+    "walk_turn": "turn",
+    "turn_walk": "turn",
+    "walk_backward": "backward",
+    "backward_walk": "backward",
+    "run_jog": "run",
+    "jog": "run",
+    "idle": "stand",
+}
+CLIP_SUFFIXES = (".bvh", ".npz")
+
+
+def canonical_skill(label: str) -> str | None:
+    """`walk_turn (90-deg left)` -> `turn`; None when the label names no known skill."""
+    token = label.strip().split(" ")[0].strip().lower() if label else ""
+    if token in ALL_LABELS:
+        return token
+    return SKILL_ALIASES.get(token)
+
+
+def read_manifest(folder: Path, manifest_name: str) -> dict[str, str]:
+    """file name -> raw skill label, from the folder's manifest (tab-separated)."""
+    import csv
+
+    path = folder / manifest_name
+    if not path.exists():
+        raise InputError(path, "real-data folders need a manifest labelling every clip (columns: file, skill)", field="data.manifest")
+    with path.open(newline="") as fh:
+        rows = list(csv.DictReader(fh, delimiter="\t"))
+    if not rows or "file" not in rows[0] or "skill" not in rows[0]:
+        raise InputError(path, "manifest needs tab-separated columns `file` and `skill`", field="columns")
+    return {r["file"].strip(): (r.get("skill") or "").strip() for r in rows if r.get("file")}
+
+
+def collect_real_clips(folder: Path, manifest_name: str, on_bad_clip: str) -> tuple[list[SourceClip], list[dict]]:
+    """Load every clip file under `folder` (recursively) that the manifest labels."""
+    from uniexo.motion.loaders import load_clip
+
+    if not folder.is_dir():
+        raise InputError(folder, "data.source is neither 'synthetic' nor an existing folder", field="data.source")
+    labels = read_manifest(folder, manifest_name)
+    clips, skipped = [], []
+    files = sorted(p for p in folder.rglob("*") if p.suffix.lower() in CLIP_SUFFIXES)
+    if not files:
+        raise InputError(folder, f"no clip files ({', '.join(CLIP_SUFFIXES)}) found", field="data.source")
+    for path in files:
+        rel = path.relative_to(folder).as_posix()
+        try:
+            raw = labels.get(rel, labels.get(path.name))
+            skill = canonical_skill(raw) if raw is not None else None
+            if skill is None:
+                raise InputError(path, f"no skill label in {manifest_name} (got {raw!r}; expected one of {ALL_LABELS})", field="skill")
+            clip = load_clip(path, skill=skill)
+            clip.clip_id = rel.rsplit(".", 1)[0].replace("/", "__")
+            clips.append(clip.validate())
+        except InputError as exc:
+            if on_bad_clip != "skip":
+                raise
+            skipped.append({"path": str(path), "reason": str(exc)})
+    return clips, skipped
+
+
+def collect_clips(source: str, manifest_name: str, synthetic: dict, on_bad_clip: str, seed: int) -> tuple[list[SourceClip], list[dict]]:
+    if source == "synthetic":
+        from uniexo.config import build_dataclass
+        from uniexo.motion.synthetic import SyntheticConfig, generate_clips
+
+        cfg = build_dataclass(SyntheticConfig, synthetic, where="params.yaml", key="data.synthetic")
+        return [c.validate() for c in generate_clips(cfg, seed)], []
+    return collect_real_clips(Path(source), manifest_name, on_bad_clip)

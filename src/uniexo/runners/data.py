@@ -1,0 +1,71 @@
+"""Stage `data`: collect clips, validate them, split train/test, store them for retargeting."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from uniexo.runners.common import log
+
+OUT = Path("artifacts/data")
+
+
+def clip_summary(clip) -> dict:
+    from uniexo.motion.kinematics import model_heading, net_heading_change, smpl_heading
+
+    yaw = smpl_heading(clip.joints) if clip.joints is not None else model_heading(clip.root_quat)
+    return {
+        "clip_id": clip.clip_id,
+        "skill": clip.skill,
+        "source": clip.source,
+        "path": clip.path,
+        "fps": float(clip.fps),
+        "frames": clip.num_frames,
+        "duration_s": clip.duration,
+        "start_heading_deg": float(np.rad2deg(yaw[0])),
+        "heading_change_deg": float(np.rad2deg(net_heading_change(yaw))),
+    }
+
+
+def run_data(cfg, run) -> None:
+    import pandas as pd
+    import pyarrow as pa
+
+    from uniexo.io import atomic_path, write_json
+    from uniexo.motion.source_store import angles_table, positions_table
+    from uniexo.motion.sources import collect_clips
+    from uniexo.motion.split import split_clips
+    import pyarrow.parquet as pq
+
+    d = cfg.data
+    log("data", f"collecting clips from {d.source!r}")
+    clips, skipped = collect_clips(d.source, d.manifest, d.synthetic, d.on_bad_clip, cfg.seed)
+    for s in skipped:
+        log("data", f"skipped {s['path']}: {s['reason']}")
+    if not clips:
+        from uniexo.errors import InputError
+
+        raise InputError(d.source, "no usable clips", field="data.source")
+    ids = [c.clip_id for c in clips]
+    if len(set(ids)) != len(ids):
+        from uniexo.errors import InputError
+
+        raise InputError(d.source, "clip ids are not unique", field="clip_id")
+    manifest = pd.DataFrame([clip_summary(c) for c in clips])
+    manifest["split"] = split_clips(list(manifest.skill), list(manifest.heading_change_deg), list(manifest.duration_s), d.test_fraction, cfg.seed)
+    with atomic_path(OUT) as tmp:
+        tmp.mkdir()
+        pq.write_table(pa.Table.from_pandas(manifest, preserve_index=False), tmp / "manifest.parquet")
+        pq.write_table(positions_table(clips), tmp / "positions.parquet", compression="zstd")
+        pq.write_table(angles_table(clips), tmp / "angles.parquet", compression="zstd")
+        if skipped:
+            pd.DataFrame(skipped).to_csv(tmp / "skipped.csv", index=False)
+    metrics = {"clips": len(clips), "skipped": len(skipped), "minutes": float(manifest.duration_s.sum() / 60)}
+    for (skill, split), g in manifest.groupby(["skill", "split"]):
+        metrics[f"{split}/{skill}/clips"] = len(g)
+        metrics[f"{split}/{skill}/minutes"] = round(float(g.duration_s.sum() / 60), 3)
+    write_json("reports/data.json", metrics)
+    run.log_metrics(metrics)
+    run.log_params({"outputs": str(OUT)})
+    log("data", f"{len(clips)} clips, {metrics['minutes']:.2f} min; skipped {len(skipped)}")
