@@ -2,7 +2,8 @@
 
 A real-data folder holds BVH / SMPL `.npz` / MyoSkeleton files and a manifest (TSV with at
 least the columns `file` and `skill`) that labels each one. Skill labels are the canonical names
-(walk, turn, backward, run, stand) or one of the documented aliases below.
+(walk, turn, backward, run, stand) or free text that `loaders.skill_from_label` maps to one
+(e.g. `walk_turn (90-deg left)` -> turn).
 """
 
 from __future__ import annotations
@@ -13,27 +14,7 @@ from uniexo.errors import InputError
 from uniexo.motion.clip import SourceClip
 from uniexo.motion.skills import ALL_LABELS
 
-# Labels as real manifests write them (e.g. ../shared/mocap/MANIFEST.tsv) -> canonical skill.
-SKILL_ALIASES = {
-    "walk_straight": "walk",
-    "walk_forward": "walk",
-    "walk_turn": "turn",
-    "turn_walk": "turn",
-    "walk_backward": "backward",
-    "backward_walk": "backward",
-    "run_jog": "run",
-    "jog": "run",
-    "idle": "stand",
-}
 CLIP_SUFFIXES = (".bvh", ".npz")
-
-
-def canonical_skill(label: str) -> str | None:
-    """`walk_turn (90-deg left)` -> `turn`; None when the label names no known skill."""
-    token = label.strip().split(" ")[0].strip().lower() if label else ""
-    if token in ALL_LABELS:
-        return token
-    return SKILL_ALIASES.get(token)
 
 
 def read_manifest(folder: Path, manifest_name: str) -> dict[str, str]:
@@ -52,11 +33,11 @@ def read_manifest(folder: Path, manifest_name: str) -> dict[str, str]:
 
 def collect_real_clips(folder: Path, manifest_name: str, on_bad_clip: str) -> tuple[list[SourceClip], list[dict]]:
     """Load every clip file under `folder` (recursively) that the manifest labels."""
-    from uniexo.motion.loaders import load_clip
+    from uniexo.motion.loaders import load_source, skill_from_label
 
     if not folder.is_dir():
         raise InputError(folder, "data.source is neither 'synthetic' nor an existing folder", field="data.source")
-    labels = read_manifest(folder, manifest_name)
+    manifests = {folder: read_manifest(folder, manifest_name)}
     clips, skipped = [], []
     files = sorted(p for p in folder.rglob("*") if p.suffix.lower() in CLIP_SUFFIXES)
     if not files:
@@ -64,18 +45,29 @@ def collect_real_clips(folder: Path, manifest_name: str, on_bad_clip: str) -> tu
     for path in files:
         rel = path.relative_to(folder).as_posix()
         try:
-            raw = labels.get(rel, labels.get(path.name))
-            skill = canonical_skill(raw) if raw is not None else None
+            raw = _label(path, folder, manifest_name, manifests)
+            skill = (raw if raw in ALL_LABELS else skill_from_label(raw)) if raw else None
             if skill is None:
                 raise InputError(path, f"no skill label in {manifest_name} (got {raw!r}; expected one of {ALL_LABELS})", field="skill")
-            clip = load_clip(path, skill=skill)
-            clip.clip_id = rel.rsplit(".", 1)[0].replace("/", "__")
-            clips.append(clip.validate())
+            clips.extend(load_source(path, skill=skill, clip_id=rel.rsplit(".", 1)[0].replace("/", "__")))
         except InputError as exc:
             if on_bad_clip != "skip":
                 raise
             skipped.append({"path": str(path), "reason": str(exc)})
     return clips, skipped
+
+
+def _label(path: Path, root: Path, manifest_name: str, manifests: dict[Path, dict[str, str]]) -> str | None:
+    """The label of `path` in the nearest manifest between its folder and `root` (nested data sets)."""
+    for d in [path.parent, *path.parent.parents]:
+        if d not in manifests:
+            manifests[d] = read_manifest(d, manifest_name) if (d / manifest_name).exists() else {}
+        rel = path.relative_to(d).as_posix()
+        if rel in manifests[d] or path.name in manifests[d]:
+            return manifests[d].get(rel, manifests[d].get(path.name))
+        if d == root:
+            return None
+    return None
 
 
 def collect_clips(source: str, manifest_name: str, synthetic: dict, on_bad_clip: str, seed: int) -> tuple[list[SourceClip], list[dict]]:
