@@ -19,7 +19,13 @@ from typing import TYPE_CHECKING, Literal
 
 from uniexo.errors import InputError
 from uniexo.model import exoskeleton as exo
-from uniexo.model.myoleg import HIP_FLEXION_JOINTS, load_myoleg_spec, myoleg_model
+from uniexo.model.myoleg import (  # noqa: F401  (re-exported for the env)
+    HIP_FLEXION_JOINTS,
+    NUM_MUSCLES,
+    SAGITTAL_HIP_MUSCLES,
+    load_myoleg_spec,
+    myoleg_model,
+)
 
 if TYPE_CHECKING:
     import mujoco
@@ -32,7 +38,6 @@ EXO_CUFF_EQUALITIES = exo.EXO_CUFF_EQUALITIES
 EXO_BODIES = exo.EXO_BODIES
 EXO_TOTAL_MASS = 4.23  # kg, paper Sec. "Device design and electronics"
 FLOOR_GEOM = "floor"
-NUM_MUSCLES = 80
 
 
 @dataclass(frozen=True)
@@ -52,10 +57,11 @@ class ModelConfig:
     tolerance: float = 1e-8
     floor_friction: tuple[float, float, float] = (1.0, 0.005, 0.0001)  # slide, torsion, roll
     geometry: exo.ExoGeometry = field(default_factory=exo.ExoGeometry)
-    # Cuff-to-thigh connect: time constant 20 ms (6 physics steps), critically damped; a soft
-    # impedance (0.9 -> 0.95 over 1 mm), i.e. a compliant strap rather than a rigid clamp.
-    cuff_solref: tuple[float, float] = (0.02, 1.0)
-    cuff_solimp: tuple[float, float, float, float, float] = (0.9, 0.95, 0.001, 0.5, 2.0)
+    # Cuff-to-thigh connect: time constant 10 ms (3 physics steps), critically damped, impedance
+    # 0.95 -> 0.99 over 1 mm: a compliant strap (MyoLeg's own knee equalities use 0.9999), stiff
+    # enough that exo and hip flexion stay within about 0.2 deg under 10 N·m (tests/model).
+    cuff_solref: tuple[float, float] = (0.01, 1.0)
+    cuff_solimp: tuple[float, float, float, float, float] = (0.95, 0.99, 0.001, 0.5, 2.0)
     exo_joint_damping: float = 0.0  # N·m·s/rad (N·s/m on the slide); passive exo joints
 
     def __post_init__(self) -> None:

@@ -77,7 +77,7 @@ class ExoGeometry:
     # cuff on the lateral thigh, tied to the femur by the soft connect
     cuff_mass: float = 0.20
     cuff_drop: float = 0.20  # cuff point below the hip centre
-    cuff_lateral: float = 0.10  # cuff point lateral of the femur's hip centre (thigh surface)
+    cuff_lateral: float = 0.10  # cuff plate lateral of the thigh axis (thigh surface)
     cuff_plate_half: tuple[float, float, float] = (0.04, 0.035, 0.006)
     strap_radius: float = 0.085
     strap_half_height: float = 0.025
@@ -187,9 +187,9 @@ def add_exoskeleton(
         # lateral = along the flexion axis, pointing away from the body midline
         lateral = h.axis * np.sign(h.axis[2] * h.centre[2])
         motor_pos = h.centre + geo.motor_lateral * lateral
-        plate_pos = np.array([hip_x - 0.03, belt_y - 0.045, 0.0]) + (
+        hip_plate_pos = np.array([hip_x - 0.03, belt_y - 0.045, 0.0]) + (
             np.dot(motor_pos, lateral) - geo.motor_half_length - geo.hip_plate_half[2]) * lateral
-        _geom(belt, f"exo_hip_plate_{s}", box, geo.hip_plate_half, plate_pos, geo.hip_plate_mass, FRAME_RGBA)
+        _geom(belt, f"exo_hip_plate_{s}", box, geo.hip_plate_half, hip_plate_pos, geo.hip_plate_mass, FRAME_RGBA)
 
         # Motor housing on the exo flexion hinge, coaxial with the hip flexion axis.
         motor = belt.add_body()
@@ -207,10 +207,12 @@ def add_exoskeleton(
         j.armature = 0.0
         j.frictionloss = 0.0
 
-        # Thigh link on the passive ab/adduction hinge just below the motor (axis anterior).
+        # Thigh link on the passive ab/adduction hinge just below the motor (axis anterior). It runs
+        # down to the cuff plate on the lateral thigh surface.
         abd_pos = motor_pos - geo.abduction_drop * up
-        cuff_pos = h.centre - geo.cuff_drop * up + geo.cuff_lateral * lateral
-        link_dir = (cuff_pos - abd_pos) / np.linalg.norm(cuff_pos - abd_pos)
+        strap_pos = h.centre - geo.cuff_drop * up  # on the femur's long axis: the connect point
+        plate_pos = strap_pos + geo.cuff_lateral * lateral
+        link_dir = (plate_pos - abd_pos) / np.linalg.norm(plate_pos - abd_pos)
         link = motor.add_body()
         link.name = f"exo_link_{s}"
         link.pos = abd_pos - motor_pos
@@ -222,26 +224,27 @@ def add_exoskeleton(
         jl.limited = mujoco.mjtLimited.mjLIMITED_FALSE  # the cuff connect bounds them
         jl.armature = 0.0
         jl.frictionloss = 0.0
-        bar_len = float(np.linalg.norm(cuff_pos - abd_pos))
+        bar_len = float(np.linalg.norm(plate_pos - abd_pos))
         _geom(link, f"exo_link_bar_{s}", cap, (geo.link_radius, 0.5 * bar_len), 0.5 * bar_len * link_dir,
               geo.link_mass, FRAME_RGBA, quat=_axis_quat(link_dir))
 
-        # Cuff on a slide along the link, tied to the femur by the soft connect.
+        # Cuff on a slide along the link. Its origin is the strap centre on the thigh's long axis:
+        # the strap wraps the thigh, so the cuff force acts through the femur shaft and puts no
+        # moment about it (a point on the lateral surface would twist the hip in rotation).
         cuff = link.add_body()
         cuff.name = f"exo_cuff_{s}"
-        cuff.pos = cuff_pos - abd_pos
+        cuff.pos = strap_pos - abd_pos
         js = cuff.add_joint()
         js.name = f"exo_slide_{s}"
         js.type = mujoco.mjtJoint.mjJNT_SLIDE
         js.axis = link_dir
         js.damping = [joint_damping, 0.0, 0.0]
-        js.limited = mujoco.mjtLimited.mjLIMITED_FALSE  # the cuff connect bounds them
+        js.limited = mujoco.mjtLimited.mjLIMITED_FALSE
         js.armature = 0.0
         js.frictionloss = 0.0
-        thigh_axis_pos = h.centre - geo.cuff_drop * up - cuff_pos  # femur shaft, in the cuff frame
-        _geom(cuff, f"exo_cuff_plate_{s}", box, geo.cuff_plate_half, geo.cuff_plate_half[2] * lateral,
+        _geom(cuff, f"exo_cuff_plate_{s}", box, geo.cuff_plate_half, plate_pos - strap_pos,
               0.6 * geo.cuff_mass, FRAME_RGBA, quat=_axis_quat(lateral))
-        _geom(cuff, f"exo_cuff_strap_{s}", cyl, (geo.strap_radius, geo.strap_half_height), thigh_axis_pos,
+        _geom(cuff, f"exo_cuff_strap_{s}", cyl, (geo.strap_radius, geo.strap_half_height), (0, 0, 0),
               0.4 * geo.cuff_mass, STRAP_RGBA, quat=_axis_quat(up))
 
         eq = spec.add_equality()
@@ -250,8 +253,7 @@ def add_exoskeleton(
         eq.objtype = mujoco.mjtObj.mjOBJ_BODY
         eq.name1 = f"exo_cuff_{s}"
         eq.name2 = f"femur_{s}"
-        data = np.zeros(11)  # anchor in the cuff frame: its origin, the cuff point
-        eq.data = data
+        eq.data = np.zeros(11)  # anchor in the cuff frame: its origin, the strap centre
         eq.solref = np.asarray(cuff_solref, float)
         eq.solimp = np.asarray(cuff_solimp, float)
 

@@ -101,3 +101,33 @@ def knee_coupling_polynomials(model: "mujoco.MjModel") -> dict[str, tuple[str, n
 def coupled_knee_values(knee_angle: np.ndarray, coeffs: np.ndarray) -> np.ndarray:
     """Evaluate a knee coupling polynomial (MuJoCo's joint-equality convention)."""
     return np.polynomial.polynomial.polyval(np.asarray(knee_angle), coeffs)
+
+
+# The 22 sagittal hip muscles of the paper's muscle-saving term (Sec. "Stage 2", mean activation
+# of the 22 sagittal hip muscles): per side the 5 hip flexors and 6 hip extensors of MyoLeg, i.e.
+# the muscles whose main action at the hip is flexion/extension. Left out: the adductors
+# (addbrev/addlong/addmag*, grac) and gluteus medius/minimus, piriformis, whose main action is
+# ab/adduction or rotation (moment arms at qpos0 in docs/model.md). Left side first.
+_HIP_FLEXORS = ("iliacus", "psoas", "recfem", "sart", "tfl")
+_HIP_EXTENSORS = ("glmax1", "glmax2", "glmax3", "bflh", "semimem", "semiten")
+SAGITTAL_HIP_MUSCLES: tuple[str, ...] = tuple(
+    f"{m}_{s}" for s in ("l", "r") for m in _HIP_FLEXORS + _HIP_EXTENSORS
+)
+HIP_FLEXOR_MUSCLES: tuple[str, ...] = tuple(f"{m}_{s}" for s in ("l", "r") for m in _HIP_FLEXORS)
+HIP_EXTENSOR_MUSCLES: tuple[str, ...] = tuple(f"{m}_{s}" for s in ("l", "r") for m in _HIP_EXTENSORS)
+NUM_MUSCLES = 80
+
+
+def muscle_names(model: "mujoco.MjModel") -> tuple[str, ...]:
+    """Names of the model's muscle actuators in actuator order (MyoLeg's 80 come first)."""
+    import mujoco
+
+    return tuple(
+        model.actuator(i).name
+        for i in range(model.nu)
+        if model.actuator_gaintype[i] == mujoco.mjtGain.mjGAIN_MUSCLE
+    )
+
+
+def actuator_indices(model: "mujoco.MjModel", names: tuple[str, ...]) -> np.ndarray:
+    return np.array([model.actuator(n).id for n in names], dtype=np.int64)
