@@ -1,0 +1,58 @@
+"""The smoke pipeline end to end: `dvc repro` in a scratch checkout, as a newcomer runs it."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+
+import yaml
+
+from tests.conftest import pipeline_env
+
+
+def test_repro_writes_every_declared_output(smoke_repro):
+    stages = yaml.safe_load((smoke_repro / "dvc.yaml").read_text())["stages"]
+    for name, stage in stages.items():
+        for out in stage.get("outs", []):
+            path = out if isinstance(out, str) else next(iter(out))
+            assert (smoke_repro / path).exists(), f"stage {name} did not write {path}"
+        for metric in stage.get("metrics", []):
+            path = metric if isinstance(metric, str) else next(iter(metric))
+            assert json.loads((smoke_repro / path).read_text()), f"stage {name} wrote empty metrics {path}"
+
+
+def test_second_repro_is_up_to_date(smoke_repro):
+    env = pipeline_env(smoke_repro)
+    status = subprocess.run(["dvc", "status"], cwd=smoke_repro, env=env, capture_output=True, text=True, check=True)
+    assert "up to date" in status.stdout, status.stdout
+    again = subprocess.run(["dvc", "repro"], cwd=smoke_repro, env=env, capture_output=True, text=True, check=True)
+    assert "Running stage" not in again.stdout, again.stdout
+    shown = subprocess.run(["dvc", "metrics", "show", "--json"], cwd=smoke_repro, env=env, capture_output=True, text=True, check=True)
+    assert "reports/stitch.json" in shown.stdout
+
+
+def test_one_mlflow_run_per_stage_with_params_and_metrics(smoke_repro):
+    from mlflow.tracking import MlflowClient
+
+    client = MlflowClient(tracking_uri=f"sqlite:///{smoke_repro / 'mlflow.db'}")
+    exp = client.get_experiment_by_name("uniexo")
+    runs = client.search_runs([exp.experiment_id])
+    stages = yaml.safe_load((smoke_repro / "dvc.yaml").read_text())["stages"]
+    by_stage = {}
+    for r in runs:
+        by_stage.setdefault(r.data.tags["dvc.stage"], []).append(r)
+    assert set(by_stage) == set(stages)
+    for name, rs in by_stage.items():
+        assert len(rs) == 1, f"{name}: {len(rs)} runs"
+        run = rs[0]
+        assert run.info.status == "FINISHED"
+        assert run.data.tags["profile"] == "smoke"
+        assert len(run.data.tags["mlflow.source.git.commit"]) >= 40
+        assert run.data.params["profile"] == "smoke"
+        assert run.data.metrics, f"{name} logged no metrics"
+
+
+def test_stitched_sequences_are_continuous(smoke_repro):
+    report = json.loads((smoke_repro / "reports/stitch.json").read_text())
+    assert report["sequences"] >= 1
+    assert report["max_junction_jump_cm"] < 1.0
