@@ -68,6 +68,25 @@ def stitch_cmd(
     typer.echo(f"{len(seqs)} sequences -> {out}; worst junction {worst['max_junction_jump_m'] * 100:.3f} cm")
 
 
+@app.command("relog")
+def relog_cmd(
+    root: Path = typer.Option(Path("."), "--root", help="checkout whose .mlflow-pending/ to replay"),
+) -> None:
+    """Re-log stage runs saved in .mlflow-pending/ while MLflow was unreachable (to MLFLOW_TRACKING_URI)."""
+    from uniexo.tracking import RelogError, pending, relog_pending, tracking_uri
+
+    waiting = len(pending(root))
+    if not waiting:
+        typer.echo(f"nothing to re-log in {root / '.mlflow-pending'}")
+        return
+    try:
+        ids = relog_pending(root)
+    except RelogError as exc:
+        typer.echo(f"error: {exc}", err=True)
+        raise typer.Exit(1)
+    typer.echo(f"re-logged {len(ids)} run(s) to {tracking_uri(root)}: {' '.join(ids)}")
+
+
 def main() -> None:
     app()
 

@@ -1,9 +1,10 @@
 """MLflow tracking for stage runs: one run per stage execution, robust to a missing server.
 
-Every call is recorded in a local journal as well as sent to MLflow. If the tracking server (or
-database) cannot be reached, the stage keeps going: its outputs are what matter. At the end the
-journal is written to `.mlflow-pending/` and a warning says so; `uniexo relog` replays pending
-journals later as ordinary runs.
+Every call is recorded in a local journal as well as sent to MLflow. If the tracking server, its
+database or its artifact store cannot be reached, the stage keeps going: its outputs are what
+matter. At the end the journal (with copies of the artifacts) is written to `.mlflow-pending/`
+and one line on stderr says so; `uniexo relog` replays pending journals later as ordinary runs
+and soft-deletes the half-logged run a failure mid-run may have left on the server.
 
 Default tracking URI: `sqlite:///<repo>/mlflow.db`; `MLFLOW_TRACKING_URI` overrides it (a team
 server, see docs/team.md). Runs are tagged with the git commit, the DVC stage and the profile.
@@ -18,7 +19,6 @@ import subprocess
 import sys
 import time
 import uuid
-import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -45,15 +45,15 @@ def git_commit(root: Path | None = None) -> str:
         return "unknown"
 
 
-def _client():
+def _client(root: Path | None = None):
     # A dead server should cost seconds, not minutes of retries: keep MLflow's HTTP retries short
     # unless the user chose otherwise.
     os.environ.setdefault("MLFLOW_HTTP_REQUEST_MAX_RETRIES", "2")
     os.environ.setdefault("MLFLOW_HTTP_REQUEST_BACKOFF_FACTOR", "1")
-    os.environ.setdefault("MLFLOW_HTTP_REQUEST_TIMEOUT", "20")
+    os.environ.setdefault("MLFLOW_HTTP_REQUEST_TIMEOUT", "10")
     from mlflow.tracking import MlflowClient
 
-    return MlflowClient(tracking_uri=tracking_uri())
+    return MlflowClient(tracking_uri=tracking_uri(root))
 
 
 def _experiment_id(client, name: str = EXPERIMENT) -> str:
@@ -61,7 +61,7 @@ def _experiment_id(client, name: str = EXPERIMENT) -> str:
     if exp is not None:
         return exp.experiment_id
     kwargs = {}
-    uri = tracking_uri()
+    uri = client.tracking_uri
     if uri.startswith("sqlite:") and not os.environ.get("MLFLOW_ARTIFACT_ROOT"):
         # Local default: artifacts beside the database, not wherever the process happens to run.
         kwargs["artifact_location"] = (Path(uri.removeprefix("sqlite:///")).parent / "mlartifacts").resolve().as_uri()
@@ -90,6 +90,8 @@ class Journal:
     start_ms: int = 0
     end_ms: int = 0
     errors: list[str] = field(default_factory=list)
+    run_id: str | None = None  # the server-side run, if one was created before logging failed
+    tracking_uri: str = ""
 
 
 class StageRun:
@@ -112,9 +114,11 @@ class StageRun:
             **(tags or {}),
         }
         self.journal.params = {k: _param_str(v) for k, v in to_flat_dict(params or {}).items()}
+        self.journal.tracking_uri = tracking_uri()
         self._client = None
         self._run_id: str | None = None
         self.offline = False
+        self.pending_path: Path | None = None
 
     # -- lifecycle ------------------------------------------------------------------------
     def __enter__(self) -> "StageRun":
@@ -123,19 +127,28 @@ class StageRun:
         return self
 
     def __exit__(self, exc_type, exc, tb) -> None:
+        # Never raises: the stage's own exception (if any) propagates unchanged, and a logging
+        # failure after the work is done must not turn a finished stage into a failed one.
         self.journal.status = "FINISHED" if exc_type is None else "FAILED"
         self.journal.end_ms = _now_ms()
         if self._run_id is not None:
             self._try(lambda: self._client.set_terminated(self._run_id, self.journal.status, self.journal.end_ms))
-        if self.offline:
-            path = save_pending(self.journal)
-            warnings.warn(
-                f"MLflow logging for stage {self.journal.stage!r} failed ({self.journal.errors[0]}); the stage's outputs "
-                f"are intact and the run was saved to {path}: run `uniexo relog` once {tracking_uri()} is reachable.",
-                RuntimeWarning,
-                stacklevel=2,
-            )
-            print(f"warning: MLflow unreachable, run saved to {path} (re-log with `uniexo relog`)", file=sys.stderr)
+        if not self.offline:
+            return
+        self.journal.run_id = self._run_id
+        where = self.journal.tracking_uri
+        try:
+            self.pending_path = save_pending(self.journal)
+            saved = f"the run is saved in {_rel(self.pending_path)}; re-log it with `uniexo relog` once the server is back"
+        except Exception as err:  # noqa: BLE001 - e.g. a full disk: say so, still do not fail the stage
+            saved = f"and saving it to {PENDING_DIR}/ failed too ({_describe(err)}): this run's tracking is lost"
+        outcome = "the stage's outputs are intact" if exc_type is None else "the stage itself failed too"
+        print(
+            f"uniexo {self.journal.stage}: warning: MLflow tracking at {where} failed ({self.journal.errors[0]}); "
+            f"{outcome}, {saved}.",
+            file=sys.stderr,
+            flush=True,
+        )
 
     @property
     def run_id(self) -> str | None:
@@ -155,7 +168,7 @@ class StageRun:
             fn()
         except Exception as exc:  # noqa: BLE001 - any tracking failure must not fail the stage
             self.offline = True
-            self.journal.errors.append(f"{type(exc).__name__}: {str(exc).splitlines()[0][:300] if str(exc) else ''}")
+            self.journal.errors.append(_describe(exc))
 
     # -- logging --------------------------------------------------------------------------
     def log_params(self, params: dict[str, Any]) -> None:
@@ -216,36 +229,119 @@ def _now_ms() -> int:
     return int(time.time() * 1000)
 
 
+def _describe(exc: BaseException) -> str:
+    """One short line for an exception: its type and the root cause, not MLflow's whole URL dump."""
+    text = str(exc)
+    for marker in ("Connection refused", "timed out", "Name or service not known", "Max retries exceeded"):
+        if marker in text:
+            return f"{type(exc).__name__}: {marker.lower()}"
+    first = text.splitlines()[0] if text else ""
+    return f"{type(exc).__name__}: {first[:200]}" if first else type(exc).__name__
+
+
+def _rel(path: Path) -> str:
+    try:
+        return str(path.relative_to(Path.cwd()))
+    except ValueError:
+        return str(path)
+
+
 # -- pending journals -------------------------------------------------------------------------
 
 
 def save_pending(journal: Journal, root: Path | None = None) -> Path:
+    """Write the journal and copies of its artifacts (the originals may change before relog)."""
+    import shutil
+
     from uniexo.io import write_json
 
     directory = (root or Path.cwd()) / PENDING_DIR
-    path = directory / f"{journal.run_name}-{uuid.uuid4().hex[:8]}.json"
-    write_json(path, journal.__dict__)
+    name = f"{journal.run_name}-{uuid.uuid4().hex[:8]}"
+    data = dict(journal.__dict__)
+    copied = []
+    for local, art_dir in journal.artifacts:
+        src = Path(local)
+        if src.is_file():
+            dst = directory / name / f"{len(copied)}" / src.name
+            dst.parent.mkdir(parents=True, exist_ok=True)
+            shutil.copy2(src, dst)
+            copied.append((str(dst.relative_to(directory)), art_dir))
+        else:
+            journal.errors.append(f"artifact {local} missing when saving the pending run")
+    data["artifacts"] = copied
+    path = directory / f"{name}.json"
+    write_json(path, data)
     return path
 
 
+class RelogError(RuntimeError):
+    """Re-logging stopped at a journal; those not yet re-logged stay pending."""
+
+    def __init__(self, message: str, relogged: list[str]):
+        super().__init__(message)
+        self.relogged = relogged
+
+
+def pending(root: Path | None = None) -> list[Path]:
+    return sorted(((root or Path.cwd()) / PENDING_DIR).glob("*.json"))
+
+
 def relog_pending(root: Path | None = None) -> list[str]:
-    """Replay every pending journal into the tracking server; return the new run ids."""
+    """Replay every pending journal into the tracking server; return the new run ids.
+
+    Each journal is claimed by renaming it first, so two `uniexo relog` at once never log a run
+    twice. If the server fails midway, the half-made run is deleted again, the journal goes back
+    to pending and RelogError says how far it got.
+    """
+    import shutil
+
     directory = (root or Path.cwd()) / PENDING_DIR
     run_ids: list[str] = []
-    for path in sorted(directory.glob("*.json")):
-        data = json.loads(path.read_text())
-        client = _client()
-        exp_id = _experiment_id(client)
-        tags = dict(data["tags"], **{"uniexo.relogged_from": path.name})
-        run = client.create_run(exp_id, start_time=data["start_ms"], tags=tags, run_name=data["run_name"])
-        rid = run.info.run_id
-        _log_params(client, rid, data["params"])
-        if data["metrics"]:
-            _log_metrics(client, rid, [tuple(m) for m in data["metrics"]])
-        for local, art_dir in data["artifacts"]:
-            if Path(local).exists():
-                client.log_artifact(rid, local, art_dir)
-        client.set_terminated(rid, data["status"], data["end_ms"] or None)
-        path.unlink()
+    client = None
+    for path in pending(root):
+        claimed = path.with_suffix(f".relogging-{os.getpid()}")
+        try:
+            path.rename(claimed)
+        except FileNotFoundError:  # another relog took it
+            continue
+        rid = None
+        try:
+            data = json.loads(claimed.read_text())
+            client = client or _client(root)
+            exp_id = _experiment_id(client)
+            tags = dict(data["tags"], **{"uniexo.relogged_from": path.name})
+            run = client.create_run(exp_id, start_time=data["start_ms"], tags=tags, run_name=data["run_name"])
+            rid = run.info.run_id
+            # Remember it in the journal: if this attempt dies, the next one removes the half-run.
+            data.setdefault("relog_attempts", []).append(rid)
+            claimed.write_text(json.dumps(data, indent=2, sort_keys=True) + "\n")
+            _log_params(client, rid, data["params"])
+            if data["metrics"]:
+                _log_metrics(client, rid, [tuple(m) for m in data["metrics"]])
+            for local, art_dir in data["artifacts"]:
+                client.log_artifact(rid, str(directory / local), art_dir)
+            client.set_terminated(rid, data["status"], data["end_ms"] or None)
+            # The half-logged original (if the server got that far) and half-runs of earlier attempts.
+            for stale in [data.get("run_id"), *data["relog_attempts"][:-1]]:
+                if stale:
+                    try:
+                        client.set_tag(stale, "uniexo.superseded_by", rid)
+                        client.delete_run(stale)
+                    except Exception:  # noqa: BLE001 - it may never have been created server-side
+                        pass
+        except Exception as exc:  # noqa: BLE001
+            if rid is not None:
+                try:
+                    client.delete_run(rid)
+                except Exception:  # noqa: BLE001
+                    pass
+            claimed.rename(path)
+            raise RelogError(
+                f"re-logging {_rel(path)} to {tracking_uri(root)} failed ({_describe(exc)}); "
+                f"{len(run_ids)} run(s) re-logged, {len(pending(root))} still pending",
+                run_ids,
+            ) from exc
+        claimed.unlink()
+        shutil.rmtree(directory / path.stem, ignore_errors=True)
         run_ids.append(rid)
     return run_ids
