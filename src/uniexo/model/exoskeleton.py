@@ -58,20 +58,20 @@ class ExoGeometry:
 
     # belt (rigid on the pelvis)
     belt_pad_mass: float = 0.55
-    belt_pad_half: tuple[float, float, float] = (0.02, 0.06, 0.12)  # x (thickness), y (height), z (width)
+    belt_pad_half: tuple[float, float, float] = (0.02, 0.06, 0.17)  # x (thickness), y (height), z (width)
     belt_pad_gap: float = 0.01  # behind the sacrum's posterior surface
     hip_plate_mass: float = 0.25
-    hip_plate_half: tuple[float, float, float] = (0.07, 0.06, 0.005)
+    hip_plate_half: tuple[float, float, float] = (0.13, 0.05, 0.005)  # pad to front strap, belt to motor
     front_strap_mass: float = 0.18
     front_strap_half: tuple[float, float, float] = (0.01, 0.025, 0.17)
     belt_height: float = 0.075  # belt centre above the hip centres (iliac crest level)
     # motor housing (rotates with the exo flexion hinge; axisymmetric about it)
-    motor_mass: float = 0.90
+    motor_mass: float = 0.90  # housing 0.80 + output bracket down to the abduction hinge 0.10
     motor_radius: float = 0.049  # X8-25 is about 98 mm across
     motor_half_length: float = 0.03
     motor_lateral: float = 0.14  # motor centre from the hip centre, along the flexion axis
     # thigh link: ab/adduction hinge just below the motor, then a bar down the lateral thigh
-    link_mass: float = 0.40
+    link_mass: float = 0.40  # bar 0.35 + abduction knuckle 0.05
     abduction_drop: float = 0.07  # abduction hinge below the motor centre
     link_radius: float = 0.012
     # cuff on the lateral thigh, tied to the femur by the soft connect
@@ -174,7 +174,6 @@ def add_exoskeleton(
     belt = pelvis.add_body()
     belt.name = BELT_BODY
     hip_y = float(np.mean([h.centre[1] for h in hips.values()]))
-    hip_x = float(np.mean([h.centre[0] for h in hips.values()]))
     belt_y = hip_y + geo.belt_height
     sacrum_back = -0.16  # posterior extent of MyoLeg's sacrum/pelvis meshes in the pelvis frame
     _geom(belt, "exo_belt_pad", box, geo.belt_pad_half,
@@ -187,7 +186,7 @@ def add_exoskeleton(
         # lateral = along the flexion axis, pointing away from the body midline
         lateral = h.axis * np.sign(h.axis[2] * h.centre[2])
         motor_pos = h.centre + geo.motor_lateral * lateral
-        hip_plate_pos = np.array([hip_x - 0.03, belt_y - 0.045, 0.0]) + (
+        hip_plate_pos = np.array([-0.06, belt_y - 0.035, 0.0]) + (
             np.dot(motor_pos, lateral) - geo.motor_half_length - geo.hip_plate_half[2]) * lateral
         _geom(belt, f"exo_hip_plate_{s}", box, geo.hip_plate_half, hip_plate_pos, geo.hip_plate_mass, FRAME_RGBA)
 
@@ -196,7 +195,10 @@ def add_exoskeleton(
         motor.name = f"exo_motor_{s}"
         motor.pos = motor_pos
         _geom(motor, f"exo_motor_housing_{s}", cyl, (geo.motor_radius, geo.motor_half_length),
-              (0, 0, 0), geo.motor_mass, MOTOR_RGBA, quat=_axis_quat(h.axis))
+              (0, 0, 0), geo.motor_mass - 0.10, MOTOR_RGBA, quat=_axis_quat(h.axis))
+        gap = geo.abduction_drop - geo.motor_radius
+        _geom(motor, f"exo_motor_bracket_{s}", box, (0.02, 0.5 * gap + 0.01, 0.012),
+              -(geo.motor_radius + 0.5 * gap) * up, 0.10, FRAME_RGBA)
         j = motor.add_joint()
         j.name = f"exo_flexion_{s}"
         j.type = mujoco.mjtJoint.mjJNT_HINGE
@@ -226,7 +228,9 @@ def add_exoskeleton(
         jl.frictionloss = 0.0
         bar_len = float(np.linalg.norm(plate_pos - abd_pos))
         _geom(link, f"exo_link_bar_{s}", cap, (geo.link_radius, 0.5 * bar_len), 0.5 * bar_len * link_dir,
-              geo.link_mass, FRAME_RGBA, quat=_axis_quat(link_dir))
+              geo.link_mass - 0.05, FRAME_RGBA, quat=_axis_quat(link_dir))
+        _geom(link, f"exo_abduction_knuckle_{s}", cyl, (0.016, 0.025), (0, 0, 0), 0.05, MOTOR_RGBA,
+              quat=_axis_quat(fwd))
 
         # Cuff on a slide along the link. Its origin is the strap centre on the thigh's long axis:
         # the strap wraps the thigh, so the cuff force acts through the femur shaft and puts no
@@ -268,3 +272,115 @@ def add_exoskeleton(
         act.ctrlrange = np.array([-tau_max, tau_max])
         act.forcelimited = mujoco.mjtLimited.mjLIMITED_TRUE
         act.forcerange = np.array([-tau_peak, tau_peak])
+
+
+@dataclass(frozen=True)
+class ExoSideKinematics:
+    """One side's exo chain at qpos0, in the pelvis frame, for the closed-form pose solve.
+
+    basis rows: e_x (abduction axis), e_y, e_z (flexion axis); motor: a point on the flexion axis;
+    a, c, u: abduction anchor - motor, strap centre - abduction anchor, slide direction, all in
+    the basis (x components are zero by construction); femur_anchor: the strap centre in the femur
+    frame (the connect's second anchor).
+    """
+
+    basis: np.ndarray
+    motor: np.ndarray
+    a: np.ndarray
+    c: np.ndarray
+    u: np.ndarray
+    femur_anchor: np.ndarray
+
+
+def exo_kinematics(model: "mujoco.MjModel") -> dict[str, ExoSideKinematics]:
+    """Extract the per-side chain constants from a compiled model that carries the exo."""
+    import mujoco
+
+    data = mujoco.MjData(model)
+    mujoco.mj_kinematics(model, data)
+    pelvis = model.body("pelvis").id
+    rot_p, pos_p = data.xmat[pelvis].reshape(3, 3), data.xpos[pelvis]
+
+    def to_pelvis(p):
+        return rot_p.T @ (p - pos_p)
+
+    out = {}
+    for s in SIDES:
+        jf, ja, js = (model.joint(f"exo_{k}_{s}").id for k in ("flexion", "abduction", "slide"))
+        ez, ex = rot_p.T @ data.xaxis[jf], rot_p.T @ data.xaxis[ja]
+        if abs(float(ez @ ex)) > 1e-6:
+            raise ValueError(f"exo_abduction_{s} axis is not orthogonal to exo_flexion_{s}")
+        basis = np.stack([ex, np.cross(ez, ex), ez])
+        motor = to_pelvis(data.xanchor[jf])
+        abd = to_pelvis(data.xanchor[ja])
+        strap = to_pelvis(data.xpos[model.body(f"exo_cuff_{s}").id])
+        a, c, u = basis @ (abd - motor), basis @ (strap - abd), basis @ (rot_p.T @ data.xaxis[js])
+        if max(abs(a[0]), abs(c[0]), abs(u[0])) > 1e-6:
+            raise ValueError(f"exo chain {s} leaves the plane normal to the abduction axis")
+        anchor = model.equality(f"exo_cuff_{s}").data[3:6].copy()
+        out[s] = ExoSideKinematics(basis=basis, motor=motor, a=a, c=c, u=u, femur_anchor=anchor)
+    return out
+
+
+def _xp(x):
+    if type(x).__module__.startswith("torch"):
+        import torch
+
+        return torch
+    return np
+
+
+def solve_exo_joints(kin: ExoSideKinematics, strap_in_pelvis):
+    """Exo (flexion, abduction, slide) that put the cuff's strap centre at `strap_in_pelvis`.
+
+    Closed form, batched over leading dims, numpy or torch (same module out as in): flexion is the
+    strap point's angle about the (shared) flexion axis, the slide matches the distance from the
+    abduction hinge, the abduction the remaining angle about it. Use it to start an episode with
+    the exo consistent with the human pose (the cuff connect would otherwise snap at reset).
+    """
+    xp = _xp(strap_in_pelvis)
+    if xp is np:
+        B, M, a, c, u = kin.basis, kin.motor, kin.a, kin.c, kin.u
+    else:
+        kw = {"dtype": strap_in_pelvis.dtype, "device": strap_in_pelvis.device}
+        B, M, a, c, u = (xp.as_tensor(v, **kw) for v in (kin.basis, kin.motor, kin.a, kin.c, kin.u))
+    r = (strap_in_pelvis - M) @ B.T  # in the chain basis
+    rx, ry, rz = r[..., 0], r[..., 1], r[..., 2]
+    flexion = xp.arctan2(rx, -ry) if xp is np else xp.atan2(rx, -ry)
+    rho = xp.sqrt(rx * rx + ry * ry)
+    wy, wz = -rho - a[1], rz - a[2]
+    cu = c[1] * u[1] + c[2] * u[2]
+    disc = cu * cu + (wy * wy + wz * wz) - (c[1] ** 2 + c[2] ** 2)
+    disc = xp.clip(disc, 0.0, None) if xp is np else xp.clamp(disc, min=0.0)
+    slide = -cu + xp.sqrt(disc)
+    vy, vz = c[1] + slide * u[1], c[2] + slide * u[2]
+    cross, dot = vy * wz - vz * wy, vy * wy + vz * wz
+    abduction = xp.arctan2(cross, dot) if xp is np else xp.atan2(cross, dot)
+    return flexion, abduction, slide
+
+
+def strap_points_in_pelvis(model: "mujoco.MjModel", data: "mujoco.MjData",
+                           kin: dict[str, ExoSideKinematics]) -> dict[str, np.ndarray]:
+    """Where each femur carries its strap centre, in the pelvis frame (needs data's kinematics)."""
+    pelvis = model.body("pelvis").id
+    rot_p, pos_p = data.xmat[pelvis].reshape(3, 3), data.xpos[pelvis]
+    out = {}
+    for s in SIDES:
+        fb = model.body(f"femur_{s}").id
+        world = data.xpos[fb] + data.xmat[fb].reshape(3, 3) @ kin[s].femur_anchor
+        out[s] = rot_p.T @ (world - pos_p)
+    return out
+
+
+def set_exo_pose(model: "mujoco.MjModel", data: "mujoco.MjData") -> None:
+    """Set the exo joints of `data` to match its human pose (in place; runs mj_kinematics)."""
+    import mujoco
+
+    kin = exo_kinematics(model)
+    mujoco.mj_kinematics(model, data)
+    straps = strap_points_in_pelvis(model, data, kin)
+    for s in SIDES:
+        values = solve_exo_joints(kin[s], straps[s])
+        for name, v in zip((f"exo_flexion_{s}", f"exo_abduction_{s}", f"exo_slide_{s}"), values):
+            data.qpos[model.jnt_qposadr[model.joint(name).id]] = float(v)
+    mujoco.mj_kinematics(model, data)
