@@ -1,0 +1,124 @@
+"""Per-clip retargeting quality: IK residuals, foot penetration and sliding, knee angle error, heading.
+
+Every number is measured on the final MotionClip (FK of its joint angles), so it describes the
+reference the policy will imitate, not an intermediate IK state.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from uniexo.model.myoleg import JOINT_NAMES, TRACKED_BODIES, myoleg_model
+from uniexo.motion.kinematics import model_heading
+
+RESIDUAL_BODIES = ("pelvis", "talus_l", "talus_r", "toes_l", "toes_r")
+FEET = ("talus_l", "talus_r", "toes_l", "toes_r")
+MIN_STANCE_FRAMES = 5
+HEADING_WINDOW_S = 1.0
+# Columns every row has, in order (the CLI's quality.parquet and the stage's report).
+COLUMNS = (
+    ["clip", "skill", "source", "frames", "duration_s"]
+    + [f"ik_residual_{b}_mm_{s}" for b in RESIDUAL_BODIES for s in ("mean", "p95")]
+    + ["ik_residual_feet_mm_mean", "ik_residual_feet_mm_p95", "foot_penetration_mm_max", "stance_foot_sliding_mm",
+       "stance_phases", "knee_angle_error_deg_mean", "knee_angle_error_deg_max", "heading_change_deg"]
+)
+
+
+def _fk_extras(motion, geom) -> tuple[np.ndarray, dict]:
+    """Per frame: lowest foot-geom z per side (T, 2), and femur/tibia/talus positions per side."""
+    import mujoco
+
+    from uniexo.motion.retarget import SIDES, _lowest_geom_z
+
+    model = myoleg_model()
+    data = mujoco.MjData(model)
+    qadr = np.array([model.jnt_qposadr[model.joint(n).id] for n in JOINT_NAMES])
+    ids = {f"{b}_{s}": model.body(f"{b}_{s}").id for b in ("femur", "tibia", "talus") for s in SIDES}
+    T = motion.num_frames
+    low = np.empty((T, 2))
+    pts = {k: np.empty((T, 3)) for k in ids}
+    for t in range(T):
+        data.qpos[0:3], data.qpos[3:7], data.qpos[qadr] = motion.root_pos[t], motion.root_quat[t], motion.q[t]
+        mujoco.mj_kinematics(model, data)
+        for i, s in enumerate(SIDES):
+            low[t, i] = _lowest_geom_z(model, data, geom.foot_geoms[s])
+        for k, b in ids.items():
+            pts[k][t] = data.xpos[b]
+    return low, pts
+
+
+def stance_phases(height: np.ndarray, threshold: float, min_frames: int = MIN_STANCE_FRAMES) -> list[tuple[int, int]]:
+    """[start, stop) runs where height < threshold lasting at least min_frames."""
+    low = np.concatenate([[False], height < threshold, [False]])
+    edges = np.flatnonzero(np.diff(low.astype(np.int8)))
+    return [(s, e) for s, e in zip(edges[::2], edges[1::2]) if e - s >= min_frames]
+
+
+def sliding_mm(toes_xy: np.ndarray, toes_z: np.ndarray, threshold: float) -> tuple[float, int]:
+    """Mean horizontal path length (mm) of the toes body over its stance phases, and their count."""
+    slides = [float(np.sum(np.linalg.norm(np.diff(toes_xy[s:e], axis=0), axis=1)))
+              for s, e in stance_phases(toes_z, threshold)]
+    return (1000.0 * float(np.mean(slides)) if slides else float("nan")), len(slides)
+
+
+def heading_change_deg(yaw: np.ndarray, fps: float, window_s: float = HEADING_WINDOW_S) -> float:
+    """Net heading change (deg): mean unwrapped yaw over the last window minus over the first.
+
+    The pelvis yaw oscillates with each stride (+-20 deg in CMU 02_01), so end-point differences of
+    a straight walk read tens of degrees; averaging over about a gait cycle (or a quarter of a
+    short clip) cancels the oscillation and keeps a turn's full angle where it happens mid-clip.
+    """
+    y = np.unwrap(np.asarray(yaw, dtype=np.float64))
+    w = int(max(1, min(round(window_s * fps), len(y) // 4)))
+    return float(np.rad2deg(y[-w:].mean() - y[:w].mean()))
+
+
+def clip_quality(motion, clip, targets: dict | None, source_knee: dict | None, cfg, geom) -> dict:
+    """Quality row of one retargeted clip (see COLUMNS). IK residuals are NaN for joint-angle
+    sources, which have no IK."""
+    from uniexo.motion.retarget import SIDES, _angle
+
+    T = motion.num_frames
+    row: dict = {"clip": motion.clip_id, "skill": clip.skill, "source": clip.source, "frames": int(T),
+                 "duration_s": float(motion.time[-1] - motion.time[0])}
+    idx = {b: i for i, b in enumerate(TRACKED_BODIES)}
+    res = {}
+    for b in RESIDUAL_BODIES:
+        if targets is None:
+            r = np.full(T, np.nan)
+        else:
+            r = 1000.0 * np.linalg.norm(motion.body_pos[:, idx[b]] - targets[b], axis=1)
+        res[b] = r
+        row[f"ik_residual_{b}_mm_mean"] = float(np.mean(r))
+        row[f"ik_residual_{b}_mm_p95"] = float(np.percentile(r, 95))
+    feet = np.concatenate([res[b] for b in FEET])
+    row["ik_residual_feet_mm_mean"] = float(np.mean(feet))
+    row["ik_residual_feet_mm_p95"] = float(np.percentile(feet, 95))
+
+    low, pts = _fk_extras(motion, geom)
+    row["foot_penetration_mm_max"] = float(max(0.0, -1000.0 * low.min()))
+    slides, phases = [], 0
+    for s in SIDES:
+        toes = motion.body_pos[:, idx[f"toes_{s}"]]
+        mm, n = sliding_mm(toes[:, :2], toes[:, 2], geom.toes_flat_z + cfg.stance_height)
+        if n:
+            slides.append((mm, n))
+        phases += n
+    row["stance_foot_sliding_mm"] = (float(sum(m * n for m, n in slides) / phases) if phases else float("nan"))
+    row["stance_phases"] = int(phases)
+
+    if source_knee is not None:
+        err = np.concatenate([
+            np.abs(_angle(pts[f"tibia_{s}"] - pts[f"femur_{s}"], pts[f"talus_{s}"] - pts[f"tibia_{s}"]) - source_knee[s])
+            for s in SIDES])
+    else:
+        col = {n: i for i, n in enumerate(JOINT_NAMES)}
+        from uniexo.motion.resample import resample_positions
+
+        err = np.concatenate([
+            np.abs(motion.q[:, col[f"knee_angle_{s}"]]
+                   - resample_positions(clip.joint_angles[f"knee_angle_{s}"], clip.fps, cfg.fps)) for s in SIDES])
+    row["knee_angle_error_deg_mean"] = float(np.rad2deg(err.mean()))
+    row["knee_angle_error_deg_max"] = float(np.rad2deg(err.max()))
+    row["heading_change_deg"] = heading_change_deg(model_heading(motion.root_quat), cfg.fps)
+    return row
