@@ -1,0 +1,198 @@
+"""The imitation task as an mjlab `ManagerBasedRlEnvCfg` (paper Sec. II-A and II-C).
+
+`ImitationTaskConfig` holds every number the task takes (paper values as defaults);
+`make_imitation_env_cfg` composes the mjlab config from the terms in this package and
+`make_imitation_env` builds the environment. Observation sizes are fixed by `layout.py`.
+
+Physics 300 Hz, policy 100 Hz (decimation 3). The observation group "actor" is the 1474-value
+concatenation proprio | reference | scan (`layout.split_observation`); the critic reads the same
+group unless `separate_critic_group` asks for its own (identical terms, computed twice).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
+
+from uniexo.envs.layout import LAYOUT, check_layout
+from uniexo.errors import InputError
+
+if TYPE_CHECKING:
+    import mujoco
+    from mjlab.envs import ManagerBasedRlEnv, ManagerBasedRlEnvCfg
+
+    from uniexo.motion.schema import MotionClip
+
+ROBOT = "robot"
+
+
+@dataclass
+class RewardConfig:
+    """Weights w and alphas of Eq. (1)-(3); `root_velocity` is used in fine-tuning only."""
+
+    body_position: tuple[float, float] = (0.5, 200.0)
+    body_velocity: tuple[float, float] = (0.05, 5.0)
+    joint_angle: tuple[float, float] = (0.4, 20.0)
+    joint_velocity: tuple[float, float] = (0.05, 1.0)
+    upright: tuple[float, float] = (0.1, 3.0)
+    muscle_energy: tuple[float, float] = (0.05, 0.05)
+    root_velocity: tuple[float, float] = (0.2, 5.0)
+
+
+@dataclass
+class ImitationTaskConfig:
+    num_envs: int = 8192
+    device: str = "cuda:0"
+    motion_files: tuple[str, ...] = ()
+    skills: tuple[str, ...] | None = None  # keep clips whose labels are all in this set
+    rewards: RewardConfig = field(default_factory=RewardConfig)
+    root_velocity_reward: bool = False  # on when fine-tuning the unified policy (Sec. III-D)
+    termination_threshold_m: float = 0.3
+    episode_length_s: float = 20.0  # clip ends also time out
+    push_impulse_ns: float = 0.0  # 0 = no pushes; evaluation uses 0-60 N s
+    push_period_s: float = 2.0
+    push_duration_s: float = 0.25
+    push_height_m: float = 0.90
+    physics_dt: float = 1.0 / 300.0
+    decimation: int = 3
+    njmax: int = 192  # constraint rows per world (MyoLeg needs about 128 standing)
+    nconmax: int = 32  # contacts per world
+    solver_iterations: int = 100
+    ls_iterations: int = 50
+    tolerance: float = 1e-8
+    refresh: str = "kinematic"  # post-step refresh: "kinematic" (physics.py) or "full" (mjlab's forward)
+    separate_critic_group: bool = False
+    exo_enabled: bool = False
+    seed: int = 0
+
+    def check(self, where: str = "imitation task config") -> "ImitationTaskConfig":
+        if self.num_envs < 1:
+            raise InputError(where, f"num_envs must be >= 1, got {self.num_envs}", field="num_envs")
+        if self.decimation < 1 or self.physics_dt <= 0:
+            raise InputError(where, "decimation must be >= 1 and physics_dt > 0", field="decimation")
+        if self.refresh not in ("kinematic", "full"):
+            raise InputError(where, f"refresh must be 'kinematic' or 'full', got {self.refresh!r}", field="refresh")
+        if self.termination_threshold_m <= 0:
+            raise InputError(where, "termination_threshold_m must be > 0", field="termination_threshold_m")
+        if self.push_impulse_ns < 0:
+            raise InputError(where, "push_impulse_ns must be >= 0", field="push_impulse_ns")
+        if self.exo_enabled:
+            raise InputError(where, "the exoskeleton model (uniexo.model.assembly) is not available yet", field="exo_enabled")
+        return self
+
+
+def flat_ground(spec: "mujoco.MjSpec") -> "mujoco.MjSpec":
+    """Stock myo-sim MyoLeg stands on a 1.05 m pedestal over a floor at z = -0.4 m; the clips walk
+    metres on flat ground at z = 0. Keep only the floor plane, moved to z = 0."""
+    import mujoco
+
+    for g in list(spec.worldbody.geoms):
+        if g.name == "floor":
+            g.pos = [0.0, 0.0, 0.0]
+        else:
+            spec.delete(g)
+    assert any(g.type == mujoco.mjtGeom.mjGEOM_PLANE for g in spec.worldbody.geoms)
+    return spec
+
+
+def model_spec(task: ImitationTaskConfig) -> "mujoco.MjSpec":
+    """MyoLeg on flat ground at the task's physics timestep."""
+    from uniexo.model.myoleg import load_myoleg_spec
+
+    spec = flat_ground(load_myoleg_spec())
+    spec.option.timestep = task.physics_dt
+    return spec
+
+
+def make_imitation_env_cfg(task: ImitationTaskConfig, clips: "Sequence[MotionClip] | None" = None) -> "ManagerBasedRlEnvCfg":
+    """The mjlab config of the imitation task; `clips` (already loaded) overrides `motion_files`."""
+    from mjlab.entity import EntityCfg
+    from mjlab.envs import ManagerBasedRlEnvCfg
+    from mjlab.managers.event_manager import EventTermCfg
+    from mjlab.managers.observation_manager import ObservationGroupCfg, ObservationTermCfg
+    from mjlab.managers.reward_manager import RewardTermCfg
+    from mjlab.managers.termination_manager import TerminationTermCfg
+    from mjlab.scene import SceneCfg
+    from mjlab.sim import MujocoCfg, SimulationCfg
+
+    from uniexo.envs import events, observations as obs, rewards as rw, terminations as term
+    from uniexo.envs.actions import MuscleExcitationActionCfg
+    from uniexo.envs.motion_command import MotionCommandCfg
+
+    task.check()
+    check_layout()
+    if clips is None and not task.motion_files:
+        raise InputError("imitation task config", "no motion files given", field="motion_files")
+    spec = model_spec(task)
+
+    funcs = {
+        "foot_contacts": obs.foot_contacts, "root_height_tilt": obs.root_height_tilt, "body_state": obs.body_state,
+        "tendon_state": obs.tendon_state, "actuator_forces": obs.actuator_forces, "tracking_error": obs.tracking_error,
+        "reference_pose": obs.reference_pose, "future_frames": obs.future_frames, "phase": obs.phase,
+        "previous_action": obs.previous_action, "height_scan": obs.height_scan_flat,
+    }
+    order = [t for g in ("proprio", "reference", "scan") for t in LAYOUT if t.group == g]
+    terms = {t.name: ObservationTermCfg(func=funcs[t.name]) for t in order}
+    groups = {"actor": ObservationGroupCfg(terms=terms, concatenate_terms=True, enable_corruption=False)}
+    if task.separate_critic_group:
+        groups["critic"] = ObservationGroupCfg(terms=dict(terms), concatenate_terms=True, enable_corruption=False)
+
+    r = task.rewards
+    reward_terms = {
+        "body_position": (rw.body_position, r.body_position), "body_velocity": (rw.body_velocity, r.body_velocity),
+        "joint_angle": (rw.joint_angle, r.joint_angle), "joint_velocity": (rw.joint_velocity, r.joint_velocity),
+        "upright": (rw.upright_term, r.upright), "muscle_energy": (rw.muscle_energy_term, r.muscle_energy),
+    }
+    if task.root_velocity_reward:
+        reward_terms["root_velocity"] = (rw.root_velocity_term, r.root_velocity)
+    rewards = {k: RewardTermCfg(func=f, weight=w, params={"alpha": a}) for k, (f, (w, a)) in reward_terms.items()}
+
+    terminations = {
+        "tracking_failure": TerminationTermCfg(func=term.tracking_failure, params={"threshold": task.termination_threshold_m}),
+        "motion_end": TerminationTermCfg(func=term.motion_end, time_out=True),
+        "time_out": TerminationTermCfg(func=_time_out, time_out=True),
+    }
+    event_terms: dict = {}
+    if task.push_impulse_ns > 0:
+        event_terms["push"] = EventTermCfg(func=events.PelvisPush, mode="step", params={
+            "impulse": task.push_impulse_ns, "period_s": task.push_period_s, "duration_s": task.push_duration_s,
+            "height_m": task.push_height_m, "entity_name": ROBOT,
+        })
+
+    return ManagerBasedRlEnvCfg(
+        decimation=task.decimation,
+        scene=SceneCfg(num_envs=task.num_envs, terrain=None, entities={ROBOT: EntityCfg(spec_fn=lambda: spec)}),
+        observations=groups,
+        actions={"muscles": MuscleExcitationActionCfg(entity_name=ROBOT)},
+        commands={"motion": MotionCommandCfg(motion_files=tuple(task.motion_files), skills=task.skills,
+                                             clips=list(clips) if clips is not None else None, entity_name=ROBOT)},
+        events=event_terms,
+        rewards=rewards,
+        terminations=terminations,
+        seed=task.seed,
+        sim=SimulationCfg(
+            njmax=task.njmax, nconmax=task.nconmax,
+            mujoco=MujocoCfg(timestep=task.physics_dt, integrator="euler", jacobian="sparse", solver="newton",
+                             iterations=task.solver_iterations, ls_iterations=task.ls_iterations,
+                             tolerance=task.tolerance),
+        ),
+        episode_length_s=task.episode_length_s,
+        scale_rewards_by_dt=False,
+    )
+
+
+def _time_out(env) -> "object":
+    return env.episode_length_buf >= env.max_episode_length
+
+
+def make_imitation_env(task: ImitationTaskConfig, clips: "Sequence[MotionClip] | None" = None) -> "ManagerBasedRlEnv":
+    """Build the environment (first build on a fresh GPU machine compiles kernels for minutes)."""
+    from mjlab.envs import ManagerBasedRlEnv
+
+    from uniexo.envs.physics import install_kinematic_refresh
+
+    env = ManagerBasedRlEnv(make_imitation_env_cfg(task, clips), device=task.device)
+    if task.refresh == "kinematic":
+        install_kinematic_refresh(env.sim)
+    return env
