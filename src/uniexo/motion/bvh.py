@@ -214,6 +214,8 @@ def _parse_hierarchy(path: Path, head: str) -> list[BvhJoint]:
                 i += 2 + n
             else:
                 raise InputError(path, f"unexpected token {tok!r} in HIERARCHY", field="HIERARCHY")
+    except InputError:
+        raise
     except (IndexError, ValueError) as exc:
         raise InputError(path, f"malformed HIERARCHY ({exc.__class__.__name__}: {exc})", field="HIERARCHY") from None
     if stack:
