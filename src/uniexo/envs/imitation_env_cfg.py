@@ -17,6 +17,8 @@ from typing import TYPE_CHECKING
 
 from uniexo.envs.layout import LAYOUT, check_layout
 from uniexo.errors import InputError
+from uniexo.motion.schema import FPS
+from uniexo.model.assembly import ModelConfig, build_model_spec, mjlab_mujoco_kwargs
 
 if TYPE_CHECKING:
     import mujoco
@@ -54,55 +56,34 @@ class ImitationTaskConfig:
     push_period_s: float = 2.0
     push_duration_s: float = 0.25
     push_height_m: float = 0.90
-    physics_dt: float = 1.0 / 300.0
-    decimation: int = 3
+    model: ModelConfig = field(default_factory=lambda: ModelConfig(exo_enabled=False))  # timestep, solver, exo
+    decimation: int = 3  # 300 Hz physics / 100 Hz policy
     njmax: int = 192  # constraint rows per world (MyoLeg needs about 128 standing)
     nconmax: int = 32  # contacts per world
-    solver_iterations: int = 100
-    ls_iterations: int = 50
-    tolerance: float = 1e-8
     refresh: str = "kinematic"  # post-step refresh: "kinematic" (physics.py) or "full" (mjlab's forward)
     separate_critic_group: bool = False
-    exo_enabled: bool = False
     seed: int = 0
 
     def check(self, where: str = "imitation task config") -> "ImitationTaskConfig":
         if self.num_envs < 1:
             raise InputError(where, f"num_envs must be >= 1, got {self.num_envs}", field="num_envs")
-        if self.decimation < 1 or self.physics_dt <= 0:
-            raise InputError(where, "decimation must be >= 1 and physics_dt > 0", field="decimation")
+        if self.decimation < 1:
+            raise InputError(where, f"decimation must be >= 1, got {self.decimation}", field="decimation")
+        if abs(policy_dt(self) * FPS - 1.0) > 1e-6:
+            raise InputError(where, f"policy step {policy_dt(self):.5f} s (timestep x decimation) must equal the "
+                             f"reference frame period 1/{FPS:g} s: the motion command advances one frame per step",
+                             field="decimation")
         if self.refresh not in ("kinematic", "full"):
             raise InputError(where, f"refresh must be 'kinematic' or 'full', got {self.refresh!r}", field="refresh")
         if self.termination_threshold_m <= 0:
             raise InputError(where, "termination_threshold_m must be > 0", field="termination_threshold_m")
         if self.push_impulse_ns < 0:
             raise InputError(where, "push_impulse_ns must be >= 0", field="push_impulse_ns")
-        if self.exo_enabled:
-            raise InputError(where, "the exoskeleton model (uniexo.model.assembly) is not available yet", field="exo_enabled")
         return self
 
 
-def flat_ground(spec: "mujoco.MjSpec") -> "mujoco.MjSpec":
-    """Stock myo-sim MyoLeg stands on a 1.05 m pedestal over a floor at z = -0.4 m; the clips walk
-    metres on flat ground at z = 0. Keep only the floor plane, moved to z = 0."""
-    import mujoco
-
-    for g in list(spec.worldbody.geoms):
-        if g.name == "floor":
-            g.pos = [0.0, 0.0, 0.0]
-        else:
-            spec.delete(g)
-    assert any(g.type == mujoco.mjtGeom.mjGEOM_PLANE for g in spec.worldbody.geoms)
-    return spec
-
-
-def model_spec(task: ImitationTaskConfig) -> "mujoco.MjSpec":
-    """MyoLeg on flat ground at the task's physics timestep."""
-    from uniexo.model.myoleg import load_myoleg_spec
-
-    spec = flat_ground(load_myoleg_spec())
-    spec.option.timestep = task.physics_dt
-    return spec
+def policy_dt(task: ImitationTaskConfig) -> float:
+    return task.model.timestep * task.decimation
 
 
 def make_imitation_env_cfg(task: ImitationTaskConfig, clips: "Sequence[MotionClip] | None" = None) -> "ManagerBasedRlEnvCfg":
@@ -124,7 +105,7 @@ def make_imitation_env_cfg(task: ImitationTaskConfig, clips: "Sequence[MotionCli
     check_layout()
     if clips is None and not task.motion_files:
         raise InputError("imitation task config", "no motion files given", field="motion_files")
-    spec = model_spec(task)
+    spec = build_model_spec(task.model)
 
     funcs = {
         "foot_contacts": obs.foot_contacts, "root_height_tilt": obs.root_height_tilt, "body_state": obs.body_state,
@@ -173,9 +154,7 @@ def make_imitation_env_cfg(task: ImitationTaskConfig, clips: "Sequence[MotionCli
         seed=task.seed,
         sim=SimulationCfg(
             njmax=task.njmax, nconmax=task.nconmax,
-            mujoco=MujocoCfg(timestep=task.physics_dt, integrator="euler", jacobian="sparse", solver="newton",
-                             iterations=task.solver_iterations, ls_iterations=task.ls_iterations,
-                             tolerance=task.tolerance),
+            mujoco=MujocoCfg(**mjlab_mujoco_kwargs(task.model)),
         ),
         episode_length_s=task.episode_length_s,
         scale_rewards_by_dt=False,
