@@ -77,3 +77,70 @@ def write_bundle(out: Path, weights, *, tau_max=15.0, mean=None, std=None, sos=B
     manifest = {"format": BUNDLE_FORMAT, "files": files, "bundle_sha256": bundle_hash(files), "git_commit": "test"}
     (out / "manifest.json").write_text(json.dumps(manifest, indent=2))
     return out
+
+
+def gait(T: int, dt: float = 0.01, f: float = 1.0, amp: float = 0.45, offset: float = 0.2):
+    """Sinusoidal hip flexion of both legs in anti-phase, (T, 2) angle and velocity."""
+    t = np.arange(T) * dt
+    w = 2 * np.pi * f
+    angle = np.stack([offset + amp * np.sin(w * t), offset + amp * np.sin(w * t + np.pi)], axis=1)
+    vel = np.stack([amp * w * np.cos(w * t), amp * w * np.cos(w * t + np.pi)], axis=1)
+    return angle, vel
+
+
+_rig_count = [0]
+
+
+class Rig:
+    """Simulated IMUs + simulated motors on fresh virtual CAN channels + a runtime on a SimClock."""
+
+    def __init__(self, bundle_dir, seconds: float = 5.0, cfg_overrides: dict | None = None, log_path=None,
+                 log_format="parquet", angle=None, vel=None):
+        from uniexo_pi.bundle import load_bundle
+        from uniexo_pi.config import config_from_dict
+        from uniexo_pi.imu import SimulatedLpms
+        from uniexo_pi.kinematics import synthesize_imu_streams
+        from uniexo_pi.log import SessionLog
+        from uniexo_pi.motor import MotorLink, SimulatedMotor, open_bus
+        from uniexo_pi.runtime import Runtime, SimClock
+
+        _rig_count[0] += 1
+        tag = f"rig{_rig_count[0]}_{id(self)}"
+        data = {"imu": {"backend": "sim"}, "motors": {"interface": "virtual", "reply_timeout_s": 0.05,
+                                                         "l": {"channel": f"{tag}_l"}, "r": {"channel": f"{tag}_r", "direction": -1}}}
+        for section, values in (cfg_overrides or {}).items():
+            data.setdefault(section, {}).update(values)
+        self.cfg = config_from_dict(data)
+        T = int(seconds * 100) + 400
+        if angle is None:
+            angle, vel = gait(T)
+        self.angle, self.vel = angle, vel
+        streams = synthesize_imu_streams(angle, vel, 0.01)
+        self.imus = {n: SimulatedLpms(n, *streams[n], sensor_id=i + 1) for i, n in enumerate(streams)}
+        self.clock = SimClock()
+        mc = self.cfg.motors
+        self.sim_motors = {}
+        self.links = {}
+        for j, leg in enumerate(("l", "r")):
+            lc = getattr(mc, leg)
+            self.sim_motors[leg] = SimulatedMotor(lc.channel, lc.motor_id,
+                                                  speed_fn=lambda t, j=j, d=lc.direction: 0.0)
+            self.links[leg] = MotorLink(open_bus("virtual", lc.channel), lc.motor_id, kt_nm_per_a=mc.kt_nm_per_a,
+                                        direction=lc.direction, iq_limit_a=mc.iq_limit_a)
+        self.bundle = load_bundle(bundle_dir)
+        self.log = SessionLog(log_path, {"bundle_sha256": self.bundle.sha256}, fmt=log_format) if log_path else None
+        self.runtime = Runtime(self.cfg, self.bundle, self.imus, self.links, self.log, clock=self.clock)
+
+    def run(self, seconds: float):
+        self.runtime.start_motors()
+        try:
+            return self.runtime.run(seconds)
+        finally:
+            if self.log is not None:
+                self.log.close()
+
+    def close(self):
+        for m in self.sim_motors.values():
+            m.close()
+        for link in self.links.values():
+            link.close()

@@ -108,14 +108,14 @@ class MotorLink:
         """The next reply of this motor within `timeout` s (others' frames are dropped), or None."""
         deadline = time.perf_counter() + timeout
         while True:
-            remaining = deadline - time.perf_counter()
-            if remaining <= 0:
-                return None
-            msg = self.bus.recv(timeout=remaining)
+            # timeout 0 still returns a reply already queued (the other motor's wait may have used the time)
+            msg = self.bus.recv(timeout=max(0.0, deadline - time.perf_counter()))
             if msg is None:
                 return None
             if msg.arbitration_id == self.reply_id and len(msg.data) == 8:
                 return bytes(msg.data)
+            if time.perf_counter() >= deadline:
+                return None
 
     def request(self, data: bytes, timeout: float) -> bytes | None:
         self.send(data)

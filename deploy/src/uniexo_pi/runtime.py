@@ -102,6 +102,7 @@ class Runtime:
         self.abort_event = threading.Event()  # immediate stop (second signal)
         self.stats = RunStats()
         self._missed = {"l": 0, "r": 0}
+        self.on_tick = None  # optional hook(tick, t): fault injection in tests and the HIL replay
 
     # --- motors -------------------------------------------------------------------------
     def start_motors(self) -> None:
@@ -177,6 +178,8 @@ class Runtime:
             while not self.abort_event.is_set():
                 clock.sleep_until(t_sched)
                 t_wake = clock.now()
+                if self.on_tick is not None:
+                    self.on_tick(tick, t_sched - t0)
                 row = self.log.row() if self.log is not None else np.full(len(INDEX), np.nan)
                 c0 = time.perf_counter()
                 samples = [self.imus[n].latest(t_wake) for n in IMU_NAMES]
