@@ -65,11 +65,11 @@ def heading_change_deg(yaw: np.ndarray, fps: float, window_s: float = HEADING_WI
     """Net heading change (deg): mean unwrapped yaw over the last window minus over the first.
 
     The pelvis yaw oscillates with each stride (+-20 deg in CMU 02_01), so end-point differences of
-    a straight walk read tens of degrees; averaging over about a gait cycle (or a quarter of a
+    a straight walk read tens of degrees; averaging over about a gait cycle (or a third of a
     short clip) cancels the oscillation and keeps a turn's full angle where it happens mid-clip.
     """
     y = np.unwrap(np.asarray(yaw, dtype=np.float64))
-    w = int(max(1, min(round(window_s * fps), len(y) // 4)))
+    w = int(max(1, min(round(window_s * fps), len(y) // 3)))
     return float(np.rad2deg(y[-w:].mean() - y[:w].mean()))
 
 
