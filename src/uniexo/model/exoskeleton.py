@@ -384,3 +384,17 @@ def set_exo_pose(model: "mujoco.MjModel", data: "mujoco.MjData") -> None:
         for name, v in zip((f"exo_flexion_{s}", f"exo_abduction_{s}", f"exo_slide_{s}"), values):
             data.qpos[model.jnt_qposadr[model.joint(name).id]] = float(v)
     mujoco.mj_kinematics(model, data)
+
+
+def strap_in_pelvis_batched(pelvis_pos, pelvis_mat, femur_pos, femur_mat, femur_anchor):
+    """Batched strap centres in the pelvis frame from world poses (numpy or torch).
+
+    Shapes: positions (..., 3), rotation matrices (..., 3, 3) (MuJoCo's xmat reshaped), anchor (3,)
+    (`ExoSideKinematics.femur_anchor`). Feed the result to `solve_exo_joints` at reset.
+    """
+    xp = _xp(femur_pos)
+    if xp is not np:
+        femur_anchor = xp.as_tensor(femur_anchor, dtype=femur_pos.dtype, device=femur_pos.device)
+    world = femur_pos + (femur_mat @ femur_anchor[:, None])[..., 0]
+    rel = world - pelvis_pos
+    return (rel[..., None, :] @ pelvis_mat)[..., 0, :]  # R_p^T rel, as a row vector
