@@ -1,0 +1,1 @@
+"""Export of the exoskeleton controller to a device bundle, its registry entry, HIL replay and flashing."""
