@@ -42,8 +42,9 @@ def test_floor_is_the_only_world_geom_at_zero_height_with_friction(human_model):
     assert floor.contype[0] == 1 and floor.conaffinity[0] == 1
 
 
-def test_feet_land_on_the_floor_at_z0():
-    cfg = ModelConfig(exo_enabled=False, floor_friction=(0.8, 0.005, 0.0001))
+@pytest.mark.parametrize("exo", [False, True])
+def test_feet_land_on_the_floor_at_z0(exo):
+    cfg = ModelConfig(exo_enabled=exo, floor_friction=(0.8, 0.005, 0.0001))
     m = build_model(cfg)
     d = mujoco.MjData(m)
     d.qpos[2] = 0.95
@@ -51,7 +52,7 @@ def test_feet_land_on_the_floor_at_z0():
         mujoco.mj_step(m, d)
     floor = m.geom(assembly.FLOOR_GEOM).id
     assert any(floor in (c.geom1, c.geom2) for c in d.contact[: d.ncon])
-    assert d.qpos[2] > 0.7
+    assert d.qpos[2] > 0.7 and np.all(np.isfinite(d.qpos))
     assert m.geom(assembly.FLOOR_GEOM).friction[0] == pytest.approx(0.8)
 
 
