@@ -22,8 +22,9 @@ class LoopConfig:
 
 @dataclass
 class OneEuroConfig:
-    mincutoff: float = 2.0  # Hz
-    beta: float = 0.3
+    # the paper gives no values: these keep the lag at walking cadence under ~10 deg of phase; tune on the device
+    mincutoff: float = 3.0  # Hz
+    beta: float = 1.0
     dcutoff: float = 1.0  # Hz
 
 

@@ -105,7 +105,7 @@ class SimulatedLpms:
         n = self.quat.shape[0]
         while self._next < n:
             t = self._next / self.rate_hz
-            if t + self.latency_s > now:
+            if t + self.latency_s > now + 1e-9:  # tolerate clock rounding at the sample instant
                 break
             k = self._next
             self._next += 1

@@ -173,7 +173,7 @@ class Runtime:
         clock, dt, st, lim = self.clock, self.dt, self.stats, self.cfg.safety.imu_max_age_s
         t0 = clock.now()
         t_sched = t0
-        tick = 0
+        tick = slot = 0
         try:
             while not self.abort_event.is_set():
                 clock.sleep_until(t_sched)
@@ -238,10 +238,12 @@ class Runtime:
                 if st.fault is not None or self.controller.stopped:
                     break
                 tick += 1
-                t_sched += dt
+                slot += 1
+                t_sched = t0 + slot * dt  # absolute, so rounding never accumulates
                 now = clock.now()
                 if now > t_sched:  # overran: skip the slots already gone
-                    t_sched += math.ceil((now - t_sched) / dt) * dt
+                    slot += math.ceil((now - t_sched) / dt)
+                    t_sched = t0 + slot * dt
         finally:
             self.motors_off()
         return st
