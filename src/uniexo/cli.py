@@ -38,6 +38,37 @@ def params_cmd(
     typer.echo(json.dumps(dataclasses.asdict(cfg), indent=2))
 
 
+@app.command("retarget")
+def retarget_cmd(
+    files: list[Path] = typer.Argument(..., help="motion files: CMU BVH, SMPL joint-position .npz, MyoSkeleton .npz"),
+    out: Path = typer.Option(..., "--out", help="output folder: motion.parquet + quality.parquet"),
+    skill: Optional[str] = typer.Option(None, help="skill label of every file (default: from a MANIFEST.tsv beside them)"),
+    on_bad_clip: str = typer.Option("error", "--on-bad-clip", help="error | skip"),
+    workers: int = typer.Option(2, help="processes (one clip each at a time)"),
+) -> None:
+    """Retarget motion files to MyoLeg (100 Hz) and write the motion and per-clip quality tables."""
+    import pyarrow as pa
+
+    from uniexo.errors import InputError
+    from uniexo.io import write_parquet
+    from uniexo.motion.retarget import RetargetConfig, retarget_files
+    from uniexo.motion.schema import write_motion
+
+    try:
+        motions, quality, skipped = retarget_files(files, skill, RetargetConfig(), on_bad_clip=on_bad_clip, workers=workers)
+    except InputError as exc:
+        _fail(exc)
+    for where, why in skipped:
+        typer.echo(f"skipped {where}: {why}", err=True)
+    if not motions:
+        _fail(InputError(", ".join(map(str, files)), "no clip could be retargeted; nothing written"))
+    write_motion(out / "motion.parquet", motions)
+    write_parquet(out / "quality.parquet", pa.Table.from_pandas(quality, preserve_index=False))
+    cols = ["clip", "frames", "ik_residual_feet_mm_mean", "ik_residual_pelvis_mm_mean", "knee_angle_error_deg_mean", "heading_change_deg"]
+    typer.echo(quality[cols].to_string(index=False, float_format=lambda v: f"{v:.2f}"))
+    typer.echo(f"{len(motions)} clips -> {out}/motion.parquet, {out}/quality.parquet" + (f"; {len(skipped)} skipped" if skipped else ""))
+
+
 @app.command("stitch")
 def stitch_cmd(
     motion: Path = typer.Argument(..., help="motion Parquet in the retarget schema (e.g. artifacts/retarget/train.parquet)"),
