@@ -123,3 +123,15 @@ def test_two_workers_match_one(tmp_path):
     for a, b in zip(m1, m2):
         np.testing.assert_array_equal(a.q, b.q)
     assert q1.equals(q2)
+
+
+def test_smpl_npz_source_matches_the_same_joints_from_bvh(tmp_path):
+    """An SMPL joint-position npz of the same motion retargets to the same MyoLeg clip as its BVH."""
+    bvh = tmp_path / "walk.bvh"
+    bvh.write_text(bvh_text(frames=24))
+    clip = load_source(bvh, skill="walk")[0]
+    np.savez(tmp_path / "walk_smpl.npz", joints=clip.joints, mocap_framerate=clip.fps)
+    (a, b), quality, skipped = retarget_files([bvh, tmp_path / "walk_smpl.npz"], skill="walk", progress=False)
+    assert not skipped and list(quality["source"]) == ["bvh", "smpl_npz"]
+    np.testing.assert_allclose(a.q, b.q, atol=1e-9)
+    np.testing.assert_allclose(a.body_pos, b.body_pos, atol=1e-9)
