@@ -64,7 +64,7 @@ def runs(uri: str, include_deleted: bool = False):
     from mlflow.tracking import MlflowClient
 
     client = MlflowClient(tracking_uri=uri)
-    exp = client.get_experiment_by_name(tracking.EXPERIMENT)
+    exp = client.get_experiment_by_name(tracking.experiment_name())
     if exp is None:
         return client, []
     view = ViewType.ALL if include_deleted else ViewType.ACTIVE_ONLY

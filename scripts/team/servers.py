@@ -303,19 +303,21 @@ def s3_client(state: State):
 # -- MLflow ---------------------------------------------------------------------------------------
 
 
-def start_mlflow(state: State) -> Proc:
-    log = Path(state.dir) / "mlflow.log"
+def start_mlflow(state: State, *, port: int | None = None, s3_endpoint: str | None = None, name: str = "mlflow") -> Proc:
+    """MLflow on the PostgreSQL store, proxying artifacts to the bucket (another port/S3 for tests)."""
+    port = port or state.mlflow_port
+    log = Path(state.dir) / f"{name}.log"
     mlflow_bin = Path(sys.executable).parent / "mlflow"
     cmd = [str(mlflow_bin if mlflow_bin.exists() else "mlflow"), "server",
            "--backend-store-uri", state.postgres_uri,
            "--artifacts-destination", f"s3://{state.bucket}/mlflow",
-           "--host", HOST, "--port", str(state.mlflow_port), "--workers", "1"]
+           "--host", HOST, "--port", str(port), "--workers", "1"]
     env = dict(os.environ, AWS_ACCESS_KEY_ID=S3_KEY_ID, AWS_SECRET_ACCESS_KEY=S3_SECRET,
-               AWS_DEFAULT_REGION=REGION, MLFLOW_S3_ENDPOINT_URL=state.s3_endpoint)
+               AWS_DEFAULT_REGION=REGION, MLFLOW_S3_ENDPOINT_URL=s3_endpoint or state.s3_endpoint)
     env.pop("MLFLOW_TRACKING_URI", None)
-    proc = Proc("mlflow", _spawn(cmd, log, env=env), marker="mlflow", group=True)
+    proc = Proc(name, _spawn(cmd, log, env=env), marker="mlflow", group=True)
     # First start against an empty database runs all schema migrations: allow for it.
-    _wait_until(lambda: _http_ok(f"{state.tracking_uri}/health"), "MLflow server", log, proc, timeout=180)
+    _wait_until(lambda: _http_ok(f"http://{HOST}:{port}/health"), "MLflow server", log, proc, timeout=180)
     return proc
 
 

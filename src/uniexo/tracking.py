@@ -23,7 +23,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-EXPERIMENT = "uniexo"
+EXPERIMENT = "uniexo"  # default; MLflow's own MLFLOW_EXPERIMENT_NAME overrides it
 PENDING_DIR = ".mlflow-pending"
 
 
@@ -56,7 +56,12 @@ def _client(root: Path | None = None):
     return MlflowClient(tracking_uri=tracking_uri(root))
 
 
-def _experiment_id(client, name: str = EXPERIMENT) -> str:
+def experiment_name() -> str:
+    return os.environ.get("MLFLOW_EXPERIMENT_NAME") or EXPERIMENT
+
+
+def _experiment_id(client, name: str | None = None) -> str:
+    name = name or experiment_name()
     exp = client.get_experiment_by_name(name)
     if exp is not None:
         return exp.experiment_id
@@ -92,6 +97,7 @@ class Journal:
     errors: list[str] = field(default_factory=list)
     run_id: str | None = None  # the server-side run, if one was created before logging failed
     tracking_uri: str = ""
+    experiment: str = ""
 
 
 class StageRun:
@@ -115,6 +121,7 @@ class StageRun:
         }
         self.journal.params = {k: _param_str(v) for k, v in to_flat_dict(params or {}).items()}
         self.journal.tracking_uri = tracking_uri()
+        self.journal.experiment = experiment_name()
         self._client = None
         self._run_id: str | None = None
         self.offline = False
@@ -156,7 +163,7 @@ class StageRun:
 
     def _start(self) -> None:
         self._client = _client()
-        exp_id = _experiment_id(self._client)
+        exp_id = _experiment_id(self._client, self.journal.experiment)
         run = self._client.create_run(exp_id, start_time=self.journal.start_ms, tags=self.journal.tags, run_name=self.journal.run_name)
         self._run_id = run.info.run_id
         _log_params(self._client, self._run_id, self.journal.params)
@@ -308,7 +315,7 @@ def relog_pending(root: Path | None = None) -> list[str]:
         try:
             data = json.loads(claimed.read_text())
             client = client or _client(root)
-            exp_id = _experiment_id(client)
+            exp_id = _experiment_id(client, data.get("experiment") or None)
             tags = dict(data["tags"], **{"uniexo.relogged_from": path.name})
             run = client.create_run(exp_id, start_time=data["start_ms"], tags=tags, run_name=data["run_name"])
             rid = run.info.run_id
