@@ -81,6 +81,7 @@ class SimulatedLpms:
         self._rng = np.random.default_rng(seed)
         self._decoder = _LpmsDecoder(sensor_id, timestamp_lsb_s, gyro_in_degrees=False)
         self._next = 0
+        self.t0 = 0.0  # runtime-clock time of the first sample (`start`)
         self.dropouts: list[tuple[float, float]] = []  # [t0, t1): samples in here never arrive
         self.corrupt_every = 0  # corrupt one byte of every k-th frame (0: never)
         self.nan_from: float | None = None  # from this time on the unit sends NaN quaternions
@@ -101,8 +102,13 @@ class SimulatedLpms:
             frame[9] ^= 0xFF
         return bytes(frame)
 
+    def start(self, t0: float) -> None:
+        """Play the trajectory from runtime-clock time t0 on (the runtime calls this as it starts)."""
+        self.t0 = t0
+
     def latest(self, now: float) -> ImuSample | None:
         n = self.quat.shape[0]
+        now = now - self.t0
         while self._next < n:
             t = self._next / self.rate_hz
             if t + self.latency_s > now + 1e-9:  # tolerate clock rounding at the sample instant
@@ -113,7 +119,7 @@ class SimulatedLpms:
                 continue
             data = self._frame(k, t)
             for i in range(0, len(data), self.chunk_bytes):
-                self._decoder.feed(data[i:i + self.chunk_bytes], now)
+                self._decoder.feed(data[i:i + self.chunk_bytes], now + self.t0)
         return self._decoder.sample
 
     def close(self) -> None:

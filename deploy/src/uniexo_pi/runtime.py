@@ -172,6 +172,9 @@ class Runtime:
     def run(self, duration_s: float | None = None) -> RunStats:
         clock, dt, st, lim = self.clock, self.dt, self.stats, self.cfg.safety.imu_max_age_s
         t0 = clock.now()
+        for src in self.imus.values():
+            if hasattr(src, "start"):  # simulated units play back from the loop's start
+                src.start(t0)
         t_sched = t0
         tick = slot = 0
         try:
@@ -201,7 +204,7 @@ class Runtime:
                 res = self.controller.step(angle, vel, fresh)
                 compute = time.perf_counter() - c0
                 flags = res.flags
-                tau_cmd = res.tau_cmd
+                tau_cmd = res.tau_cmd if self.cfg.loop.assist else np.zeros(2)
                 if st.fault is None:
                     flags |= self._exchange(tau_cmd, tick, row)
                 if st.fault is not None:

@@ -127,11 +127,10 @@ def replay(bundle_dir: str | Path, angle: np.ndarray, vel: np.ndarray, log_path:
     imus = {n: SimulatedLpms(n, *streams[n], rate_hz=cfg.loop.rate_hz, sensor_id=i + 1) for i, n in enumerate(streams)}
     clock = RealClock() if realtime else SimClock()
     sims, links = {}, {}
-    t_start = [0.0]
     for j, leg in enumerate(("l", "r")):
         lc = getattr(cfg.motors, leg)
-        # the motor reports the hip velocity of its leg (in its own direction), as the real one would
-        speed = (lambda t, j=j, d=lc.direction: d * float(vel[min(int((t - t_start[0]) * cfg.loop.rate_hz), len(vel) - 1), j]))
+        # the motor reports the hip velocity of its leg (in its own direction; t from the motor's creation)
+        speed = (lambda t, j=j, d=lc.direction: d * float(vel[min(int(t * cfg.loop.rate_hz), len(vel) - 1), j]))
         sims[leg] = SimulatedMotor(lc.channel, lc.motor_id, speed_fn=speed if realtime else None)
         links[leg] = MotorLink(open_bus("virtual", lc.channel), lc.motor_id, kt_nm_per_a=cfg.motors.kt_nm_per_a,
                                direction=lc.direction, iq_limit_a=cfg.motors.iq_limit_a)
@@ -142,7 +141,6 @@ def replay(bundle_dir: str | Path, angle: np.ndarray, vel: np.ndarray, log_path:
     seconds = (len(angle) - 1) / cfg.loop.rate_hz - cfg.safety.soft_stop_s
     try:
         rt.start_motors()
-        t_start[0] = 0.0
         stats = rt.run(seconds)
     finally:
         slog.close()

@@ -1,0 +1,109 @@
+"""Runtime loop benchmark: the HIL replay in real time (60 s of walking and running).
+
+Simulated LPMS-B2 units (LpBus bytes) and simulated RMD-X motors on virtual CAN buses drive the
+real `uniexo_pi` loop at 100 Hz. Prints compute time per tick (IMU decode, kinematics, One Euro,
+window, ONNX for both legs, safety, filter), whole-tick time (plus the CAN exchange), wake-up
+jitter and missed deadlines; writes benchmarks/results/runtime_loop.json. Target: p99 compute < 1 ms.
+
+    PYTHONPATH=src:deploy/src python benchmarks/runtime_loop.py [--motion artifacts/retarget/train.parquet]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import sys
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT / "deploy" / "src"))
+
+
+def machine() -> str:
+    cpu = platform.processor() or platform.machine()
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                cpu = line.split(":", 1)[1].strip()
+                break
+    except OSError:
+        pass
+    return f"{platform.node()} | {cpu} | {os.cpu_count()} cores | Python {platform.python_version()}"
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--motion", type=Path, default=None, help="retarget Parquet (default: artifacts/retarget/train.parquet if present)")
+    ap.add_argument("--seconds", type=float, default=60.0, help="walk + run, half each")
+    ap.add_argument("--out", type=Path, default=ROOT / "benchmarks" / "results" / "runtime_loop.json")
+    args = ap.parse_args()
+
+    import pyarrow.parquet as pq
+    import torch
+
+    from uniexo.export.bundle import export_bundle
+    from uniexo.export.hil import offline_command, replay, replay_kinematics
+    from uniexo.policies.exo_controller import ExoController, save_checkpoint
+
+    with tempfile.TemporaryDirectory() as tmp:
+        tmp = Path(tmp)
+        angle, vel, _skill, source = replay_kinematics(args.motion, walk_s=args.seconds / 2, run_s=args.seconds / 2)
+        torch.manual_seed(0)
+        model = ExoController()
+        from uniexo.policies.exo_controller import build_windows
+
+        model.set_normalizer(build_windows(angle, vel).reshape(-1, 122))
+        save_checkpoint(tmp / "exo.pt", model, meta={"stage": "benchmark"})
+        export_bundle(tmp / "exo.pt", tmp / "bundle")
+        print(f"replaying {len(angle) / 100:.0f} s of hip kinematics from {source} in real time ...", flush=True)
+        res = replay(tmp / "bundle", angle, vel, tmp / "session.parquet", realtime=True, tag="bench")
+        df = pq.read_table(res.log_path).to_pandas()
+        ref = offline_command(tmp / "exo.pt", df)
+        full = df["gain"].to_numpy()[ref["index"]] == 1.0
+        err = float(np.max(np.abs(df[["tau_cmd_l", "tau_cmd_r"]].to_numpy()[ref["index"]][full] - ref["tau"][full])))
+
+    st = res.stats
+    compute = np.asarray(st.compute_ms[1:])  # the first tick pays onnxruntime's lazy initialisation
+    tick = np.asarray(st.tick_ms[1:])
+    late = np.asarray(st.late_ms[1:])
+    result = {
+        "machine": machine(),
+        "motion_source": source,
+        "ticks": st.ticks,
+        "rate_hz": 100.0,
+        "tick_p50_ms": round(float(np.percentile(compute, 50)), 4),
+        "tick_p99_ms": round(float(np.percentile(compute, 99)), 4),
+        "tick_max_ms": round(float(compute.max()), 4),
+        "tick_with_can_p50_ms": round(float(np.percentile(tick, 50)), 4),
+        "tick_with_can_p99_ms": round(float(np.percentile(tick, 99)), 4),
+        "jitter_p50_ms": round(float(np.percentile(late, 50)), 4),
+        "jitter_p99_ms": round(float(np.percentile(late, 99)), 4),
+        "jitter_max_ms": round(float(late.max()), 4),
+        "missed_deadlines": st.missed_deadlines,
+        "reply_timeouts": st.reply_timeouts,
+        "stale_ticks": st.stale_ticks,
+        "fault": st.fault,
+        "tau_cmd_vs_offline_max_abs_nm": err,
+        "target_p99_ms": 1.0,
+    }
+    rows = [("machine", result["machine"]), ("ticks", st.ticks),
+            ("compute/tick p50 | p99 | max (ms)", f"{result['tick_p50_ms']} | {result['tick_p99_ms']} | {result['tick_max_ms']}"),
+            ("tick incl. CAN p50 | p99 (ms)", f"{result['tick_with_can_p50_ms']} | {result['tick_with_can_p99_ms']}"),
+            ("wake jitter p50 | p99 | max (ms)", f"{result['jitter_p50_ms']} | {result['jitter_p99_ms']} | {result['jitter_max_ms']}"),
+            ("missed deadlines", st.missed_deadlines), ("reply timeouts l | r", f"{st.reply_timeouts['l']} | {st.reply_timeouts['r']}"),
+            ("tau_cmd vs offline max |err| (N*m)", f"{err:.2e}"),
+            ("p99 compute < 1 ms", "PASS" if result["tick_p99_ms"] < 1.0 else "FAIL")]
+    w = max(len(k) for k, _ in rows)
+    print("\n".join(f"{k:<{w}}  {v}" for k, v in rows))
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    args.out.write_text(json.dumps(result, indent=2) + "\n")
+    print(f"wrote {args.out}")
+
+
+if __name__ == "__main__":
+    main()
