@@ -1,0 +1,12 @@
+"""The embedded default motion set: a deterministic procedural gait generator.
+
+Walk, turn, backward walk and run clips plus quiet standing, as SMPL-layout joint positions
+((T, 24, 3), metres, z-up, 100 Hz), the way AMASS-derived clips arrive. Built on normative gait
+kinematics (see `normative`), a footstep plan with planted stance feet (see `locomotion`) and an
+SMPL-proportioned body (see `body`).
+"""
+
+from uniexo.motion.synthetic.config import SyntheticConfig
+from uniexo.motion.synthetic.generate import generate_clip, generate_clips
+
+__all__ = ["SyntheticConfig", "generate_clip", "generate_clips"]
