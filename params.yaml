@@ -10,12 +10,37 @@ data:
   manifest: MANIFEST.tsv
   on_bad_clip: error         # error | skip (skipped clips are listed in artifacts/data/skipped.csv)
   test_fraction: 0.1         # paper Table I: ~9:1 train:test per skill
-  synthetic: {}
+  synthetic:                 # uniexo.motion.synthetic.SyntheticConfig; paper counts/lengths follow Table I
+    clips_per_skill:
+      walk: {smoke: 6, paper: 476}
+      turn: {smoke: 4, paper: 163}
+      backward: {smoke: 3, paper: 118}
+      run: {smoke: 3, paper: 163}
+      stand: {smoke: 2, paper: 20}
+    clip_seconds: {smoke: [4.0, 6.0], paper: [3.5, 6.5]}
+    turn_clip_seconds: {smoke: [5.5, 8.0], paper: [5.0, 8.5]}
+    walk_speed: [0.8, 1.8]
+    backward_speed: [0.5, 1.0]
+    run_speed: [2.2, 3.5]
+    turn_angle_deg: [45.0, 180.0]
+    turn_radius: [0.8, 3.0]
 
 retarget:
   workers: 2
   on_bad_clip: error
-  ik: {}
+  ik:                        # uniexo.motion.retarget.RetargetConfig (same at both scales)
+    solver: daqp
+    iterations: 3            # QP iterations per frame (warm-started from the previous frame)
+    first_frame_iterations: 40
+    damping: 1.0e-4
+    pelvis_position_cost: 1.0
+    pelvis_orientation_cost: 1.0
+    foot_cost: 1.0
+    knee_cost: 0.05          # weak knee-position task: resolves hip rotation without hurting the feet
+    posture_cost: 1.0e-3
+    coupled_limit_margin: 0.1
+    per_segment_scaling: true
+    toe_calibration: true
 
 stitch:
   num_sequences: {smoke: 3, paper: 600}   # paper Table I: 600 transition sequences

@@ -28,7 +28,8 @@ def rotation_to_wxyz(rot: Rotation) -> np.ndarray:
 
 
 def yaw_rotation(yaw: float | np.ndarray) -> Rotation:
-    return Rotation.from_euler("z", yaw)
+    yaw = np.asarray(yaw, dtype=np.float64)
+    return Rotation.from_euler("z", yaw[..., None] if yaw.ndim else float(yaw))
 
 
 def model_heading(root_quat_wxyz: np.ndarray) -> np.ndarray:

@@ -28,7 +28,7 @@ def positions_table(clips: list[SourceClip]):
     }
     flat = np.concatenate([c.joints.reshape(c.num_frames, -1) for c in clips]) if clips else np.zeros((0, len(POSITION_COLS)))
     for i, name in enumerate(POSITION_COLS):
-        cols[name] = pa.array(flat[:, i], pa.float64())
+        cols[name] = pa.array(flat[:, i], pa.float32())  # 1e-5 m resolution within 100 m of the origin
     return pa.table(cols)
 
 

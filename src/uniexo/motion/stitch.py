@@ -89,19 +89,31 @@ def _transform(c: MotionClip, yaw: float, offset_xy: np.ndarray) -> tuple[np.nda
     return pos, quat
 
 
-def _blend(pos0, quat0, q0, v0_xy, pos_goal_z, quat1, q1, v1_xy, n: int, dt: float):
-    """`n` frames moving from state 0 toward state 1; horizontal velocity blends v0 -> v1."""
-    s = smoothstep(np.arange(n + 1) / n)
-    vel = (1 - s)[:, None] * v0_xy + s[:, None] * v1_xy
-    steps = 0.5 * (vel[1:] + vel[:-1]) * dt
-    xy = pos0[:2] + np.vstack([np.zeros(2), np.cumsum(steps, axis=0)])
-    z = (1 - s) * pos0[2] + s * pos_goal_z
-    from scipy.spatial.transform import Slerp, Rotation
+def hermite(x0: np.ndarray, v0: np.ndarray, x1: np.ndarray, v1: np.ndarray, n: int, dt: float) -> np.ndarray:
+    """`n + 1` samples of the cubic from (x0, v0) to (x1, v1) over n*dt: position and velocity continuous."""
+    s = (np.arange(n + 1) / n)[:, None]
+    duration = n * dt
+    h00, h10, h01, h11 = 2 * s**3 - 3 * s**2 + 1, s**3 - 2 * s**2 + s, -2 * s**3 + 3 * s**2, s**3 - s**2
+    return h00 * x0 + h10 * duration * v0 + h01 * x1 + h11 * duration * v1
 
+
+def _blend(pos0, vel0, quat0, q0, qd0, pos1_z, vel1, quat1, q1, qd1, n: int, dt: float):
+    """`n + 1` frames from state 0 to state 1 (both included).
+
+    Horizontal pelvis velocity blends from vel0 to vel1 (the end position follows from it, which is
+    why the next clip is placed afterwards); height and joints follow cubic Hermite curves, so
+    position and velocity are continuous at both ends.
+    """
+    from scipy.spatial.transform import Rotation, Slerp
+
+    s = smoothstep(np.arange(n + 1) / n)
+    vel = (1 - s)[:, None] * vel0[:2] + s[:, None] * vel1[:2]
+    xy = pos0[:2] + np.vstack([np.zeros(2), np.cumsum(0.5 * (vel[1:] + vel[:-1]) * dt, axis=0)])
+    z = hermite(np.array([pos0[2]]), np.array([vel0[2]]), np.array([pos1_z]), np.array([vel1[2]]), n, dt)[:, 0]
     slerp = Slerp([0.0, 1.0], Rotation.concatenate([wxyz_to_rotation(quat0), wxyz_to_rotation(quat1)]))
     quat = rotation_to_wxyz(slerp(s))
-    q = enforce_knee_coupling((1 - s)[:, None] * q0 + s[:, None] * q1)
-    return np.column_stack([xy, z]), quat, q  # n + 1 frames: [state0 ... state1]
+    q = enforce_knee_coupling(hermite(q0, qd0, q1, qd1, n, dt))
+    return np.column_stack([xy, z]), quat, q
 
 
 def build_sequence(sequence_id: str, members: list[MotionClip], stand: StandingPose, stand_seconds: float, blend_seconds: float) -> tuple[MotionClip, list[Segment], dict]:
@@ -122,17 +134,21 @@ def build_sequence(sequence_id: str, members: list[MotionClip], stand: StandingP
     frame = first.num_frames
     for order, nxt in enumerate(members[1:], start=1):
         pos_e, quat_e, q_e = roots[-1][-1], quats[-1][-1], qs[-1][-1]
-        v_e = (roots[-1][-1, :2] - roots[-1][-2, :2]) / dt
+        v_e = (roots[-1][-1] - roots[-1][-2]) / dt
+        qd_e = (qs[-1][-1] - qs[-1][-2]) / dt
         heading = float(model_heading(quat_e[None])[0])
         stand_quat = rotation_to_wxyz(yaw_rotation(heading) * wxyz_to_rotation(stand.root_tilt))
         # Out of the previous clip into the standing pose (velocity decays to zero).
-        p_out, r_out, q_out = _blend(pos_e, quat_e, q_e, v_e, stand.root_height, stand_quat, stand.q, np.zeros(2), nb, dt)
+        zero = np.zeros(3)
+        still = np.zeros_like(stand.q)
+        p_out, r_out, q_out = _blend(pos_e, v_e, quat_e, q_e, qd_e, stand.root_height, zero, stand_quat, stand.q, still, nb, dt)
         hold_pos = np.repeat(p_out[-1:], nh, axis=0)
         # The next clip, rotated to continue the heading, then placed after the blend into it.
         yaw = heading - float(model_heading(nxt.root_quat[:1])[0])
         pos_n, quat_n = _transform(nxt, yaw, np.zeros(2))
-        v_n = (pos_n[1, :2] - pos_n[0, :2]) / dt
-        p_in, r_in, q_in = _blend(p_out[-1], stand_quat, stand.q, np.zeros(2), pos_n[0, 2], quat_n[0], nxt.q[0], v_n, nb, dt)
+        v_n = (pos_n[1] - pos_n[0]) / dt
+        qd_n = (nxt.q[1] - nxt.q[0]) / dt
+        p_in, r_in, q_in = _blend(p_out[-1], zero, stand_quat, stand.q, still, pos_n[0, 2], v_n, quat_n[0], nxt.q[0], qd_n, nb, dt)
         offset = p_in[-1, :2] - pos_n[0, :2]
         pos_n[:, :2] += offset
         conn_pos = np.vstack([p_out[1:], hold_pos, p_in[:-1]])

@@ -15,7 +15,6 @@ def run_retarget(cfg, run) -> None:
     import pyarrow as pa
     import pyarrow.parquet as pq
 
-    from uniexo.config import build_dataclass
     from uniexo.errors import InputError
     from uniexo.io import atomic_path, write_json
     from uniexo.motion.retarget import RetargetConfig, retarget_clips
@@ -27,7 +26,7 @@ def run_retarget(cfg, run) -> None:
         raise InputError(manifest_path, "missing: run `dvc repro data` first")
     manifest = pd.read_parquet(manifest_path)
     clips = read_source_clips(DATA, manifest)
-    ik = build_dataclass(RetargetConfig, cfg.retarget.ik, where="params.yaml", key="retarget.ik")
+    ik = RetargetConfig.from_dict(cfg.retarget.ik)
     log("retarget", f"retargeting {len(clips)} clips with {cfg.retarget.workers} worker(s)")
     motions, quality, skipped = retarget_clips(clips, ik, workers=cfg.retarget.workers, on_bad_clip=cfg.retarget.on_bad_clip)
     quality = pd.DataFrame(quality) if not isinstance(quality, pd.DataFrame) else quality
