@@ -59,3 +59,16 @@ def test_simulated_unit_faults():
     for k in range(30):
         last = src2.latest(k * 0.01)
     assert last.t_sensor < 0.1  # NaN frames are refused, the last good sample ages
+
+
+def test_per_tick_float_version_equals_vectorised():
+    from uniexo_pi.kinematics import hip_kinematics_tick
+
+    angle, vel = _hips(50)
+    s = synthesize_imu_streams(angle, vel, 0.01, yaw_rate=0.5, pelvis_pitch_amp=0.2)
+    qp, wp = s["pelvis"]
+    for k in range(0, 50, 7):
+        a, v = hip_kinematics_tick(qp[k], (s["thigh_l"][0][k], s["thigh_r"][0][k]), wp[k], (s["thigh_l"][1][k], s["thigh_r"][1][k]))
+        for j, leg in enumerate("lr"):
+            ea, ev = hip_kinematics(qp[k], s[f"thigh_{leg}"][0][k], wp[k], s[f"thigh_{leg}"][1][k])
+            assert abs(a[j] - ea) < 1e-12 and abs(v[j] - ev) < 1e-12

@@ -18,6 +18,7 @@ class LoopConfig:
     rate_hz: float = 100.0
     realtime_priority: int = 0  # SCHED_FIFO priority of the control thread; 0 keeps the default policy
     cpu: int = -1  # pin the control thread to this core (-1: no pinning)
+    gil_switch_interval_s: float = 0.0005  # Python's default 5 ms would let a busy thread delay a tick
     assist: bool = True  # False: the "zero assist" condition (motors on, zero torque, the policy still logged)
 
 

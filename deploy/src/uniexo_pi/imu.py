@@ -61,8 +61,8 @@ class _LpmsDecoder:
                 self.foreign_frames += 1
                 continue
             q = d.quat
-            n = float(np.linalg.norm(q))
-            if not (np.all(np.isfinite(q)) and np.all(np.isfinite(d.gyro)) and 0.5 < n < 1.5):
+            n = math.sqrt(float(q @ q))  # NaN fails the range check below
+            if not (0.5 < n < 1.5 and math.isfinite(float(d.gyro.sum()))):
                 self.foreign_frames += 1
                 continue
             self.sample = ImuSample(now, d.timestamp_counts * self.timestamp_lsb_s, q / n, d.gyro * self.gyro_scale)

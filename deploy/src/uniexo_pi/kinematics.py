@@ -10,6 +10,8 @@ Quaternions are (w, x, y, z); numpy only (the Pi runtime has no scipy).
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 FLEXION_AXIS = np.array([0.0, -1.0, 0.0])
@@ -83,3 +85,31 @@ def synthesize_imu_streams(hip_angle: np.ndarray, hip_vel: np.ndarray, dt: float
         w_t = qrotate(qconj(q_f), w_p) + hip_vel[:, j:j + 1] * axis
         out[f"thigh_{leg}"] = (q_t, w_t)
     return out
+
+
+def hip_kinematics_tick(q_pelvis, q_thighs, w_pelvis, w_thighs, axis=FLEXION_AXIS) -> tuple[list[float], list[float]]:
+    """`hip_kinematics` for one tick in plain float arithmetic (numpy's per-call overhead dominates
+    at this size): pelvis (4,), (3,) and a sequence of thighs; returns angle and velocity lists."""
+    pw, px, py, pz = (float(v) for v in q_pelvis)
+    ax, ay, az = (float(v) for v in axis)
+    wpx, wpy, wpz = (float(v) for v in w_pelvis)
+    angles, vels = [], []
+    for qt, wt in zip(q_thighs, w_thighs):
+        tw, tx, ty, tz = (float(v) for v in qt)
+        # q_rel = conj(q_pelvis) * q_thigh
+        rw = pw * tw + px * tx + py * ty + pz * tz
+        rx = pw * tx - px * tw - py * tz + pz * ty
+        ry = pw * ty + px * tz - py * tw - pz * tx
+        rz = pw * tz - px * ty + py * tx - pz * tw
+        n = math.sqrt(rw * rw + rx * rx + ry * ry + rz * rz)
+        rw, rx, ry, rz = rw / n, rx / n, ry / n, rz / n
+        a = 2.0 * math.atan2(rx * ax + ry * ay + rz * az, rw)
+        angles.append((a + math.pi) % (2.0 * math.pi) - math.pi)
+        # R(q_rel) w_thigh, as v + w t + u x t with t = 2 u x v
+        vx, vy, vz = (float(v) for v in wt)
+        t1, t2, t3 = 2.0 * (ry * vz - rz * vy), 2.0 * (rz * vx - rx * vz), 2.0 * (rx * vy - ry * vx)
+        ox = vx + rw * t1 + (ry * t3 - rz * t2) - wpx
+        oy = vy + rw * t2 + (rz * t1 - rx * t3) - wpy
+        oz = vz + rw * t3 + (rx * t2 - ry * t1) - wpz
+        vels.append(ox * ax + oy * ay + oz * az)
+    return angles, vels

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import math
 import os
+import sys
 import threading
 import time
 from dataclasses import dataclass, field
@@ -22,7 +23,7 @@ from uniexo_pi.config import DeviceConfig
 from uniexo_pi.controller import DEADLINE_MISSED, MOTOR_FAULT, REPLY_TIMEOUT, Controller
 from uniexo_pi.filters import OneEuroFilter
 from uniexo_pi.imu import IMU_NAMES, ImuSource
-from uniexo_pi.kinematics import hip_kinematics
+from uniexo_pi.kinematics import hip_kinematics_tick
 from uniexo_pi.log import INDEX, SessionLog
 from uniexo_pi.motor import (CMD_STATUS1, CMD_TORQUE, MotorLink, comm_timeout_frame, decode_state, decode_status1,
                              describe_errors, simple_frame)
@@ -171,6 +172,9 @@ class Runtime:
     # --- loop ---------------------------------------------------------------------------
     def run(self, duration_s: float | None = None) -> RunStats:
         clock, dt, st, lim = self.clock, self.dt, self.stats, self.cfg.safety.imu_max_age_s
+        if self.cfg.loop.gil_switch_interval_s > 0:
+            # other Python threads (BLE callbacks, log writer) hand the GIL back to the loop sooner
+            sys.setswitchinterval(self.cfg.loop.gil_switch_interval_s)
         t0 = clock.now()
         for src in self.imus.values():
             if hasattr(src, "start"):  # simulated units play back from the loop's start
@@ -191,8 +195,8 @@ class Runtime:
                 angle = vel = np.full(2, np.nan)
                 if fresh:
                     p, tl, tr = samples
-                    a, v = hip_kinematics(p.quat, np.stack([tl.quat, tr.quat]), p.gyro, np.stack([tl.gyro, tr.gyro]), self.axis)
-                    filt = self.one_euro(np.concatenate([a, v]), t_sched - t0)
+                    a, v = hip_kinematics_tick(p.quat, (tl.quat, tr.quat), p.gyro, (tl.gyro, tr.gyro), self.axis)
+                    filt = self.one_euro(np.array(a + v), t_sched - t0)
                     angle, vel = filt[:2], filt[2:]
                 else:
                     st.stale_ticks += 1
@@ -232,12 +236,12 @@ class Runtime:
                 row[INDEX["tick_ms"]] = (time.perf_counter() - c0) * 1e3
                 row[INDEX["gain"]] = res.gain
                 row[INDEX["flags"]] = flags
-                if self.log is not None:
-                    self.log.commit()
                 st.ticks += 1
                 st.compute_ms.append(compute * 1e3)
-                st.tick_ms.append(row[INDEX["tick_ms"]])
-                st.late_ms.append(row[INDEX["late_ms"]])
+                st.tick_ms.append(float(row[INDEX["tick_ms"]]))
+                st.late_ms.append(float(row[INDEX["late_ms"]]))
+                if self.log is not None:
+                    self.log.commit()  # (may recycle `row`: read it before)
                 if st.fault is not None or self.controller.stopped:
                     break
                 tick += 1
