@@ -1,0 +1,224 @@
+"""Imitation-env throughput vs number of envs, against raw MuJoCo Warp stepping of the same model.
+
+Policy steps/s of the full task (physics + observations + rewards + terminations + resets, random
+muscle excitations) and, in the same process, raw `mujoco_warp.step` of the env's own compiled
+model (put_model/put_data, a CUDA graph of `--raw-graph-steps` steps, random activations), printed
+with their ratio. Target (issue 3): one H100 at 8192 envs >= 330,000 policy steps/s and >= 60 % of
+the raw rate (in policy steps, i.e. raw physics steps/s / decimation).
+
+  python benchmarks/env_throughput.py --device cuda:0 --nworld 1024 4096 8192 --out results.json
+  python benchmarks/env_throughput.py --device cpu --nworld 2 4 --steps 5 --warmup 2   # smoke
+
+Also writes a per-component profile at the largest size (physics substeps, post-step refresh,
+observations, rewards, terminations) and the peak constraint/contact counts against njmax/nconmax.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT / "src"))
+
+
+def device_name(device: str) -> str:
+    if device.startswith("cuda"):
+        try:
+            out = subprocess.run(["nvidia-smi", "--query-gpu=name", "--format=csv,noheader"], capture_output=True,
+                                 text=True, check=True).stdout.strip().splitlines()
+            idx = int(device.split(":")[1]) if ":" in device else 0
+            return out[idx].strip()
+        except (OSError, subprocess.CalledProcessError, IndexError):
+            import torch
+
+            return torch.cuda.get_device_name(0)
+    return f"cpu: {platform.processor() or platform.machine()} ({os.cpu_count()} cores, Warp CPU device)"
+
+
+def benchmark_clips():
+    from uniexo.envs.synthetic_motion import synthetic_clip
+
+    specs = [("walk", 1.0, 0.9, 6.0), ("walk", 1.3, 1.0, 5.0), ("run", 2.2, 1.4, 4.0), ("turn", 0.6, 0.8, 5.0),
+             ("backward", 0.5, 0.8, 4.0), ("stand", 0.0, 0.5, 3.0)]
+    return [synthetic_clip(f"bench_{i}_{s}", seconds=T, speed=v, cadence_hz=c, skill=s) for i, (s, v, c, T) in enumerate(specs)]
+
+
+def sync(device: str) -> None:
+    import torch
+
+    if device.startswith("cuda"):
+        torch.cuda.synchronize()
+
+
+def timed(fn, reps: int, device: str) -> float:
+    sync(device)
+    t0 = time.perf_counter()
+    for _ in range(reps):
+        fn()
+    sync(device)
+    return (time.perf_counter() - t0) / reps
+
+
+def bench_env(n: int, device: str, clips, refresh: str, steps: int, warmup: int, profile: bool) -> dict:
+    import torch
+
+    from uniexo.envs.imitation_env_cfg import ImitationTaskConfig, make_imitation_env
+
+    t0 = time.perf_counter()
+    env = make_imitation_env(ImitationTaskConfig(num_envs=n, device=device, refresh=refresh), clips)
+    env.reset()
+    build_s = time.perf_counter() - t0
+    gen = torch.Generator(device=device).manual_seed(0)
+    actions = [torch.rand(n, 80, device=device, generator=gen) for _ in range(8)]
+    resets = torch.zeros((), device=device)
+    t0 = time.perf_counter()
+    for i in range(warmup):
+        env.step(actions[i % 8])
+    sync(device)
+    first_steps_s = time.perf_counter() - t0
+    sync(device)
+    t0 = time.perf_counter()
+    for i in range(steps):
+        _, _, term, trunc, _ = env.step(actions[i % 8])
+        resets += (term | trunc).sum()
+    sync(device)
+    dt = time.perf_counter() - t0
+    rec = {
+        "nworld": n, "refresh": refresh, "policy_steps_per_s": n * steps / dt, "step_ms": 1e3 * dt / steps,
+        "timed_steps": steps, "resets_per_step": float(resets) / steps, "build_s": build_s, "warmup_s": first_steps_s,
+        "decimation": env.cfg.decimation, "physics_dt": env.physics_dt,
+    }
+    d = env.sim.wp_data
+    rec["max_nefc"] = int(d.nefc.numpy().max())
+    rec["njmax"] = int(d.njmax)
+    rec["nacon"] = int(d.nacon.numpy()[0])
+    rec["naconmax"] = int(d.naconmax)
+    if profile:
+        reps = max(3, steps // 4)
+        om, rm, tm = env.observation_manager, env.reward_manager, env.termination_manager
+        prof = {
+            "physics_substeps_ms": 1e3 * timed(lambda: [env.sim.step() for _ in range(env.cfg.decimation)], reps, device),
+            "refresh_ms": 1e3 * timed(env.sim.forward, reps, device),
+            "observations_ms": 1e3 * timed(lambda: (_bump(env), om.compute(update_history=True)), reps, device),
+            "rewards_ms": 1e3 * timed(lambda: (_bump(env), rm.compute(dt=env.step_dt)), reps, device),
+            "terminations_ms": 1e3 * timed(lambda: (_bump(env), tm.compute()), reps, device),
+            "full_step_ms": rec["step_ms"],
+        }
+        rec["profile"] = prof
+    del env
+    return rec
+
+
+def _bump(env) -> None:
+    """Invalidate the shared TrackingState cache so each timed call does the full work."""
+    env.command_manager.get_term("motion").version += 1
+
+
+def bench_raw(n: int, device: str, clips, graph_steps: int, reps: int) -> dict:
+    """Raw MuJoCo Warp stepping of the env's compiled model from a reference pose."""
+    import mujoco
+    import mujoco_warp as mjwarp
+    import warp as wp
+
+    from uniexo.envs.imitation_env_cfg import ImitationTaskConfig, make_imitation_env_cfg
+    from uniexo.model.assembly import build_model_spec, mjlab_mujoco_kwargs
+    from uniexo.model.myoleg import joint_qpos_indices
+
+    task = ImitationTaskConfig(num_envs=n, device=device)
+    make_imitation_env_cfg(task, clips)  # validates the task exactly as the env does
+    mjm = build_model_spec(task.model).compile()
+    from mjlab.sim import MujocoCfg
+
+    MujocoCfg(**mjlab_mujoco_kwargs(task.model)).apply(mjm)  # what mjlab applies to the env's model
+    mjd = mujoco.MjData(mjm)
+    c = clips[0]
+    mjd.qpos[0:3], mjd.qpos[3:7] = c.root_pos[0], c.root_quat[0]
+    mjd.qpos[joint_qpos_indices(mjm)] = c.q[0]
+    mujoco.mj_forward(mjm, mjd)
+    with wp.ScopedDevice(device):
+        m = mjwarp.put_model(mjm)
+        d = mjwarp.put_data(mjm, mjd, nworld=n, nconmax=task.nconmax, njmax=task.njmax)
+        rng = np.random.default_rng(0)
+        d.ctrl = wp.array(rng.random((n, mjm.nu)).astype(np.float32), dtype=float)
+        t0 = time.perf_counter()
+        mjwarp.step(m, d)
+        wp.synchronize()
+        first_s = time.perf_counter() - t0
+        if wp.get_device(device).is_cuda:
+            with wp.ScopedCapture() as cap:
+                for _ in range(graph_steps):
+                    mjwarp.step(m, d)
+            run = lambda: wp.capture_launch(cap.graph)  # noqa: E731
+        else:
+            run = lambda: [mjwarp.step(m, d) for _ in range(graph_steps)]  # noqa: E731
+        run()
+        wp.synchronize()
+        t0 = time.perf_counter()
+        for _ in range(reps):
+            run()
+        wp.synchronize()
+        dt = time.perf_counter() - t0
+        max_nefc = int(d.nefc.numpy().max())
+    return {"raw_physics_steps_per_s": n * graph_steps * reps / dt, "raw_first_step_s": first_s, "raw_max_nefc": max_nefc}
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--device", default="cuda:0")
+    ap.add_argument("--nworld", type=int, nargs="+", default=[1024, 4096, 8192])
+    ap.add_argument("--steps", type=int, default=200, help="timed policy steps per size")
+    ap.add_argument("--warmup", type=int, default=30)
+    ap.add_argument("--refresh", nargs="+", default=["kinematic"], help="post-step refresh modes to time")
+    ap.add_argument("--compare-full-at-largest", action="store_true", help="also time refresh=full at the largest size")
+    ap.add_argument("--raw-graph-steps", type=int, default=30)
+    ap.add_argument("--raw-reps", type=int, default=10)
+    ap.add_argument("--no-raw", action="store_true")
+    ap.add_argument("--out", type=Path, default=None, help="results JSON (list of records), rewritten after each size")
+    args = ap.parse_args(argv)
+
+    import torch
+
+    torch.backends.cuda.matmul.allow_tf32 = True
+    name = device_name(args.device)
+    print(f"device: {name}  ({args.device}); torch {torch.__version__}", flush=True)
+    clips = benchmark_clips()
+    records: list[dict] = []
+    largest = max(args.nworld)
+    for n in sorted(args.nworld):
+        raw = {} if args.no_raw else bench_raw(n, args.device, clips, args.raw_graph_steps, args.raw_reps)
+        modes = list(args.refresh) + (["full"] if args.compare_full_at_largest and n == largest and "full" not in args.refresh else [])
+        for mode in modes:
+            rec = {"device": name, **bench_env(n, args.device, clips, mode, args.steps, args.warmup, profile=(n == largest)), **raw}
+            if raw:
+                rec["raw_policy_steps_per_s"] = raw["raw_physics_steps_per_s"] / rec["decimation"]
+                rec["ratio_to_raw"] = rec["policy_steps_per_s"] / rec["raw_policy_steps_per_s"]
+            records.append(rec)
+            print(json.dumps(rec), flush=True)
+            if args.out:
+                args.out.parent.mkdir(parents=True, exist_ok=True)
+                args.out.write_text(json.dumps(records, indent=2) + "\n")
+    print(f"\n{name}")
+    print(f"{'nworld':>7} {'refresh':>9} {'policy steps/s':>15} {'raw physics/s':>14} {'raw policy/s':>13} {'ratio':>6} {'resets/step':>11}")
+    for r in records:
+        print(f"{r['nworld']:>7} {r['refresh']:>9} {r['policy_steps_per_s']:>15,.0f} {r.get('raw_physics_steps_per_s', float('nan')):>14,.0f} "
+              f"{r.get('raw_policy_steps_per_s', float('nan')):>13,.0f} {r.get('ratio_to_raw', float('nan')):>6.2f} {r['resets_per_step']:>11.1f}")
+    for r in records:
+        if "profile" in r:
+            print(f"profile at {r['nworld']} envs, refresh={r['refresh']}: " + ", ".join(f"{k} {v:.2f}" for k, v in r["profile"].items()))
+        if r["max_nefc"] >= r["njmax"] or r["nacon"] >= r["naconmax"]:
+            print(f"WARNING: constraint/contact capacity reached at {r['nworld']} envs: nefc {r['max_nefc']}/{r['njmax']}, "
+                  f"nacon {r['nacon']}/{r['naconmax']}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
