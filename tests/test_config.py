@@ -49,3 +49,26 @@ def test_bad_params_name_the_key(tmp_path, text, key, problem):
 def test_missing_file(tmp_path):
     with pytest.raises(InputError, match="not found"):
         load_config(tmp_path / "nope.yaml")
+
+
+@pytest.mark.parametrize(
+    "text, match",
+    [
+        ("profile: smoke\nretarget:\n  ik:\n    iteratons: 3\n", "iteratons"),
+        ("profile: smoke\ndata:\n  synthetic:\n    walk_speed: [2, 1]\n", "data.synthetic.walk_speed"),
+        ("profile: smoke\ndata:\n  synthetic:\n    clips_per_skill: {hop: 2}\n", "hop"),
+    ],
+)
+def test_library_sections_are_checked(tmp_path, text, match):
+    from uniexo.config import check_library_sections
+
+    cfg = load_config(write(tmp_path, text))
+    with pytest.raises(InputError, match=match):
+        check_library_sections(cfg)
+
+
+def test_repo_library_sections_are_valid():
+    from uniexo.config import check_library_sections
+
+    for profile in ("smoke", "paper"):
+        check_library_sections(load_config("params.yaml", overrides={"profile": profile}))

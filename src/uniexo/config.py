@@ -183,6 +183,15 @@ def _coerce(tp: Any, value: Any, *, profile: str, where: str, key: str) -> Any:
     raise TypeError(f"config type {tp!r} at {key} is not supported by the loader")
 
 
+def check_library_sections(cfg: Config, where: str = "params.yaml") -> None:
+    """Build the library configs that params hold as free-form mappings, so bad keys surface early."""
+    from uniexo.motion.retarget import RetargetConfig
+    from uniexo.motion.synthetic import SyntheticConfig
+
+    build_dataclass(SyntheticConfig, cfg.data.synthetic, where=where, key="data.synthetic").validate()
+    RetargetConfig.from_dict(cfg.retarget.ik)
+
+
 def build_dataclass(cls: type, data: dict[str, Any], *, where: str, key: str) -> Any:
     """Build a library config (e.g. RetargetConfig) from a free-form params mapping, checking keys/types."""
     return from_dict(cls, data, profile="smoke", where=where, prefix=key)
