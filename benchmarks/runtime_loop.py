@@ -40,6 +40,7 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--motion", type=Path, default=None, help="retarget Parquet (default: artifacts/retarget/train.parquet if present)")
     ap.add_argument("--seconds", type=float, default=60.0, help="walk + run, half each")
+    ap.add_argument("--rt-priority", type=int, default=80, help="SCHED_FIFO priority of the loop thread, as on the Pi (0: off)")
     ap.add_argument("--out", type=Path, default=ROOT / "benchmarks" / "results" / "runtime_loop.json")
     args = ap.parse_args()
 
@@ -61,7 +62,8 @@ def main() -> None:
         save_checkpoint(tmp / "exo.pt", model, meta={"stage": "benchmark"})
         export_bundle(tmp / "exo.pt", tmp / "bundle")
         print(f"replaying {len(angle) / 100:.0f} s of hip kinematics from {source} in real time ...", flush=True)
-        res = replay(tmp / "bundle", angle, vel, tmp / "session.parquet", realtime=True, tag="bench")
+        res = replay(tmp / "bundle", angle, vel, tmp / "session.parquet", realtime=True, tag="bench",
+                     device={"loop": {"realtime_priority": args.rt_priority}})
         df = pq.read_table(res.log_path).to_pandas()
         ref = offline_command(tmp / "exo.pt", df)
         full = df["gain"].to_numpy()[ref["index"]] == 1.0
@@ -74,6 +76,7 @@ def main() -> None:
     result = {
         "machine": machine(),
         "motion_source": source,
+        "scheduling": res.scheduling,
         "ticks": st.ticks,
         "rate_hz": 100.0,
         "tick_p50_ms": round(float(np.percentile(compute, 50)), 4),
@@ -91,7 +94,7 @@ def main() -> None:
         "tau_cmd_vs_offline_max_abs_nm": err,
         "target_p99_ms": 1.0,
     }
-    rows = [("machine", result["machine"]), ("ticks", st.ticks),
+    rows = [("machine", result["machine"]), ("scheduling", res.scheduling), ("ticks", st.ticks),
             ("compute/tick p50 | p99 | max (ms)", f"{result['tick_p50_ms']} | {result['tick_p99_ms']} | {result['tick_max_ms']}"),
             ("tick incl. CAN p50 | p99 (ms)", f"{result['tick_with_can_p50_ms']} | {result['tick_with_can_p99_ms']}"),
             ("wake jitter p50 | p99 | max (ms)", f"{result['jitter_p50_ms']} | {result['jitter_p99_ms']} | {result['jitter_max_ms']}"),

@@ -119,6 +119,58 @@ def relog_cmd(
     typer.echo(f"re-logged {len(ids)} run(s) to {tracking_uri(root)}: {' '.join(ids)}")
 
 
+@app.command("export")
+def export_cmd(
+    checkpoint: Path = typer.Argument(..., help="exo controller checkpoint (uniexo.policies.exo_controller format)"),
+    out: Path = typer.Option(..., "--out", help="bundle directory to write"),
+    motion: Optional[Path] = typer.Option(None, help="retarget Parquet whose hip kinematics give the parity windows"),
+    register: bool = typer.Option(True, help="register the bundle in the MLflow model registry"),
+    run_id: list[str] = typer.Option([], "--run-id", help="MLflow runs the checkpoint came from (repeatable)"),
+) -> None:
+    """Export the exoskeleton controller to an ONNX bundle (parity-checked) and register it."""
+    import json
+
+    from uniexo.errors import InputError
+    from uniexo.export.bundle import export_bundle, windows_from_motion
+
+    try:
+        windows = windows_from_motion(motion) if motion else None
+        manifest = export_bundle(checkpoint, out, windows=windows, source_run_ids=run_id)
+        info = {"bundle": str(out), "bundle_sha256": manifest["bundle_sha256"], "parity_max_abs_err": manifest["parity_max_abs_err"]}
+        if register:
+            from uniexo.export.registry import register_bundle
+
+            info["registry"] = register_bundle(out, source_run_ids=run_id)
+    except InputError as exc:
+        _fail(exc)
+    typer.echo(json.dumps(info, indent=2))
+
+
+@app.command("deploy")
+def deploy_cmd(
+    bundle: str = typer.Argument(..., help="bundle directory or models:/uniexo-exo-controller/VERSION"),
+    host: Optional[str] = typer.Option(None, help="the Pi (default: $UNIEXO_PI_HOST)"),
+    user: Optional[str] = typer.Option(None, help="ssh user (default: $UNIEXO_PI_USER)"),
+    key: Optional[str] = typer.Option(None, help="ssh private key (default: $UNIEXO_PI_KEY)"),
+    port: int = typer.Option(22, help="ssh port"),
+    device_config: Optional[Path] = typer.Option(None, help="device.yaml to install on the Pi"),
+    dry_run: bool = typer.Option(False, "--dry-run", help="print every command, run none"),
+) -> None:
+    """Flash a bundle and the Pi runtime over SSH; the Pi verifies sha256 before the service starts."""
+    from uniexo.errors import InputError
+    from uniexo.export.flash import FlashTarget, flash
+
+    try:
+        target = FlashTarget.from_env(host, user, key, port=port)
+        res = flash(bundle, target, device_config=device_config, dry_run=dry_run, echo=typer.echo)
+    except InputError as exc:
+        _fail(exc)
+    except RuntimeError as exc:
+        typer.echo(f"error: {exc}", err=True)
+        raise typer.Exit(1)
+    typer.echo(f"{'planned' if dry_run else 'flashed'} bundle {res['bundle_sha256']} on {res['host']}")
+
+
 def main() -> None:
     app()
 

@@ -4,7 +4,8 @@ A bundle directory holds `manifest.json` (sha256 of every file, the git commit),
 (the same hashes in coreutils format, so `sha256sum -c` works on the Pi too), `sidecar.json`
 (window layout, normalisation, tau_max, the command filter's second-order sections) and the
 ONNX graph. The bundle hash is the sha256 of SHA256SUMS: one number names the exact files.
-Nothing runs from a bundle that fails verification.
+Nothing runs from a bundle that fails verification. `verify_bundle` needs only the standard
+library, so a fresh install can check a bundle before its heavy dependencies are in place.
 """
 
 from __future__ import annotations
@@ -14,8 +15,6 @@ import json
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
-
-import numpy as np
 
 from uniexo_pi.errors import BundleIntegrityError, DeployError
 
@@ -83,10 +82,10 @@ class Sidecar:
     window_samples: int
     input_dim: int
     legs: tuple[str, ...]
-    obs_mean: np.ndarray  # (input_dim,)
-    obs_std: np.ndarray  # (input_dim,)
+    obs_mean: "np.ndarray"  # (input_dim,)
+    obs_std: "np.ndarray"  # (input_dim,)
     tau_max: float
-    filter_sos: np.ndarray  # (n_sections, 6)
+    filter_sos: "np.ndarray"  # (n_sections, 6)
     onnx_file: str
     onnx_input: str
     onnx_output: str
@@ -96,6 +95,8 @@ class Sidecar:
 
     @classmethod
     def from_json(cls, data: dict[str, Any], where: str) -> "Sidecar":
+        import numpy as np
+
         def get(section: str, key: str) -> Any:
             try:
                 return data[section][key]
@@ -165,6 +166,8 @@ def selftest(bundle: Bundle) -> float:
     Returns the max abs error against the training side's torch outputs; raises when it exceeds
     the sidecar's tolerance (e.g. an onnxruntime build that computes differently on ARM).
     """
+    import numpy as np
+
     from uniexo_pi.policy import OnnxPolicy
 
     sc = bundle.sidecar

@@ -66,7 +66,7 @@ def _run(args) -> int:
     from uniexo_pi.config import load_config
     from uniexo_pi.errors import DeployError
     from uniexo_pi.log import SessionLog
-    from uniexo_pi.runtime import Runtime, set_realtime
+    from uniexo_pi.runtime import Runtime
 
     try:
         bundle = load_bundle(args.bundle)
@@ -87,8 +87,7 @@ def _run(args) -> int:
 
     signal.signal(signal.SIGINT, on_signal)
     signal.signal(signal.SIGTERM, on_signal)
-    print(f"uniexo-pi: bundle {bundle.sha256[:12]}, {set_realtime(cfg.loop.realtime_priority, cfg.loop.cpu)}, log {path}",
-          flush=True)
+    print(f"uniexo-pi: bundle {bundle.sha256[:12]}, log {path}", flush=True)
     try:
         rt.start_motors()
         stats = rt.run(args.duration)
@@ -99,7 +98,7 @@ def _run(args) -> int:
             src.close()
         for link in motors.values():
             link.close()
-    print(json.dumps({"ticks": stats.ticks, "missed_deadlines": stats.missed_deadlines, "stale_ticks": stats.stale_ticks,
+    print(json.dumps({"scheduling": rt.scheduling, "ticks": stats.ticks, "missed_deadlines": stats.missed_deadlines, "stale_ticks": stats.stale_ticks,
                       "reply_timeouts": stats.reply_timeouts, "fault": stats.fault, "log": str(path)}), flush=True)
     return 3 if stats.fault else 0
 

@@ -172,6 +172,7 @@ class Runtime:
     # --- loop ---------------------------------------------------------------------------
     def run(self, duration_s: float | None = None) -> RunStats:
         clock, dt, st, lim = self.clock, self.dt, self.stats, self.cfg.safety.imu_max_age_s
+        self.scheduling = set_realtime(self.cfg.loop.realtime_priority, self.cfg.loop.cpu)
         if self.cfg.loop.gil_switch_interval_s > 0:
             # other Python threads (BLE callbacks, log writer) hand the GIL back to the loop sooner
             sys.setswitchinterval(self.cfg.loop.gil_switch_interval_s)

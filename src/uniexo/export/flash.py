@@ -117,7 +117,8 @@ def flash(bundle_ref: str | Path, target: FlashTarget, *, device_config: str | P
             raise InputError(device_config, "device config not found")
         wheel = build_wheel(work, run)
         ssh = target.ssh_base() + [target.dest]
-        home = "$HOME" if dry_run else run(ssh + ['printf %s "$HOME"'], capture=True).strip()
+        # the remote home, asked once (a dry run assumes the usual /home/USER)
+        home = f"/home/{target.user or 'pi'}" if dry_run else run(ssh + ['printf %s "$HOME"'], capture=True).strip()
         root = target.remote_dir if target.remote_dir.startswith("/") else f"{home}/{target.remote_dir}"
         bdir = f"{root}/bundles/{bhash}"
         unit_local = work / f"{target.service}.service"
@@ -126,7 +127,7 @@ def flash(bundle_ref: str | Path, target: FlashTarget, *, device_config: str | P
         run(ssh + [f"mkdir -p {q(bdir)} {q(root + '/wheels')}"])
         _copy_dir(run, target, bundle, bdir)
         _copy_files(run, target, [wheel, unit_local] + ([Path(device_config)] if device_config else []), root)
-        if device_config:
+        if device_config and Path(device_config).name != "device.yaml":
             run(ssh + [f"mv {q(root + '/' + Path(device_config).name)} {q(root + '/device.yaml')}"])
         pip = f"{root}/venv/bin/pip"
         extra = " ".join(q(a) for a in target.pip_args)

@@ -102,6 +102,7 @@ class ReplayResult:
     log_path: Path
     bundle_sha256: str
     source: str
+    scheduling: str = ""
 
 
 def replay(bundle_dir: str | Path, angle: np.ndarray, vel: np.ndarray, log_path: str | Path, *, realtime: bool = False,
@@ -149,7 +150,7 @@ def replay(bundle_dir: str | Path, angle: np.ndarray, vel: np.ndarray, log_path:
         for link in links.values():
             link.close()
     log.info("HIL replay: %d ticks, %d missed deadlines, fault=%s", stats.ticks, stats.missed_deadlines, stats.fault)
-    return ReplayResult(stats, Path(log_path), bundle.sha256, meta.get("motion_source", ""))
+    return ReplayResult(stats, Path(log_path), bundle.sha256, meta.get("motion_source", ""), getattr(rt, "scheduling", ""))
 
 
 def offline_command(checkpoint: str | Path, log_df) -> dict[str, np.ndarray]:

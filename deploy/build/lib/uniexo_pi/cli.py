@@ -1,0 +1,124 @@
+"""`uniexo-pi`: verify a bundle, or run a session on the device (what the systemd unit starts).
+
+    uniexo-pi verify BUNDLE [--selftest]     sha256 of every file (+ on-device ONNX parity)
+    uniexo-pi run --bundle B --config C [--duration S] [--meta speed_mps=1.25 ...]
+
+Exit codes: 0 ok, 2 bad bundle/config, 3 the session ended on a motor fault.
+SIGINT/SIGTERM: first -> soft stop (torque ramps down, motors off); second -> motors off now.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import signal
+import sys
+import time
+import uuid
+from datetime import datetime, timezone
+from pathlib import Path
+
+
+def _verify(args) -> int:
+    from uniexo_pi.bundle import load_bundle, selftest, verify_bundle
+    from uniexo_pi.errors import DeployError
+
+    try:
+        manifest = verify_bundle(args.bundle)
+        msg = {"bundle": str(args.bundle), "bundle_sha256": manifest["bundle_sha256"], "files": len(manifest["files"])}
+        if args.selftest:
+            msg["parity_max_abs_err"] = selftest(load_bundle(args.bundle, verify=False))
+    except DeployError as exc:
+        print(f"uniexo-pi verify: FAILED: {exc}", file=sys.stderr)
+        return 2
+    print(json.dumps(msg))
+    return 0
+
+
+def build_sources(cfg):
+    """IMU sources and motor links from the device config (the real hardware path)."""
+    from uniexo_pi.imu import BleLpms
+    from uniexo_pi.motor import MotorLink, open_bus
+
+    imus = {}
+    for name in ("pelvis", "thigh_l", "thigh_r"):
+        unit = getattr(cfg.imu, name)
+        imus[name] = BleLpms(name, unit.address, cfg.imu.characteristic, sensor_id=unit.sensor_id,
+                             timestamp_lsb_s=cfg.imu.timestamp_lsb_s, gyro_in_degrees=cfg.imu.gyro_in_degrees,
+                             clock=time.perf_counter)
+    mc = cfg.motors
+    motors = {leg: MotorLink(open_bus(mc.interface, getattr(mc, leg).channel, mc.bitrate), getattr(mc, leg).motor_id,
+                             kt_nm_per_a=mc.kt_nm_per_a, direction=getattr(mc, leg).direction, iq_limit_a=mc.iq_limit_a)
+              for leg in ("l", "r")}
+    return imus, motors
+
+
+def session_metadata(bundle, cfg, extra: dict[str, str]) -> dict[str, str]:
+    from dataclasses import asdict
+
+    return {"bundle_sha256": bundle.sha256, "bundle_path": str(bundle.path), "session_id": uuid.uuid4().hex[:12],
+            "start_utc": datetime.now(timezone.utc).isoformat(timespec="seconds"), "rate_hz": str(cfg.loop.rate_hz),
+            "device_config": json.dumps(asdict(cfg), sort_keys=True), **extra}
+
+
+def _run(args) -> int:
+    from uniexo_pi.bundle import load_bundle
+    from uniexo_pi.config import load_config
+    from uniexo_pi.errors import DeployError
+    from uniexo_pi.log import SessionLog
+    from uniexo_pi.runtime import Runtime
+
+    try:
+        bundle = load_bundle(args.bundle)
+        cfg = load_config(args.config)
+        extra = dict(kv.split("=", 1) for kv in args.meta)
+    except (DeployError, ValueError) as exc:
+        print(f"uniexo-pi run: {exc}", file=sys.stderr)
+        return 2
+    imus, motors = build_sources(cfg)
+    meta = session_metadata(bundle, cfg, extra)
+    ext = "parquet" if cfg.log.format == "parquet" else "csv"
+    path = Path(cfg.log.dir).expanduser() / f"session_{meta['start_utc'].replace(':', '')}_{meta['session_id']}.{ext}"
+    log = SessionLog(path, meta, fmt=cfg.log.format)
+    rt = Runtime(cfg, bundle, imus, motors, log)
+
+    def on_signal(signum, _frame):
+        (rt.abort_event if rt.stop_event.is_set() else rt.stop_event).set()
+
+    signal.signal(signal.SIGINT, on_signal)
+    signal.signal(signal.SIGTERM, on_signal)
+    print(f"uniexo-pi: bundle {bundle.sha256[:12]}, log {path}", flush=True)
+    try:
+        rt.start_motors()
+        stats = rt.run(args.duration)
+    finally:
+        rt.motors_off()
+        log.close()
+        for src in imus.values():
+            src.close()
+        for link in motors.values():
+            link.close()
+    print(json.dumps({"scheduling": rt.scheduling, "ticks": stats.ticks, "missed_deadlines": stats.missed_deadlines, "stale_ticks": stats.stale_ticks,
+                      "reply_timeouts": stats.reply_timeouts, "fault": stats.fault, "log": str(path)}), flush=True)
+    return 3 if stats.fault else 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(prog="uniexo-pi", description=__doc__.splitlines()[0])
+    sub = ap.add_subparsers(dest="cmd", required=True)
+    v = sub.add_parser("verify", help="check a bundle's sha256 (and ONNX parity on this machine)")
+    v.add_argument("bundle", type=Path)
+    v.add_argument("--selftest", action="store_true")
+    v.set_defaults(fn=_verify)
+    r = sub.add_parser("run", help="run a session on the device")
+    r.add_argument("--bundle", type=Path, required=True)
+    r.add_argument("--config", type=Path, required=True)
+    r.add_argument("--duration", type=float, default=None, help="seconds (default: until a signal)")
+    r.add_argument("--meta", nargs="*", default=[], help="key=value tags for the log (speed_mps, condition, ...)")
+    r.set_defaults(fn=_run)
+    args = ap.parse_args(argv)
+    return int(args.fn(args))
+
+
+if __name__ == "__main__":
+    sys.exit(main())

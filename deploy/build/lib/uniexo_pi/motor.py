@@ -1,0 +1,211 @@
+"""MyActuator RMD-X (V3 driver) over CAN: the frames, a link per motor, and a simulated motor.
+
+Request id 0x140 + motor id, reply 0x240 + motor id, 8 data bytes, little-endian:
+- 0xA1 torque (current) command: iq int16 at bytes 4-5, 0.01 A/LSB. Reply (also for 0x9C status 2):
+  temperature int8 (deg C), iq int16 (0.01 A), speed int16 (1 deg/s), angle int16 (1 deg).
+- 0x9A status 1: temperature int8 at byte 1, voltage uint16 at bytes 4-5 (0.1 V), error bits
+  uint16 at bytes 6-7 (stall 0x0002, low voltage 0x0004, over voltage 0x0008, over current
+  0x0010, power overrun 0x0040, speeding 0x0100, over temperature 0x1000, encoder 0x2000).
+- 0x80 motor off (echoed); 0xB3 communication-loss timeout, uint32 ms at bytes 4-7 (echoed):
+  the motor switches itself off when commands stop arriving, the backstop if the Pi hangs.
+Torque <-> current by a calibrated constant kt (N*m/A at the output; X8-25 about 3.13 by its rated
+values). Speeds here are of the motor output shaft (the hip), in rad/s.
+"""
+
+from __future__ import annotations
+
+import math
+import struct
+import threading
+import time
+from dataclasses import dataclass
+
+CMD_TORQUE = 0xA1
+CMD_STATUS1 = 0x9A
+CMD_STATUS2 = 0x9C
+CMD_OFF = 0x80
+CMD_COMM_TIMEOUT = 0xB3
+REQUEST_BASE, REPLY_BASE = 0x140, 0x240
+IQ_LSB_A = 0.01
+ERROR_BITS = {0x0002: "stall", 0x0004: "low voltage", 0x0008: "over voltage", 0x0010: "over current",
+              0x0040: "power overrun", 0x0080: "calibration write", 0x0100: "speeding",
+              0x1000: "over temperature", 0x2000: "encoder calibration"}
+
+
+def torque_frame(iq_a: float) -> bytes:
+    raw = max(-32768, min(32767, round(iq_a / IQ_LSB_A)))
+    return struct.pack("<B3xh2x", CMD_TORQUE, raw)
+
+
+def simple_frame(cmd: int) -> bytes:
+    return bytes([cmd]) + bytes(7)
+
+
+def comm_timeout_frame(timeout_ms: int) -> bytes:
+    return struct.pack("<B3xI", CMD_COMM_TIMEOUT, int(timeout_ms))
+
+
+@dataclass(frozen=True)
+class MotorState:
+    """Reply to 0xA1 / 0x9C."""
+
+    temperature_c: float
+    iq_a: float
+    speed_rad_s: float
+    angle_rad: float
+
+
+@dataclass(frozen=True)
+class MotorStatus1:
+    """Reply to 0x9A."""
+
+    temperature_c: float
+    voltage_v: float
+    error_bits: int
+
+
+def decode_state(data: bytes) -> MotorState:
+    _cmd, temp, iq, speed, angle = struct.unpack("<Bbhhh", bytes(data[:8]))
+    return MotorState(float(temp), iq * IQ_LSB_A, math.radians(speed), math.radians(angle))
+
+
+def decode_status1(data: bytes) -> MotorStatus1:
+    _cmd, temp, _r, _brake, volt, err = struct.unpack("<BbBBHH", bytes(data[:8]))
+    return MotorStatus1(float(temp), volt * 0.1, err)
+
+
+def describe_errors(bits: int) -> str:
+    names = [n for b, n in ERROR_BITS.items() if bits & b]
+    return ", ".join(names) + (f" (+unknown 0x{bits & ~sum(ERROR_BITS):04x})" if bits & ~sum(ERROR_BITS) else "") if bits else "none"
+
+
+def open_bus(interface: str, channel: str, bitrate: int = 1_000_000):
+    import can
+
+    if interface == "virtual":
+        return can.Bus(interface="virtual", channel=channel, receive_own_messages=False)
+    return can.Bus(interface=interface, channel=channel, bitrate=bitrate)
+
+
+class MotorLink:
+    """One motor on its own bus: send a request, collect the replies that belong to it."""
+
+    def __init__(self, bus, motor_id: int, *, kt_nm_per_a: float, direction: int = 1, iq_limit_a: float = 10.0):
+        self.bus, self.motor_id = bus, motor_id
+        self.kt, self.direction, self.iq_limit = kt_nm_per_a, direction, iq_limit_a
+        self.request_id, self.reply_id = REQUEST_BASE + motor_id, REPLY_BASE + motor_id
+
+    def send(self, data: bytes) -> None:
+        import can
+
+        self.bus.send(can.Message(arbitration_id=self.request_id, data=data, is_extended_id=False))
+
+    def send_torque(self, tau_nm: float) -> None:
+        iq = self.direction * tau_nm / self.kt
+        self.send(torque_frame(max(-self.iq_limit, min(self.iq_limit, iq))))
+
+    def recv(self, timeout: float):
+        """The next reply of this motor within `timeout` s (others' frames are dropped), or None."""
+        deadline = time.perf_counter() + timeout
+        while True:
+            # timeout 0 still returns a reply already queued (the other motor's wait may have used the time)
+            msg = self.bus.recv(timeout=max(0.0, deadline - time.perf_counter()))
+            if msg is None:
+                return None
+            if msg.arbitration_id == self.reply_id and len(msg.data) == 8:
+                return bytes(msg.data)
+            if time.perf_counter() >= deadline:
+                return None
+
+    def request(self, data: bytes, timeout: float) -> bytes | None:
+        self.send(data)
+        while True:
+            reply = self.recv(timeout)
+            if reply is None or reply[0] == data[0]:
+                return reply
+
+    def torque_of(self, state: MotorState) -> float:
+        return self.direction * state.iq_a * self.kt
+
+    def speed_of(self, state: MotorState) -> float:
+        return self.direction * state.speed_rad_s
+
+    def off(self, timeout: float = 0.005) -> bool:
+        return self.request(simple_frame(CMD_OFF), timeout) is not None
+
+    def close(self) -> None:
+        self.bus.shutdown()
+
+
+class SimulatedMotor:
+    """A motor on a virtual bus that answers like an RMD-X V3, with knobs for fault injection.
+
+    `speed_fn(t)` gives the output speed (rad/s) the motor reports (in the HIL replay: the hip
+    velocity of its leg, times its direction); temperature, error bits and reply drops are set
+    by tests. It honours 0xB3: with no command for that long while on, it switches itself off.
+    """
+
+    def __init__(self, channel: str, motor_id: int = 1, *, speed_fn=None, voltage_v: float = 48.0):
+        self.bus = open_bus("virtual", channel)
+        self.motor_id = motor_id
+        self.speed_fn = speed_fn or (lambda t: 0.0)
+        self.voltage_v = voltage_v
+        self.temperature_c = 35.0
+        self.error_bits = 0
+        self.drop_replies = False
+        self.on = False
+        self.iq_a = 0.0
+        self.angle_rad = 0.0
+        self.comm_timeout_ms = 0
+        self.commands: list[int] = []
+        self.torque_commands = 0
+        self._last_cmd = time.perf_counter()
+        self._t0 = time.perf_counter()
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._serve, name=f"sim-motor-{channel}", daemon=True)
+        self._thread.start()
+
+    def _state_reply(self, cmd: int) -> bytes:
+        speed_dps = round(math.degrees(self.speed_fn(time.perf_counter() - self._t0)))
+        return struct.pack("<Bbhhh", cmd, round(self.temperature_c), round(self.iq_a / IQ_LSB_A),
+                           max(-32768, min(32767, speed_dps)), round(math.degrees(self.angle_rad)) % 32768)
+
+    def _handle(self, data: bytes) -> bytes | None:
+        cmd = data[0]
+        self.commands.append(cmd)
+        self._last_cmd = time.perf_counter()
+        if cmd == CMD_TORQUE:
+            self.torque_commands += 1
+            self.on = True
+            self.iq_a = struct.unpack_from("<h", data, 4)[0] * IQ_LSB_A
+            return self._state_reply(cmd)
+        if cmd == CMD_STATUS2:
+            return self._state_reply(cmd)
+        if cmd == CMD_STATUS1:
+            return struct.pack("<BbBBHH", cmd, round(self.temperature_c), 0, 0, round(self.voltage_v * 10), self.error_bits)
+        if cmd == CMD_OFF:
+            self.on, self.iq_a = False, 0.0
+            return simple_frame(CMD_OFF)
+        if cmd == CMD_COMM_TIMEOUT:
+            self.comm_timeout_ms = struct.unpack_from("<I", data, 4)[0]
+            return bytes(data)
+        return None
+
+    def _serve(self) -> None:
+        import can
+
+        while not self._stop.is_set():
+            msg = self.bus.recv(timeout=0.001)
+            if (self.on and self.comm_timeout_ms
+                    and (time.perf_counter() - self._last_cmd) * 1000 > self.comm_timeout_ms):
+                self.on, self.iq_a = False, 0.0
+            if msg is None or msg.arbitration_id != REQUEST_BASE + self.motor_id or len(msg.data) != 8:
+                continue
+            reply = self._handle(bytes(msg.data))
+            if reply is not None and not self.drop_replies:
+                self.bus.send(can.Message(arbitration_id=REPLY_BASE + self.motor_id, data=reply, is_extended_id=False))
+
+    def close(self) -> None:
+        self._stop.set()
+        self._thread.join(timeout=1.0)
+        self.bus.shutdown()

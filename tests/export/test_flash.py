@@ -1,0 +1,118 @@
+"""Flashing against a local fake Pi: a directory as its home and a stub `ssh` on PATH."""
+
+import json
+import os
+import stat
+from pathlib import Path
+
+import pytest
+
+from uniexo.errors import InputError
+from uniexo.export.bundle import export_bundle
+from uniexo.export.flash import FlashTarget, flash
+
+STUB_SSH = """#!/bin/bash
+# stub ssh: drop options, log the call, run the remote command here with HOME at the fake Pi
+while [[ $# -gt 0 ]]; do
+  case "$1" in -p|-i|-o|-l) shift 2;; -*) shift;; *) break;; esac
+done
+host="$1"; shift
+echo "$host :: $*" >> "$FAKE_PI/.ssh_calls"
+cd "$FAKE_PI" && HOME="$FAKE_PI" PATH="$FAKE_PI_BIN:$PATH" exec bash -c "$*"
+"""
+STUB_SUDO = '#!/bin/bash\necho "sudo $*" >> "$FAKE_PI/.ssh_calls"\nexec "$@"\n'
+STUB_SYSTEMCTL = '#!/bin/bash\necho "systemctl $*" >> "$FAKE_PI/.ssh_calls"\n'
+
+
+def _script(path: Path, text: str) -> None:
+    path.write_text(text)
+    path.chmod(path.stat().st_mode | stat.S_IXUSR)
+
+
+@pytest.fixture
+def fake_pi(tmp_path, monkeypatch):
+    home, local_bin, pi_bin = tmp_path / "pi_home", tmp_path / "bin", tmp_path / "pi_bin"
+    for d in (home, local_bin, pi_bin, home / "etc" / "systemd" / "system"):
+        d.mkdir(parents=True)
+    _script(local_bin / "ssh", STUB_SSH)
+    _script(pi_bin / "sudo", STUB_SUDO)
+    _script(pi_bin / "systemctl", STUB_SYSTEMCTL)
+    monkeypatch.setenv("PATH", f"{local_bin}:{os.environ['PATH']}")
+    monkeypatch.setenv("FAKE_PI", str(home))
+    monkeypatch.setenv("FAKE_PI_BIN", str(pi_bin))
+    return home
+
+
+@pytest.fixture
+def device_yaml(tmp_path):
+    p = tmp_path / "device.yaml"
+    p.write_text("imu: {backend: sim}\nmotors: {interface: virtual}\n")
+    return p
+
+
+def _target(home):
+    # offline venv install on the fake Pi: no index, no deps (the real Pi installs them from PyPI)
+    return FlashTarget(host="exo-pi", user="pi", key="/keys/id_ed25519", unit_dir=str(home / "etc/systemd/system"),
+                       pip_args=["--no-index", "--no-deps"])
+
+
+@pytest.mark.slow
+def test_flash_installs_verifies_then_starts(checkpoint, tmp_path, fake_pi, device_yaml):
+    m = export_bundle(checkpoint, tmp_path / "bundle")
+    res = flash(tmp_path / "bundle", _target(fake_pi), device_config=device_yaml, echo=lambda s: None)
+    root = fake_pi / "uniexo"
+    bdir = root / "bundles" / m["bundle_sha256"]
+    assert json.loads((bdir / "manifest.json").read_text())["bundle_sha256"] == m["bundle_sha256"]
+    assert (root / "current").resolve() == bdir.resolve() and (root / "device.yaml").is_file()
+    assert (root / "venv" / "bin" / "uniexo-pi").is_file()
+    unit = (fake_pi / "etc/systemd/system/uniexo-exo.service").read_text()
+    assert f"ExecStartPre={root}/venv/bin/uniexo-pi verify {root}/current" in unit and "LimitRTPRIO=95" in unit
+    calls = (fake_pi / ".ssh_calls").read_text().splitlines()
+    verify_at = next(i for i, c in enumerate(calls) if "uniexo-pi' verify" in c or "uniexo-pi verify" in c)
+    restart_at = next(i for i, c in enumerate(calls) if c.startswith("systemctl restart"))
+    assert verify_at < restart_at
+    assert all(c.split(" :: ")[0] == "pi@exo-pi" for c in calls if " :: " in c)
+    assert res["bundle_sha256"] == m["bundle_sha256"]
+
+
+@pytest.mark.slow
+def test_tampered_bundle_on_the_pi_never_starts(checkpoint, tmp_path, fake_pi, device_yaml, monkeypatch):
+    import uniexo.export.flash as mod
+
+    export_bundle(checkpoint, tmp_path / "bundle")
+    real_copy = mod._copy_dir
+
+    def copy_then_corrupt(run, target, src, remote):  # bytes flipped in transit
+        real_copy(run, target, src, remote)
+        p = Path(remote) / "policy.onnx"
+        data = bytearray(p.read_bytes())
+        data[100] ^= 0xFF
+        p.write_bytes(bytes(data))
+
+    monkeypatch.setattr(mod, "_copy_dir", copy_then_corrupt)
+    with pytest.raises(RuntimeError, match="sha256"):
+        flash(tmp_path / "bundle", _target(fake_pi), device_config=device_yaml, echo=lambda s: None)
+    calls = (fake_pi / ".ssh_calls").read_text()
+    assert "systemctl" not in calls and not (fake_pi / "uniexo" / "current").exists()
+
+
+def test_dry_run_prints_every_command_and_touches_nothing(checkpoint, tmp_path, fake_pi, device_yaml):
+    export_bundle(checkpoint, tmp_path / "bundle")
+    lines = []
+    res = flash(tmp_path / "bundle", _target(fake_pi), device_config=device_yaml, dry_run=True, echo=lines.append)
+    assert all(line.startswith("[dry-run] ") for line in lines) and len(lines) == len(res["commands"]) >= 9
+    text = "\n".join(lines)
+    for needle in ("pip wheel", "-i /keys/id_ed25519", "venv", "uniexo-pi verify", "systemctl restart uniexo-exo"):
+        assert needle in text
+    assert not (fake_pi / ".ssh_calls").exists() and not (fake_pi / "uniexo").exists()
+
+
+def test_local_bundle_is_verified_before_anything_is_sent(checkpoint, tmp_path, fake_pi):
+    export_bundle(checkpoint, tmp_path / "bundle")
+    (tmp_path / "bundle" / "sidecar.json").write_text("{}")
+    with pytest.raises(InputError, match="sidecar.json"):
+        flash(tmp_path / "bundle", _target(fake_pi), echo=lambda s: None)
+    assert not (fake_pi / ".ssh_calls").exists()
+    with pytest.raises(InputError, match="UNIEXO_PI_HOST"):
+        os.environ.pop("UNIEXO_PI_HOST", None)
+        FlashTarget.from_env()
