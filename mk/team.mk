@@ -48,6 +48,7 @@ pull:
 # team set MLFLOW_BACKEND_STORE_URI=postgresql+psycopg2://... and MLFLOW_ARTIFACTS_DESTINATION=s3://...
 # (with AWS_* and, for a non-AWS store, MLFLOW_S3_ENDPOINT_URL in the server's environment).
 tracking-server:
+	MLFLOW_SERVER_ENABLE_JOB_EXECUTION=$${MLFLOW_SERVER_ENABLE_JOB_EXECUTION:-false} \
 	$(BIN)/mlflow server --backend-store-uri "$(MLFLOW_BACKEND_STORE_URI)" \
 	  --artifacts-destination "$(MLFLOW_ARTIFACTS_DESTINATION)" \
 	  --host $(MLFLOW_HOST) --port $(MLFLOW_PORT) --workers 1

@@ -38,9 +38,6 @@ from pathlib import Path
 DEFAULT_DIR = Path(os.environ.get("UNIEXO_TEAM_DIR", f"/tmp/uniexo-team-{os.getuid()}"))
 HOST = "127.0.0.1"
 BUCKET = "uniexo"
-# moto accepts any key pair; a real store gets the team's own keys from the environment.
-S3_KEY_ID = "uniexo-test-key"
-S3_SECRET = "uniexo-test-secret"
 REGION = "us-east-1"
 
 
@@ -64,6 +61,9 @@ class State:
     s3_port: int
     mlflow_port: int
     pg_password: str
+    # moto accepts any key pair: a fresh one per setup, so none is ever in the repository.
+    s3_key_id: str = field(default_factory=lambda: "uniexo" + secrets.token_hex(6))
+    s3_secret: str = field(default_factory=lambda: secrets.token_hex(16))
     bucket: str = BUCKET
     procs: list[Proc] = field(default_factory=list)
 
@@ -88,8 +88,8 @@ class State:
         """Environment for clients: MLflow, DVC's S3 remote (credentials only from here)."""
         return {
             "MLFLOW_TRACKING_URI": self.tracking_uri,
-            "AWS_ACCESS_KEY_ID": S3_KEY_ID,
-            "AWS_SECRET_ACCESS_KEY": S3_SECRET,
+            "AWS_ACCESS_KEY_ID": self.s3_key_id,
+            "AWS_SECRET_ACCESS_KEY": self.s3_secret,
             "AWS_DEFAULT_REGION": REGION,
             "UNIEXO_S3_ENDPOINT": self.s3_endpoint,
             "UNIEXO_DVC_REMOTE_URL": self.dvc_remote_url,
@@ -296,8 +296,8 @@ def start_s3(state: State) -> Proc:
 def s3_client(state: State):
     import boto3
 
-    return boto3.client("s3", endpoint_url=state.s3_endpoint, aws_access_key_id=S3_KEY_ID,
-                        aws_secret_access_key=S3_SECRET, region_name=REGION)
+    return boto3.client("s3", endpoint_url=state.s3_endpoint, aws_access_key_id=state.s3_key_id,
+                        aws_secret_access_key=state.s3_secret, region_name=REGION)
 
 
 # -- MLflow ---------------------------------------------------------------------------------------
@@ -312,9 +312,12 @@ def start_mlflow(state: State, *, port: int | None = None, s3_endpoint: str | No
            "--backend-store-uri", state.postgres_uri,
            "--artifacts-destination", f"s3://{state.bucket}/mlflow",
            "--host", HOST, "--port", str(port), "--workers", "1"]
-    env = dict(os.environ, AWS_ACCESS_KEY_ID=S3_KEY_ID, AWS_SECRET_ACCESS_KEY=S3_SECRET,
+    env = dict(os.environ, AWS_ACCESS_KEY_ID=state.s3_key_id, AWS_SECRET_ACCESS_KEY=state.s3_secret,
                AWS_DEFAULT_REGION=REGION, MLFLOW_S3_ENDPOINT_URL=s3_endpoint or state.s3_endpoint)
     env.pop("MLFLOW_TRACKING_URI", None)
+    # MLflow 3's job runner (GenAI scoring, trace archival) is 9 more Python processes: not needed
+    # for stage runs, and on a 2-core machine it costs seconds at start and stop.
+    env.setdefault("MLFLOW_SERVER_ENABLE_JOB_EXECUTION", "false")
     proc = Proc(name, _spawn(cmd, log, env=env), marker="mlflow", group=True)
     # First start against an empty database runs all schema migrations: allow for it.
     _wait_until(lambda: _http_ok(f"http://{HOST}:{port}/health"), "MLflow server", log, proc, timeout=180)
