@@ -17,8 +17,8 @@ from uniexo.motion.skeleton import NUM_SMPL_JOINTS, SMPL_INDEX
 SIDES = ("left", "right")
 FOOT_JOINTS = ("ankle", "foot")  # SMPL "foot" is the toe-base (metatarsophalangeal) joint
 
-HEIGHT_TOL = 0.01  # m above the joint's resting height
-VERTICAL_SPEED_TOL = 0.10  # m/s, for contact masks used to measure sliding
+HEIGHT_TOL = 0.015  # m above the joint's resting height
+VERTICAL_SPEED_TOL = 0.05  # m/s, for contact masks used to measure sliding
 REST_PERCENTILE = 2.0
 
 

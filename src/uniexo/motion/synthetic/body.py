@@ -101,7 +101,15 @@ def _foot_axes(yaw: np.ndarray, pitch: np.ndarray) -> tuple[np.ndarray, np.ndarr
 
 def rotation(yaw: np.ndarray, pitch: np.ndarray, roll: np.ndarray) -> np.ndarray:
     """(N,3,3) matrices Rz(yaw) Ry(pitch) Rx(roll); pitch + leans the top forward, roll + lifts the left side."""
-    return Rotation.from_euler("ZYX", np.stack([yaw, pitch, roll], -1)).as_matrix()
+    cy, sy, cp, sp, cr, sr = np.cos(yaw), np.sin(yaw), np.cos(pitch), np.sin(pitch), np.cos(roll), np.sin(roll)
+    return np.stack(
+        [
+            np.stack([cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr], -1),
+            np.stack([sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr], -1),
+            np.stack([-sp, cp * sr, cp * cr], -1),
+        ],
+        -2,
+    )
 
 
 def apply(rot: np.ndarray, vec: np.ndarray) -> np.ndarray:

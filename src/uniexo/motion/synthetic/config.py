@@ -24,10 +24,11 @@ class SyntheticConfig:
     clip_seconds: tuple[float, float] = (4.0, 6.0)  # walk, backward and run clips
     turn_clip_seconds: tuple[float, float] = (5.5, 8.0)  # lengthened where the turn needs it
     stand_clip_seconds: tuple[float, float] = (3.0, 5.0)
+    clip_seconds_by_skill: dict[str, tuple[float, float]] = field(default_factory=dict)  # overrides the three above per skill
     fps: float = 100.0
     walk_speed: tuple[float, float] = (0.8, 1.8)
     backward_speed: tuple[float, float] = (0.5, 1.0)
-    run_speed: tuple[float, float] = (2.2, 3.5)
+    run_speed: tuple[float, float] = (2.0, 3.0)  # jogging, as the paper's 45 % stance implies; faster runs get shorter stance
     turn_speed: tuple[float, float] = (0.7, 1.4)
     turn_angle_deg: tuple[float, float] = (45.0, 180.0)
     turn_radius: tuple[float, float] = (0.8, 3.0)
@@ -40,9 +41,15 @@ class SyntheticConfig:
     step_width: tuple[float, float] = (0.09, 0.15)  # between ankle joints, walking (running uses 0.6x)
     stance_width: tuple[float, float] = (0.16, 0.26)  # between ankle joints, standing
     toe_out_deg: tuple[float, float] = (3.0, 10.0)
-    path_drift_deg_per_m: float = 2.0  # max |curvature| of the "straight" clips
+    path_drift_deg_per_m: float = 1.0  # max |curvature| of the "straight" clips
     start_radius: float = 3.0  # start positions are uniform in a disc of this radius (m)
     stand_sway: float = 0.006  # rms antero-posterior pelvis sway while standing (m)
+
+    def seconds_range(self, skill: str) -> tuple[float, float]:
+        """The clip-length range drawn for `skill`."""
+        if skill in self.clip_seconds_by_skill:
+            return tuple(self.clip_seconds_by_skill[skill])
+        return {"turn": self.turn_clip_seconds, "stand": self.stand_clip_seconds}.get(skill, self.clip_seconds)
 
     def validate(self) -> "SyntheticConfig":
         """Raise InputError naming the params key for anything the generator cannot use."""
@@ -59,10 +66,17 @@ class SyntheticConfig:
             lo, hi = getattr(self, name)
             if not (0 <= lo <= hi <= 360):
                 _fail(name, f"must be a range 0 <= low <= high <= 360, got {(lo, hi)}")
-        if min(self.clip_seconds[0], self.turn_clip_seconds[0], self.stand_clip_seconds[0]) < 1.0:
-            _fail("clip_seconds", "clips must be at least 1 s long")
-        if self.turn_clip_seconds[0] < 3.0:
-            _fail("turn_clip_seconds", f"turn clips need at least 3 s (straight lead-in, arc, lead-out), got {self.turn_clip_seconds}")
+        for skill, (lo, hi) in self.clip_seconds_by_skill.items():
+            if skill not in ALL_LABELS:
+                _fail("clip_seconds_by_skill", f"unknown skill {skill!r}; expected some of {ALL_LABELS}")
+            if not (0 < lo <= hi):
+                _fail(f"clip_seconds_by_skill.{skill}", f"must be a range 0 < low <= high, got {(lo, hi)}")
+        for skill in ALL_LABELS:
+            lo = self.seconds_range(skill)[0]
+            if lo < 1.0:
+                _fail("clip_seconds", f"{skill} clips must be at least 1 s long, got {lo}")
+        if self.seconds_range("turn")[0] < 3.0:
+            _fail("turn_clip_seconds", f"turn clips need at least 3 s (straight lead-in, arc, lead-out), got {self.seconds_range('turn')}")
         if not 10 <= self.fps <= 1000:
             _fail("fps", f"must be within 10..1000 Hz, got {self.fps}")
         for skill in ("walk", "turn", "backward", "run"):

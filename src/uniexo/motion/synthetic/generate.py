@@ -14,6 +14,7 @@ from uniexo.motion.synthetic.path import straight_path, turn_path
 from uniexo.motion.synthetic.standing import StandSpec, generate_stand
 
 GENERATOR_VERSION = 1
+RUN_CONTACT_LENGTH_PER_HEIGHT = 0.50
 
 
 def _u(rng: np.random.Generator, lo_hi: tuple[float, float]) -> float:
@@ -46,7 +47,7 @@ def generate_clip(cfg: SyntheticConfig, skill: str, index: int, seed: int) -> So
     toe_out = np.deg2rad(_u(rng, cfg.toe_out_deg))
     meta: dict = {"generator": f"uniexo.motion.synthetic v{GENERATOR_VERSION}", "seed": int(seed), "height": body.height, "leg_scale": body.leg_scale}
     if skill == "stand":
-        duration = _u(rng, cfg.stand_clip_seconds)
+        duration = _u(rng, cfg.seconds_range(skill))
         spec = StandSpec(body, start_xy, heading, duration, cfg.fps, _u(rng, cfg.stance_width), toe_out, cfg.stand_sway * rng.uniform(0.6, 1.4), np.deg2rad(rng.uniform(2.0, 6.0)))
         joints = generate_stand(spec, rng)
         meta.update(speed=0.0, heading_start_deg=float(np.rad2deg(heading)), stance_width=spec.stance_width)
@@ -67,9 +68,14 @@ def _locomotion(cfg: SyntheticConfig, skill: str, rng: np.random.Generator, body
         freq = walk_step_frequency(speed, body.height, backward=backward)
     freq *= 1 + rng.uniform(-cfg.cadence_jitter, cfg.cadence_jitter)
     duty = cfg.duty_factor[skill] + rng.uniform(-cfg.duty_jitter, cfg.duty_jitter)
+    duty = min(duty, 0.49) if run else max(duty, 0.505)  # running keeps a flight phase, walking double support
+    if run:
+        # The ground contact length (speed x contact time) stays near one leg length, so at faster
+        # running the stance fraction falls (Novacheck 1998: 39 % at 3.2 m/s).
+        duty = min(duty, freq * RUN_CONTACT_LENGTH_PER_HEIGHT * body.height / (2 * speed))
     width = _u(rng, cfg.step_width) * (0.6 if run else 1.0)
     extra: dict = {"speed": speed, "step_frequency": freq, "cadence_spm": 60 * freq, "duty": duty, "step_width": width}
-    duration = _u(rng, cfg.turn_clip_seconds if skill == "turn" else cfg.clip_seconds)
+    duration = _u(rng, cfg.seconds_range(skill))
     margin = 4.0 * speed + 3.0
     if skill == "turn":
         angle = np.deg2rad(_u(rng, cfg.turn_angle_deg))

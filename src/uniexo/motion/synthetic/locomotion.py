@@ -32,7 +32,7 @@ G = 9.81
 _DEBUG = False
 VEL_BLEND_S = 0.10
 LANDING_S = 0.08
-TOE_TIP_ROLL = np.deg2rad(10.0)  # toe-joint roll about the tip before toe-off
+TOE_TIP_ROLL = np.deg2rad(16.0)  # toe-joint roll about the tip before toe-off
 TOE_TIP_START = 0.6  # ... over the last 40 % of the forefoot rocker
 
 
@@ -183,6 +183,8 @@ def generate_gait(spec: GaitSpec) -> np.ndarray:
 
     # --- pelvis height from the stance legs ---
     z = _fill_gaps(np.fmin(z_req[1], z_req[-1]))
+    # the pelvis does not rise above its standing height (a heel rising on a straight knee would lift it)
+    z = np.minimum(z, body.standing_pelvis_height + 0.005)
     # Keep the first three step harmonics: the lower-leg switch at heel strike is a kink, not a jump.
     sos = butter(2, min(3.0 * spec.step_frequency, 0.4 * fps), fs=fps, output="sos")
     z = sosfiltfilt(sos, z)
@@ -335,14 +337,17 @@ def _swing(body, pat, spec, t, t_ref, hip, psi, leg, plan, fk, theta_hs, theta_t
     ankle[land, 2] = (h00 * za + h10 * m0 + h01 * z1 + h11 * m1)[land]
 
     # clearance: lift the foot smoothly wherever its lowest point is below the minimum clearance;
-    # the requirement starts at half of it at toe-off and ramps down over the last 15 % to landing.
+    # the requirement starts at 3/4 of it at toe-off (about where the toe-tip roll leaves the toe
+    # joint) and ramps down over the last 15 % to landing.
     pts = body.foot_points(ankle, yaw[sw], pitch)
-    low = np.minimum(pts["heel"][:, 2], pts["ball"][:, 2])  # the toes bend at the ball, so the tip is not lower
-    need = pat.min_toe_clearance * np.clip(np.minimum(0.5 + w / 0.15, (1 - w) / 0.15), 0.0, 1.0)
+    # lowest sole point (the toes bend at the ball, so the tip is not lower) and the toe joint's
+    # rise above its standing height
+    low = np.minimum(np.minimum(pts["heel"][:, 2], pts["ball"][:, 2]), pts["toe"][:, 2] - body.toe_height)
+    need = pat.min_toe_clearance * np.clip(np.minimum(0.75 + w / 0.1, (1 - w) / 0.15), 0.0, 1.0)
     deficit = np.zeros_like(t)
     deficit[sw] = np.maximum(need - low, 0.0)
     lift = gaussian_filter1d(maximum_filter1d(deficit, size=5), 1.0, mode="nearest")[sw] * 1.15
-    lift *= _smoothstep(w / 0.03) * _smoothstep((1 - w) / 0.05)
+    lift *= _smoothstep(w / 0.02) * _smoothstep((1 - w) / 0.05)
     ankle[:, 2] += lift
 
     pts = body.foot_points(ankle, yaw[sw], pitch)
