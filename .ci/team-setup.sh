@@ -17,7 +17,7 @@ else
   echo "team-setup: warning: no PostgreSQL server and cannot apt-get install it; tests/team will skip" >&2
 fi
 
-# The project's venv (the Makefile's install), then the team pins into it.
-make -s install
+# Into the project's venv (created here if `make` has not yet; `make test` then adds the project).
+test -x .venv/bin/python || "${PYTHON:-python3.11}" -m venv .venv
 .venv/bin/python -m pip install -q "${TEAM_PINS[@]}"
 .venv/bin/python -c "import moto.server, dvc_s3, psycopg2, boto3; print('team-setup: python packages ok')"
