@@ -54,6 +54,7 @@ def generate_clip(cfg: SyntheticConfig, skill: str, index: int, seed: int) -> So
     else:
         joints, extra = _locomotion(cfg, skill, rng, body, start_xy, heading, toe_out)
         meta.update(extra)
+    meta = {k: (float(v) if isinstance(v, (float, np.floating)) else v) for k, v in meta.items()}
     name = f"{skill}_{index:03d}"
     return SourceClip(clip_id=f"syn_{name}", skill=skill, fps=float(cfg.fps), source="synthetic", path=f"synthetic://{name}", joints=joints, meta=meta)
 

@@ -5,14 +5,18 @@ Construction (why it keeps the stance foot still):
    the normative leg (Winter / Novacheck angles at initial contact) puts the ankle ahead of the
    hip, offset sideways by half the step width and turned by the toe-out angle.
 2. Stance foot. A footprint never moves. The foot rolls over it in three rockers (Perry 2010):
-   about the fixed heel point until foot flat, flat, then about the fixed toe joint until toe-off.
+   about the fixed heel point until foot flat, flat, then about the fixed toe joint; at the end
+   of push-off the toes bend and the toe joint rolls up about the toe tip.
 3. Pelvis. It moves along the path at the clip speed with the normative within-step speed change,
    sways towards the stance foot and rotates/tilts with the stride. Its height is solved so that
    each stance leg, bent at the normative stance knee angle, reaches its planted ankle; with both
-   feet down the lower solution wins, and in flight (running) a cubic bridges the two stances.
+   feet down the lower solution wins, in flight (running) a cubic bridges the two stances, and
+   the result is low-passed to the first step harmonics, kept at or below the standing height
+   and lowered wherever a leg could not reach its foot.
 4. Swing foot. The normative hip/knee/ankle curves give the ankle path relative to the hip; a
-   smooth correction (matching position and velocity at toe-off and at heel strike) joins it to
-   the actual lift-off and landing poses, and a bump keeps the foot above the minimum clearance.
+   smooth correction (matching position and velocity at toe-off, position at heel strike) joins
+   it to the actual lift-off and landing poses; the last ~80 ms descend monotonically onto the
+   landing pose and touch down with an impact; a smooth lift keeps the minimum clearance.
 5. Legs. Knees come from the two-link chain hip -> ankle, bending towards the foot's heading.
 """
 
@@ -29,7 +33,6 @@ from uniexo.motion.synthetic.normative import GaitPattern
 from uniexo.motion.synthetic.path import Path2D
 
 G = 9.81
-_DEBUG = False
 VEL_BLEND_S = 0.10
 LANDING_S = 0.08
 TOE_TIP_ROLL = np.deg2rad(16.0)  # toe-joint roll about the tip before toe-off
@@ -219,7 +222,7 @@ def generate_gait(spec: GaitSpec) -> np.ndarray:
     # --- upper body ---
     th_r, _, _ = pat.angles(phase_r, duty, spec.speed)
     th_l, _, _ = pat.angles(phase_r - 0.5, duty, spec.speed)
-    mid, half = 0.5 * (pat.hip[0] - pat.pelvis_tilt), max(float(np.ptp(th_r)) / 2, 1e-3)
+    mid, half = 0.5 * (th_r.max() + th_r.min()), max(float(np.ptp(th_r)) / 2, 1e-3)
     g_r, g_l = (th_r - mid) / half, (th_l - mid) / half  # +1 leg forward
     # lean into a turn (left turn, kappa > 0: left side down), 80 % of the centripetal angle
     roll_turn = -0.8 * np.arctan(spec.speed**2 * kappa / G)
@@ -294,10 +297,6 @@ def _swing(body, pat, spec, t, t_ref, hip, psi, leg, plan, fk, theta_hs, theta_t
     dp0 = ((to_p - to_p0) - (fp_to1 - fp_to)) / eps
     dp1 = ((hs_p1 - hs_p) - (fp_hs - fp_hs0)) / eps
     lc = np.minimum(VEL_BLEND_S, 0.3 * dur)
-    if _DEBUG:
-        for q in np.unique(ks)[:3]:
-            m = np.flatnonzero(ks == q)[0]
-            print("k", q, "e_to", np.round(to_a[m] - f_to[m], 3), "e_hs", np.round(hs_a[m] - f_hs[m], 3), "dv0", np.round(dv0[m], 2), "dv1", np.round(dv1[m], 2))
 
     def corrected(tt: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Normative swing joined to the actual lift-off and landing: position blend plus a velocity
