@@ -1,8 +1,9 @@
 """Runtime loop benchmark: the HIL replay in real time (60 s of walking and running).
 
 Simulated LPMS-B2 units (LpBus bytes) and simulated RMD-X motors on virtual CAN buses drive the
-real `uniexo_pi` loop at 100 Hz. Prints compute time per tick (IMU decode, kinematics, One Euro,
-window, ONNX for both legs, safety, filter), whole-tick time (plus the CAN exchange), wake-up
+real `uniexo_pi` loop at 100 Hz. Prints compute time per tick (kinematics, One Euro, window, ONNX
+for both legs, safety, filter; the simulated units' LpBus decoding, which a BLE unit does in its
+own thread, is timed apart), whole-tick time (plus IMU reads and the CAN exchange), wake-up
 jitter and missed deadlines; writes benchmarks/results/runtime_loop.json. Target: p99 compute < 1 ms.
 
     PYTHONPATH=src:deploy/src python benchmarks/runtime_loop.py [--motion artifacts/retarget/train.parquet]
@@ -82,6 +83,8 @@ def main() -> None:
         "tick_p50_ms": round(float(np.percentile(compute, 50)), 4),
         "tick_p99_ms": round(float(np.percentile(compute, 99)), 4),
         "tick_max_ms": round(float(compute.max()), 4),
+        "imu_read_p50_ms": round(float(np.percentile(st.imu_read_ms[1:], 50)), 4),
+        "imu_read_p99_ms": round(float(np.percentile(st.imu_read_ms[1:], 99)), 4),
         "tick_with_can_p50_ms": round(float(np.percentile(tick, 50)), 4),
         "tick_with_can_p99_ms": round(float(np.percentile(tick, 99)), 4),
         "jitter_p50_ms": round(float(np.percentile(late, 50)), 4),
@@ -96,7 +99,8 @@ def main() -> None:
     }
     rows = [("machine", result["machine"]), ("scheduling", res.scheduling), ("ticks", st.ticks),
             ("compute/tick p50 | p99 | max (ms)", f"{result['tick_p50_ms']} | {result['tick_p99_ms']} | {result['tick_max_ms']}"),
-            ("tick incl. CAN p50 | p99 (ms)", f"{result['tick_with_can_p50_ms']} | {result['tick_with_can_p99_ms']}"),
+            ("sim IMU LpBus decode p50 | p99 (ms)", f"{result['imu_read_p50_ms']} | {result['imu_read_p99_ms']}"),
+            ("whole tick incl. IMU + CAN p50 | p99 (ms)", f"{result['tick_with_can_p50_ms']} | {result['tick_with_can_p99_ms']}"),
             ("wake jitter p50 | p99 | max (ms)", f"{result['jitter_p50_ms']} | {result['jitter_p99_ms']} | {result['jitter_max_ms']}"),
             ("missed deadlines", st.missed_deadlines), ("reply timeouts l | r", f"{st.reply_timeouts['l']} | {st.reply_timeouts['r']}"),
             ("tau_cmd vs offline max |err| (N*m)", f"{err:.2e}"),

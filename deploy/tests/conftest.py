@@ -1,4 +1,4 @@
-"""Makes `pi_testkit` importable however pytest is configured (rootdir, import mode)."""
+"""Makes `pi_testkit` and the uninstalled `uniexo_pi` (deploy/src) importable however pytest runs."""
 
 import sys
 from pathlib import Path
@@ -6,6 +6,9 @@ from pathlib import Path
 import pytest
 
 sys.path.insert(0, str(Path(__file__).parent))
+_SRC = str(Path(__file__).resolve().parents[1] / "src")
+if _SRC not in sys.path:
+    sys.path.insert(0, _SRC)
 
 from pi_testkit import mlp_weights, write_bundle  # noqa: E402
 

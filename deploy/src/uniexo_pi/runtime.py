@@ -64,6 +64,7 @@ class RunStats:
     compute_ms: list[float] = field(default_factory=list)
     tick_ms: list[float] = field(default_factory=list)
     late_ms: list[float] = field(default_factory=list)
+    imu_read_ms: list[float] = field(default_factory=list)
     motors_off_sent: bool = False
 
 
@@ -189,8 +190,11 @@ class Runtime:
                 if self.on_tick is not None:
                     self.on_tick(tick, t_sched - t0)
                 row = self.log.row() if self.log is not None else np.full(len(INDEX), np.nan)
-                c0 = time.perf_counter()
+                r0 = time.perf_counter()
+                # (a BLE unit decodes in its own thread; the simulated one decodes its LpBus bytes here)
                 samples = [self.imus[n].latest(t_wake) for n in IMU_NAMES]
+                c0 = time.perf_counter()
+                st.imu_read_ms.append((c0 - r0) * 1e3)
                 ages = [t_wake - s.t_host if s is not None else math.inf for s in samples]
                 fresh = all(a <= lim for a in ages)
                 angle = vel = np.full(2, np.nan)
@@ -234,7 +238,7 @@ class Runtime:
                 row[INDEX["tick"]] = tick
                 row[INDEX["late_ms"]] = (t_wake - t_sched) * 1e3
                 row[INDEX["compute_ms"]] = compute * 1e3
-                row[INDEX["tick_ms"]] = (time.perf_counter() - c0) * 1e3
+                row[INDEX["tick_ms"]] = (time.perf_counter() - r0) * 1e3
                 row[INDEX["gain"]] = res.gain
                 row[INDEX["flags"]] = flags
                 st.ticks += 1
