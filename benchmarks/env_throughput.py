@@ -68,13 +68,26 @@ def timed(fn, reps: int, device: str) -> float:
     return (time.perf_counter() - t0) / reps
 
 
-def bench_env(n: int, device: str, clips, refresh: str, steps: int, warmup: int, profile: bool) -> dict:
+def task_config(n: int, device: str, refresh: str = "kinematic", integrator: str | None = None):
+    """The task's defaults, optionally with another integrator."""
+    import dataclasses
+
+    from uniexo.envs.imitation_env_cfg import ImitationTaskConfig
+
+    task = ImitationTaskConfig(num_envs=n, device=device, refresh=refresh)
+    if integrator is not None:
+        task.model = dataclasses.replace(task.model, integrator=integrator)
+    return task
+
+
+def bench_env(n: int, device: str, clips, refresh: str, steps: int, warmup: int, profile: bool,
+              integrator: str | None = None, torch_profile: Path | None = None) -> dict:
     import torch
 
-    from uniexo.envs.imitation_env_cfg import ImitationTaskConfig, make_imitation_env
+    from uniexo.envs.imitation_env_cfg import make_imitation_env
 
     t0 = time.perf_counter()
-    env = make_imitation_env(ImitationTaskConfig(num_envs=n, device=device, refresh=refresh), clips)
+    env = make_imitation_env(task_config(n, device, refresh, integrator), clips)
     env.reset()
     build_s = time.perf_counter() - t0
     gen = torch.Generator(device=device).manual_seed(0)
@@ -96,6 +109,7 @@ def bench_env(n: int, device: str, clips, refresh: str, steps: int, warmup: int,
         "nworld": n, "refresh": refresh, "policy_steps_per_s": n * steps / dt, "step_ms": 1e3 * dt / steps,
         "timed_steps": steps, "resets_per_step": float(resets) / steps, "build_s": build_s, "warmup_s": first_steps_s,
         "decimation": env.cfg.decimation, "physics_dt": env.physics_dt,
+        "integrator": int(env.sim.mj_model.opt.integrator), "solver_iterations": int(env.sim.mj_model.opt.iterations),
     }
     d = env.sim.wp_data
     rec["max_nefc"] = int(d.nefc.numpy().max())
@@ -114,6 +128,17 @@ def bench_env(n: int, device: str, clips, refresh: str, steps: int, warmup: int,
             "full_step_ms": rec["step_ms"],
         }
         rec["profile"] = prof
+    if torch_profile is not None:
+        from torch.profiler import ProfilerActivity, profile as tprofile
+
+        acts = [ProfilerActivity.CPU] + ([ProfilerActivity.CUDA] if device.startswith("cuda") else [])
+        with tprofile(activities=acts) as prof_t:
+            for i in range(20):
+                env.step(actions[i % 8])
+            sync(device)
+        key = "self_cpu_time_total"
+        torch_profile.write_text(prof_t.key_averages().table(sort_by=key, row_limit=45) + "\n\n" +
+                                 prof_t.key_averages(group_by_stack_n=0).table(sort_by="cpu_time_total", row_limit=45))
     del env
     return rec
 
@@ -123,17 +148,17 @@ def _bump(env) -> None:
     env.command_manager.get_term("motion").version += 1
 
 
-def bench_raw(n: int, device: str, clips, graph_steps: int, reps: int) -> dict:
+def bench_raw(n: int, device: str, clips, graph_steps: int, reps: int, integrator: str | None = None) -> dict:
     """Raw MuJoCo Warp stepping of the env's compiled model from a reference pose."""
     import mujoco
     import mujoco_warp as mjwarp
     import warp as wp
 
-    from uniexo.envs.imitation_env_cfg import ImitationTaskConfig, make_imitation_env_cfg
+    from uniexo.envs.imitation_env_cfg import make_imitation_env_cfg
     from uniexo.model.assembly import build_model_spec, mjlab_mujoco_kwargs
     from uniexo.model.myoleg import joint_qpos_indices
 
-    task = ImitationTaskConfig(num_envs=n, device=device)
+    task = task_config(n, device, integrator=integrator)
     make_imitation_env_cfg(task, clips)  # validates the task exactly as the env does
     mjm = build_model_spec(task.model).compile()
     from mjlab.sim import MujocoCfg
@@ -179,6 +204,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--warmup", type=int, default=30)
     ap.add_argument("--refresh", nargs="+", default=["kinematic"], help="post-step refresh modes to time")
     ap.add_argument("--compare-full-at-largest", action="store_true", help="also time refresh=full at the largest size")
+    ap.add_argument("--alt-integrator", default=None,
+                    help="also time raw + env with this integrator (e.g. implicitfast) at the largest size")
+    ap.add_argument("--torch-profile", type=Path, default=None, help="write a torch.profiler table of 20 steps at the largest size")
     ap.add_argument("--raw-graph-steps", type=int, default=30)
     ap.add_argument("--raw-reps", type=int, default=10)
     ap.add_argument("--no-raw", action="store_true")
@@ -196,8 +224,14 @@ def main(argv: list[str] | None = None) -> int:
     for n in sorted(args.nworld):
         raw = {} if args.no_raw else bench_raw(n, args.device, clips, args.raw_graph_steps, args.raw_reps)
         modes = list(args.refresh) + (["full"] if args.compare_full_at_largest and n == largest and "full" not in args.refresh else [])
-        for mode in modes:
-            rec = {"device": name, **bench_env(n, args.device, clips, mode, args.steps, args.warmup, profile=(n == largest)), **raw}
+        variants = [(mode, None, raw) for mode in modes]
+        if args.alt_integrator and n == largest:
+            raw_e = {} if args.no_raw else bench_raw(n, args.device, clips, args.raw_graph_steps, args.raw_reps, args.alt_integrator)
+            variants.append(("kinematic", args.alt_integrator, raw_e))
+        for mode, integ, raw in variants:
+            tp = args.torch_profile if (n == largest and mode == "kinematic" and integ is None) else None
+            rec = {"device": name, **bench_env(n, args.device, clips, mode, args.steps, args.warmup, profile=(n == largest),
+                                               integrator=integ, torch_profile=tp), **raw}
             if raw:
                 rec["raw_policy_steps_per_s"] = raw["raw_physics_steps_per_s"] / rec["decimation"]
                 rec["ratio_to_raw"] = rec["policy_steps_per_s"] / rec["raw_policy_steps_per_s"]
@@ -207,9 +241,9 @@ def main(argv: list[str] | None = None) -> int:
                 args.out.parent.mkdir(parents=True, exist_ok=True)
                 args.out.write_text(json.dumps(records, indent=2) + "\n")
     print(f"\n{name}")
-    print(f"{'nworld':>7} {'refresh':>9} {'policy steps/s':>15} {'raw physics/s':>14} {'raw policy/s':>13} {'ratio':>6} {'resets/step':>11}")
+    print(f"{'nworld':>7} {'refresh':>9} {'integ':>5} {'policy steps/s':>15} {'raw physics/s':>14} {'raw policy/s':>13} {'ratio':>6} {'resets/step':>11}")
     for r in records:
-        print(f"{r['nworld']:>7} {r['refresh']:>9} {r['policy_steps_per_s']:>15,.0f} {r.get('raw_physics_steps_per_s', float('nan')):>14,.0f} "
+        print(f"{r['nworld']:>7} {r['refresh']:>9} {r['integrator']:>5} {r['policy_steps_per_s']:>15,.0f} {r.get('raw_physics_steps_per_s', float('nan')):>14,.0f} "
               f"{r.get('raw_policy_steps_per_s', float('nan')):>13,.0f} {r.get('ratio_to_raw', float('nan')):>6.2f} {r['resets_per_step']:>11.1f}")
     for r in records:
         if "profile" in r:

@@ -51,3 +51,18 @@ def test_point_velocity_from_cvel():
     point = torch.tensor([[0.0, 0.5, 0.0]])
     com = torch.zeros(1, 3)
     np.testing.assert_allclose(frames.point_velocity(cvel, point, com)[0].numpy(), [1.0 - 1.0, 0.0, 0.0], atol=1e-7)
+
+
+def test_heading_matrix_path_matches_the_planar_formula():
+    rot = Rotation.from_euler("ZYX", [-2.1, 0.3, 0.2])
+    mat = torch.tensor(rot.as_matrix(), dtype=torch.float64)[None]
+    c, s = frames.yaw_cos_sin_from_matrix(mat)
+    c2, s2 = frames.yaw_cos_sin(_q(rot))
+    assert torch.allclose(c, c2) and torch.allclose(s, s2)
+    v = torch.randn(1, 4, 2, 3, dtype=torch.float64)
+    h = frames.heading_matrix(c, s)
+    expect = torch.tensor(Rotation.from_euler("z", -2.1).inv().apply(v.reshape(-1, 3).numpy())).reshape(v.shape)
+    assert torch.allclose(frames.to_frame(v, h), expect)
+    tx, ty = frames.tilt_angles_from_matrix(mat, h)
+    tx2, ty2 = frames.tilt_angles(_q(rot))
+    assert torch.allclose(tx, tx2) and torch.allclose(ty, ty2)

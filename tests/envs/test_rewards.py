@@ -8,7 +8,8 @@ from uniexo.envs import rewards
 def test_zero_error_gives_reward_one():
     assert torch.equal(rewards.exp_mean_sq(torch.zeros(4, 7, 3), 200.0), torch.ones(4))
     assert torch.equal(rewards.exp_mean_sq(torch.zeros(4, 28), 20.0), torch.ones(4))
-    assert torch.equal(rewards.upright(torch.tensor([[1.0, 0, 0, 0]]), 3.0), torch.ones(1))
+    eye = torch.eye(3)[None]
+    assert torch.equal(rewards.upright(eye, eye, 3.0), torch.ones(1))
     assert torch.equal(rewards.muscle_energy(torch.zeros(2, 80), 0.05), torch.ones(2))
     assert torch.equal(rewards.root_velocity(torch.zeros(2, 2), 5.0), torch.ones(2))
 
@@ -24,10 +25,14 @@ def test_joint_error_is_averaged_over_joints():
     assert math.isclose(float(rewards.exp_mean_sq(err, 20.0)), math.exp(-20.0 * 0.01), rel_tol=1e-6)
 
 
-def test_upright_of_a_known_tilt():
+def test_upright_of_a_known_tilt_under_any_heading():
+    from scipy.spatial.transform import Rotation
+
     a = 0.2
-    q = torch.tensor([[math.cos(a / 2), math.sin(a / 2), 0.0, 0.0]])  # roll a about x
-    assert math.isclose(float(rewards.upright(q, 3.0)), math.exp(-3.0 * a * a), rel_tol=1e-5)
+    rot = Rotation.from_euler("z", 1.1) * Rotation.from_euler("x", a)  # heading 1.1 rad, roll a
+    mat = torch.tensor(rot.as_matrix(), dtype=torch.float32)[None]
+    heading = torch.tensor(Rotation.from_euler("z", 1.1).as_matrix(), dtype=torch.float32)[None]
+    assert math.isclose(float(rewards.upright(mat, heading, 3.0)), math.exp(-3.0 * a * a), rel_tol=1e-5)
 
 
 def test_muscle_energy_uses_l1_plus_l2():

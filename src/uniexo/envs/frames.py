@@ -17,13 +17,35 @@ def yaw_cos_sin(quat: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
     return torch.cos(yaw).unsqueeze(-1), torch.sin(yaw).unsqueeze(-1)
 
 
+def heading_matrix(cos: torch.Tensor, sin: torch.Tensor) -> torch.Tensor:
+    """(N, 3, 3) rotation of the heading frame (yaw only) from (N, 1) cos/sin of the yaw."""
+    zero = torch.zeros_like(cos)
+    one = torch.ones_like(cos)
+    return torch.cat((cos, -sin, zero, sin, cos, zero, zero, zero, one), dim=1).reshape(-1, 3, 3)
+
+
 def to_heading(vec: torch.Tensor, cos: torch.Tensor, sin: torch.Tensor) -> torch.Tensor:
     """Express world vectors (N, ..., 3) in the heading frame given (N, 1) cos/sin of its yaw."""
-    shape = (cos.shape[0],) + (1,) * (vec.dim() - 2)
-    c = cos.reshape(shape)
-    s = sin.reshape(shape)
-    x, y, z = vec[..., 0], vec[..., 1], vec[..., 2]
-    return torch.stack((c * x + s * y, -s * x + c * y, z), dim=-1)
+    return to_frame(vec, heading_matrix(cos, sin))
+
+
+def to_frame(vec: torch.Tensor, rot: torch.Tensor) -> torch.Tensor:
+    """R^T v for world vectors (N, ..., 3) and per-env rotations (N, 3, 3): one batched matmul."""
+    n = vec.shape[0]
+    return torch.bmm(vec.reshape(n, -1, 3), rot).reshape(vec.shape)
+
+
+def yaw_cos_sin_from_matrix(mat: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    """cos and sin (N, 1) of the yaw (z-y-x convention) of rotation matrices (N, 3, 3)."""
+    cs = mat[:, 0:2, 0]
+    cs = cs / torch.linalg.vector_norm(cs, dim=-1, keepdim=True).clamp_min(1e-9)
+    return cs[:, 0:1], cs[:, 1:2]
+
+
+def tilt_angles_from_matrix(mat: torch.Tensor, heading: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    """Tilt of the body z axis (third column of `mat`) from vertical in the heading frame (rad)."""
+    up = to_frame(mat[:, None, :, 2], heading)[:, 0]
+    return torch.atan2(up[:, 0], up[:, 2]), torch.atan2(up[:, 1], up[:, 2])
 
 
 def remove_yaw(quat: torch.Tensor) -> torch.Tensor:

@@ -56,7 +56,10 @@ class ImitationTaskConfig:
     push_period_s: float = 2.0
     push_duration_s: float = 0.25
     push_height_m: float = 0.90
-    model: ModelConfig = field(default_factory=lambda: ModelConfig(exo_enabled=False))  # timestep, solver, exo
+    # Timestep, solver, exo. Euler, not implicitfast: MuJoCo Warp's implicitfast leaves out the muscle
+    # force-velocity derivative that the C engine's includes (one 300 Hz step from the same state puts
+    # the ankles 10 rad/s apart), while with Euler the two engines agree to 1e-4 (tests/envs).
+    model: ModelConfig = field(default_factory=lambda: ModelConfig(exo_enabled=False, integrator="euler"))
     decimation: int = 3  # 300 Hz physics / 100 Hz policy
     njmax: int = 192  # constraint rows per world (MyoLeg needs about 128 standing)
     nconmax: int = 32  # contacts per world

@@ -232,6 +232,11 @@ class MotionCommand(CommandTerm):
     def _update_metrics(self) -> None:
         pass
 
+    def compute(self, dt, env_ids: torch.Tensor | None = None) -> None:
+        """Advance the reference one frame. Clips end in a time-out, never in a timer resample, so
+        the base class's timer check (a `nonzero()`, i.e. a device sync every step) is skipped."""
+        self._update_command(env_ids)
+
     def _resample_command(self, env_ids: torch.Tensor) -> None:
         k = len(env_ids)
         clip = torch.multinomial(self._weights, k, replacement=True)

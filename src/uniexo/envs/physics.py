@@ -17,11 +17,23 @@ if TYPE_CHECKING:
 
 
 def kinematic_refresh(m, d) -> None:
+    """Body poses, com velocities, tendon and actuator lengths/velocities, actuator forces.
+
+    `fwd_velocity` would add passive forces and the bias (rne) pass, which no observation reads,
+    so its two velocity kernels are launched directly (mujoco-warp 3.11 internals, pinned).
+    """
     import mujoco_warp as mjwarp
+    import warp as wp
+    from mujoco_warp._src import forward as fw
 
     mjwarp.fwd_kinematics(m, d)
     mjwarp.transmission(m, d)
-    mjwarp.fwd_velocity(m, d)
+    wp.launch(fw._actuator_velocity, dim=(d.nworld, m.nu),
+              inputs=[d.qvel, d.moment_rownnz, d.moment_rowadr, d.moment_colind, d.actuator_moment],
+              outputs=[d.actuator_velocity], block_dim=m.block_dim.actuator_velocity)
+    wp.launch(fw._tendon_velocity, dim=(d.nworld, m.ntendon),
+              inputs=[m.ten_J_rownnz, m.ten_J_rowadr, m.ten_J_colind, d.qvel, d.ten_J], outputs=[d.ten_velocity])
+    mjwarp.com_vel(m, d)
     mjwarp.fwd_actuation(m, d)
 
 

@@ -23,9 +23,10 @@ def exp_mean_sq(err: torch.Tensor, alpha: float) -> torch.Tensor:
     return torch.exp(-alpha * sq.mean(-1))
 
 
-def upright(root_quat: torch.Tensor, alpha: float = 3.0) -> torch.Tensor:
-    """exp(-alpha (theta_x^2 + theta_y^2)), the pelvis tilt from vertical."""
-    tx, ty = frames.tilt_angles(root_quat)
+def upright(root_mat: torch.Tensor, heading: torch.Tensor, alpha: float = 3.0) -> torch.Tensor:
+    """exp(-alpha (theta_x^2 + theta_y^2)), the pelvis tilt from vertical (root orientation and its
+    heading frame as (N, 3, 3) matrices)."""
+    tx, ty = frames.tilt_angles_from_matrix(root_mat, heading)
     return torch.exp(-alpha * (tx * tx + ty * ty))
 
 
@@ -58,7 +59,8 @@ def joint_velocity(env: "ManagerBasedRlEnv", alpha: float) -> torch.Tensor:
 
 
 def upright_term(env: "ManagerBasedRlEnv", alpha: float) -> torch.Tensor:
-    return upright(TrackingState.of(env).kinematics().root_quat, alpha)
+    kin = TrackingState.of(env).kinematics()
+    return upright(kin.root_mat, kin.heading, alpha)
 
 
 def muscle_energy_term(env: "ManagerBasedRlEnv", alpha: float) -> torch.Tensor:

@@ -37,15 +37,15 @@ class BodyKinematics:
     mat: torch.Tensor  # (N, 15, 3, 3)
     linvel: torch.Tensor  # (N, 15, 3)
     angvel: torch.Tensor  # (N, 15, 3)
+    root_mat: torch.Tensor  # (N, 3, 3) orientation of the free-joint body
     root_quat: torch.Tensor  # (N, 4)
-    cos: torch.Tensor  # (N, 1) heading yaw
-    sin: torch.Tensor
+    heading: torch.Tensor  # (N, 3, 3) yaw-only rotation of the root frame
 
 
-def body_kinematics(pos, mat, cvel, root_com, root_quat) -> BodyKinematics:
+def body_kinematics(pos, mat, cvel, root_com, root_mat, root_quat) -> BodyKinematics:
     linvel = frames.point_velocity(cvel, pos, root_com[:, None, :])
-    c, s = frames.yaw_cos_sin(root_quat)
-    return BodyKinematics(pos, mat, linvel, cvel[..., 0:3], root_quat, c, s)
+    heading = frames.heading_matrix(*frames.yaw_cos_sin_from_matrix(root_mat))
+    return BodyKinematics(pos, mat, linvel, cvel[..., 0:3], root_mat, root_quat, heading)
 
 
 @dataclass
@@ -85,7 +85,7 @@ def tracking_error_obs(kin: BodyKinematics, err: ReferenceErrors, ref_row: torch
     ref6 = ref_row[:, ROT].reshape(n, NB, 2, 3)  # two world columns per body
     mat_t = kin.mat[:, idx].transpose(-1, -2)  # R^T
     rot_err = torch.einsum("nkij,nkcj->nkci", mat_t, ref6).reshape(n, NB * 6)  # columns of R^T R_ref
-    vecs = frames.to_heading(torch.cat([pos, vel], dim=1), kin.cos, kin.sin)
+    vecs = frames.to_frame(torch.cat([pos, vel], dim=1), kin.heading)
     return torch.cat([vecs[:, :NB].reshape(n, -1), rot_err, vecs[:, NB:].reshape(n, -1)], dim=1)
 
 
@@ -96,7 +96,7 @@ def reference_window_obs(kin: BodyKinematics, window: torch.Tensor, origin: torc
     pos = window[:, :, POS].reshape(n, k, NB, 3) + (origin - pelvis)[:, None, None, :]
     rot = window[:, :, ROT].reshape(n, k, 2 * NB, 3)
     vel = window[:, :, VEL].reshape(n, k, NB, 3)
-    vecs = frames.to_heading(torch.cat([pos, rot, vel], dim=2), kin.cos, kin.sin)  # (n, k, 4*NB, 3)
+    vecs = frames.to_frame(torch.cat([pos, rot, vel], dim=2), kin.heading)  # (n, k, 4*NB, 3)
     ref_pose = vecs[:, 0, :NB].reshape(n, NB * 3)
     fut = vecs[:, 1:].reshape(n, k - 1, 4 * NB * 3)
     future = torch.cat([fut, window[:, 1:, Q.start:QD.stop]], dim=2).reshape(n, -1)
@@ -108,7 +108,7 @@ def body_state_obs(kin: BodyKinematics) -> torch.Tensor:
     n, nb, _ = kin.pos.shape
     rel = kin.pos - kin.pos[:, :1]
     cols = kin.mat.transpose(-1, -2)[:, :, 0:2, :].reshape(n, 2 * nb, 3)  # columns 0 and 1 as rows
-    vecs = frames.to_heading(torch.cat([rel[:, 1:], cols, kin.linvel, kin.angvel], dim=1), kin.cos, kin.sin)
+    vecs = frames.to_frame(torch.cat([rel[:, 1:], cols, kin.linvel, kin.angvel], dim=1), kin.heading)
     return vecs.reshape(n, -1)
 
 
@@ -121,8 +121,9 @@ class TrackingState:
         dev = env.device
         self.env = env
         self.command = command
-        self.body_ids = torch.tensor([mj.body(prefix + b).id for b in OBS_BODIES], device=dev)
         root_body = mj.body(prefix + command.cfg.root_body).id
+        self.body_ids = torch.tensor([mj.body(prefix + b).id for b in OBS_BODIES], device=dev)
+        self.mat_ids = torch.cat([self.body_ids, torch.tensor([root_body], device=dev)])
         self.root_body = int(root_body)
         self.root_tree = int(mj.body_rootid[root_body])
         self.qpos_adr = command.qpos_adr
@@ -171,8 +172,9 @@ class TrackingState:
         def make():
             d = self.data
             ids = self.body_ids
-            return body_kinematics(d.xpos[:, ids], d.xmat[:, ids], d.cvel[:, ids], d.subtree_com[:, self.root_tree],
-                                   d.xquat[:, self.root_body])
+            mat = d.xmat[:, self.mat_ids]
+            return body_kinematics(d.xpos[:, ids], mat[:, :-1], d.cvel[:, ids], d.subtree_com[:, self.root_tree],
+                                   mat[:, -1], d.xquat[:, self.root_body])
         return self._get("kin", make)
 
     def window(self) -> torch.Tensor:
