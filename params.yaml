@@ -17,11 +17,17 @@ data:
       backward: {smoke: 3, paper: 118}
       run: {smoke: 3, paper: 163}
       stand: {smoke: 2, paper: 20}
-    clip_seconds: {smoke: [4.0, 6.0], paper: [3.5, 6.5]}
-    turn_clip_seconds: {smoke: [5.5, 8.0], paper: [5.0, 8.5]}
+    clip_seconds: [4.0, 6.0]
+    turn_clip_seconds: [5.5, 8.0]
+    clip_seconds_by_skill:     # per-skill lengths matching Table I's minutes per skill
+      walk: [3.9, 6.3]
+      backward: [4.1, 6.5]
+      run: [3.4, 5.4]
+      turn: [5.5, 8.0]
+      stand: [4.0, 6.0]
     walk_speed: [0.8, 1.8]
     backward_speed: [0.5, 1.0]
-    run_speed: [2.2, 3.5]
+    run_speed: [2.0, 3.0]      # keeps the paper's 45 % running stance (stance shortens at higher speed)
     turn_angle_deg: [45.0, 180.0]
     turn_radius: [0.8, 3.0]
 
