@@ -38,5 +38,11 @@ metrics: $(STAMP)
 ui: $(STAMP)
 	$(BIN)/mlflow ui --backend-store-uri "$${MLFLOW_TRACKING_URI:-sqlite:///$(CURDIR)/mlflow.db}" --host 127.0.0.1 --port 5000 --workers 1
 
+# Flash the exoskeleton controller onto the Pi: make deploy HOST=pi5 [BUNDLE=dir|models:/uniexo-exo-controller/N]
+# [DEVICE=device.yaml] [DRY=1]. User and key come from UNIEXO_PI_USER / UNIEXO_PI_KEY (never stored in the repo).
+deploy: $(STAMP)
+	@test -n "$(HOST)" || { echo "usage: make deploy HOST=<pi host> [BUNDLE=...] [DRY=1]"; exit 2; }
+	$(BIN)/uniexo deploy $(or $(BUNDLE),artifacts/export/bundle) --host $(HOST) $(if $(DEVICE),--device-config $(DEVICE)) $(if $(DRY),--dry-run)
+
 clean-artifacts:
 	rm -rf artifacts
