@@ -22,6 +22,7 @@ stages:
       - stages/retarget.py
       - src/uniexo/runners/retarget.py
       - src/uniexo/motion
+      - src/uniexo/eval/motion_report.py
       - src/uniexo/model/myoleg.py
       - artifacts/data
     params:
@@ -31,6 +32,9 @@ stages:
       - artifacts/retarget
     metrics:
       - reports/retarget.json:
+          cache: false
+    plots:
+      - reports/figures/reference_gait_cycle.png:
           cache: false
 
   stitch:

@@ -8,6 +8,7 @@ from uniexo.runners.common import log
 
 DATA = Path("artifacts/data")
 OUT = Path("artifacts/retarget")
+FIGURE = Path("reports/figures/reference_gait_cycle.png")
 
 
 def run_retarget(cfg, run) -> None:
@@ -46,6 +47,14 @@ def run_retarget(cfg, run) -> None:
     for skill, g in quality.groupby("skill"):
         if "ik_residual_feet_mm_mean" in g:
             metrics[f"{skill}/ik_residual_feet_mm_mean"] = float(g["ik_residual_feet_mm_mean"].mean())
+    from uniexo.eval.motion_report import gait_cycle_summary, plot_gait_cycles
+
+    summary = gait_cycle_summary([m for m in motions if split_of.get(m.clip_id) == "train"])
+    for skill, sk in summary.items():
+        metrics[f"reference/{skill}/stance_fraction"] = sk["stance_fraction"]
+        metrics[f"reference/{skill}/cycles"] = sk["cycles"]
+    figure = plot_gait_cycles(summary, FIGURE)
     write_json("reports/retarget.json", metrics)
+    run.log_artifact(figure, "figures")
     run.log_metrics(metrics)
     log("retarget", f"{len(motions)} clips, {metrics['frames']} frames; skipped {len(skipped)}")
