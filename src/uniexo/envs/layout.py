@@ -40,12 +40,11 @@ from dataclasses import dataclass
 
 from uniexo.model.myoleg import JOINT_NAMES, TRACKED_BODIES
 
-# Bodies of the proprioceptive body state: pelvis, the rigid upper body's torso and head (their
-# poses in the heading frame carry the trunk lean), and the 12 leg links.
-OBS_BODIES: tuple[str, ...] = (
-    "pelvis", "torso", "head",
-    "femur_r", "tibia_r", "patella_r", "talus_r", "calcn_r", "toes_r",
-    "femur_l", "tibia_l", "patella_l", "talus_l", "calcn_l", "toes_l",
+# Bodies of the proprioceptive body state: the 7 tracked bodies first (in TRACKED_BODIES order, so
+# the reward reads them as a slice), then the rigid upper body's torso and head (their poses in the
+# heading frame carry the trunk lean) and the other 6 leg links.
+OBS_BODIES: tuple[str, ...] = TRACKED_BODIES + (
+    "torso", "head", "femur_r", "patella_r", "calcn_r", "femur_l", "patella_l", "calcn_l",
 )
 FOOT_SENSORS: tuple[str, ...] = ("r_foot", "r_toes", "l_foot", "l_toes")
 NUM_MUSCLES = 80
@@ -123,5 +122,6 @@ def check_layout() -> None:
     assert group_size("proprio") + group_size("reference") == 1357
 
 
+assert OBS_BODIES[:len(TRACKED_BODIES)] == TRACKED_BODIES and len(set(OBS_BODIES)) == 15
 check_layout()
 ACTOR_OBS_SIZE = sum(PAPER_SIZES.values())

@@ -186,6 +186,9 @@ class MotionCommand(CommandTerm):
         n = self.num_envs
         self.clip = torch.zeros(n, dtype=torch.long, device=self.device)
         self.frame = torch.zeros(n, dtype=torch.long, device=self.device)  # frame within the clip
+        # Per-env copies of the clip's start and length, refreshed at resample (saves gathers per step).
+        self.env_clip_start = torch.zeros(n, dtype=torch.long, device=self.device)
+        self.env_clip_length = torch.full((n,), 2, dtype=torch.long, device=self.device)
         self._weights = self.library.clip_length.to(torch.float32)
         self._offsets = torch.arange(NUM_FUTURE_FRAMES + 1, device=self.device) * round(FUTURE_STEP_S * FPS)
         self.version = 0  # bumped whenever the reference or the sim state it pairs with changes
@@ -201,11 +204,11 @@ class MotionCommand(CommandTerm):
 
     @property
     def flat_frame(self) -> torch.Tensor:
-        return self.library.clip_start[self.clip] + self.frame
+        return self.env_clip_start + self.frame
 
     @property
     def clip_length(self) -> torch.Tensor:
-        return self.library.clip_length[self.clip]
+        return self.env_clip_length
 
     @property
     def skill_id(self) -> torch.Tensor:
@@ -222,10 +225,9 @@ class MotionCommand(CommandTerm):
 
     def window(self) -> torch.Tensor:
         """(num_envs, 1 + NUM_FUTURE_FRAMES, TABLE_WIDTH): the current frame and the future frames
-        (+0.2 s steps, clamped at the clip's last frame), positions shifted by the env origin."""
-        frame = torch.minimum(self.frame[:, None] + self._offsets[None, :], (self.clip_length - 1)[:, None])
-        rows = self.library.table[self.library.clip_start[self.clip][:, None] + frame]
-        return rows
+        (+0.2 s steps, clamped at the clip's last frame); positions without the env origin."""
+        frame = torch.minimum(self.frame[:, None] + self._offsets[None, :], (self.env_clip_length - 1)[:, None])
+        return self.library.table[self.env_clip_start[:, None] + frame]
 
     # CommandTerm hooks ---------------------------------------------------------------------
 
@@ -243,13 +245,15 @@ class MotionCommand(CommandTerm):
         length = self.library.clip_length[clip]
         start = (torch.rand(k, device=self.device) * (length - 1).to(torch.float32)).long()
         self.clip[env_ids] = clip
+        self.env_clip_start[env_ids] = self.library.clip_start[clip]
+        self.env_clip_length[env_ids] = length
         self.frame[env_ids] = torch.minimum(start, length - 2)
         self.write_reference_state(env_ids)
 
     def write_reference_state(self, env_ids: torch.Tensor) -> None:
         """Reference state initialisation: root pose + 28 joints (and velocities) of the current
         frame; activations stay as the sim reset left them (zero)."""
-        f = self.library.clip_start[self.clip[env_ids]] + self.frame[env_ids]
+        f = self.env_clip_start[env_ids] + self.frame[env_ids]
         lib = self.library
         quat = lib.root_quat[f]
         qpos = torch.cat([lib.root_pos[f] + self.env_origins[env_ids], quat, lib.table[f, Q]], dim=1)
@@ -265,5 +269,5 @@ class MotionCommand(CommandTerm):
             self.frame += 1
         else:
             self.frame[env_ids] += 1
-        torch.minimum(self.frame, self.clip_length - 1, out=self.frame)
+        torch.minimum(self.frame, self.env_clip_length - 1, out=self.frame)
         self.version += 1

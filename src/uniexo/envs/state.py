@@ -25,8 +25,8 @@ if TYPE_CHECKING:
 
 COMMAND_NAME = "motion"
 NB = len(TRACKED_BODIES)
-# Position of each tracked body within OBS_BODIES (pelvis first).
-TRACKED_IN_OBS = tuple(OBS_BODIES.index(b) for b in TRACKED_BODIES)
+# The tracked bodies lead OBS_BODIES (layout.py), so they are the slice [:NB] of the body arrays.
+assert OBS_BODIES[:NB] == TRACKED_BODIES
 
 
 @dataclass
@@ -63,9 +63,8 @@ class ReferenceErrors:
 def reference_errors(kin: BodyKinematics, ref_row: torch.Tensor, origin: torch.Tensor, q: torch.Tensor,
                      qd: torch.Tensor) -> ReferenceErrors:
     n = ref_row.shape[0]
-    idx = list(TRACKED_IN_OBS)
-    p = kin.pos[:, idx]
-    v = kin.linvel[:, idx]
+    p = kin.pos[:, :NB]
+    v = kin.linvel[:, :NB]
     p_ref = ref_row[:, POS].reshape(n, NB, 3) + origin[:, None, :]
     v_ref = ref_row[:, VEL].reshape(n, NB, 3)
     dp = p_ref - p
@@ -79,11 +78,10 @@ def reference_errors(kin: BodyKinematics, ref_row: torch.Tensor, origin: torch.T
 def tracking_error_obs(kin: BodyKinematics, err: ReferenceErrors, ref_row: torch.Tensor) -> torch.Tensor:
     """The 84-value tracking error (see layout.py)."""
     n = ref_row.shape[0]
-    idx = list(TRACKED_IN_OBS)
     pos = torch.cat([err.pelvis_pos[:, None], err.pos[:, 1:]], dim=1)
     vel = torch.cat([err.pelvis_vel[:, None], err.vel[:, 1:]], dim=1)
     ref6 = ref_row[:, ROT].reshape(n, NB, 2, 3)  # two world columns per body
-    mat_t = kin.mat[:, idx].transpose(-1, -2)  # R^T
+    mat_t = kin.mat[:, :NB].transpose(-1, -2)  # R^T
     rot_err = torch.einsum("nkij,nkcj->nkci", mat_t, ref6).reshape(n, NB * 6)  # columns of R^T R_ref
     vecs = frames.to_frame(torch.cat([pos, vel], dim=1), kin.heading)
     return torch.cat([vecs[:, :NB].reshape(n, -1), rot_err, vecs[:, NB:].reshape(n, -1)], dim=1)
