@@ -177,3 +177,15 @@ def test_one_policy_step_matches_three_c_engine_steps(env):
     np.testing.assert_allclose(d.act[0].numpy(), mjd.act, atol=1e-6)
     # the comparison discriminates: env 1 (another state) is far outside these tolerances
     assert np.abs(d.qpos[1, 7:].numpy() - mjd.qpos[7:]).max() > 1e-2
+
+
+def test_rsl_rl_wrapper_sees_the_actor_group(env):
+    from mjlab.rl import RslRlVecEnvWrapper
+
+    from uniexo.envs.imitation_env_cfg import ImitationTaskConfig, motion_command, rsl_rl_obs_groups
+
+    wrapped = RslRlVecEnvWrapper(env)
+    obs = wrapped.get_observations()
+    assert obs["actor"].shape == (2, 1474)
+    assert rsl_rl_obs_groups(ImitationTaskConfig()) == {"actor": ("actor",), "critic": ("actor",)}
+    assert motion_command(env).skill_id.shape == (2,)

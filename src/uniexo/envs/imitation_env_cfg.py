@@ -178,3 +178,13 @@ def make_imitation_env(task: ImitationTaskConfig, clips: "Sequence[MotionClip] |
     if task.refresh == "kinematic":
         install_kinematic_refresh(env.sim)
     return env
+
+
+def rsl_rl_obs_groups(task: ImitationTaskConfig) -> dict[str, tuple[str, ...]]:
+    """`obs_groups` for rsl_rl's runner config: the critic reads the actor group unless it has its own."""
+    return {"actor": ("actor",), "critic": ("critic",) if task.separate_critic_group else ("actor",)}
+
+
+def motion_command(env: "ManagerBasedRlEnv"):
+    """The env's `MotionCommand` (skill_id, clip, frame, phase of every env)."""
+    return env.command_manager.get_term("motion")
