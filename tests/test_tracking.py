@@ -114,6 +114,7 @@ def test_dead_server_one_message_outputs_intact_exit_0_then_relog(tmp_path):
     lines = [ln for ln in res.stderr.splitlines() if ln.strip()]
     assert len(lines) == 1, res.stderr  # one clear message, no traceback, no retry noise
     assert uri in lines[0] and "uniexo relog" in lines[0] and "outputs are intact" in lines[0]
+    assert "connection refused" in lines[0]
     journals = pending(tmp_path)
     assert len(journals) == 1
     data = json.loads(journals[0].read_text())

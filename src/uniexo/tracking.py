@@ -236,12 +236,21 @@ def _now_ms() -> int:
     return int(time.time() * 1000)
 
 
+_CAUSES = (  # what MLflow's long exception texts boil down to, first match wins
+    ("Connection refused", "connection refused"),
+    ("too many 500 error responses", "the server answered HTTP 500: is its database or artifact store down?"),
+    ("timed out", "timed out"),
+    ("Name or service not known", "host name not found"),
+    ("Max retries exceeded", "no answer after retries"),
+)
+
+
 def _describe(exc: BaseException) -> str:
     """One short line for an exception: its type and the root cause, not MLflow's whole URL dump."""
     text = str(exc)
-    for marker in ("Connection refused", "timed out", "Name or service not known", "Max retries exceeded"):
+    for marker, cause in _CAUSES:
         if marker in text:
-            return f"{type(exc).__name__}: {marker.lower()}"
+            return f"{type(exc).__name__}: {cause}"
     first = text.splitlines()[0] if text else ""
     return f"{type(exc).__name__}: {first[:200]}" if first else type(exc).__name__
 

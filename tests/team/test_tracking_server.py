@@ -166,7 +166,7 @@ def test_artifact_store_unreachable_then_relog(team, tmp_path):
     assert not servers._alive(broken)
     assert "stage done" in res.stdout and (tmp_path / "result.txt").read_text() == "the stage's work\n"
     lines = [ln for ln in res.stderr.splitlines() if ln.strip() and "View run" not in ln and "View experiment" not in ln]
-    assert len(lines) == 1 and "uniexo relog" in lines[0], res.stderr
+    assert len(lines) == 1 and "uniexo relog" in lines[0] and "HTTP 500" in lines[0], res.stderr
     assert elapsed < 120, f"a dead artifact store cost {elapsed:.0f} s"
     journal = json.loads(next((tmp_path / ".mlflow-pending").glob("*.json")).read_text())
     half = journal["run_id"]
