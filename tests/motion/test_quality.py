@@ -37,3 +37,23 @@ def test_columns_cover_the_cli_contract():
     for c in ("clip", "frames", "ik_residual_feet_mm_mean", "ik_residual_pelvis_mm_mean", "knee_angle_error_deg_mean",
               "heading_change_deg", "foot_penetration_mm_max", "stance_foot_sliding_mm"):
         assert c in COLUMNS
+
+
+def test_sliding_averages_phases_over_both_feet():
+    from uniexo.motion.quality import _sliding
+
+    T = 30
+    still = np.zeros((T, 3))
+    moving = np.zeros((T, 3))
+    moving[:, 0] = 0.002 * np.arange(T)  # 2 mm a frame, planted throughout
+    lifted = still + [0.0, 0.0, 1.0]  # never below the threshold: no phase
+    mm, n = _sliding({"l": still, "r": moving}, threshold=0.5)
+    assert n == 2 and np.isclose(mm, (0.0 + 2.0 * (T - 1)) / 2)
+    mm, n = _sliding({"l": lifted, "r": lifted}, threshold=0.5)
+    assert n == 0 and np.isnan(mm)
+
+
+def test_columns_carry_the_source_comparison():
+    for c in ("source_stance_foot_sliding_mm", "source_stance_phases", "thigh_direction_error_deg_mean",
+              "shank_direction_error_deg_mean"):
+        assert c in COLUMNS

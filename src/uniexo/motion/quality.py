@@ -20,7 +20,9 @@ COLUMNS = (
     ["clip", "skill", "source", "frames", "duration_s"]
     + [f"ik_residual_{b}_mm_{s}" for b in RESIDUAL_BODIES for s in ("mean", "p95")]
     + ["ik_residual_feet_mm_mean", "ik_residual_feet_mm_p95", "foot_penetration_mm_max", "stance_foot_sliding_mm",
-       "stance_phases", "knee_angle_error_deg_mean", "knee_angle_error_deg_max", "heading_change_deg"]
+       "stance_phases", "source_stance_foot_sliding_mm", "source_stance_phases", "knee_angle_error_deg_mean", "knee_angle_error_deg_max",
+       "thigh_direction_error_deg_mean", "thigh_direction_error_deg_max", "shank_direction_error_deg_mean",
+       "shank_direction_error_deg_max", "heading_change_deg"]
 )
 
 
@@ -61,6 +63,16 @@ def sliding_mm(toes_xy: np.ndarray, toes_z: np.ndarray, threshold: float) -> tup
     return (1000.0 * float(np.mean(slides)) if slides else float("nan")), len(slides)
 
 
+def _sliding(toes: dict, threshold: float) -> tuple[float, int]:
+    """Mean toes path length (mm) per stance phase over both feet, and the number of phases."""
+    total, phases = 0.0, 0
+    for xyz in toes.values():
+        mm, n = sliding_mm(xyz[:, :2], xyz[:, 2], threshold)
+        if n:
+            total, phases = total + mm * n, phases + n
+    return (total / phases if phases else float("nan")), int(phases)
+
+
 def heading_change_deg(yaw: np.ndarray, fps: float, window_s: float = HEADING_WINDOW_S) -> float:
     """Net heading change (deg): mean unwrapped yaw over the last window minus over the first.
 
@@ -73,9 +85,22 @@ def heading_change_deg(yaw: np.ndarray, fps: float, window_s: float = HEADING_WI
     return float(np.rad2deg(y[-w:].mean() - y[:w].mean()))
 
 
-def clip_quality(motion, clip, targets: dict | None, source_knee: dict | None, cfg, geom) -> dict:
+def clip_quality(motion, clip, targets: dict | None, source_knee: dict | None, cfg, geom,
+                 source_toes: dict | None = None, source_segments: dict | None = None) -> dict:
     """Quality row of one retargeted clip (see COLUMNS). IK residuals are NaN for joint-angle
-    sources, which have no IK."""
+    sources, which have no IK.
+
+    IK residuals are against the IK targets (the source rebuilt with MyoLeg's segment lengths,
+    planted toes locked). Penetration: lowest foot collision geom below z = 0. Sliding: mean
+    toes path length per stance phase (toes within `cfg.stance_height` of their flat-foot
+    height for >= 5 frames), for the retargeted clip and, with the same threshold, for the
+    source's own toe joint (levelled, scaled, each foot's planted height at the flat-foot one).
+    Knee angle error: the final pose's geometric thigh/shank angle (FK femur/tibia/talus) minus
+    the source's; the knee is set from the source, so this is non-zero only where the source
+    leaves MyoLeg's knee range or the angle-to-coordinate table is off. Thigh/shank direction
+    errors: angle between the final pose's segments and the source's, the part of the leg the
+    IK decides (the knees are only weakly tracked).
+    """
     from uniexo.motion.retarget import SIDES, _angle
 
     T = motion.num_frames
@@ -97,15 +122,13 @@ def clip_quality(motion, clip, targets: dict | None, source_knee: dict | None, c
 
     low, pts = _fk_extras(motion, geom)
     row["foot_penetration_mm_max"] = float(max(0.0, -1000.0 * low.min()))
-    slides, phases = [], 0
-    for s in SIDES:
-        toes = motion.body_pos[:, idx[f"toes_{s}"]]
-        mm, n = sliding_mm(toes[:, :2], toes[:, 2], geom.toes_flat_z + cfg.stance_height)
-        if n:
-            slides.append((mm, n))
-        phases += n
-    row["stance_foot_sliding_mm"] = (float(sum(m * n for m, n in slides) / phases) if phases else float("nan"))
-    row["stance_phases"] = int(phases)
+    threshold = geom.toes_flat_z + cfg.stance_height
+    row["stance_foot_sliding_mm"], row["stance_phases"] = _sliding(
+        {s: motion.body_pos[:, idx[f"toes_{s}"]] for s in SIDES}, threshold)
+    if source_toes is not None:
+        row["source_stance_foot_sliding_mm"], row["source_stance_phases"] = _sliding(source_toes, threshold)
+    else:
+        row["source_stance_foot_sliding_mm"], row["source_stance_phases"] = float("nan"), 0
 
     if source_knee is not None:
         err = np.concatenate([
@@ -120,5 +143,11 @@ def clip_quality(motion, clip, targets: dict | None, source_knee: dict | None, c
                    - resample_positions(clip.joint_angles[f"knee_angle_{s}"], clip.fps, cfg.fps)) for s in SIDES])
     row["knee_angle_error_deg_mean"] = float(np.rad2deg(err.mean()))
     row["knee_angle_error_deg_max"] = float(np.rad2deg(err.max()))
+    for seg, (a, b) in (("thigh", ("femur", "tibia")), ("shank", ("tibia", "talus"))):
+        if source_segments is None:
+            row[f"{seg}_direction_error_deg_mean"] = row[f"{seg}_direction_error_deg_max"] = float("nan")
+            continue
+        e = np.rad2deg(np.concatenate([_angle(pts[f"{b}_{s}"] - pts[f"{a}_{s}"], source_segments[f"{seg}_{s}"]) for s in SIDES]))
+        row[f"{seg}_direction_error_deg_mean"], row[f"{seg}_direction_error_deg_max"] = float(e.mean()), float(e.max())
     row["heading_change_deg"] = heading_change_deg(model_heading(motion.root_quat), cfg.fps)
     return row

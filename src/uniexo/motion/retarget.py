@@ -61,9 +61,19 @@ class RetargetConfig:
     joint_limit_margin: float = 0.0  # widening (rad) of the other joints' ranges
     per_segment_scaling: bool = True  # False: one uniform scale (leg length) for the whole skeleton
     toe_calibration: bool = True
+    sole_cost: float = 0.1  # level-sole task (per foot, on the lateral axis height); 0 disables
+    floor_constraint: bool = True  # foot geoms kept above z = 0 by a QP inequality
+    floor_margin: float = 0.0005  # m above the floor the inequality asks for
+    floor_tolerance: float = 0.001  # m of penetration after the iterations that triggers extra ones
+    floor_extra_iterations: int = 6
     flat_foot_band: float = 0.01  # m above a foot's lowest ankle height that counts as flat-foot stance
     ground_percentile: float = 5.0  # percentile of the lower toe height taken as the floor
     stance_height: float = 0.01  # m above the flat-foot toes height that counts as stance (quality)
+    lock_planted_toes: bool = True  # planted toes targets move as the source toe does (no added sliding)
+    lock_talus_share: float = 0.5  # share of that correction also applied to the talus target (1: rigid foot)
+    lowpass_hz: float = 8.0  # zero-phase low-pass of the source joints (0 disables): marker jitter
+    level_ground: bool = True  # fit the floor plane under the planted toes and level the clip
+    max_ground_tilt_deg: float = 5.0  # a steeper fitted plane is an InputError (not a level-floor clip)
     fps: float = TARGET_FPS
 
     @classmethod
@@ -177,6 +187,125 @@ def knee_coordinate_from_geometric(angle: np.ndarray, geom: MyoLegGeometry) -> n
 # ------------------------------------------------------------------------------------------------
 
 
+def lowpass(x: np.ndarray, fps: float, cutoff_hz: float) -> np.ndarray:
+    """Zero-phase 4th-order Butterworth low-pass along time (axis 0); cutoff <= 0 returns x.
+
+    Raw marker data jitters by 2-4 mm a frame (CMU 16_15): summed over a stance phase that is
+    centimetres of apparent sliding, and the policy would be asked to track it.
+    """
+    from scipy.signal import butter, sosfiltfilt
+
+    if cutoff_hz <= 0 or len(x) < 16:
+        return x
+    sos = butter(2, min(cutoff_hz / (0.5 * fps), 0.99), output="sos")  # filtfilt doubles the order
+    return sosfiltfilt(sos, x, axis=0, padtype="odd", padlen=min(len(x) - 1, 3 * int(fps / cutoff_hz)))
+
+
+def planted_points(toe: np.ndarray, fps: float, band: float = 0.005, max_speed: float = 0.5) -> np.ndarray:
+    """Frames (bool, T) where a toe joint (T, 3) is planted: within `band` of its lowest height
+    over the surrounding second and moving slower than `max_speed` horizontally (smoothed over
+    0.1 s, so marker jitter does not hide it). Local, so a tilted floor does not hide a stance."""
+    from scipy.ndimage import minimum_filter1d, uniform_filter1d
+
+    w = max(3, int(round(fps)))
+    low = toe[:, 2] <= minimum_filter1d(toe[:, 2], w, mode="nearest") + band
+    speed = np.linalg.norm(np.gradient(toe[:, :2], axis=0), axis=1) * fps
+    return low & (uniform_filter1d(speed, max(1, int(round(0.1 * fps))), mode="nearest") < max_speed)
+
+
+def ground_plane(joints: np.ndarray, fps: float, min_span: float = 0.5) -> tuple[np.ndarray, int]:
+    """Unit normal of the floor plane under the planted toe joints of SMPL-layout joints.
+
+    Least squares z = a_side + slope . xy with one offset per foot (toe markers sit at different
+    heights: 1.5 cm apart in CMU 16_15) and a slope only along the horizontal directions the
+    planted points span by at least `min_span` (a straight walk shows no sideways tilt; standing
+    shows none at all); refitted once without points more than 1 cm off.
+    Returns (normal, number of planted points used).
+    """
+    pts, side = [], []
+    for i, name in enumerate(("left", "right")):
+        toe = joints[:, SMPL_INDEX[f"{name}_foot"]]
+        p = toe[planted_points(toe, fps)]
+        pts.append(p)
+        side.append(np.full(len(p), i))
+    pts, side = np.concatenate(pts), np.concatenate(side)
+    up = np.array([0.0, 0.0, 1.0])
+    if len(pts) < 10:
+        return up, len(pts)
+    xy = pts[:, :2] - pts[:, :2].mean(axis=0)
+    _, _, axes = np.linalg.svd(xy, full_matrices=False)
+    axes = np.array([a for a in axes if np.ptp(xy @ a) >= min_span])
+    if len(axes) == 0:
+        return up, len(pts)
+    A = np.c_[side == 0, side == 1, xy @ axes.T].astype(np.float64)
+    keep = np.ones(len(pts), dtype=bool)
+    for _ in range(2):
+        coef = np.linalg.lstsq(A[keep], pts[keep, 2], rcond=None)[0]
+        keep = np.abs(A @ coef - pts[:, 2]) < 0.01
+        if keep.sum() < 10:
+            return up, len(pts)
+    slope = coef[2:] @ axes  # dz/dxy
+    return normalize(np.array([-slope[0], -slope[1], 1.0])), int(keep.sum())
+
+
+def level_joints(joints: np.ndarray, fps: float, cfg: RetargetConfig) -> tuple[np.ndarray, float]:
+    """Rotate SMPL-layout joints so the fitted floor plane is horizontal -> (joints, tilt in deg).
+
+    Mocap floors are not always level with the capture frame (CMU 02_01 rises 4.5 cm over its
+    2.8 m walk): a single floor height then leaves later steps floating or sunk, and stance
+    detection by height finds only the first steps.
+    """
+    from scipy.spatial.transform import Rotation
+
+    if not cfg.level_ground:
+        return joints, 0.0
+    n, _ = ground_plane(joints, fps)
+    tilt = float(np.rad2deg(np.arccos(np.clip(n[2], -1.0, 1.0))))
+    if tilt > cfg.max_ground_tilt_deg:
+        raise InputError("source clip", f"the planted feet lie on a plane tilted {tilt:.1f} deg (more than "
+                         f"max_ground_tilt_deg = {cfg.max_ground_tilt_deg}): not level-ground locomotion", field="joints")
+    if tilt < 1e-6:
+        return joints, 0.0
+    axis = np.cross(n, [0.0, 0.0, 1.0])
+    rot = Rotation.from_rotvec(normalize(axis) * np.deg2rad(tilt))
+    centre = joints[:, 0].mean(axis=0)
+    return rot.apply((joints - centre).reshape(-1, 3)).reshape(joints.shape) + centre, tilt
+
+
+def planted_toe_correction(target: np.ndarray, source: np.ndarray, planted: np.ndarray,
+                           min_frames: int = 5) -> np.ndarray:
+    """Per-frame offset (T, 3) that makes a toes target move like the source toe while planted.
+
+    Rebuilding the leg with MyoLeg's segment lengths moves the foot wherever the source's own
+    proportions kept it still (and a pitch calibration about the ankle swings the toe at
+    toe-off). Within each planted run the target keeps its mean position plus the source's own
+    displacement (so it slides exactly as much as the source), at the source toe's height above
+    the floor; between runs the offset is interpolated linearly over the swing and held at the ends.
+    """
+    T = len(target)
+    runs = [(a, b) for a, b in _runs(planted) if b - a >= min_frames]
+    c = np.zeros((T, 3))
+    if not runs:
+        return c
+    known = np.zeros(T, dtype=bool)
+    for a, b in runs:
+        want = target[a:b].mean(axis=0) + source[a:b] - source[a:b].mean(axis=0)
+        want[:, 2] = source[a:b, 2]
+        c[a:b] = want - target[a:b]
+        known[a:b] = True
+    t = np.arange(T)
+    for k in range(3):
+        c[~known, k] = np.interp(t[~known], t[known], c[known, k])
+    return c
+
+
+def _runs(mask: np.ndarray) -> list[tuple[int, int]]:
+    """[start, stop) runs of True."""
+    m = np.concatenate([[False], np.asarray(mask, dtype=bool), [False]])
+    e = np.flatnonzero(np.diff(m.astype(np.int8)))
+    return list(zip(e[::2].tolist(), e[1::2].tolist()))
+
+
 @dataclass
 class Targets:
     root_pos: np.ndarray  # (T, 3)
@@ -185,12 +314,17 @@ class Targets:
     body: dict  # IK body name (and "tibia_l/r") -> (T, 3) target positions
     knee_q: dict  # side -> (T,) MyoLeg knee_angle
     knee_geo_src: dict  # side -> (T,) source thigh/shank angle (rad)
+    source_toes: dict  # side -> (T, 3) source toe joint, levelled, scaled by leg_scale, same floor
+    source_segments: dict  # "thigh_l", "shank_l", ... -> (T, 3) unit source segment directions
     meta: dict
 
 
 def build_targets(joints: np.ndarray, cfg: RetargetConfig, geom: MyoLegGeometry | None = None) -> Targets:
-    """Scaled, calibrated, floor-aligned MyoLeg targets from SMPL-layout joints (T, 24, 3) z-up."""
+    """Scaled, calibrated, floor-aligned MyoLeg targets from SMPL-layout joints (T, 24, 3) z-up at cfg.fps."""
     geom = geom or myoleg_geometry()
+    joints, tilt = level_joints(joints, cfg.fps, cfg)
+    raw_toe = {s: joints[:, SMPL_INDEX[f"{_SMPL_SIDE[s]}_foot"]] for s in SIDES}
+    joints = lowpass(joints, cfg.fps, cfg.lowpass_hz)
     J = lambda name: joints[:, SMPL_INDEX[name]]  # noqa: E731
     hip = {s: J(f"{_SMPL_SIDE[s]}_hip") for s in SIDES}
     knee = {s: J(f"{_SMPL_SIDE[s]}_knee") for s in SIDES}
@@ -216,15 +350,13 @@ def build_targets(joints: np.ndarray, cfg: RetargetConfig, geom: MyoLegGeometry 
     root_pos = mid - np.einsum("tij,j->ti", root_rot, geom.hip_mid)
 
     body: dict[str, np.ndarray] = {}
-    knee_q, knee_geo = {}, {}
-    pitch_shift = {}
+    knee_q, knee_geo, pitch_shift, ground, planted = {}, {}, {}, {}, {}
     for s in SIDES:
         h = root_pos + np.einsum("tij,j->ti", root_rot, geom.hip_offset[s])
         k = h + length["thigh"] * normalize(knee[s] - hip[s])
         a = k + length["shank"] * normalize(ankle[s] - knee[s])
         f = toe[s] - ankle[s]
-        horiz = np.linalg.norm(f[:, :2], axis=1)
-        pitch = np.arctan2(-f[:, 2], horiz)
+        pitch = np.arctan2(-f[:, 2], np.linalg.norm(f[:, :2], axis=1))
         if cfg.toe_calibration:
             az = ankle[s][:, 2]
             flat = az <= np.percentile(az, 10.0) + cfg.flat_foot_band
@@ -237,6 +369,10 @@ def build_targets(joints: np.ndarray, cfg: RetargetConfig, geom: MyoLegGeometry 
         body[f"tibia_{s}"], body[f"talus_{s}"], body[f"toes_{s}"] = k, a, a + length["foot"] * d
         knee_geo[s] = _angle(knee[s] - hip[s], ankle[s] - knee[s])
         knee_q[s] = knee_coordinate_from_geometric(knee_geo[s], geom)
+        # Toe height above this foot's own floor (toe markers differ in height between feet).
+        planted[s] = planted_points(raw_toe[s], cfg.fps)
+        ground[s] = float(np.median(raw_toe[s][planted[s], 2]) if planted[s].sum() >= 5
+                          else np.percentile(raw_toe[s][:, 2], cfg.ground_percentile))
     # Floor: the lower toe sits on the ground in stance; put it at MyoLeg's flat-foot toes height.
     low_toe = np.minimum(body["toes_l"][:, 2], body["toes_r"][:, 2])
     dz = geom.toes_flat_z - float(np.percentile(low_toe, cfg.ground_percentile))
@@ -246,10 +382,21 @@ def build_targets(joints: np.ndarray, cfg: RetargetConfig, geom: MyoLegGeometry 
         body[name] = body[name] + shift
     body["pelvis"] = root_pos.copy()  # the pelvis body origin coincides with the root origin
     pelvis_rot = root_rot @ geom.pelvis_in_root
-    meta = {"leg_scale": leg_scale, "source_thigh_m": src_thigh, "source_shank_m": src_shank,
+    # The source's own toes on MyoLeg's floor (each at toes_flat_z when planted), so quality
+    # measures source and retargeted stance with one threshold.
+    on_floor = lambda p, s: np.c_[leg_scale * p[:, :2], geom.toes_flat_z + leg_scale * (p[:, 2] - ground[s])]  # noqa: E731
+    src_toes = {s: on_floor(raw_toe[s], s) for s in SIDES}
+    if cfg.lock_planted_toes:
+        for s in SIDES:
+            c = planted_toe_correction(body[f"toes_{s}"], on_floor(toe[s], s), planted[s])
+            body[f"toes_{s}"] = body[f"toes_{s}"] + c
+            body[f"talus_{s}"] = body[f"talus_{s}"] + cfg.lock_talus_share * c
+    meta = {"ground_tilt_deg": tilt, "leg_scale": leg_scale, "source_thigh_m": src_thigh, "source_shank_m": src_shank,
             "source_foot_m": src_foot, "toe_pitch_shift_deg_l": np.rad2deg(pitch_shift["l"]),
             "toe_pitch_shift_deg_r": np.rad2deg(pitch_shift["r"]), "floor_shift_m": dz}
-    return Targets(root_pos, root_rot, pelvis_rot, body, knee_q, knee_geo, meta)
+    segments = {f"{n}_{s}": normalize(b - a) for s in SIDES for n, a, b in
+                (("thigh", hip[s], knee[s]), ("shank", knee[s], ankle[s]))}
+    return Targets(root_pos, root_rot, pelvis_rot, body, knee_q, knee_geo, src_toes, segments, meta)
 
 
 # ------------------------------------------------------------------------------------------------
@@ -273,8 +420,117 @@ def ik_model(coupled_limit_margin: float, joint_limit_margin: float):
     return spec.compile()
 
 
+@lru_cache(maxsize=1)
+def _ik_terms():
+    """mink task/limit classes of this retargeter (defined lazily: mink takes ~1 s to import)."""
+    import mink
+    import mujoco
+
+    class PointsTask(mink.Task):
+        """World positions of body origins plus, per foot, a level-sole row, in one task.
+
+        One stacked task instead of a FrameTask per body: the position targets need no rotation
+        (a FrameTask would leak rotation error unless its target followed the body's current
+        rotation every iteration), and one Jacobian pass is cheaper in Python. A sole row is the
+        world height of the foot's lateral axis: the talus and toes positions fix the foot's
+        direction but not its roll about it, which otherwise drifts to the subtalar limits and
+        digs one edge of the foot into the floor.
+        """
+
+        def __init__(self, model, bodies: tuple[str, ...], costs: np.ndarray, soles: dict, sole_cost: float):
+            self.model = model
+            self.ids = np.array([model.body(b).id for b in bodies])
+            self.sole_ids = np.array([model.body(b).id for b in soles])
+            self.sole_axes = np.array(list(soles.values()))  # lateral axis in each sole body's frame
+            cost = np.concatenate([np.repeat(costs, 3), np.full(len(soles), sole_cost)])
+            super().__init__(cost=cost)
+            self.targets = np.zeros((len(bodies), 3))
+            self._jp = np.zeros((3, model.nv))
+            self._jr = np.zeros((3, model.nv))
+
+        def compute_error(self, configuration) -> np.ndarray:
+            d = configuration.data
+            pos = (d.xpos[self.ids] - self.targets).ravel()
+            axes = np.einsum("bij,bj->bi", d.xmat[self.sole_ids].reshape(-1, 3, 3), self.sole_axes)
+            return np.concatenate([pos, axes[:, 2]])
+
+        def compute_jacobian(self, configuration) -> np.ndarray:
+            m, d = self.model, configuration.data
+            n = len(self.ids)
+            J = np.empty((3 * n + len(self.sole_ids), m.nv))
+            for i, b in enumerate(self.ids):
+                mujoco.mj_jacBody(m, d, J[3 * i:3 * i + 3], None, b)
+            for i, b in enumerate(self.sole_ids):
+                mujoco.mj_jacBody(m, d, None, self._jr, b)
+                axis = d.xmat[b].reshape(3, 3) @ self.sole_axes[i]
+                J[3 * n + i] = np.cross(axis, [0.0, 0.0, 1.0]) @ self._jr  # d(axis_z) = (omega x axis)_z
+            return J
+
+    class FloorLimit(mink.Limit):
+        """Foot geoms stay above the floor: z_low + J_z dq >= margin for each geom's lowest point.
+
+        Only geoms within `activation` of the floor enter the QP, so swing frames add no rows.
+        """
+
+        def __init__(self, model, geoms: list[int], margin: float, activation: float = 0.05):
+            self.model, self.geoms, self.margin, self.activation = model, list(geoms), margin, activation
+            self._jp = np.zeros((3, model.nv))
+
+        def compute_qp_inequalities(self, configuration, dt):
+            m, d = self.model, configuration.data
+            G, h = [], []
+            for g in self.geoms:
+                point = _lowest_geom_point(m, d, g)
+                if point[2] > self.activation:
+                    continue
+                mujoco.mj_jac(m, d, self._jp, None, point, m.geom_bodyid[g])
+                G.append(-self._jp[2].copy())
+                h.append(point[2] - self.margin)
+            if not G:
+                return mink.Constraint()
+            return mink.Constraint(G=np.array(G), h=np.array(h))
+
+        def lowest(self, configuration) -> float:
+            """Lowest foot-geom height now (m)."""
+            return min(_lowest_geom_point(self.model, configuration.data, g)[2] for g in self.geoms)
+
+    return PointsTask, FloorLimit
+
+
+def _lowest_geom_point(model, data, g: int) -> np.ndarray:
+    """World point of lowest z on a sphere, capsule or box geom (as `_lowest_geom_z`)."""
+    c, R, s, typ = data.geom_xpos[g], data.geom_xmat[g].reshape(3, 3), model.geom_size[g], model.geom_type[g]
+    if typ == 2:
+        p = c.copy()
+        r = s[0]
+    elif typ == 3:
+        axis = R[:, 2] * s[1]
+        p = c - axis if axis[2] > 0 else c + axis
+        r = s[0]
+    else:
+        return c + R @ (-np.sign(R[2]) * s)
+    p[2] -= r
+    return p
+
+
+def sole_axes(model) -> dict:
+    """Per foot, the calcn body's lateral axis (in its own frame) that is horizontal at qpos0's flat sole."""
+    import mujoco
+
+    data = mujoco.MjData(model)
+    mujoco.mj_kinematics(model, data)
+    out = {}
+    for s in SIDES:
+        f = data.xpos[model.body(f"toes_{s}").id] - data.xpos[model.body(f"talus_{s}").id]
+        lateral = normalize(np.cross([0.0, 0.0, 1.0], f))
+        out[f"calcn_{s}"] = data.xmat[model.body(f"calcn_{s}").id].reshape(3, 3).T @ lateral
+    return out
+
+
 class _Solver:
     """mink IK state for one process: model, tasks and a warm start carried across frames."""
+
+    POINT_BODIES = IK_BODIES[1:] + tuple(f"tibia_{s}" for s in SIDES)
 
     def __init__(self, cfg: RetargetConfig):
         import mink
@@ -286,23 +542,32 @@ class _Solver:
         self.qadr = {n: int(m.jnt_qposadr[m.joint(n).id]) for n in JOINT_NAMES}
         self.polys = knee_coupling_polynomials(myoleg_model())
         frozen = [int(m.jnt_dofadr[m.joint(n).id]) for n in COUPLED_KNEE_JOINTS + KNEE_FLEXION_JOINTS]
+        PointsTask, FloorLimit = _ik_terms()
         self.pelvis = mink.FrameTask("pelvis", "body", cfg.pelvis_position_cost, cfg.pelvis_orientation_cost)
-        self.points = {b: mink.FrameTask(b, "body", cfg.foot_cost, 0.0) for b in IK_BODIES[1:]}
-        self.points.update({f"tibia_{s}": mink.FrameTask(f"tibia_{s}", "body", cfg.knee_cost, 0.0) for s in SIDES})
+        costs = np.array([cfg.foot_cost if b in IK_BODIES else cfg.knee_cost for b in self.POINT_BODIES])
+        self.points = PointsTask(m, self.POINT_BODIES, costs, sole_axes(m) if cfg.sole_cost > 0 else {}, cfg.sole_cost)
         posture = mink.PostureTask(m, cost=cfg.posture_cost)
         posture.set_target(m.qpos0)
-        self.tasks = [self.pelvis, *self.points.values(), posture]
+        self.tasks = [self.pelvis, self.points, posture]
         self.limits = [mink.ConfigurationLimit(m)]
-        self.toe_geoms = {s: [g for g in myoleg_geometry().foot_geoms[s] if m.body(m.geom_bodyid[g]).name == f"toes_{s}"]
-                          for s in SIDES}
-        self.mtp_range = {s: m.jnt_range[m.joint(f"mtp_angle_{s}").id].copy() for s in SIDES}
+        self.floor = None
+        if cfg.floor_constraint:
+            self.floor = FloorLimit(m, [g for s in SIDES for g in myoleg_geometry().foot_geoms[s]], cfg.floor_margin)
+            self.limits.append(self.floor)
         self.constraints = [mink.DofFreezingTask(m, dof_indices=frozen)]
+
+    def _step(self) -> None:
+        cfg = self.cfg
+        v = self.mink.solve_ik(self.conf, self.tasks, 1.0, cfg.solver, damping=cfg.damping,
+                               limits=self.limits, constraints=self.constraints)
+        self.conf.integrate_inplace(v, 1.0)
 
     def solve(self, tg: Targets) -> np.ndarray:
         """IK for every frame -> qpos (T, nq) of the IK model (same layout as MyoLeg)."""
         mink, cfg = self.mink, self.cfg
         T = tg.root_pos.shape[0]
         root_quat = continuous_quats(matrix_to_quat(tg.root_rot))
+        targets = np.stack([tg.body[b] for b in self.POINT_BODIES], axis=1)
         q = self.model.qpos0.copy()
         out = np.empty((T, self.model.nq))
         for t in range(T):
@@ -311,45 +576,18 @@ class _Solver:
             self.conf.update(q)
             self.pelvis.set_target(mink.SE3.from_rotation_and_translation(
                 mink.SO3.from_matrix(tg.pelvis_rot[t]), tg.body["pelvis"][t]))
+            self.points.targets = targets[t]
             for _ in range(cfg.first_frame_iterations if t == 0 else cfg.iterations):
-                for name, task in self.points.items():
-                    # Target rotation follows the body's current one: a pure position task.
-                    current = self.conf.get_transform_frame_to_world(name, "body")
-                    task.set_target(mink.SE3.from_rotation_and_translation(current.rotation(), tg.body[name][t]))
-                v = mink.solve_ik(self.conf, self.tasks, 1.0, cfg.solver, damping=cfg.damping,
-                                  limits=self.limits, constraints=self.constraints)
-                self.conf.integrate_inplace(v, 1.0)
+                self._step()
+            # The floor inequality is linear: a fast-rotating foot (toe-off) can end a few mm
+            # below it after the last step. Rare, so iterate on only where that happens.
+            extra = cfg.floor_extra_iterations if self.floor is not None else 0
+            while extra > 0 and self.floor.lowest(self.conf) < -cfg.floor_tolerance:
+                self._step()
+                extra -= 1
             q = self.conf.q.copy()
-            self._lift_toes(q)
             out[t] = q
         return out
-
-    def _lift_toes(self, q: np.ndarray) -> None:
-        """Bend the MTP joint where the toes segment would dip below the floor (toe-off).
-
-        The toes body origin (the MTP joint) is an IK target, the toes segment beyond it is not:
-        sources without toe flexion (CMU) roll over a rigid foot and push MyoLeg's toes into the
-        floor. The smallest MTP change within its range that keeps them above z = 0 is taken.
-        """
-        import mujoco
-
-        m, d = self.model, self.conf.data
-        for s in SIDES:
-            if _lowest_geom_z(m, d, self.toe_geoms[s]) >= 0.0:
-                continue
-            a = self.qadr[f"mtp_angle_{s}"]
-            orig = q[a]
-            best, best_key = orig, None
-            for cand in np.linspace(*self.mtp_range[s], 25):
-                d.qpos[a] = cand
-                mujoco.mj_kinematics(m, d)
-                z = _lowest_geom_z(m, d, self.toe_geoms[s])
-                key = (z < 0.0, -z if z < 0.0 else abs(cand - orig))
-                if best_key is None or key < best_key:
-                    best, best_key = cand, key
-            q[a] = best
-            d.qpos[:] = q
-            mujoco.mj_kinematics(m, d)
 
 
 @lru_cache(maxsize=4)
@@ -379,14 +617,14 @@ def retarget_clip(clip: SourceClip, cfg: RetargetConfig = RetargetConfig()) -> t
         qpos = _solver(_cfg_key(cfg)).solve(tg)
         root_pos, root_quat = qpos[:, 0:3], continuous_quats(qpos[:, 3:7])
         q = qpos[:, [_solver(_cfg_key(cfg)).qadr[n] for n in JOINT_NAMES]]
-        src_knee = tg.knee_geo_src
+        src_knee, src_toes, src_seg = tg.knee_geo_src, tg.source_toes, tg.source_segments
         targets, meta = tg.body, tg.meta
     else:
         root_pos, root_quat, q = _from_angles(clip, cfg, geom)
-        src_knee, targets, meta = None, None, {}
+        src_knee, src_toes, src_seg, targets, meta = None, None, None, None, {}
     T = q.shape[0]
     motion = complete_motion(clip.clip_id, np.full(T, clip.skill, dtype=object), root_pos, root_quat, q, fps=cfg.fps)
-    row = clip_quality(motion, clip, targets, src_knee, cfg, geom)
+    row = clip_quality(motion, clip, targets, src_knee, cfg, geom, source_toes=src_toes, source_segments=src_seg)
     row.update({k: float(v) for k, v in meta.items()})
     return motion.check(clip.path), row
 
