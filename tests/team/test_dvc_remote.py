@@ -9,8 +9,7 @@ remote's credentials come from the environment only; its endpoint goes to `.dvc/
 from __future__ import annotations
 
 import json
-import os
-import subprocess
+import sys
 import time
 from pathlib import Path
 
@@ -138,7 +137,8 @@ def test_metrics_compare_across_checkouts_through_mlflow(team, team_checkouts):
     client = MlflowClient(tracking_uri=team.tracking_uri)
     exp = client.get_experiment_by_name("team-repro")
     found = client.search_runs([exp.experiment_id], filter_string=f"tags.`dvc.stage` = '{stage}'")
-    found = [r for r in found if r.data.tags["mlflow.source.git.commit"].startswith(run_commit)]
+    found = [r for r in found if r.data.tags["mlflow.source.git.commit"].startswith(run_commit)
+             and "uniexo.relogged_from" not in r.data.tags]
     assert len(found) == 1, [(r.info.run_id, r.data.tags) for r in found]
     logged = found[0].data.metrics
     common = sorted(set(logged) & set(local))
@@ -173,3 +173,29 @@ def test_unreachable_remote_one_message_then_push_works(team, team_checkouts, tm
     assert run(["dvc", "status", "--json"], a, env).stdout == before
     res = run(["dvc", "push"], a, env)
     assert "Everything is up to date" in res.stdout or "pushed" in res.stdout
+
+
+def test_stage_in_dvc_repro_survives_dead_tracking_server(team, team_checkouts):
+    """A real stage under `dvc repro` with MLflow down: exit 0, one warning, outputs recorded; relog later."""
+    import socket
+
+    from mlflow.tracking import MlflowClient
+
+    a, _, _, _ = team_checkouts
+    first = next(iter(yaml.safe_load((a / "dvc.yaml").read_text())["stages"]))
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        dead = f"http://127.0.0.1:{s.getsockname()[1]}"
+    res = run(["dvc", "repro", "--force", "--single-item", first], a, checkout_env(team, a, MLFLOW_TRACKING_URI=dead), timeout=900)
+    warnings = [ln for ln in (res.stdout + res.stderr).splitlines() if "MLflow tracking at" in ln]
+    assert len(warnings) == 1 and dead in warnings[0] and "uniexo relog" in warnings[0], res.stderr[-3000:]
+    assert json.loads(run(["dvc", "status", "--json"], a, checkout_env(team, a)).stdout) == {}
+    journals = list((a / ".mlflow-pending").glob("*.json"))
+    assert len(journals) == 1
+
+    res = run([sys.executable, "-m", "uniexo.cli", "relog"], a, checkout_env(team, a))
+    assert "re-logged 1 run(s)" in res.stdout
+    client = MlflowClient(tracking_uri=team.tracking_uri)
+    exp = client.get_experiment_by_name("team-repro")
+    relogged = client.search_runs([exp.experiment_id], filter_string=f"tags.`uniexo.relogged_from` = '{journals[0].name}'")
+    assert len(relogged) == 1 and relogged[0].data.tags["dvc.stage"] == first and relogged[0].data.metrics
