@@ -189,3 +189,33 @@ def test_tracking_uri_default_and_override(tmp_path, monkeypatch):
     assert tracking.tracking_uri(tmp_path) == f"sqlite:///{(tmp_path / 'mlflow.db').resolve()}"
     monkeypatch.setenv("MLFLOW_TRACKING_URI", "http://team:5000")
     assert tracking.tracking_uri(tmp_path) == "http://team:5000"
+
+
+def test_relog_killed_midway_is_resumed_without_duplicates(tmp_path, monkeypatch):
+    """A journal left claimed by a dead relog goes back to pending; its half-run is removed."""
+    monkeypatch.chdir(tmp_path)
+    uri = sqlite_uri(tmp_path)
+    monkeypatch.setenv("MLFLOW_TRACKING_URI", uri)
+    monkeypatch.setattr(tracking, "_client", lambda root=None: (_ for _ in ()).throw(ConnectionError("down")))
+    with StageRun("data", profile="smoke") as run:
+        run.log_metrics({"clips": 5})
+    monkeypatch.undo()
+    monkeypatch.chdir(tmp_path)
+    monkeypatch.setenv("MLFLOW_TRACKING_URI", uri)
+    journal = run.pending_path
+    # Simulate a relog process that created its run and then died (its PID no longer exists).
+    client = tracking._client()
+    exp = tracking._experiment_id(client)
+    half = client.create_run(exp).info.run_id
+    data = json.loads(journal.read_text())
+    data["relog_attempts"] = [half]
+    dead_pid = subprocess.run([sys.executable, "-c", "import os; print(os.getpid())"], capture_output=True, text=True).stdout.strip()
+    journal.with_suffix(f".relogging-{dead_pid}").write_text(json.dumps(data))
+    journal.unlink()
+    assert pending(tmp_path) == []
+
+    new = relog_pending()
+    _, found = runs(uri)
+    assert [r.info.run_id for r in found] == new and found[0].data.metrics == {"clips": 5.0}
+    assert client.get_run(half).info.lifecycle_stage == "deleted"
+    assert list((tmp_path / PENDING_DIR).iterdir()) == []

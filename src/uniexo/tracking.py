@@ -302,6 +302,14 @@ def pending(root: Path | None = None) -> list[Path]:
     return sorted(((root or Path.cwd()) / PENDING_DIR).glob("*.json"))
 
 
+def _reclaim_stale_claims(directory: Path) -> None:
+    """A relog killed midway leaves `<name>.relogging-<pid>`: hand it back to pending."""
+    for claimed in directory.glob("*.relogging-*"):
+        pid = claimed.suffix.removeprefix(".relogging-")
+        if pid.isdigit() and not Path(f"/proc/{pid}").exists():
+            claimed.rename(claimed.with_suffix(".json"))
+
+
 def relog_pending(root: Path | None = None) -> list[str]:
     """Replay every pending journal into the tracking server; return the new run ids.
 
@@ -312,6 +320,7 @@ def relog_pending(root: Path | None = None) -> list[str]:
     import shutil
 
     directory = (root or Path.cwd()) / PENDING_DIR
+    _reclaim_stale_claims(directory)
     run_ids: list[str] = []
     client = None
     for path in pending(root):
