@@ -250,3 +250,22 @@ def test_smpl_npz_source_matches_the_same_joints_from_bvh(tmp_path):
     assert not skipped and list(quality["source"]) == ["bvh", "smpl_npz"]
     np.testing.assert_allclose(a.q, b.q, atol=1e-9)
     np.testing.assert_allclose(a.body_pos, b.body_pos, atol=1e-9)
+
+
+def test_lowest_geom_points_match_the_quality_metric():
+    """The floor inequality's points have the heights the penetration metric reads."""
+    import mujoco
+
+    from uniexo.motion.retarget import _lowest_geom_z, lowest_geom_points, myoleg_geometry
+
+    m = myoleg_model()
+    d = mujoco.MjData(m)
+    geoms = np.array([g for s in ("l", "r") for g in myoleg_geometry().foot_geoms[s]])
+    rng = np.random.default_rng(1)
+    for _ in range(10):
+        d.qpos[:] = m.qpos0
+        d.qpos[3:7] = rng.normal(size=4)
+        d.qpos[3:7] /= np.linalg.norm(d.qpos[3:7])
+        d.qpos[7:] += 0.2 * rng.normal(size=m.nq - 7)
+        mujoco.mj_kinematics(m, d)
+        np.testing.assert_allclose(lowest_geom_points(m, d, geoms)[:, 2], [_lowest_geom_z(m, d, [g]) for g in geoms], atol=1e-12)

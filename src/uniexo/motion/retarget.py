@@ -463,7 +463,8 @@ def _ik_terms():
             for i, b in enumerate(self.sole_ids):
                 mujoco.mj_jacBody(m, d, None, self._jr, b)
                 axis = d.xmat[b].reshape(3, 3) @ self.sole_axes[i]
-                J[3 * n + i] = np.cross(axis, [0.0, 0.0, 1.0]) @ self._jr  # d(axis_z) = (omega x axis)_z
+                # d(axis_z)/dt = (omega x axis)_z = omega . (axis x z) = a_y omega_x - a_x omega_y
+                J[3 * n + i] = axis[1] * self._jr[0] - axis[0] * self._jr[1]
             return J
 
     class FloorLimit(mink.Limit):
@@ -473,43 +474,43 @@ def _ik_terms():
         """
 
         def __init__(self, model, geoms: list[int], margin: float, activation: float = 0.05):
-            self.model, self.geoms, self.margin, self.activation = model, list(geoms), margin, activation
+            self.model, self.margin, self.activation = model, margin, activation
+            self.geoms = np.array(geoms)
+            self.bodies = model.geom_bodyid[self.geoms]
             self._jp = np.zeros((3, model.nv))
 
         def compute_qp_inequalities(self, configuration, dt):
             m, d = self.model, configuration.data
-            G, h = [], []
-            for g in self.geoms:
-                point = _lowest_geom_point(m, d, g)
-                if point[2] > self.activation:
-                    continue
-                mujoco.mj_jac(m, d, self._jp, None, point, m.geom_bodyid[g])
-                G.append(-self._jp[2].copy())
-                h.append(point[2] - self.margin)
-            if not G:
+            points = lowest_geom_points(m, d, self.geoms)
+            active = np.flatnonzero(points[:, 2] <= self.activation)
+            if len(active) == 0:
                 return mink.Constraint()
-            return mink.Constraint(G=np.array(G), h=np.array(h))
+            G = np.empty((len(active), m.nv))
+            for row, i in enumerate(active):
+                mujoco.mj_jac(m, d, self._jp, None, points[i], self.bodies[i])
+                G[row] = -self._jp[2]
+            return mink.Constraint(G=G, h=points[active, 2] - self.margin)
 
         def lowest(self, configuration) -> float:
             """Lowest foot-geom height now (m)."""
-            return min(_lowest_geom_point(self.model, configuration.data, g)[2] for g in self.geoms)
+            return float(lowest_geom_points(self.model, configuration.data, self.geoms)[:, 2].min())
 
     return PointsTask, FloorLimit
 
 
-def _lowest_geom_point(model, data, g: int) -> np.ndarray:
-    """World point of lowest z on a sphere, capsule or box geom (as `_lowest_geom_z`)."""
-    c, R, s, typ = data.geom_xpos[g], data.geom_xmat[g].reshape(3, 3), model.geom_size[g], model.geom_type[g]
-    if typ == 2:
-        p = c.copy()
-        r = s[0]
-    elif typ == 3:
-        axis = R[:, 2] * s[1]
-        p = c - axis if axis[2] > 0 else c + axis
-        r = s[0]
-    else:
-        return c + R @ (-np.sign(R[2]) * s)
-    p[2] -= r
+def lowest_geom_points(model, data, geoms: np.ndarray) -> np.ndarray:
+    """World points (n, 3) of lowest z on sphere, capsule or box geoms (as `_lowest_geom_z`)."""
+    p = data.geom_xpos[geoms].copy()
+    R = data.geom_xmat[geoms]  # (n, 9) row-major
+    size, typ = model.geom_size[geoms], model.geom_type[geoms]
+    cap, box = typ == 3, typ == 4
+    if cap.any():  # the lower end of the segment, then the radius
+        axis = R[cap][:, 2::3] * size[cap, 1:2]
+        p[cap] -= np.sign(axis[:, 2:3]) * axis
+    if box.any():  # the corner against the z axis
+        Rb = R[box].reshape(-1, 3, 3)
+        p[box] += np.einsum("nij,nj->ni", Rb, -np.sign(Rb[:, 2, :]) * size[box])
+    p[~box, 2] -= size[~box, 0]
     return p
 
 
@@ -568,11 +569,15 @@ class _Solver:
         T = tg.root_pos.shape[0]
         root_quat = continuous_quats(matrix_to_quat(tg.root_rot))
         targets = np.stack([tg.body[b] for b in self.POINT_BODIES], axis=1)
+        # Per frame the root starts at its target and the knee coordinates are set (frozen).
+        start = np.tile(self.model.qpos0, (T, 1))
+        start[:, 0:3], start[:, 3:7] = tg.root_pos, root_quat
+        set_knee_coordinates(start, self.qadr, tg.knee_q, self.polys)
+        fixed = np.r_[0:7, [self.qadr[n] for n in COUPLED_KNEE_JOINTS + KNEE_FLEXION_JOINTS]]
         q = self.model.qpos0.copy()
         out = np.empty((T, self.model.nq))
         for t in range(T):
-            q[0:3], q[3:7] = tg.root_pos[t], root_quat[t]
-            set_knee_coordinates(q, self.qadr, {s: tg.knee_q[s][t] for s in SIDES}, self.polys)
+            q[fixed] = start[t, fixed]
             self.conf.update(q)
             self.pelvis.set_target(mink.SE3.from_rotation_and_translation(
                 mink.SO3.from_matrix(tg.pelvis_rot[t]), tg.body["pelvis"][t]))
