@@ -1,14 +1,20 @@
 """Retargeting source clips to MyoLeg references at 100 Hz (paper Sec. II-A, "Reference motion").
 
-Joint-position sources (BVH, SMPL npz, synthetic): the source legs are rebuilt with MyoLeg's
-segment lengths (hip width, thigh, shank, foot: per-segment scaling keeps each segment's direction
-and gives 1-2 mm foot residuals where one uniform scale is 3-4x worse), the foot segment's pitch
-is calibrated so a flat stance foot is flat in MyoLeg too (CMU ankles sit ~8 cm above the toe in
-stance, MyoLeg's talus 4.4 cm), and the clip is put on the floor. Then mink IK on MyoLeg matches
-the pelvis and the four foot bodies; the knee flexion comes from the source thigh/shank angle
-(not from knee positions, which produce a crouch: paper) and the coupled knee coordinates from
-the model's polynomials, both frozen in the QP; a weak knee-position task fixes each leg's free
-hip-rotation. Body positions are then recomputed by FK so positions and angles agree.
+Joint-position sources (BVH, SMPL npz, synthetic): the clip is levelled (a floor plane fitted
+under the planted toes: mocap floors tilt, CMU 02_01 by 0.9 deg) and low-passed (8 Hz: raw
+marker jitter reads as centimetres of sliding); the legs are rebuilt with MyoLeg's segment
+lengths (hip width, thigh, shank, foot: per-segment scaling keeps each segment's direction and
+gives 1-2 mm foot residuals where one uniform scale is 3-4x worse); the foot pitch is calibrated
+so a flat stance foot is flat in MyoLeg too (CMU ankles sit ~8 cm above the toe in stance,
+MyoLeg's talus 4.4 cm); while the source toe is planted the toes target moves exactly as the
+source toe does (the rebuilt leg would drag it). Then mink IK on MyoLeg matches the pelvis and
+the four foot bodies with every foot collision geom kept above the floor by a QP inequality and
+the sole kept level across; the knee flexion comes from the source thigh/shank angle (not from
+knee positions, which produce a crouch: paper) and the coupled knee coordinates from the model's
+polynomials, both frozen in the QP; a weak knee-position task fixes each leg's free hip
+rotation. Body positions are then recomputed by FK so positions and angles agree.
+Where the source's toe-off pitches the foot beyond MyoLeg's ankle (40 deg) and MTP (30 deg)
+ranges the floor wins and the foot targets are missed by up to ~2 cm for a few frames a step.
 Joint-angle sources (MyoSkeleton): angles used directly, positions from FK.
 """
 
