@@ -6,6 +6,8 @@ STAMP  := $(VENV)/.installed
 export PATH := $(abspath $(BIN)):$(PATH)
 export MUJOCO_GL ?= disable
 
+include mk/team.mk
+
 .PHONY: help install repro test test-fast ui metrics clean-artifacts deploy
 
 help:
@@ -16,7 +18,7 @@ help:
 $(STAMP): pyproject.toml deploy/pyproject.toml
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install -q --upgrade pip
-	$(BIN)/python -m pip install -q -e ".[test]" -e ./deploy
+	$(BIN)/python -m pip install -q -e ".[test,team]" -e ./deploy
 	touch $(STAMP)
 
 install: $(STAMP)
@@ -36,7 +38,10 @@ metrics: $(STAMP)
 	$(BIN)/dvc metrics show
 
 ui: $(STAMP)
-	$(BIN)/mlflow ui --backend-store-uri "$${MLFLOW_TRACKING_URI:-sqlite:///$(CURDIR)/mlflow.db}" --host 127.0.0.1 --port 5000 --workers 1
+	@case "$${MLFLOW_TRACKING_URI:-}" in \
+	  http://*|https://*) echo "MLFLOW_TRACKING_URI points at a tracking server: open $$MLFLOW_TRACKING_URI in a browser";; \
+	  *) $(BIN)/mlflow ui --backend-store-uri "$${MLFLOW_TRACKING_URI:-sqlite:///$(CURDIR)/mlflow.db}" --host 127.0.0.1 --port 5000 --workers 1;; \
+	esac
 
 # Flash the exoskeleton controller onto the Pi: make deploy HOST=pi5 [BUNDLE=dir|models:/uniexo-exo-controller/N]
 # [DEVICE=device.yaml] [DRY=1]. User and key come from UNIEXO_PI_USER / UNIEXO_PI_KEY (never stored in the repo).
