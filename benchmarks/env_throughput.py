@@ -81,7 +81,7 @@ def task_config(n: int, device: str, refresh: str = "kinematic", integrator: str
 
 
 def bench_env(n: int, device: str, clips, refresh: str, steps: int, warmup: int, profile: bool,
-              integrator: str | None = None, torch_profile: Path | None = None) -> dict:
+              integrator: str | None = None, torch_profile: Path | None = None, trace_syncs: int = 0) -> dict:
     import torch
 
     from uniexo.envs.imitation_env_cfg import make_imitation_env
@@ -98,6 +98,15 @@ def bench_env(n: int, device: str, clips, refresh: str, steps: int, warmup: int,
         env.step(actions[i % 8])
     sync(device)
     first_steps_s = time.perf_counter() - t0
+    if trace_syncs and device.startswith("cuda"):
+        try:
+            trace = sync_trace(env, trace_syncs)
+        except Exception as exc:  # diagnostics only: never lose the timing run to it
+            print(f"sync trace failed: {exc!r}", flush=True)
+            trace = []
+        print(f"device syncs per env.step at {n} envs: {sum(c for c, _ in trace):.1f}", flush=True)
+        for c, where in trace:
+            print(f"  {c:5.1f}  {where}", flush=True)
     sync(device)
     t0 = time.perf_counter()
     for i in range(steps):
@@ -141,6 +150,39 @@ def bench_env(n: int, device: str, clips, refresh: str, steps: int, warmup: int,
                                  prof_t.key_averages(group_by_stack_n=0).table(sort_by="cpu_time_total", row_limit=45))
     del env
     return rec
+
+
+def sync_trace(env, steps: int) -> list[tuple[int, str]]:
+    """Where env.step synchronises the device: torch's sync debug mode, attributed to the innermost
+    mjlab/uniexo frame of each warning's stack."""
+    import collections
+    import traceback
+    import warnings
+
+    import torch
+
+    n = env.num_envs
+    counts: collections.Counter = collections.Counter()
+
+    def show(message, category, filename, lineno, file=None, line=None):
+        for fr in reversed(traceback.extract_stack()[:-1]):
+            f = fr.filename
+            if ("/mjlab/" in f or "/uniexo/" in f) and "warnings" not in f:
+                counts[f"{f.split('site-packages/')[-1].split('/src/')[-1]}:{fr.lineno} {fr.line}"] += 1
+                break
+
+    old = warnings.showwarning
+    with warnings.catch_warnings():
+        warnings.simplefilter("always")
+        warnings.showwarning = show
+        torch.cuda.set_sync_debug_mode("warn")
+        try:
+            for _ in range(steps):
+                env.step(torch.rand(n, 80, device=env.device))
+        finally:
+            torch.cuda.set_sync_debug_mode("default")
+            warnings.showwarning = old
+    return [(c / steps, k) for k, c in counts.most_common()]
 
 
 def _bump(env) -> None:
@@ -207,6 +249,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--alt-integrator", default=None,
                     help="also time raw + env with this integrator (e.g. implicitfast) at the largest size")
     ap.add_argument("--torch-profile", type=Path, default=None, help="write a torch.profiler table of 20 steps at the largest size")
+    ap.add_argument("--trace-syncs", type=int, default=0, help="at the smallest size, list device syncs over N steps")
     ap.add_argument("--raw-graph-steps", type=int, default=30)
     ap.add_argument("--raw-reps", type=int, default=10)
     ap.add_argument("--no-raw", action="store_true")
@@ -230,8 +273,9 @@ def main(argv: list[str] | None = None) -> int:
             variants.append(("kinematic", args.alt_integrator, raw_e))
         for mode, integ, raw in variants:
             tp = args.torch_profile if (n == largest and mode == "kinematic" and integ is None) else None
+            ts = args.trace_syncs if (n == min(args.nworld) and mode == "kinematic" and integ is None) else 0
             rec = {"device": name, **bench_env(n, args.device, clips, mode, args.steps, args.warmup, profile=(n == largest),
-                                               integrator=integ, torch_profile=tp), **raw}
+                                               integrator=integ, torch_profile=tp, trace_syncs=ts), **raw}
             if raw:
                 rec["raw_policy_steps_per_s"] = raw["raw_physics_steps_per_s"] / rec["decimation"]
                 rec["ratio_to_raw"] = rec["policy_steps_per_s"] / rec["raw_policy_steps_per_s"]

@@ -57,6 +57,21 @@ def test_skill_id_follows_the_clip_label(env):
     assert cmd.skill_id.tolist() == [labels[int(c)] for c in cmd.clip]
 
 
+def test_reset_samples_clips_in_proportion_to_their_length(env):
+    cmd = _cmd(env)
+    ids = torch.arange(2)
+    clips, starts = [], []
+    for _ in range(300):
+        cmd._resample_command(ids)
+        clips.append(cmd.clip.clone())
+        starts.append(cmd.frame.clone())
+    clips, starts = torch.cat(clips), torch.cat(starts)
+    lengths = cmd.library.clip_length
+    share = float(lengths[0]) / float(lengths.sum())  # 200 vs 150 frames
+    assert abs(float((clips == 0).float().mean()) - share) < 0.06
+    assert bool((starts <= lengths[clips] - 2).all()) and int(starts.min()) == 0
+
+
 def test_reset_state_tracks_its_reference_exactly(env):
     """Reset to a reference frame, point the command at that frame: zero error, rewards 1."""
     from uniexo.envs import motion_command as mc

@@ -63,7 +63,11 @@ class MuscleExcitationAction(ActionTerm):
         pass
 
     def reset(self, env_ids: torch.Tensor | slice | None = None) -> None:
-        if env_ids is None:
-            env_ids = slice(None)
-        self._raw[env_ids] = 0.0
-        self._processed[env_ids] = 0.0
+        if not isinstance(env_ids, torch.Tensor):
+            self._raw.zero_()
+            self._processed.zero_()
+            return
+        # index_fill_ takes the scalar as a kernel argument; `x[ids] = 0.0` would copy a host
+        # scalar to the device, which synchronises the stream.
+        self._raw.index_fill_(0, env_ids, 0.0)
+        self._processed.index_fill_(0, env_ids, 0.0)

@@ -134,8 +134,7 @@ def make_imitation_env_cfg(task: ImitationTaskConfig, clips: "Sequence[MotionCli
 
     terminations = {
         "tracking_failure": TerminationTermCfg(func=term.tracking_failure, params={"threshold": task.termination_threshold_m}),
-        "motion_end": TerminationTermCfg(func=term.motion_end, time_out=True),
-        "time_out": TerminationTermCfg(func=_time_out, time_out=True),
+        "time_out": TerminationTermCfg(func=term.time_out, time_out=True),
     }
     event_terms: dict = {}
     if task.push_impulse_ns > 0:
@@ -162,10 +161,6 @@ def make_imitation_env_cfg(task: ImitationTaskConfig, clips: "Sequence[MotionCli
         episode_length_s=task.episode_length_s,
         scale_rewards_by_dt=False,
     )
-
-
-def _time_out(env) -> "object":
-    return env.episode_length_buf >= env.max_episode_length
 
 
 def make_imitation_env(task: ImitationTaskConfig, clips: "Sequence[MotionClip] | None" = None) -> "ManagerBasedRlEnv":

@@ -189,7 +189,7 @@ class MotionCommand(CommandTerm):
         # Per-env copies of the clip's start and length, refreshed at resample (saves gathers per step).
         self.env_clip_start = torch.zeros(n, dtype=torch.long, device=self.device)
         self.env_clip_length = torch.full((n,), 2, dtype=torch.long, device=self.device)
-        self._weights = self.library.clip_length.to(torch.float32)
+        self._num_frames = int(self.library.clip_length.sum())
         self._offsets = torch.arange(NUM_FUTURE_FRAMES + 1, device=self.device) * round(FUTURE_STEP_S * FPS)
         self.version = 0  # bumped whenever the reference or the sim state it pairs with changes
         self._q_full_idx = torch.cat([torch.arange(self.root_qadr, self.root_qadr + 7, device=self.device), self.qpos_adr])
@@ -240,10 +240,13 @@ class MotionCommand(CommandTerm):
         self._update_command(env_ids)
 
     def _resample_command(self, env_ids: torch.Tensor) -> None:
+        # A uniform flat frame picks its clip with probability proportional to the clip's length
+        # (and a uniform start within it); randint + searchsorted is cheaper than multinomial.
         k = len(env_ids)
-        clip = torch.multinomial(self._weights, k, replacement=True)
+        flat = torch.randint(0, self._num_frames, (k,), device=self.device)
+        clip = torch.searchsorted(self.library.clip_start, flat, right=True) - 1
         length = self.library.clip_length[clip]
-        start = (torch.rand(k, device=self.device) * (length - 1).to(torch.float32)).long()
+        start = flat - self.library.clip_start[clip]
         self.clip[env_ids] = clip
         self.env_clip_start[env_ids] = self.library.clip_start[clip]
         self.env_clip_length[env_ids] = length

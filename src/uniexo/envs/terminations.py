@@ -29,3 +29,9 @@ def tracking_failure(env: "ManagerBasedRlEnv", threshold: float) -> torch.Tensor
 def motion_end(env: "ManagerBasedRlEnv") -> torch.Tensor:
     """The reference clip has no frame left (a time-out, not a failure)."""
     return TrackingState.of(env).command.at_end
+
+
+def time_out(env: "ManagerBasedRlEnv") -> torch.Tensor:
+    """Truncation: the clip ended or the episode reached its length limit (one term, since each
+    termination term costs a device sync in mjlab's reset)."""
+    return motion_end(env) | (env.episode_length_buf >= env.max_episode_length)
