@@ -17,7 +17,7 @@ from uniexo.motion.kinematics import forward_kinematics, model_heading, smpl_hea
 from uniexo.motion.loaders import load_source
 from uniexo.motion.resample import resample_positions
 from uniexo.motion.retarget import (
-    RetargetConfig, ground_plane, level_joints, lowpass, planted_toe_correction, retarget_clip, retarget_files,
+    RetargetConfig, foot_heading, ground_plane, level_joints, lowpass, planted_toe_correction, retarget_clip, retarget_files,
 )
 from uniexo.motion.skeleton import SMPL_INDEX
 
@@ -38,13 +38,12 @@ def real(shared_mocap) -> dict:
 
 @pytest.mark.parametrize("rel", STRAIGHT)
 def test_straight_walks_meet_residual_targets(real, rel):
-    """Mean < 5 mm per foot body, p95 < 15 mm over the four foot bodies. Per body the p95 may
-    reach ~20 mm: with the floor kept in every step, CMU 02_01's toe-off pitches the foot beyond
-    MyoLeg's 40 deg plantarflexion + 30 deg MTP range for ~10 frames a step."""
+    """The issue's target on each foot body: mean < 5 mm and p95 < 15 mm (CMU 02_01's talus_l p95
+    was 19 mm while the heading of its near-vertical toe-off foot was taken raw)."""
     _, _, row = real[rel]
     for b in FEET:
         assert row[f"ik_residual_{b}_mm_mean"] < 5.0, (rel, b, row)
-        assert row[f"ik_residual_{b}_mm_p95"] < 25.0, (rel, b, row)
+        assert row[f"ik_residual_{b}_mm_p95"] < 15.0, (rel, b, row)
     assert row["ik_residual_feet_mm_p95"] < 15.0, (rel, row)
     assert row["ik_residual_pelvis_mm_mean"] < 5.0
     assert abs(row["heading_change_deg"]) < 15.0
@@ -126,6 +125,26 @@ def test_planted_toe_correction_inherits_the_source_motion():
     np.testing.assert_allclose(fixed[10:30, 2], 0.03)
     np.testing.assert_allclose(c[:10], np.broadcast_to(c[10], (10, 3)))  # held before the first run
     assert np.allclose(planted_toe_correction(target, source, np.zeros(T, dtype=bool)), 0.0)
+
+
+def test_foot_heading_ignores_a_near_vertical_foot():
+    """Frames where the foot stands on its toe (a few mm horizontal, direction random) take the
+    neighbours' heading; a well-defined turning heading passes through almost unchanged."""
+    T = 100
+    turn = np.deg2rad(np.linspace(0.0, 30.0, T))  # 30 deg of foot yaw over 1 s
+    horizontal = np.full(T, 0.11)
+    rng = np.random.default_rng(0)
+    noisy = slice(45, 55)
+    horizontal[noisy] = 0.004
+    turn_noisy = turn.copy()
+    turn_noisy[noisy] = rng.uniform(-np.pi, np.pi, 10)
+    foot = np.c_[horizontal * np.cos(turn_noisy), horizontal * np.sin(turn_noisy), -np.sqrt(0.135**2 - horizontal**2)]
+    h = foot_heading(foot, 100.0, 0.05)
+    err = np.rad2deg(np.abs(np.angle(np.exp(1j * (h - turn)))))
+    assert err[noisy].max() < 2.0, err[noisy]
+    assert err.max() < 2.0
+    raw = foot_heading(foot, 100.0, 0.0)
+    assert np.rad2deg(np.abs(np.angle(np.exp(1j * (raw - turn)))))[noisy].max() > 30.0  # the raw heading is noise there
 
 
 def test_lowpass_removes_jitter_and_keeps_gait():

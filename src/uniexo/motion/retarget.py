@@ -13,8 +13,8 @@ the sole kept level across; the knee flexion comes from the source thigh/shank a
 knee positions, which produce a crouch: paper) and the coupled knee coordinates from the model's
 polynomials, both frozen in the QP; a weak knee-position task fixes each leg's free hip
 rotation. Body positions are then recomputed by FK so positions and angles agree.
-Where the source's toe-off pitches the foot beyond MyoLeg's ankle (40 deg) and MTP (30 deg)
-ranges the floor wins and the foot targets are missed by up to ~2 cm for a few frames a step.
+The foot's heading is smoothed where the source foot stands near vertical (toe-off): there its
+horizontal direction is marker noise, and following it twisted the leg and missed the feet by 2-3 cm.
 Joint-angle sources (MyoSkeleton): angles used directly, positions from FK.
 """
 
@@ -67,6 +67,7 @@ class RetargetConfig:
     joint_limit_margin: float = 0.0  # widening (rad) of the other joints' ranges
     per_segment_scaling: bool = True  # False: one uniform scale (leg length) for the whole skeleton
     toe_calibration: bool = True
+    foot_heading_sigma_s: float = 0.05  # s: length-weighted smoothing of the source foot's heading (0: raw)
     sole_cost: float = 0.1  # level-sole task (per foot, on the lateral axis height); 0 disables
     floor_constraint: bool = True  # foot geoms kept above z = 0 by a QP inequality
     floor_margin: float = 0.0005  # m above the floor the inequality asks for
@@ -305,6 +306,23 @@ def planted_toe_correction(target: np.ndarray, source: np.ndarray, planted: np.n
     return c
 
 
+def foot_heading(foot: np.ndarray, fps: float, sigma_s: float = 0.05) -> np.ndarray:
+    """Heading (rad, T) of ankle->toe vectors (T, 3): a Gaussian average over `sigma_s` of the
+    horizontal unit directions weighted by the cube of their horizontal length (0: raw headings).
+
+    At toe-off the source foot turns near vertical (CMU 02_01: 88 deg pitch, 5 mm horizontal):
+    its heading is then marker noise swinging tens of degrees a frame, which the IK followed by
+    twisting the leg (knee 10 cm sideways) and missing both foot targets by 2-3 cm. The cubic
+    weight leaves those frames to their well-defined neighbours and barely changes the others.
+    """
+    from scipy.ndimage import gaussian_filter1d
+
+    xy = foot[:, :2] * np.linalg.norm(foot[:, :2], axis=1, keepdims=True) ** 2
+    if sigma_s > 0 and len(xy) > 1:
+        xy = gaussian_filter1d(xy, sigma_s * fps, axis=0, mode="nearest")
+    return np.arctan2(xy[:, 1], xy[:, 0])
+
+
 def _runs(mask: np.ndarray) -> list[tuple[int, int]]:
     """[start, stop) runs of True."""
     m = np.concatenate([[False], np.asarray(mask, dtype=bool), [False]])
@@ -370,7 +388,7 @@ def build_targets(joints: np.ndarray, cfg: RetargetConfig, geom: MyoLegGeometry 
         else:
             pitch_shift[s] = 0.0
         p = pitch - pitch_shift[s]
-        heading = np.arctan2(f[:, 1], f[:, 0])
+        heading = foot_heading(f, cfg.fps, cfg.foot_heading_sigma_s)
         d = np.stack([np.cos(p) * np.cos(heading), np.cos(p) * np.sin(heading), -np.sin(p)], axis=1)
         body[f"tibia_{s}"], body[f"talus_{s}"], body[f"toes_{s}"] = k, a, a + length["foot"] * d
         knee_geo[s] = _angle(knee[s] - hip[s], ankle[s] - knee[s])
