@@ -17,7 +17,8 @@ from uniexo.motion.kinematics import forward_kinematics, model_heading, smpl_hea
 from uniexo.motion.loaders import load_source
 from uniexo.motion.resample import resample_positions
 from uniexo.motion.retarget import (
-    RetargetConfig, foot_heading, ground_plane, level_joints, lowpass, planted_toe_correction, retarget_clip, retarget_files,
+    RetargetConfig, foot_heading, ground_plane, level_joints, lowpass, pitch_foot, planted_toe_correction, retarget_clip,
+    retarget_files, sagittal_pitch,
 )
 from uniexo.motion.skeleton import SMPL_INDEX
 
@@ -39,7 +40,7 @@ def real(shared_mocap) -> dict:
 @pytest.mark.parametrize("rel", STRAIGHT)
 def test_straight_walks_meet_residual_targets(real, rel):
     """The issue's target on each foot body: mean < 5 mm and p95 < 15 mm (CMU 02_01's talus_l p95
-    was 19 mm while the heading of its near-vertical toe-off foot was taken raw)."""
+    was 19 mm while its toe calibration plantarflexed the early-swing frames, foot past vertical)."""
     _, _, row = real[rel]
     for b in FEET:
         assert row[f"ik_residual_{b}_mm_mean"] < 5.0, (rel, b, row)
@@ -145,6 +146,22 @@ def test_foot_heading_ignores_a_near_vertical_foot():
     assert err.max() < 2.0
     raw = foot_heading(foot, 100.0, 0.0)
     assert np.rad2deg(np.abs(np.angle(np.exp(1j * (raw - turn)))))[noisy].max() > 30.0  # the raw heading is noise there
+
+
+def test_past_vertical_foot_is_calibrated_toe_up():
+    """Early swing: the toe goes behind the ankle (pitch > 90 deg). Its heading stays forward, its
+    sagittal pitch reads past 90 deg, and the toe calibration still turns it toe-up (before, the
+    raw heading pointed backwards and the same calibration plantarflexed those frames instead)."""
+    pitch = np.deg2rad(np.r_[np.linspace(20.0, 110.0, 30), np.linspace(110.0, 20.0, 30)])
+    foot = 0.135 * np.c_[np.cos(pitch), np.full(60, 0.1), -np.sin(pitch)]  # forward +x, slight toe-out
+    forward = np.tile([1.0, 0.0, 0.0], (60, 1))
+    h = foot_heading(foot, 100.0, 0.05, forward)
+    assert np.rad2deg(np.abs(h)).max() < 20.0  # forward (6 deg of toe-out at 20 deg pitch, more near vertical)
+    np.testing.assert_allclose(sagittal_pitch(foot, np.zeros(60)), pitch, atol=1e-9)
+    d = pitch_foot(foot, np.zeros(60), np.deg2rad(15.0))
+    np.testing.assert_allclose(sagittal_pitch(d, np.zeros(60)), pitch - np.deg2rad(15.0), atol=1e-9)
+    np.testing.assert_allclose(np.linalg.norm(d, axis=1), 1.0)
+    assert np.all(np.abs(np.angle(np.exp(1j * foot_heading(foot, 100.0, 0.0))))[pitch > np.pi / 2] > np.pi / 2)  # raw: backwards
 
 
 def test_lowpass_removes_jitter_and_keeps_gait():

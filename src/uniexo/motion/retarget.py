@@ -13,8 +13,11 @@ the sole kept level across; the knee flexion comes from the source thigh/shank a
 knee positions, which produce a crouch: paper) and the coupled knee coordinates from the model's
 polynomials, both frozen in the QP; a weak knee-position task fixes each leg's free hip
 rotation. Body positions are then recomputed by FK so positions and angles agree.
-The foot's heading is smoothed where the source foot stands near vertical (toe-off): there its
-horizontal direction is marker noise, and following it twisted the leg and missed the feet by 2-3 cm.
+The foot calibration is a rotation toe-up about the lateral axis of the foot's own vertical
+plane, whose heading is kept forward (early swing puts the toe behind the ankle: a heading
+taken from the foot vector then points backwards and the same rotation turned those frames
+toe-down instead, 33 deg off on CMU 02_01's left foot and beyond MyoLeg's ankle range: the IK
+twisted the leg and missed the feet by 2-3 cm) and smoothed where the foot stands near vertical (its direction is noise).
 Joint-angle sources (MyoSkeleton): angles used directly, positions from FK.
 """
 
@@ -306,21 +309,48 @@ def planted_toe_correction(target: np.ndarray, source: np.ndarray, planted: np.n
     return c
 
 
-def foot_heading(foot: np.ndarray, fps: float, sigma_s: float = 0.05) -> np.ndarray:
-    """Heading (rad, T) of ankle->toe vectors (T, 3): a Gaussian average over `sigma_s` of the
-    horizontal unit directions weighted by the cube of their horizontal length (0: raw headings).
+def foot_heading(foot: np.ndarray, fps: float, sigma_s: float = 0.05, forward: np.ndarray | None = None) -> np.ndarray:
+    """Heading (rad, T) of the vertical plane each ankle->toe vector (T, 3) swings in.
 
-    At toe-off the source foot turns near vertical (CMU 02_01: 88 deg pitch, 5 mm horizontal):
-    its heading is then marker noise swinging tens of degrees a frame, which the IK followed by
-    twisting the leg (knee 10 cm sideways) and missing both foot targets by 2-3 cm. The cubic
-    weight leaves those frames to their well-defined neighbours and barely changes the others.
+    The horizontal part of the foot vector, turned to point along `forward` (T, 2 or 3: the
+    pelvis heading) where it points behind (the toe behind the ankle: early swing, foot past
+    vertical), then Gaussian-averaged over `sigma_s` with weights the cube of its length: where
+    the foot stands near vertical its direction is a few mm of marker noise and the neighbouring
+    frames decide. sigma_s = 0 and no `forward` give the raw heading of each vector.
     """
     from scipy.ndimage import gaussian_filter1d
 
-    xy = foot[:, :2] * np.linalg.norm(foot[:, :2], axis=1, keepdims=True) ** 2
+    xy = foot[:, :2].copy()
+    if forward is not None:
+        xy[np.sum(xy * forward[:, :2], axis=1) < 0] *= -1.0
+    xy *= np.linalg.norm(xy, axis=1, keepdims=True) ** 2
     if sigma_s > 0 and len(xy) > 1:
         xy = gaussian_filter1d(xy, sigma_s * fps, axis=0, mode="nearest")
     return np.arctan2(xy[:, 1], xy[:, 0])
+
+
+def _sagittal(foot: np.ndarray, heading: np.ndarray):
+    """Foot vectors (T, 3) in the frame of their heading: forward, lateral (left), up components."""
+    fwd = np.c_[np.cos(heading), np.sin(heading)]
+    left = np.c_[-fwd[:, 1], fwd[:, 0]]
+    return np.sum(foot[:, :2] * fwd, axis=1), np.sum(foot[:, :2] * left, axis=1), foot[:, 2], fwd, left
+
+
+def sagittal_pitch(foot: np.ndarray, heading: np.ndarray) -> np.ndarray:
+    """Downward pitch (rad, T) of foot vectors in the vertical plane of `heading`: past 90 deg
+    when the toe is behind the ankle (early swing, shank tilted back, foot plantarflexed)."""
+    a, _, c, _, _ = _sagittal(foot, heading)
+    return np.arctan2(-c, a)
+
+
+def pitch_foot(foot: np.ndarray, heading: np.ndarray, angle: float) -> np.ndarray:
+    """Unit foot directions (T, 3): `foot` rotated toe-up by `angle` (rad) about the lateral axis
+    of `heading` (the toe calibration); the lateral component is kept."""
+    a, b, c, fwd, left = _sagittal(foot, heading)
+    ca, sa = np.cos(angle), np.sin(angle)
+    a2, c2 = ca * a - sa * c, sa * a + ca * c
+    d = np.c_[a2[:, None] * fwd + b[:, None] * left, c2]
+    return d / np.linalg.norm(d, axis=1, keepdims=True)
 
 
 def _runs(mask: np.ndarray) -> list[tuple[int, int]]:
@@ -380,16 +410,15 @@ def build_targets(joints: np.ndarray, cfg: RetargetConfig, geom: MyoLegGeometry 
         k = h + length["thigh"] * normalize(knee[s] - hip[s])
         a = k + length["shank"] * normalize(ankle[s] - knee[s])
         f = toe[s] - ankle[s]
-        pitch = np.arctan2(-f[:, 2], np.linalg.norm(f[:, :2], axis=1))
+        heading = foot_heading(f, cfg.fps, cfg.foot_heading_sigma_s, frame[:, :, 0])
         if cfg.toe_calibration:
             az = ankle[s][:, 2]
             flat = az <= np.percentile(az, 10.0) + cfg.flat_foot_band
+            pitch = sagittal_pitch(f, heading)
             pitch_shift[s] = float(np.clip(np.median(pitch[flat]) - geom.foot_pitch_flat, -0.6, 0.6))
         else:
             pitch_shift[s] = 0.0
-        p = pitch - pitch_shift[s]
-        heading = foot_heading(f, cfg.fps, cfg.foot_heading_sigma_s)
-        d = np.stack([np.cos(p) * np.cos(heading), np.cos(p) * np.sin(heading), -np.sin(p)], axis=1)
+        d = pitch_foot(f, heading, pitch_shift[s])
         body[f"tibia_{s}"], body[f"talus_{s}"], body[f"toes_{s}"] = k, a, a + length["foot"] * d
         knee_geo[s] = _angle(knee[s] - hip[s], ankle[s] - knee[s])
         knee_q[s] = knee_coordinate_from_geometric(knee_geo[s], geom)
