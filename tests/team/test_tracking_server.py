@@ -157,7 +157,9 @@ def test_artifact_store_unreachable_then_relog(team, tmp_path):
     broken = servers.start_mlflow(team, port=port, s3_endpoint=f"http://127.0.0.1:{dead_port()}", name="mlflow-deads3")
     try:
         uri = f"http://127.0.0.1:{port}"
-        env = client_env(team, MLFLOW_TRACKING_URI=uri, MLFLOW_EXPERIMENT_NAME=experiment)
+        # The server answers 500 once its own S3 retries give up; on a loaded machine that can take
+        # longer than the client's default 10 s, so this test waits long enough to see the answer.
+        env = client_env(team, MLFLOW_TRACKING_URI=uri, MLFLOW_EXPERIMENT_NAME=experiment, MLFLOW_HTTP_REQUEST_TIMEOUT="60")
         t0 = time.monotonic()
         res = run([sys.executable, "-c", STAGE], tmp_path, env)
         elapsed = time.monotonic() - t0
