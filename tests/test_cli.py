@@ -1,0 +1,53 @@
+"""The `uniexo` command line: fast help, and each subcommand on explicit inputs."""
+
+import subprocess
+import sys
+from pathlib import Path
+
+import pandas as pd
+
+REPO = Path(__file__).resolve().parents[1]
+HEAVY = ("mujoco", "torch", "mlflow", "mink", "mjlab", "warp", "pandas", "pyarrow", "scipy")
+
+
+def uniexo(*args, cwd=None):
+    return subprocess.run([sys.executable, "-m", "uniexo.cli", *args], cwd=cwd or REPO, capture_output=True, text=True, timeout=600)
+
+
+def test_help_lists_subcommands_without_heavy_imports():
+    r = uniexo("--help")
+    assert r.returncode == 0
+    for sub in ("params", "retarget", "stitch", "relog", "export", "deploy"):
+        assert sub in r.stdout
+    # --help must not pay for the training stack: nothing heavy is imported by the CLI module.
+    probe = "import sys, uniexo.cli; print(','.join(m for m in %r if m in sys.modules))" % (HEAVY,)
+    loaded = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, check=True).stdout.strip()
+    assert loaded == "", f"uniexo.cli imports {loaded} at start-up"
+
+
+def test_retarget_one_bvh_writes_motion_and_quality(tmp_path, shared_mocap):
+    r = uniexo("retarget", str(shared_mocap / "cmu30" / "16_35.bvh"), "--skill", "run", "--out", str(tmp_path), "--workers", "1")
+    assert r.returncode == 0, r.stderr
+    quality = pd.read_parquet(tmp_path / "quality.parquet")
+    for col in ("clip", "frames", "ik_residual_feet_mm_mean", "ik_residual_pelvis_mm_mean", "knee_angle_error_deg_mean", "heading_change_deg"):
+        assert col in quality.columns
+    assert len(quality) == 1 and quality.frames[0] > 100  # 41 frames at 30 fps -> ~134 at 100 Hz
+    motion = pd.read_parquet(tmp_path / "motion.parquet")
+    assert len(motion) == quality.frames[0]
+    assert quality.ik_residual_feet_mm_mean[0] < 20.0  # issue 2: jog under 20 mm
+
+
+def test_retarget_bad_file_is_one_clear_error(tmp_path):
+    bad = tmp_path / "bad.bvh"
+    bad.write_text("HIERARCHY\nROOT Hips\n{\n")
+    r = uniexo("retarget", str(bad), "--skill", "walk", "--out", str(tmp_path / "out"))
+    assert r.returncode != 0
+    assert "bad.bvh" in r.stderr and "Traceback" not in r.stderr
+    assert not (tmp_path / "out" / "motion.parquet").exists()
+
+
+def test_params_rejects_a_wrong_key(tmp_path):
+    p = tmp_path / "params.yaml"
+    p.write_text("profile: smoke\nstich: {}\n")
+    r = uniexo("params", "--params", str(p))
+    assert r.returncode == 2 and "[stich]: unknown key" in r.stderr
