@@ -313,8 +313,8 @@ def foot_heading(foot: np.ndarray, fps: float, sigma_s: float = 0.05, forward: n
     """Heading (rad, T) of the vertical plane each ankle->toe vector (T, 3) swings in.
 
     The horizontal part of the foot vector, turned to point along `forward` (T, 2 or 3: the
-    pelvis heading) where it points behind (the toe behind the ankle: early swing, foot past
-    vertical), then Gaussian-averaged over `sigma_s` with weights the cube of its length: where
+    pelvis heading) where a steep (> 45 deg) foot points behind (the toe behind the ankle: early
+    swing, foot past vertical), then Gaussian-averaged over `sigma_s` with weights the cube of its length: where
     the foot stands near vertical its direction is a few mm of marker noise and the neighbouring
     frames decide. sigma_s = 0 and no `forward` give the raw heading of each vector.
     """
@@ -322,7 +322,8 @@ def foot_heading(foot: np.ndarray, fps: float, sigma_s: float = 0.05, forward: n
 
     xy = foot[:, :2].copy()
     if forward is not None:
-        xy[np.sum(xy * forward[:, :2], axis=1) < 0] *= -1.0
+        steep = np.abs(foot[:, 2]) > np.linalg.norm(xy, axis=1)  # a flat foot turned back is a real yaw
+        xy[steep & (np.sum(xy * forward[:, :2], axis=1) < 0)] *= -1.0
     xy *= np.linalg.norm(xy, axis=1, keepdims=True) ** 2
     if sigma_s > 0 and len(xy) > 1:
         xy = gaussian_filter1d(xy, sigma_s * fps, axis=0, mode="nearest")
