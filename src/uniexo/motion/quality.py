@@ -90,8 +90,10 @@ def clip_quality(motion, clip, targets: dict | None, source_knee: dict | None, c
     """Quality row of one retargeted clip (see COLUMNS). IK residuals are NaN for joint-angle
     sources, which have no IK.
 
-    IK residuals are against the IK targets (the source rebuilt with MyoLeg's segment lengths,
-    planted toes locked). Penetration: lowest foot collision geom below z = 0. Sliding: mean
+    IK residuals are against the IK targets: the levelled, 8 Hz-filtered source rebuilt with
+    MyoLeg's segment lengths (every segment keeps the source direction), the foot's direction
+    turned toe-up by one constant angle per foot (the toe calibration), planted toes moving as
+    the source toe does. Nothing in them depends on what MyoLeg can reach. Penetration: lowest foot collision geom below z = 0. Sliding: mean
     toes path length per stance phase (toes within `cfg.stance_height` of their flat-foot
     height for >= 5 frames), for the retargeted clip and, with the same threshold, for the
     source's own toe joint (levelled, scaled, each foot's planted height at the flat-foot one).
