@@ -44,9 +44,25 @@ retarget:
     foot_cost: 1.0
     knee_cost: 0.05          # weak knee-position task: resolves hip rotation without hurting the feet
     posture_cost: 1.0e-3
+    sole_cost: 0.1           # keeps each sole level side to side
     coupled_limit_margin: 0.1
-    per_segment_scaling: true
-    toe_calibration: true
+    joint_limit_margin: 0.0
+    per_segment_scaling: true   # scale source segments to MyoLeg's lengths (9-22x lower foot residuals than uniform)
+    toe_calibration: true       # CMU feet point toe-down: calibrate for a flat stance foot
+    foot_heading_sigma_s: 0.05
+    floor_constraint: true      # feet kept above z = 0 inside the IK
+    floor_margin: 0.0005
+    floor_tolerance: 0.001
+    floor_extra_iterations: 6
+    flat_foot_band: 0.01
+    ground_percentile: 5.0
+    stance_height: 0.01
+    lock_planted_toes: true
+    lock_talus_share: 0.5
+    lowpass_hz: 8.0             # source joints low-passed (marker jitter)
+    level_ground: true          # fit and remove a tilted mocap floor
+    max_ground_tilt_deg: 5.0
+    fps: 100.0
 
 stitch:
   num_sequences: {smoke: 3, paper: 600}   # paper Table I: 600 transition sequences

@@ -28,7 +28,7 @@ def test_physics_options_are_300_hz_sparse_newton(exo):
     assert m.opt.timestep == pytest.approx(1 / 300)
     assert m.opt.jacobian == mujoco.mjtJacobian.mjJAC_SPARSE
     assert m.opt.solver == mujoco.mjtSolver.mjSOL_NEWTON
-    assert m.opt.integrator == mujoco.mjtIntegrator.mjINT_IMPLICITFAST
+    assert m.opt.integrator == mujoco.mjtIntegrator.mjINT_EULER
     assert (m.opt.iterations, m.opt.ls_iterations) == (10, 20)
 
 

@@ -3,7 +3,7 @@
 `build_model_spec(cfg)` returns an editable MjSpec (what mjlab's `EntityCfg.spec_fn` wants),
 `build_model(cfg)` the compiled MjModel. With `exo_enabled=False` the model is stock MyoLeg except
 for the world and the options set here (see docs/model.md):
-- physics at 300 Hz (paper Sec. "Models and simulation framework"), implicitfast integrator,
+- physics at 300 Hz (paper Sec. "Models and simulation framework"), Euler integrator,
   Newton solver, sparse constraint Jacobian (MyoLeg's 80 spatial tendons and 324 wraps make the
   dense Jacobian slow; MuJoCo Warp wants sparse for this many dofs and rows);
 - myo-sim's scene puts the floor plane at z = -0.4 m with a collision cylinder (a pedestal, top at
@@ -48,7 +48,9 @@ class ModelConfig:
     tau_max: float = 15.0  # N·m, training/command limit (ctrlrange)
     tau_peak: float = 25.0  # N·m, MyActuator X8-25 peak torque (hard forcerange)
     timestep: float = 1.0 / 300.0  # s, 300 Hz physics
-    integrator: Literal["euler", "implicitfast"] = "implicitfast"
+    # Euler: MuJoCo Warp's implicitfast disagrees with the C engine's by ~10 rad/s at the ankles
+    # after one 300 Hz step from the same state (measured by the env tests); Euler agrees to 7e-5.
+    integrator: Literal["euler", "implicitfast"] = "euler"
     solver: Literal["newton", "cg"] = "newton"
     jacobian: Literal["sparse", "dense", "auto"] = "sparse"
     cone: Literal["pyramidal", "elliptic"] = "pyramidal"
@@ -62,7 +64,10 @@ class ModelConfig:
     # enough that exo and hip flexion stay within about 0.2 deg under 10 N·m (tests/model).
     cuff_solref: tuple[float, float] = (0.01, 1.0)
     cuff_solimp: tuple[float, float, float, float, float] = (0.95, 0.99, 0.001, 0.5, 2.0)
-    exo_joint_damping: float = 0.0  # N·m·s/rad (N·s/m on the slide); passive exo joints
+    # N·m·s/rad (N·s/m on the slide) on the exo joints: bearing friction, and what keeps the
+    # passive joints from ringing under the explicit Euler step (zero-torque transparency test:
+    # max hip/knee/ankle deviation 2.1 deg undamped, 1.0 deg at 0.05).
+    exo_joint_damping: float = 0.05
 
     def __post_init__(self) -> None:
         where = "ModelConfig"
