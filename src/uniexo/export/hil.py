@@ -82,17 +82,20 @@ def replay_kinematics(motion: str | Path | None = None, *, walk_s: float = 30.0,
     else:
         clips, source = read_motion(path), str(path)
     parts_a, parts_v, parts_s = [], [], []
+    kinematics = list(hip_kinematics_from_clips(clips))
     for want_skill, seconds in (("walk", walk_s), ("run", run_s)):
         need = int(round(seconds * 100))
+        pool = [(a, v) for _cid, skill, a, v in kinematics if skill == want_skill]
+        if not pool:
+            raise InputError(path or "synthetic", f"no {want_skill!r} clips to replay", field="skill")
         got = 0
-        for _cid, skill, a, v in hip_kinematics_from_clips(clips):
-            if skill != want_skill or got >= need:
-                continue
-            take = min(len(a), need - got)
-            parts_a.append(a[:take]), parts_v.append(v[:take]), parts_s.append(np.full(take, skill, dtype=object))
-            got += take
-        if got < need:
-            raise InputError(path or "synthetic", f"only {got / 100:.1f} s of {want_skill!r} clips; need {seconds} s", field="skill")
+        while got < need:  # a small (smoke) set is replayed clip after clip, starting over as needed
+            for a, v in pool:
+                take = min(len(a), need - got)
+                if take <= 0:
+                    break
+                parts_a.append(a[:take]), parts_v.append(v[:take]), parts_s.append(np.full(take, want_skill, dtype=object))
+                got += take
     return np.concatenate(parts_a), np.concatenate(parts_v), np.concatenate(parts_s), source
 
 
