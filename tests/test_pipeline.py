@@ -56,3 +56,19 @@ def test_stitched_sequences_are_continuous(smoke_repro):
     report = json.loads((smoke_repro / "reports/stitch.json").read_text())
     assert report["sequences"] >= 1
     assert report["max_junction_jump_cm"] < 1.0
+
+
+def test_rerun_with_same_params_writes_identical_outputs(smoke_repro, tmp_path):
+    """GUIDE.md: a stage run twice with the same params and seed writes the same outputs on CPU."""
+    import shutil
+
+    copy = tmp_path / "again"
+    shutil.copytree(smoke_repro, copy, symlinks=True)
+    env = pipeline_env(copy, MLFLOW_TRACKING_URI=f"sqlite:///{tmp_path / 'again.db'}")
+    subprocess.run(["dvc", "repro", "--force"], cwd=copy, env=env, capture_output=True, text=True, check=True, timeout=1500)
+
+    def outs(root):
+        lock = yaml.safe_load((root / "dvc.lock").read_text())["stages"]
+        return {name: [(o["path"], o["md5"]) for o in stage.get("outs", [])] for name, stage in lock.items()}
+
+    assert outs(copy) == outs(smoke_repro)
