@@ -9,6 +9,7 @@ filter state, so it comes back through the rate limit from zero rather than with
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -34,6 +35,7 @@ FLAG_NAMES = {STALE_IMU: "stale_imu", NONFINITE: "nonfinite", ENVELOPE_L: "envel
               RATE_LIMITED: "rate_limited", SOFT_START: "soft_start", SOFT_STOP: "soft_stop",
               MOTOR_FAULT: "motor_fault", REPLY_TIMEOUT: "reply_timeout", WARMUP: "warmup",
               DEADLINE_MISSED: "deadline_missed"}
+_ENVELOPE = (ENVELOPE_L, ENVELOPE_R)
 
 
 @dataclass
@@ -56,7 +58,7 @@ class Controller:
         self.window = WindowBuffer(sc.window_samples)
         self.policy = policy or OnnxPolicy(bundle)
         self.lowpass = SosFilter(sc.filter_sos, 2)
-        self.tau_rl = np.zeros(2)
+        self._tau_rl = [0.0, 0.0]  # rate-limited torque per leg (N*m), before the low-pass
         self.gain = 0.0
         self.stopping = False
 
@@ -68,49 +70,57 @@ class Controller:
         """Soft stop finished: the motors can be switched off."""
         return self.stopping and self.gain <= 0.0
 
-    def _reset(self, legs: np.ndarray) -> None:
-        self.tau_rl[legs] = 0.0
-        self.lowpass.reset(legs)
+    @property
+    def tau_rl(self) -> np.ndarray:
+        return np.array(self._tau_rl)
 
-    def step(self, angle: np.ndarray, vel: np.ndarray, imu_fresh: bool) -> TickResult:
+    def _reset_all(self) -> None:
+        self._tau_rl[0] = self._tau_rl[1] = 0.0
+        self.lowpass.reset()
+
+    def step(self, angle, vel, imu_fresh: bool) -> TickResult:
+        """One tick; `angle`, `vel` are the (l, r) hip kinematics (sequences or arrays).
+
+        Two legs of scalar arithmetic: plain floats, the only arrays are the window and the result.
+        """
         s = self.safety
-        flags = 0
-        zero = np.zeros(2)
         if not imu_fresh:
             # the window would mix old and new samples: drop it, zero now, restart softly
             self.window.reset()
-            self._reset(np.ones(2, dtype=bool))
+            self._reset_all()
             self.gain = 0.0
-            return TickResult(np.full(2, np.nan), zero, zero.copy(), 0.0, STALE_IMU | WARMUP)
+            return TickResult(np.full(2, np.nan), np.zeros(2), np.zeros(2), 0.0, STALE_IMU | WARMUP)
         self.window.push(angle, vel)
         if not self.window.full:
-            return TickResult(np.full(2, np.nan), zero, zero.copy(), self.gain, WARMUP)
+            return TickResult(np.full(2, np.nan), np.zeros(2), np.zeros(2), self.gain, WARMUP)
         moment = self.policy.moments(self.window.windows())
-        bad = ~np.isfinite(moment)
-        if bad.any():
-            flags |= NONFINITE
-            self._reset(np.ones(2, dtype=bool))
+        m0, m1 = float(moment[0]), float(moment[1])
+        if not (math.isfinite(m0) and math.isfinite(m1)):
+            self._reset_all()
             self.gain = 0.0
-            return TickResult(moment, zero, zero.copy(), 0.0, flags)
-        tau = self.tau_max * np.clip(moment, -1.0, 1.0)
-        outside = (angle < s.angle_min_rad) | (angle > s.angle_max_rad) | (np.abs(vel) > s.vel_limit_rad_s)
-        if outside[0]:
-            flags |= ENVELOPE_L
-        if outside[1]:
-            flags |= ENVELOPE_R
-        tau = np.where(outside, 0.0, tau)
-        self._reset(outside)
-        step_max = s.rate_limit_nm_per_s * self.dt
-        delta = tau - self.tau_rl
-        if np.any(np.abs(delta) > step_max):
-            flags |= RATE_LIMITED
-        self.tau_rl = np.where(outside, 0.0, self.tau_rl + np.clip(delta, -step_max, step_max))
-        filtered = self.lowpass.step(self.tau_rl)
+            return TickResult(moment, np.zeros(2), np.zeros(2), 0.0, NONFINITE)
+        flags = 0
         if self.stopping:
             flags |= SOFT_STOP
             self.gain = max(0.0, self.gain - (self.dt / s.soft_stop_s if s.soft_stop_s > 0 else 1.0))
         elif self.gain < 1.0:
             flags |= SOFT_START
             self.gain = min(1.0, self.gain + (self.dt / s.soft_start_s if s.soft_start_s > 0 else 1.0))
-        cmd = np.where(outside, 0.0, self.gain * filtered)
-        return TickResult(moment, tau, cmd, self.gain, flags)
+        gain, tau_max, step_max = self.gain, self.tau_max, s.rate_limit_nm_per_s * self.dt
+        tau_rl, lowpass = self._tau_rl, self.lowpass
+        target, cmd = [0.0, 0.0], [0.0, 0.0]
+        for j, m in enumerate((m0, m1)):
+            a, v = float(angle[j]), float(vel[j])
+            if a < s.angle_min_rad or a > s.angle_max_rad or abs(v) > s.vel_limit_rad_s:
+                flags |= _ENVELOPE[j]
+                tau_rl[j] = 0.0
+                lowpass.reset_channel(j)
+                continue  # target and command stay zero
+            tau = tau_max * min(1.0, max(-1.0, m))
+            target[j] = tau
+            delta = tau - tau_rl[j]
+            if abs(delta) > step_max:
+                flags |= RATE_LIMITED
+            tau_rl[j] += min(step_max, max(-step_max, delta))
+            cmd[j] = gain * lowpass.step_channel(j, tau_rl[j])
+        return TickResult(moment, np.array(target), np.array(cmd), gain, flags)

@@ -1,4 +1,4 @@
-"""Causal filters of the runtime, vectorised over channels (legs, signals).
+"""Causal filters of the runtime, over a few independent channels (legs, signals).
 
 - `SosFilter`: the command low-pass, second-order sections from the bundle's sidecar, transposed
   direct form II per section (the same recursion as scipy.signal.sosfilt, so the device and the
@@ -6,13 +6,21 @@
 - `OneEuroFilter`: Casiez, Roussel & Vogel (CHI 2012), the reference algorithm: an adaptive
   first-order low-pass whose cutoff rises with the filtered speed of the signal
   (fc = mincutoff + beta * |dx_hat|), so slow motion is smoothed and fast motion lags little.
+
+Both run on 2 or 4 channels per 10 ms tick, where numpy's per-call overhead (~1 us a ufunc, far
+more with cold caches) costs more than the arithmetic: the state lives in Python floats and
+`step_floats` / `filter_floats` are the hot path. The ndarray methods wrap them; the operations
+and their order are those of the vectorised form, so results are bit-identical either way.
 """
 
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 
 import numpy as np
+
+_TWO_PI = 2.0 * math.pi
 
 
 class SosFilter:
@@ -21,28 +29,44 @@ class SosFilter:
     def __init__(self, sos: np.ndarray, channels: int):
         self.sos = np.asarray(sos, dtype=np.float64)
         self.channels = channels
-        self.zi = np.zeros((self.sos.shape[0], 2, channels))
+        self._coef = [tuple(float(c) for c in row) for row in self.sos]  # (b0, b1, b2, a0, a1, a2)
+        # per section, per channel: [z0, z1] (transposed direct form II state)
+        self._z = [[[0.0, 0.0] for _ in range(channels)] for _ in self._coef]
 
-    def reset(self, mask: np.ndarray | None = None) -> None:
+    @property
+    def zi(self) -> np.ndarray:
+        """The state as scipy lays it out per channel: (sections, 2, channels)."""
+        return np.array([[[z[c][k] for c in range(self.channels)] for k in (0, 1)] for z in self._z])
+
+    def reset(self, mask: np.ndarray | Sequence[bool] | None = None) -> None:
         """Zero the state (of the channels where `mask` is True)."""
-        if mask is None:
-            self.zi[:] = 0.0
-        else:
-            self.zi[:, :, np.asarray(mask, dtype=bool)] = 0.0
+        for zs in self._z:
+            for c, z in enumerate(zs):
+                if mask is None or mask[c]:
+                    z[0] = z[1] = 0.0
 
-    def step(self, x: np.ndarray) -> np.ndarray:
-        y = np.array(x, dtype=np.float64)
-        for s, (b0, b1, b2, _a0, a1, a2) in enumerate(self.sos):
-            z = self.zi[s]
+    def reset_channel(self, c: int) -> None:
+        for zs in self._z:
+            z = zs[c]
+            z[0] = z[1] = 0.0
+
+    def step_channel(self, c: int, x: float) -> float:
+        """One sample of channel c (a Python float in, a float out)."""
+        y = x
+        for (b0, b1, b2, _a0, a1, a2), zs in zip(self._coef, self._z):
+            z = zs[c]
             out = b0 * y + z[0]
             z[0] = b1 * y - a1 * out + z[1]
             z[1] = b2 * y - a2 * out
             y = out
         return y
 
+    def step(self, x: np.ndarray) -> np.ndarray:
+        return np.array([self.step_channel(c, float(v)) for c, v in enumerate(np.asarray(x, dtype=np.float64))])
 
-def _alpha(cutoff: np.ndarray | float, dt: float) -> np.ndarray | float:
-    tau = 1.0 / (2.0 * math.pi * cutoff)
+
+def _alpha(cutoff: float, dt: float) -> float:
+    tau = 1.0 / (_TWO_PI * cutoff)
     return 1.0 / (1.0 + tau / dt)
 
 
@@ -53,28 +77,42 @@ class OneEuroFilter:
         if mincutoff <= 0 or dcutoff <= 0 or beta < 0:
             raise ValueError(f"One Euro params need mincutoff > 0, dcutoff > 0, beta >= 0; got {mincutoff}, {dcutoff}, {beta}")
         self.mincutoff, self.beta, self.dcutoff = float(mincutoff), float(beta), float(dcutoff)
-        self.x_prev = np.zeros(channels)
-        self.dx_prev = np.zeros(channels)
+        self.channels = channels
+        self._x = [0.0] * channels  # x_hat of the previous sample
+        self._dx = [0.0] * channels  # dx_hat of the previous sample
         self.t_prev: float | None = None
+
+    @property
+    def x_prev(self) -> np.ndarray:
+        return np.array(self._x)
+
+    @property
+    def dx_prev(self) -> np.ndarray:
+        return np.array(self._dx)
 
     def reset(self) -> None:
         self.t_prev = None
 
-    def __call__(self, x: np.ndarray, t: float) -> np.ndarray:
-        x = np.asarray(x, dtype=np.float64)
+    def filter_floats(self, x: Sequence[float], t: float) -> list[float]:
+        """Filter one sample of every channel (Python floats); returns a new list."""
         if self.t_prev is None:
-            self.x_prev = x.copy()
-            self.dx_prev = np.zeros_like(x)
+            self._x = [float(v) for v in x]
+            self._dx = [0.0] * len(self._x)
             self.t_prev = t
-            return x.copy()
+            return list(self._x)
         dt = t - self.t_prev
         if dt <= 0:  # a repeated sample: nothing new to filter
-            return self.x_prev.copy()
-        dx = (x - self.x_prev) / dt
+            return list(self._x)
         a_d = _alpha(self.dcutoff, dt)
-        dx_hat = a_d * dx + (1.0 - a_d) * self.dx_prev
-        cutoff = self.mincutoff + self.beta * np.abs(dx_hat)
-        a = _alpha(cutoff, dt)
-        x_hat = a * x + (1.0 - a) * self.x_prev
-        self.x_prev, self.dx_prev, self.t_prev = x_hat, dx_hat, t
-        return x_hat.copy()
+        xs, dxs = self._x, self._dx
+        for c in range(len(xs)):
+            xc = float(x[c])
+            dx_hat = a_d * ((xc - xs[c]) / dt) + (1.0 - a_d) * dxs[c]
+            a = _alpha(self.mincutoff + self.beta * abs(dx_hat), dt)
+            xs[c] = a * xc + (1.0 - a) * xs[c]
+            dxs[c] = dx_hat
+        self.t_prev = t
+        return list(xs)
+
+    def __call__(self, x: np.ndarray, t: float) -> np.ndarray:
+        return np.array(self.filter_floats(np.asarray(x, dtype=np.float64).tolist(), t))

@@ -2,7 +2,12 @@
 
 The window layout is the training side's (uniexo.policies.exo_controller.build_windows): per leg,
 oldest sample first, [angle_this, vel_this, angle_other, vel_other, mean|vel_this|, mean|vel_other|].
-Both legs go through the network as one batch of two rows: shared weights, one call per tick.
+Both legs go through the network as one batch of two rows: shared weights, so this is exactly the
+per-leg evaluation, in one call per tick.
+
+Per tick nothing is allocated on the numpy side: the ring buffer, the (2, 122) window, the float32
+normalised input and the output are preallocated and filled in place (numpy's per-call and
+allocation overheads dominate at this size, more so with the caches cold after a 10 ms sleep).
 """
 
 from __future__ import annotations
@@ -11,26 +16,39 @@ import numpy as np
 
 from uniexo_pi.bundle import Bundle
 
+# ring rows: the leg-l window is rows 0:4, the leg-r window rows 2:6 (angle_l, vel_l repeated)
+_RING_ROWS = 6
+
 
 class WindowBuffer:
     """The last N samples of (angle_l, angle_r, vel_l, vel_r), and the (2, 4N+2) network input.
 
-    Samples are written twice into a 2N ring so the newest N are always one contiguous slice.
+    Rows of the ring are (angle_l, vel_l, angle_r, vel_r, angle_l, vel_l), so both legs' inputs
+    are contiguous row ranges; samples are written twice into 2N columns so the newest N are
+    always one slice. `windows()` copies them into a preallocated array (valid until the next call).
     """
 
     def __init__(self, samples: int):
         self.n = samples
-        self._buf = np.zeros((2 * samples, 4))
+        self._ring = np.zeros((_RING_ROWS, 2 * samples))
         self._i = 0
         self.count = 0
         self._x = np.empty((2, 4 * samples + 2))
+        self._x_blocks = self._x[:, :4 * samples].reshape(2, 4, samples)  # a view: (leg, signal, time)
+        self._abs = np.empty((2, samples))
+        self._mav = np.empty(2)
 
-    def push(self, angle: np.ndarray, vel: np.ndarray) -> None:
-        row = (angle[0], angle[1], vel[0], vel[1])
-        self._buf[self._i] = row
-        self._buf[self._i + self.n] = row
-        self._i = (self._i + 1) % self.n
-        self.count = min(self.count + 1, self.n)
+    def push(self, angle, vel) -> None:
+        """Append one sample; `angle`, `vel` are (l, r) pairs (sequences or arrays)."""
+        al, ar, vl, vr = float(angle[0]), float(angle[1]), float(vel[0]), float(vel[1])
+        r, i, n = self._ring, self._i, self.n
+        r[0, i] = r[0, i + n] = r[4, i] = r[4, i + n] = al
+        r[1, i] = r[1, i + n] = r[5, i] = r[5, i + n] = vl
+        r[2, i] = r[2, i + n] = ar
+        r[3, i] = r[3, i + n] = vr
+        self._i = i + 1 if i + 1 < n else 0
+        if self.count < n:
+            self.count += 1
 
     def reset(self) -> None:
         self._i = 0
@@ -41,22 +59,28 @@ class WindowBuffer:
         return self.count >= self.n
 
     def windows(self) -> np.ndarray:
-        n = self.n
-        w = self._buf[self._i:self._i + n]  # oldest first
-        mav = np.abs(w[:, 2:4]).mean(0)
+        n, i = self.n, self._i
+        w = self._ring[:, i:i + n]  # oldest first
+        xb = self._x_blocks
+        xb[0] = w[0:4]
+        xb[1] = w[2:6]
+        np.abs(w[1:4:2], out=self._abs)  # |vel_l|, |vel_r|
+        np.mean(self._abs, axis=1, out=self._mav)
         x = self._x
-        for j, o in ((0, 1), (1, 0)):
-            x[j, 0:n] = w[:, j]
-            x[j, n:2 * n] = w[:, 2 + j]
-            x[j, 2 * n:3 * n] = w[:, o]
-            x[j, 3 * n:4 * n] = w[:, 2 + o]
-            x[j, 4 * n] = mav[j]
-            x[j, 4 * n + 1] = mav[o]
+        x[0, 4 * n] = x[1, 4 * n + 1] = self._mav[0]
+        x[0, 4 * n + 1] = x[1, 4 * n] = self._mav[1]
         return x
 
 
 class OnnxPolicy:
-    """Raw windows (B, 122) -> normalised moments M (B,), normalisation from the sidecar."""
+    """Raw windows (B, 122) -> normalised moments M (B,), normalisation from the sidecar.
+
+    The session is tuned for a tiny MLP on one core: one intra-op thread (no thread pool to wake),
+    sequential execution, all graph optimisations. A batch of two (both legs, the tick's case)
+    reuses preallocated float32 buffers; other batch sizes (tests, parity checks) allocate.
+    """
+
+    BATCH = 2
 
     def __init__(self, bundle: Bundle, threads: int = 1):
         import onnxruntime as ort
@@ -65,13 +89,28 @@ class OnnxPolicy:
         opts.intra_op_num_threads = threads
         opts.inter_op_num_threads = 1
         opts.execution_mode = ort.ExecutionMode.ORT_SEQUENTIAL
+        opts.graph_optimization_level = ort.GraphOptimizationLevel.ORT_ENABLE_ALL
+        opts.add_session_config_entry("session.intra_op.allow_spinning", "0")  # never burn the loop's core
         self._session = ort.InferenceSession(str(bundle.onnx_path), sess_options=opts, providers=["CPUExecutionProvider"])
         sc = bundle.sidecar
         self._input, self._output = sc.onnx_input, sc.onnx_output
+        self._outputs = [self._output]
         self._mean = sc.obs_mean.astype(np.float32)
         self._std = sc.obs_std.astype(np.float32)  # divide, as torch does, for bit-close parity
+        self._xn = np.empty((self.BATCH, self._mean.shape[-1]), dtype=np.float32)
+
+    def _normalise(self, windows: np.ndarray, out: np.ndarray) -> np.ndarray:
+        # float32 first, then subtract and divide in float32: the torch side's arithmetic
+        np.copyto(out, windows, casting="same_kind")
+        np.subtract(out, self._mean, out=out)
+        np.divide(out, self._std, out=out)
+        return out
 
     def moments(self, windows: np.ndarray) -> np.ndarray:
-        x = (np.asarray(windows, dtype=np.float32) - self._mean) / self._std
-        (m,) = self._session.run([self._output], {self._input: x.reshape(-1, x.shape[-1])})
-        return np.asarray(m, dtype=np.float64).reshape(x.shape[:-1])
+        w = np.asarray(windows)
+        if w.shape == self._xn.shape:
+            (m,) = self._session.run(self._outputs, {self._input: self._normalise(w, self._xn)})
+            return m.astype(np.float64).reshape(self.BATCH)
+        x = self._normalise(w.reshape(-1, w.shape[-1]), np.empty((int(np.prod(w.shape[:-1])), w.shape[-1]), np.float32))
+        (m,) = self._session.run(self._outputs, {self._input: x})
+        return np.asarray(m, dtype=np.float64).reshape(w.shape[:-1])

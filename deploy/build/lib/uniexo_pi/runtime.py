@@ -9,6 +9,7 @@ both motors on every exit path (normal end, soft stop, exception, signal).
 
 from __future__ import annotations
 
+import gc
 import math
 import os
 import sys
@@ -29,6 +30,12 @@ from uniexo_pi.motor import (CMD_STATUS1, CMD_TORQUE, MotorLink, comm_timeout_fr
                              describe_errors, simple_frame)
 
 LEGS = ("l", "r")
+_NAN2 = (math.nan, math.nan)
+_ZERO2 = np.zeros(2)
+# log columns, looked up once (no string formatting or dict lookups by f-string inside a tick)
+_C = {k: INDEX[k] for k in ("t", "tick", "late_ms", "compute_ms", "tick_ms", "gain", "flags", "imu_age_pelvis")}
+_CL = [{k: INDEX[f"{k}_{leg}"] for k in ("imu_age_thigh", "hip_angle", "hip_vel", "moment", "tau_target", "tau_cmd",
+                                         "tau_meas", "motor_speed", "motor_temp", "missed_replies")} for leg in LEGS]
 
 
 class RealClock:
@@ -88,6 +95,9 @@ def set_realtime(priority: int, cpu: int) -> str:
 
 
 class Runtime:
+    gc_every_ticks = 100  # young-generation collection once a second at 100 Hz
+    gc_min_slack_s = 0.005  # ... only with this much time left before the next deadline
+
     def __init__(self, cfg: DeviceConfig, bundle: Bundle, imus: dict[str, ImuSource], motors: dict[str, MotorLink],
                  log: SessionLog | None = None, clock=None):
         missing = [n for n in IMU_NAMES if n not in imus] + [f"motor {leg}" for leg in LEGS if leg not in motors]
@@ -140,7 +150,8 @@ class Runtime:
         deadline = time.perf_counter() + mc.reply_timeout_s
         for j, leg in enumerate(LEGS):
             link = self.motors[leg]
-            want = {CMD_TORQUE} | ({CMD_STATUS1} if status_tick else set())
+            col = _CL[j]
+            want = {CMD_TORQUE, CMD_STATUS1} if status_tick else {CMD_TORQUE}
             while want:
                 reply = link.recv(max(0.0, deadline - time.perf_counter()))
                 if reply is None:
@@ -148,9 +159,9 @@ class Runtime:
                 want.discard(reply[0])
                 if reply[0] == CMD_TORQUE:
                     st = decode_state(reply)
-                    row[INDEX[f"tau_meas_{leg}"]] = link.torque_of(st)
-                    row[INDEX[f"motor_speed_{leg}"]] = link.speed_of(st)
-                    row[INDEX[f"motor_temp_{leg}"]] = st.temperature_c
+                    row[col["tau_meas"]] = link.torque_of(st)
+                    row[col["motor_speed"]] = link.speed_of(st)
+                    row[col["motor_temp"]] = st.temperature_c
                     if st.temperature_c > s.max_temp_c:
                         self.stats.fault = f"motor {leg} over temperature ({st.temperature_c:.0f} C > {s.max_temp_c:.0f} C)"
                 elif reply[0] == CMD_STATUS1:
@@ -167,16 +178,33 @@ class Runtime:
                     self.stats.fault = f"motor {leg}: {self._missed[leg]} consecutive replies missing"
             else:
                 self._missed[leg] = 0
-            row[INDEX[f"missed_replies_{leg}"]] = self._missed[leg]
+            row[col["missed_replies"]] = self._missed[leg]
         return flags
 
     # --- loop ---------------------------------------------------------------------------
     def run(self, duration_s: float | None = None) -> RunStats:
+        """The loop until `duration_s` (then a soft stop), a stop/abort event or a motor fault.
+
+        Python's cyclic garbage collector is the one source of multi-millisecond pauses in the
+        loop (a full collection walks every object of the process, in whichever thread happens
+        to allocate): for the session, everything alive at the start is frozen out of it, the
+        automatic collector is off, and the young generations are collected every
+        `gc_every_ticks` ticks right after a tick's work, only when the next deadline is far enough.
+        """
         clock, dt, st, lim = self.clock, self.dt, self.stats, self.cfg.safety.imu_max_age_s
         self.scheduling = set_realtime(self.cfg.loop.realtime_priority, self.cfg.loop.cpu)
         if self.cfg.loop.gil_switch_interval_s > 0:
             # other Python threads (BLE callbacks, log writer) hand the GIL back to the loop sooner
             sys.setswitchinterval(self.cfg.loop.gil_switch_interval_s)
+        gc_was_enabled = gc.isenabled()
+        gc.collect()
+        gc.freeze()
+        gc.disable()
+        pc = time.perf_counter
+        imus = [self.imus[n] for n in IMU_NAMES]
+        axis, assist, controller, one_euro = self.axis, self.cfg.loop.assist, self.controller, self.one_euro
+        c_t, c_tick, c_late, c_compute, c_tickms = _C["t"], _C["tick"], _C["late_ms"], _C["compute_ms"], _C["tick_ms"]
+        c_gain, c_flags, c_age_p = _C["gain"], _C["flags"], _C["imu_age_pelvis"]
         t0 = clock.now()
         for src in self.imus.values():
             if hasattr(src, "start"):  # simulated units play back from the loop's start
@@ -190,72 +218,80 @@ class Runtime:
                 if self.on_tick is not None:
                     self.on_tick(tick, t_sched - t0)
                 row = self.log.row() if self.log is not None else np.full(len(INDEX), np.nan)
-                r0 = time.perf_counter()
+                r0 = pc()
                 # (a BLE unit decodes in its own thread; the simulated one decodes its LpBus bytes here)
-                samples = [self.imus[n].latest(t_wake) for n in IMU_NAMES]
-                c0 = time.perf_counter()
-                st.imu_read_ms.append((c0 - r0) * 1e3)
+                p, tl, tr = samples = [src.latest(t_wake) for src in imus]
+                c0 = pc()
                 ages = [t_wake - s.t_host if s is not None else math.inf for s in samples]
-                fresh = all(a <= lim for a in ages)
-                angle = vel = np.full(2, np.nan)
+                fresh = ages[0] <= lim and ages[1] <= lim and ages[2] <= lim
                 if fresh:
-                    p, tl, tr = samples
-                    a, v = hip_kinematics_tick(p.quat, (tl.quat, tr.quat), p.gyro, (tl.gyro, tr.gyro), self.axis)
-                    filt = self.one_euro(np.array(a + v), t_sched - t0)
+                    a, v = hip_kinematics_tick(p.quat, (tl.quat, tr.quat), p.gyro, (tl.gyro, tr.gyro), axis)
+                    filt = one_euro.filter_floats(a + v, t_sched - t0)
                     angle, vel = filt[:2], filt[2:]
                 else:
-                    st.stale_ticks += 1
-                    self.one_euro.reset()
+                    angle = vel = _NAN2
+                    one_euro.reset()
                 if duration_s is not None and t_sched - t0 >= duration_s:
                     self.stop_event.set()
                 if self.stop_event.is_set():
-                    self.controller.request_stop()
-                res = self.controller.step(angle, vel, fresh)
-                compute = time.perf_counter() - c0
+                    controller.request_stop()
+                res = controller.step(angle, vel, fresh)
+                compute = pc() - c0
+                if not fresh:
+                    st.stale_ticks += 1
+                st.imu_read_ms.append((c0 - r0) * 1e3)
                 flags = res.flags
-                tau_cmd = res.tau_cmd if self.cfg.loop.assist else np.zeros(2)
+                tau_cmd = res.tau_cmd if assist else _ZERO2
                 if st.fault is None:
                     flags |= self._exchange(tau_cmd, tick, row)
                 if st.fault is not None:
                     flags |= MOTOR_FAULT
-                    tau_cmd = np.zeros(2)
+                    tau_cmd = _ZERO2
                     self.motors_off()
                 t_end = clock.now()
                 if t_end > t_sched + dt:
                     st.missed_deadlines += 1
                     flags |= DEADLINE_MISSED
-                for j, leg in enumerate(LEGS):
-                    row[INDEX[f"imu_age_{'thigh_' + leg}"]] = ages[1 + j]
-                    row[INDEX[f"hip_angle_{leg}"]] = angle[j]
-                    row[INDEX[f"hip_vel_{leg}"]] = vel[j]
-                    row[INDEX[f"moment_{leg}"]] = res.moment[j]
-                    row[INDEX[f"tau_target_{leg}"]] = res.tau_target[j]
-                    row[INDEX[f"tau_cmd_{leg}"]] = tau_cmd[j]
-                    if np.isnan(row[INDEX[f"missed_replies_{leg}"]]):
-                        row[INDEX[f"missed_replies_{leg}"]] = self._missed[leg]
-                row[INDEX["imu_age_pelvis"]] = ages[0]
-                row[INDEX["t"]] = t_sched - t0
-                row[INDEX["tick"]] = tick
-                row[INDEX["late_ms"]] = (t_wake - t_sched) * 1e3
-                row[INDEX["compute_ms"]] = compute * 1e3
-                row[INDEX["tick_ms"]] = (time.perf_counter() - r0) * 1e3
-                row[INDEX["gain"]] = res.gain
-                row[INDEX["flags"]] = flags
+                for j in (0, 1):
+                    col = _CL[j]
+                    row[col["imu_age_thigh"]] = ages[1 + j]
+                    row[col["hip_angle"]] = angle[j]
+                    row[col["hip_vel"]] = vel[j]
+                    row[col["moment"]] = res.moment[j]
+                    row[col["tau_target"]] = res.tau_target[j]
+                    row[col["tau_cmd"]] = tau_cmd[j]
+                    if math.isnan(row[col["missed_replies"]]):
+                        row[col["missed_replies"]] = self._missed[LEGS[j]]
+                row[c_age_p] = ages[0]
+                row[c_t] = t_sched - t0
+                row[c_tick] = tick
+                late_ms = (t_wake - t_sched) * 1e3
+                tick_ms = (pc() - r0) * 1e3
+                row[c_late] = late_ms
+                row[c_compute] = compute * 1e3
+                row[c_tickms] = tick_ms
+                row[c_gain] = res.gain
+                row[c_flags] = flags
                 st.ticks += 1
                 st.compute_ms.append(compute * 1e3)
-                st.tick_ms.append(float(row[INDEX["tick_ms"]]))
-                st.late_ms.append(float(row[INDEX["late_ms"]]))
+                st.tick_ms.append(tick_ms)
+                st.late_ms.append(late_ms)
                 if self.log is not None:
                     self.log.commit()  # (may recycle `row`: read it before)
-                if st.fault is not None or self.controller.stopped:
+                if st.fault is not None or controller.stopped:
                     break
                 tick += 1
                 slot += 1
                 t_sched = t0 + slot * dt  # absolute, so rounding never accumulates
+                if tick % self.gc_every_ticks == 0 and t_sched - clock.now() > self.gc_min_slack_s:
+                    gc.collect(1)  # young objects only: everything older was frozen at the start
                 now = clock.now()
                 if now > t_sched:  # overran: skip the slots already gone
                     slot += math.ceil((now - t_sched) / dt)
                     t_sched = t0 + slot * dt
         finally:
             self.motors_off()
+            gc.unfreeze()
+            if gc_was_enabled:
+                gc.enable()
         return st
