@@ -195,7 +195,7 @@ class SimulatedMotor:
         import can
 
         while not self._stop.is_set():
-            msg = self.bus.recv(timeout=0.001)
+            msg = self.bus.recv(timeout=0.01)
             if (self.on and self.comm_timeout_ms
                     and (time.perf_counter() - self._last_cmd) * 1000 > self.comm_timeout_ms):
                 self.on, self.iq_a = False, 0.0
