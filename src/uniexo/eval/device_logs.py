@@ -12,7 +12,6 @@ recorded with the same schema are read the same way.
 
 from __future__ import annotations
 
-import json
 import logging
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -63,13 +62,9 @@ def read_device_log(path: str | Path) -> Session:
         meta = {k.decode(): v.decode() for k, v in (table.schema.metadata or {}).items() if not k.startswith(b"ARROW")}
         df = table.to_pandas()
     elif path.suffix == ".csv":
-        meta = {}
-        with open(path) as f:
-            for line in f:
-                if not line.startswith("# "):
-                    break
-                k, _, v = line[2:].rstrip("\n").partition("=")
-                meta[k] = str(json.loads(v))
+        from uniexo_pi.log import read_csv_metadata  # the runtime owns its log format
+
+        meta = {k: str(v) for k, v in read_csv_metadata(path).items()}
         df = pd.read_csv(path, comment="#")
     else:
         raise InputError(path, f"suffix {path.suffix!r}; expected .parquet or .csv")

@@ -125,6 +125,21 @@ def _axis_quat(z_dir: np.ndarray) -> np.ndarray:
     return np.roll(rot.as_quat(), 1)
 
 
+def _exo_joint(body: "mujoco.MjsBody", name: str, jtype, axis, damping: float) -> None:
+    """An unlimited exo joint at the body origin (the cuff connect bounds it), damped, no armature."""
+    import mujoco
+
+    j = body.add_joint()
+    j.name = name
+    j.type = jtype
+    j.axis = np.asarray(axis, float)
+    j.pos = np.zeros(3)
+    j.damping = [damping, 0.0, 0.0]
+    j.limited = mujoco.mjtLimited.mjLIMITED_FALSE
+    j.armature = 0.0
+    j.frictionloss = 0.0
+
+
 def _geom(body: "mujoco.MjsBody", name: str, gtype, size, pos, mass: float, rgba, quat=None) -> None:
     import mujoco
 
@@ -199,15 +214,7 @@ def add_exoskeleton(
         gap = geo.abduction_drop - geo.motor_radius
         _geom(motor, f"exo_motor_bracket_{s}", box, (0.02, 0.5 * gap + 0.01, 0.012),
               -(geo.motor_radius + 0.5 * gap) * up, 0.10, FRAME_RGBA)
-        j = motor.add_joint()
-        j.name = f"exo_flexion_{s}"
-        j.type = mujoco.mjtJoint.mjJNT_HINGE
-        j.axis = h.axis
-        j.pos = np.zeros(3)
-        j.damping = [joint_damping, 0.0, 0.0]
-        j.limited = mujoco.mjtLimited.mjLIMITED_FALSE  # the cuff connect bounds them
-        j.armature = 0.0
-        j.frictionloss = 0.0
+        _exo_joint(motor, f"exo_flexion_{s}", mujoco.mjtJoint.mjJNT_HINGE, h.axis, joint_damping)
 
         # Thigh link on the passive ab/adduction hinge just below the motor (axis anterior). It runs
         # down to the cuff plate on the lateral thigh surface.
@@ -218,14 +225,7 @@ def add_exoskeleton(
         link = motor.add_body()
         link.name = f"exo_link_{s}"
         link.pos = abd_pos - motor_pos
-        jl = link.add_joint()
-        jl.name = f"exo_abduction_{s}"
-        jl.type = mujoco.mjtJoint.mjJNT_HINGE
-        jl.axis = fwd
-        jl.damping = [joint_damping, 0.0, 0.0]
-        jl.limited = mujoco.mjtLimited.mjLIMITED_FALSE  # the cuff connect bounds them
-        jl.armature = 0.0
-        jl.frictionloss = 0.0
+        _exo_joint(link, f"exo_abduction_{s}", mujoco.mjtJoint.mjJNT_HINGE, fwd, joint_damping)
         bar_len = float(np.linalg.norm(plate_pos - abd_pos))
         _geom(link, f"exo_link_bar_{s}", cap, (geo.link_radius, 0.5 * bar_len), 0.5 * bar_len * link_dir,
               geo.link_mass - 0.05, FRAME_RGBA, quat=_axis_quat(link_dir))
@@ -238,14 +238,7 @@ def add_exoskeleton(
         cuff = link.add_body()
         cuff.name = f"exo_cuff_{s}"
         cuff.pos = strap_pos - abd_pos
-        js = cuff.add_joint()
-        js.name = f"exo_slide_{s}"
-        js.type = mujoco.mjtJoint.mjJNT_SLIDE
-        js.axis = link_dir
-        js.damping = [joint_damping, 0.0, 0.0]
-        js.limited = mujoco.mjtLimited.mjLIMITED_FALSE
-        js.armature = 0.0
-        js.frictionloss = 0.0
+        _exo_joint(cuff, f"exo_slide_{s}", mujoco.mjtJoint.mjJNT_SLIDE, link_dir, joint_damping)
         _geom(cuff, f"exo_cuff_plate_{s}", box, geo.cuff_plate_half, plate_pos - strap_pos,
               0.6 * geo.cuff_mass, FRAME_RGBA, quat=_axis_quat(lateral))
         _geom(cuff, f"exo_cuff_strap_{s}", cyl, (geo.strap_radius, geo.strap_half_height), (0, 0, 0),
