@@ -10,7 +10,6 @@ the manifest and the bundle hash must match `uniexo_pi.bundle` (tests check they
 
 from __future__ import annotations
 
-import hashlib
 import json
 import logging
 import subprocess
@@ -27,23 +26,14 @@ from uniexo.policies.exo_controller import (
     LEGS, WINDOW_LAYOUT, ExoController, build_windows, butter_lowpass_sos, load_checkpoint, predict_moment,
 )
 
+# The bundle format belongs to the runtime that reads it (deploy/): one definition of the
+# format, the file hashes and the bundle hash for both sides.
+from uniexo_pi.bundle import BUNDLE_FORMAT, bundle_hash, sha256_file, sums_text
+
 log = logging.getLogger(__name__)
 
-BUNDLE_FORMAT = "uniexo-exo-bundle/1"
 PARITY_TOLERANCE = 1e-5  # max abs error on M, onnxruntime vs torch (issue 4)
 ONNX_INPUT, ONNX_OUTPUT, OPSET = "window", "moment", 17
-
-
-def sha256_file(path: Path) -> str:
-    h = hashlib.sha256()
-    with open(path, "rb") as f:
-        for chunk in iter(lambda: f.read(1 << 20), b""):
-            h.update(chunk)
-    return h.hexdigest()
-
-
-def sums_text(files: dict[str, str]) -> str:
-    return "".join(f"{files[n]}  {n}\n" for n in sorted(files))
 
 
 def git_state(repo: Path | None = None) -> dict[str, Any]:
@@ -154,7 +144,7 @@ def export_bundle(checkpoint: str | Path, out: str | Path, *, windows: np.ndarra
         manifest = {
             "format": BUNDLE_FORMAT,
             "files": files,
-            "bundle_sha256": hashlib.sha256(sums_text(files).encode()).hexdigest(),
+            "bundle_sha256": bundle_hash(files),
             **git_state(),
             "source": {"checkpoint": checkpoint.name, "checkpoint_sha256": sha256_file(checkpoint),
                        "run_ids": run_ids, "meta": {k: v for k, v in ck.meta.items() if isinstance(v, (str, int, float, bool))}},

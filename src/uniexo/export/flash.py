@@ -149,19 +149,14 @@ def flash(bundle_ref: str | Path, target: FlashTarget, *, device_config: str | P
 
 
 def _verify_local(bundle: Path) -> dict:
-    """Same check as the Pi's, before anything leaves this machine."""
-    import hashlib
+    """The Pi's own check (`uniexo_pi.bundle.verify_bundle`), before anything leaves this machine."""
+    from uniexo_pi.bundle import verify_bundle
+    from uniexo_pi.errors import BundleIntegrityError
 
-    from uniexo.export.bundle import sha256_file, sums_text
-
-    mpath = bundle / "manifest.json"
-    manifest = json.loads(mpath.read_text())
-    for name, sha in manifest["files"].items():
-        if not (bundle / name).is_file() or sha256_file(bundle / name) != sha:
-            raise InputError(bundle / name, "missing or sha256 differs from the manifest; re-export the bundle")
-    if hashlib.sha256(sums_text(manifest["files"]).encode()).hexdigest() != manifest["bundle_sha256"]:
-        raise InputError(mpath, "bundle hash does not match its files", field="bundle_sha256")
-    return manifest
+    try:
+        return verify_bundle(bundle)
+    except BundleIntegrityError as exc:
+        raise InputError(bundle, f"{exc}; re-export the bundle") from exc
 
 
 def _rsync_ssh(target: FlashTarget) -> str:
