@@ -80,23 +80,17 @@ def stitch_cmd(
     blend_seconds: float = typer.Option(0.5),
 ) -> None:
     """Build transition sequences from retargeted clips (2-4 clips through a 1.5 s standing pose)."""
-    from dataclasses import asdict
-
-    import pandas as pd
-
     from uniexo.errors import InputError
     from uniexo.io import write_parquet
     from uniexo.motion.schema import read_motion, to_table
-    from uniexo.motion.stitch import stitch_sequences
+    from uniexo.motion.stitch import provenance_table, stitch_sequences
 
     try:
         seqs, prov, worst = stitch_sequences(read_motion(motion), sequences, 2, 4, stand_seconds, blend_seconds, seed)
     except InputError as exc:
         _fail(exc)
-    import pyarrow as pa
-
     write_parquet(out / "sequences.parquet", to_table(seqs))
-    write_parquet(out / "provenance.parquet", pa.Table.from_pandas(pd.DataFrame([asdict(p) for p in prov]), preserve_index=False))
+    write_parquet(out / "provenance.parquet", provenance_table(prov))
     typer.echo(f"{len(seqs)} sequences -> {out}; worst junction {worst['max_junction_jump_m'] * 100:.3f} cm")
 
 

@@ -7,7 +7,6 @@ Formats: BVH (text starting with HIERARCHY), SMPL joint-position `.npz`, MyoSkel
 
 from __future__ import annotations
 
-import csv
 from pathlib import Path
 
 import numpy as np
@@ -57,17 +56,12 @@ def skill_from_label(text: str) -> str | None:
 
 
 def skill_from_manifest(path: str | Path) -> str | None:
+    """The skill a MANIFEST.tsv in the file's folder or one of its two parents gives it."""
+    from uniexo.motion.sources import manifest_label
+
     path = Path(path).resolve()
-    for folder in (path.parent, path.parent.parent, path.parent.parent.parent):
-        manifest = folder / "MANIFEST.tsv"
-        if not manifest.is_file():
-            continue
-        rel = path.relative_to(folder).as_posix()
-        with open(manifest, newline="") as fh:
-            for row in csv.DictReader(fh, delimiter="\t"):
-                if row.get("file") == rel and row.get("skill"):
-                    return skill_from_label(row["skill"])
-    return None
+    raw = manifest_label(path, path.parents[min(2, len(path.parents) - 1)])
+    return skill_from_label(raw) if raw else None
 
 
 def load_source(path: str | Path, skill: str | None = None, clip_id: str | None = None, **options) -> list[SourceClip]:

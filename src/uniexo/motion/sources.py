@@ -45,8 +45,8 @@ def collect_real_clips(folder: Path, manifest_name: str, on_bad_clip: str) -> tu
     for path in files:
         rel = path.relative_to(folder).as_posix()
         try:
-            raw = _label(path, folder, manifest_name, manifests)
-            skill = (raw if raw in ALL_LABELS else skill_from_label(raw)) if raw else None
+            raw = manifest_label(path, folder, manifest_name, manifests)
+            skill = skill_from_label(raw) if raw else None
             if skill is None:
                 raise InputError(path, f"no skill label in {manifest_name} (got {raw!r}; expected one of {ALL_LABELS})", field="skill")
             clips.extend(load_source(path, skill=skill, clip_id=rel.rsplit(".", 1)[0].replace("/", "__")))
@@ -57,14 +57,17 @@ def collect_real_clips(folder: Path, manifest_name: str, on_bad_clip: str) -> tu
     return clips, skipped
 
 
-def _label(path: Path, root: Path, manifest_name: str, manifests: dict[Path, dict[str, str]]) -> str | None:
-    """The label of `path` in the nearest manifest between its folder and `root` (nested data sets)."""
+def manifest_label(path: Path, root: Path, manifest_name: str = "MANIFEST.tsv",
+                   cache: dict[Path, dict[str, str]] | None = None) -> str | None:
+    """The raw label of `path` in the nearest manifest listing it, from its folder up to `root`
+    (nested data sets: each folder's manifest names its files relative to that folder)."""
+    cache = {} if cache is None else cache
     for d in [path.parent, *path.parent.parents]:
-        if d not in manifests:
-            manifests[d] = read_manifest(d, manifest_name) if (d / manifest_name).exists() else {}
+        if d not in cache:
+            cache[d] = read_manifest(d, manifest_name) if (d / manifest_name).exists() else {}
         rel = path.relative_to(d).as_posix()
-        if rel in manifests[d] or path.name in manifests[d]:
-            return manifests[d].get(rel, manifests[d].get(path.name))
+        if rel in cache[d]:
+            return cache[d][rel]
         if d == root:
             return None
     return None

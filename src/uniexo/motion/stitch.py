@@ -207,3 +207,12 @@ def stitch_sequences(clips: list[MotionClip], num_sequences: int, clips_min: int
         if progress is not None:
             progress(i + 1, num_sequences)
     return sequences, provenance, worst
+
+
+def provenance_table(provenance: list[Segment]):
+    """Sequence-to-clip provenance as an Arrow table (one row per segment)."""
+    import dataclasses
+
+    import pyarrow as pa
+
+    return pa.Table.from_pylist([dataclasses.asdict(p) for p in provenance])

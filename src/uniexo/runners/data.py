@@ -6,6 +6,7 @@ from pathlib import Path
 
 import numpy as np
 
+from uniexo.errors import InputError
 from uniexo.runners.common import log
 
 OUT = Path("artifacts/data")
@@ -35,8 +36,9 @@ def run_data(cfg, run) -> None:
     from uniexo.io import atomic_path, write_json
     from uniexo.motion.source_store import angles_table, positions_table
     from uniexo.motion.sources import collect_clips
-    from uniexo.motion.split import split_clips
     import pyarrow.parquet as pq
+
+    from uniexo.motion.split import split_clips
 
     d = cfg.data
     log("data", f"collecting clips from {d.source!r}")
@@ -44,13 +46,9 @@ def run_data(cfg, run) -> None:
     for s in skipped:
         log("data", f"skipped {s['path']}: {s['reason']}")
     if not clips:
-        from uniexo.errors import InputError
-
         raise InputError(d.source, "no usable clips", field="data.source")
     ids = [c.clip_id for c in clips]
     if len(set(ids)) != len(ids):
-        from uniexo.errors import InputError
-
         raise InputError(d.source, "clip ids are not unique", field="clip_id")
     manifest = pd.DataFrame([clip_summary(c) for c in clips])
     manifest["split"] = split_clips(list(manifest.skill), list(manifest.heading_change_deg), list(manifest.duration_s), d.test_fraction, cfg.seed)

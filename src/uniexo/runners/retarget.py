@@ -19,7 +19,7 @@ def run_retarget(cfg, run) -> None:
     from uniexo.errors import InputError
     from uniexo.io import atomic_path, write_json
     from uniexo.motion.retarget import RetargetConfig, retarget_clips
-    from uniexo.motion.schema import to_table
+    from uniexo.motion.schema import write_motion
     from uniexo.motion.source_store import read_source_clips
 
     manifest_path = DATA / "manifest.parquet"
@@ -30,16 +30,12 @@ def run_retarget(cfg, run) -> None:
     ik = RetargetConfig.from_dict(cfg.retarget.ik)
     log("retarget", f"retargeting {len(clips)} clips with {cfg.retarget.workers} worker(s)")
     motions, quality, skipped = retarget_clips(clips, ik, workers=cfg.retarget.workers, on_bad_clip=cfg.retarget.on_bad_clip)
-    quality = pd.DataFrame(quality) if not isinstance(quality, pd.DataFrame) else quality
     split_of = dict(zip(manifest.clip_id, manifest.split))
     quality["split"] = [split_of.get(c, "") for c in quality["clip"]]
     with atomic_path(OUT) as tmp:
         tmp.mkdir()
         for split in ("train", "test"):
-            chosen = [m for m in motions if split_of.get(m.clip_id) == split]
-            for m in chosen:
-                m.check(str(OUT / f"{split}.parquet"))
-            pq.write_table(to_table(chosen), tmp / f"{split}.parquet", compression="zstd")
+            write_motion(tmp / f"{split}.parquet", [m for m in motions if split_of.get(m.clip_id) == split])
         pq.write_table(pa.Table.from_pandas(quality, preserve_index=False), tmp / "quality.parquet")
     num = quality.select_dtypes("number")
     metrics = {f"{c}_mean": float(num[c].mean()) for c in num.columns if c.endswith(("_mm_mean", "_mm_p95", "_deg_mean", "_mm", "_mm_max"))}

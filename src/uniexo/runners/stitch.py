@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-from dataclasses import asdict
 from pathlib import Path
 
 from uniexo.runners.common import log
@@ -12,14 +11,12 @@ OUT = Path("artifacts/stitch")
 
 
 def run_stitch(cfg, run) -> None:
-    import pandas as pd
-    import pyarrow as pa
     import pyarrow.parquet as pq
 
     from uniexo.errors import InputError
     from uniexo.io import atomic_path, write_json
     from uniexo.motion.schema import read_motion, to_table
-    from uniexo.motion.stitch import stitch_sequences
+    from uniexo.motion.stitch import provenance_table, stitch_sequences
 
     s = cfg.stitch
     clips = read_motion(SRC)
@@ -34,7 +31,7 @@ def run_stitch(cfg, run) -> None:
     with atomic_path(OUT) as tmp:
         tmp.mkdir()
         pq.write_table(to_table(seqs), tmp / "sequences.parquet", compression="zstd")
-        pq.write_table(pa.Table.from_pandas(pd.DataFrame([asdict(p) for p in provenance]), preserve_index=False), tmp / "provenance.parquet")
+        pq.write_table(provenance_table(provenance), tmp / "provenance.parquet")
     minutes = sum(q.num_frames for q in seqs) / 100 / 60
     metrics = {"sequences": len(seqs), "minutes": minutes, "max_junction_jump_cm": worst["max_junction_jump_m"] * 100, "junctions": worst["junctions"]}
     write_json("reports/stitch.json", metrics)
