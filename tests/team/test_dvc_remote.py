@@ -76,7 +76,9 @@ def team_checkouts(team, tmp_path_factory):
     assert "uniexo relog" not in repro.stderr, f"stages could not log to the team server:\n{repro.stderr[-3000:]}"
     run_commit = run(["git", "rev-parse", "HEAD"], a, env_a).stdout.strip()
     run(["git", "add", "dvc.lock", *[p for p in ("reports",) if (a / p).exists()]], a, env_a)
-    run(["git", "commit", "-qm", "smoke results"], a, env_a)
+    # --allow-empty: when the repository's committed dvc.lock and reports already equal this run's
+    # (the smoke pipeline is deterministic), there is nothing new to commit, and that is fine.
+    run(["git", "commit", "-q", "--allow-empty", "-m", "smoke results"], a, env_a)
     run(["git", "push", "-q", "origin", "team-test"], a, env_a)
     t0 = time.monotonic()
     run(["dvc", "push"], a, env_a)
