@@ -68,26 +68,38 @@ def timed(fn, reps: int, device: str) -> float:
     return (time.perf_counter() - t0) / reps
 
 
-def task_config(n: int, device: str, refresh: str = "kinematic", integrator: str | None = None):
-    """The task's defaults, optionally with another integrator."""
+# Task switches compared by --variants (all but "default" undo a throughput change of the env).
+VARIANTS = {
+    "default": {},
+    "mjlab-resets": {"sync_free_resets": False},  # mjlab's managers: 12 more device syncs per step
+    "eager-refresh": {"defer_refresh": False},  # refresh launched at sim.forward(), before a sync
+    "before-sync-work": {"sync_free_resets": False, "defer_refresh": False},  # the env as first measured
+}
+
+
+def task_config(n: int, device: str, refresh: str = "kinematic", integrator: str | None = None, variant: str = "default"):
+    """The task's defaults, optionally with another integrator or a `VARIANTS` entry."""
     import dataclasses
 
     from uniexo.envs.imitation_env_cfg import ImitationTaskConfig
 
-    task = ImitationTaskConfig(num_envs=n, device=device, refresh=refresh)
+    task = ImitationTaskConfig(num_envs=n, device=device, refresh=refresh, **VARIANTS[variant])
     if integrator is not None:
         task.model = dataclasses.replace(task.model, integrator=integrator)
     return task
 
 
 def bench_env(n: int, device: str, clips, refresh: str, steps: int, warmup: int, profile: bool,
-              integrator: str | None = None, torch_profile: Path | None = None, trace_syncs: int = 0) -> dict:
+              integrator: str | None = None, torch_profile: Path | None = None, trace_syncs: int = 0,
+              variant: str = "default") -> dict:
     import torch
 
     from uniexo.envs.imitation_env_cfg import make_imitation_env
+    from uniexo.envs.physics import ensure_fresh
 
     t0 = time.perf_counter()
-    env = make_imitation_env(task_config(n, device, refresh, integrator), clips)
+    task = task_config(n, device, refresh, integrator, variant)
+    env = make_imitation_env(task, clips)
     env.reset()
     build_s = time.perf_counter() - t0
     gen = torch.Generator(device=device).manual_seed(0)
@@ -98,13 +110,15 @@ def bench_env(n: int, device: str, clips, refresh: str, steps: int, warmup: int,
         env.step(actions[i % 8])
     sync(device)
     first_steps_s = time.perf_counter() - t0
+    syncs = None
     if trace_syncs and device.startswith("cuda"):
         try:
             trace = sync_trace(env, trace_syncs)
+            syncs = sum(c for c, _ in trace)
         except Exception as exc:  # diagnostics only: never lose the timing run to it
             print(f"sync trace failed: {exc!r}", flush=True)
             trace = []
-        print(f"device syncs per env.step at {n} envs: {sum(c for c, _ in trace):.1f}", flush=True)
+        print(f"device syncs per env.step at {n} envs, variant {variant}: {syncs}", flush=True)
         for c, where in trace:
             print(f"  {c:5.1f}  {where}", flush=True)
     sync(device)
@@ -115,7 +129,8 @@ def bench_env(n: int, device: str, clips, refresh: str, steps: int, warmup: int,
     sync(device)
     dt = time.perf_counter() - t0
     rec = {
-        "nworld": n, "refresh": refresh, "policy_steps_per_s": n * steps / dt, "step_ms": 1e3 * dt / steps,
+        "nworld": n, "variant": variant, "defer_refresh": task.defer_refresh, "sync_free_resets": task.sync_free_resets,
+        "refresh": refresh, "device_syncs_per_step": syncs, "policy_steps_per_s": n * steps / dt, "step_ms": 1e3 * dt / steps,
         "timed_steps": steps, "resets_per_step": float(resets) / steps, "build_s": build_s, "warmup_s": first_steps_s,
         "decimation": env.cfg.decimation, "physics_dt": env.physics_dt,
         "integrator": int(env.sim.mj_model.opt.integrator), "solver_iterations": int(env.sim.mj_model.opt.iterations),
@@ -130,13 +145,15 @@ def bench_env(n: int, device: str, clips, refresh: str, steps: int, warmup: int,
         om, rm, tm = env.observation_manager, env.reward_manager, env.termination_manager
         prof = {
             "physics_substeps_ms": 1e3 * timed(lambda: [env.sim.step() for _ in range(env.cfg.decimation)], reps, device),
-            "refresh_ms": 1e3 * timed(env.sim.forward, reps, device),
+            "refresh_ms": 1e3 * timed(lambda: (env.sim.forward(), ensure_fresh(env.sim)), reps, device),
             "observations_ms": 1e3 * timed(lambda: (_bump(env), om.compute(update_history=True)), reps, device),
             "rewards_ms": 1e3 * timed(lambda: (_bump(env), rm.compute(dt=env.step_dt)), reps, device),
             "terminations_ms": 1e3 * timed(lambda: (_bump(env), tm.compute()), reps, device),
             "full_step_ms": rec["step_ms"],
         }
         rec["profile"] = prof
+        if refresh == "kinematic":
+            rec["refresh_parts_ms"] = refresh_parts(env, reps, device)
     if torch_profile is not None:
         from torch.profiler import ProfilerActivity, profile as tprofile
 
@@ -183,6 +200,21 @@ def sync_trace(env, steps: int) -> list[tuple[int, str]]:
             torch.cuda.set_sync_debug_mode("default")
             warnings.showwarning = old
     return [(c / steps, k) for k, c in counts.most_common()]
+
+
+def refresh_parts(env, reps: int, device: str) -> dict[str, float]:
+    """Each stage of `kinematic_refresh`, launched eagerly (so including launch overhead)."""
+    import mujoco_warp as mjwarp
+    import warp as wp
+
+    m, d = env.sim.wp_model, env.sim.wp_data
+    parts = {"fwd_kinematics": mjwarp.fwd_kinematics, "transmission": mjwarp.transmission,
+             "com_vel": mjwarp.com_vel, "fwd_actuation": mjwarp.fwd_actuation}
+    out = {}
+    with wp.ScopedDevice(env.sim.wp_device):
+        for name, fn in parts.items():
+            out[name] = 1e3 * timed(lambda fn=fn: fn(m, d), reps, device)
+    return out
 
 
 def _bump(env) -> None:
@@ -246,6 +278,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--warmup", type=int, default=30)
     ap.add_argument("--refresh", nargs="+", default=["kinematic"], help="post-step refresh modes to time")
     ap.add_argument("--compare-full-at-largest", action="store_true", help="also time refresh=full at the largest size")
+    ap.add_argument("--variants", nargs="+", default=[], choices=sorted(set(VARIANTS) - {"default"}),
+                    help="also time these task variants (see VARIANTS) at the largest size")
     ap.add_argument("--alt-integrator", default=None,
                     help="also time raw + env with this integrator (e.g. implicitfast) at the largest size")
     ap.add_argument("--torch-profile", type=Path, default=None, help="write a torch.profiler table of 20 steps at the largest size")
@@ -267,15 +301,20 @@ def main(argv: list[str] | None = None) -> int:
     for n in sorted(args.nworld):
         raw = {} if args.no_raw else bench_raw(n, args.device, clips, args.raw_graph_steps, args.raw_reps)
         modes = list(args.refresh) + (["full"] if args.compare_full_at_largest and n == largest and "full" not in args.refresh else [])
-        variants = [(mode, None, raw) for mode in modes]
+        variants = [(mode, None, raw, "default") for mode in modes]
         if args.alt_integrator and n == largest:
             raw_e = {} if args.no_raw else bench_raw(n, args.device, clips, args.raw_graph_steps, args.raw_reps, args.alt_integrator)
-            variants.append(("kinematic", args.alt_integrator, raw_e))
-        for mode, integ, raw in variants:
-            tp = args.torch_profile if (n == largest and mode == "kinematic" and integ is None) else None
-            ts = args.trace_syncs if (n == min(args.nworld) and mode == "kinematic" and integ is None) else 0
-            rec = {"device": name, **bench_env(n, args.device, clips, mode, args.steps, args.warmup, profile=(n == largest),
-                                               integrator=integ, torch_profile=tp, trace_syncs=ts), **raw}
+            variants.append(("kinematic", args.alt_integrator, raw_e, "default"))
+        if n == largest:
+            variants += [("kinematic", None, raw, v) for v in args.variants]
+        for mode, integ, raw, variant in variants:
+            base = mode == "kinematic" and integ is None
+            tp = args.torch_profile if (n == largest and base and variant == "default") else None
+            first_default = n == min(args.nworld) and base and variant == "default"
+            ts = args.trace_syncs if (first_default or variant != "default") else 0
+            rec = {"device": name, **bench_env(n, args.device, clips, mode, args.steps, args.warmup,
+                                               profile=(n == largest and variant == "default"), integrator=integ,
+                                               torch_profile=tp, trace_syncs=ts, variant=variant), **raw}
             if raw:
                 rec["raw_policy_steps_per_s"] = raw["raw_physics_steps_per_s"] / rec["decimation"]
                 rec["ratio_to_raw"] = rec["policy_steps_per_s"] / rec["raw_policy_steps_per_s"]
@@ -285,13 +324,15 @@ def main(argv: list[str] | None = None) -> int:
                 args.out.parent.mkdir(parents=True, exist_ok=True)
                 args.out.write_text(json.dumps(records, indent=2) + "\n")
     print(f"\n{name}")
-    print(f"{'nworld':>7} {'refresh':>9} {'integ':>5} {'policy steps/s':>15} {'raw physics/s':>14} {'raw policy/s':>13} {'ratio':>6} {'resets/step':>11}")
+    print(f"{'nworld':>7} {'variant':>16} {'refresh':>9} {'integ':>5} {'policy steps/s':>15} {'raw physics/s':>14} {'raw policy/s':>13} {'ratio':>6} {'resets/step':>11}")
     for r in records:
-        print(f"{r['nworld']:>7} {r['refresh']:>9} {r['integrator']:>5} {r['policy_steps_per_s']:>15,.0f} {r.get('raw_physics_steps_per_s', float('nan')):>14,.0f} "
+        print(f"{r['nworld']:>7} {r['variant']:>16} {r['refresh']:>9} {r['integrator']:>5} {r['policy_steps_per_s']:>15,.0f} {r.get('raw_physics_steps_per_s', float('nan')):>14,.0f} "
               f"{r.get('raw_policy_steps_per_s', float('nan')):>13,.0f} {r.get('ratio_to_raw', float('nan')):>6.2f} {r['resets_per_step']:>11.1f}")
     for r in records:
         if "profile" in r:
             print(f"profile at {r['nworld']} envs, refresh={r['refresh']}: " + ", ".join(f"{k} {v:.2f}" for k, v in r["profile"].items()))
+        if "refresh_parts_ms" in r:
+            print("  refresh parts (ms, eager): " + ", ".join(f"{k} {v:.2f}" for k, v in r["refresh_parts_ms"].items()))
         if r["max_nefc"] >= r["njmax"] or r["nacon"] >= r["naconmax"]:
             print(f"WARNING: constraint/contact capacity reached at {r['nworld']} envs: nefc {r['max_nefc']}/{r['njmax']}, "
                   f"nacon {r['nacon']}/{r['naconmax']}")

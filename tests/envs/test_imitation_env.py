@@ -204,3 +204,92 @@ def test_rsl_rl_wrapper_sees_the_actor_group(env):
     assert obs["actor"].shape == (2, 1474)
     assert rsl_rl_obs_groups(ImitationTaskConfig()) == {"actor": ("actor",), "critic": ("actor",)}
     assert motion_command(env).skill_id.shape == (2,)
+
+
+def test_step_observations_see_the_current_state(env):
+    """The deferred refresh runs once per step, before the observations: recomputing them after a
+    full MuJoCo Warp forward of the returned state gives the same values (foot contacts aside,
+    which are the last substep's by design)."""
+    import mujoco_warp as mjwarp
+    import warp as wp
+
+    from uniexo.envs.layout import term_slices
+
+    refresh = env.sim.deferred_refresh
+    env.episode_length_buf[:] = 0
+    pre = _obs(env)
+    before = refresh.launches
+    obs, *_ = env.step(torch.full((2, 80), 0.2))
+    assert refresh.launches == before + 1 and not refresh.stale
+    stepped = obs["actor"].clone()
+    with wp.ScopedDevice("cpu"):
+        mjwarp.forward(env.sim.wp_model, env.sim.wp_data)
+    fresh = _obs(env)
+    keep = torch.ones(stepped.shape[1], dtype=torch.bool)
+    keep[term_slices()["foot_contacts"]] = False
+    torch.testing.assert_close(stepped[:, keep], fresh[:, keep], rtol=1e-5, atol=1e-5)
+    assert (stepped[:, keep] - pre[:, keep]).abs().max() > 1e-3  # the step moved the state
+
+
+def test_forward_is_deferred_until_something_reads_the_state(env):
+    cmd = _cmd(env)
+    ids = torch.arange(2)
+    env.sim.reset(ids)
+    cmd.frame[:] = torch.tensor([12, 12])
+    cmd.write_reference_state(ids)
+    refresh = env.sim.deferred_refresh
+    env.sim.forward()
+    assert refresh.stale
+    pelvis = env.sim.mj_model.body("robot/pelvis").id
+    from uniexo.envs.state import TrackingState
+
+    TrackingState.of(env)  # any term's first read runs the refresh
+    assert not refresh.stale
+    f = cmd.flat_frame
+    ref = cmd.library.root_pos[f] + cmd.env_origins
+    assert torch.allclose(env.sim.data.xpos[:, pelvis, :2], ref[:, :2], atol=0.05)
+    env.sim.forward()
+    env.sim.step()  # mj_step recomputes derived quantities itself: nothing left to refresh
+    assert not refresh.stale
+
+
+def test_sync_free_managers_match_mjlabs(env):
+    """Same buffers and same logged values as mjlab's managers, from the same state."""
+    from mjlab.managers.action_manager import ActionManager
+    from mjlab.managers.reward_manager import RewardManager
+    from mjlab.managers.termination_manager import TerminationManager
+
+    from uniexo.envs.imitation_env import SyncFreeActionManager, SyncFreeRewardManager, SyncFreeTerminationManager
+
+    rm, tm, am = env.reward_manager, env.termination_manager, env.action_manager
+    assert (type(rm), type(tm), type(am)) == (SyncFreeRewardManager, SyncFreeTerminationManager, SyncFreeActionManager)
+    gen = torch.Generator().manual_seed(5)
+    for ids in (torch.tensor([1]), torch.arange(2), None):
+        sums = {k: torch.rand(2, generator=gen) + 0.5 for k in rm._episode_sums}
+        dones = {k: torch.tensor([True, False]) for k in tm._term_dones}
+        acts = [torch.rand(2, 80, generator=gen) for _ in range(3)]
+        results = []
+        for reset in (lambda: (RewardManager.reset(rm, ids), TerminationManager.reset(tm, ids), ActionManager.reset(am, ids)),
+                      lambda: (rm.reset(ids), tm.reset(ids), am.reset(ids))):
+            for k, v in sums.items():
+                rm._episode_sums[k][:] = v
+            for k, v in dones.items():
+                tm._term_dones[k][:] = v
+            for buf, v in zip((am._action, am._prev_action, am._prev_prev_action), acts):
+                buf[:] = v
+            logs = {k: float(v) for part in reset() for k, v in part.items()}
+            bufs = [t.clone() for t in (*rm._episode_sums.values(), am._action, am._prev_action, am._prev_prev_action)]
+            results.append((logs, bufs))
+        (ref_logs, ref_bufs), (logs, bufs) = results
+        assert logs.keys() == ref_logs.keys() and logs == pytest.approx(ref_logs, rel=1e-6)
+        for a, b in zip(bufs, ref_bufs):
+            assert torch.equal(a, b)
+        if ids is not None and len(ids) == 1:
+            assert all(float(b[0].abs().sum()) > 0 and float(b[1].abs().sum()) == 0 for b in bufs)
+
+
+def test_motion_command_reset_zeroes_its_counter_and_resamples(env):
+    cmd = _cmd(env)
+    cmd.command_counter[:] = 7
+    cmd.reset(torch.tensor([0]))
+    assert cmd.command_counter.tolist() == [1, 7]  # zeroed, then counted by the resample

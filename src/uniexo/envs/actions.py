@@ -13,6 +13,8 @@ import torch
 
 from mjlab.managers.action_manager import ActionTerm, ActionTermCfg
 
+from uniexo.envs.buffers import fill_rows
+
 if TYPE_CHECKING:
     from mjlab.envs import ManagerBasedRlEnv
 
@@ -63,11 +65,5 @@ class MuscleExcitationAction(ActionTerm):
         pass
 
     def reset(self, env_ids: torch.Tensor | slice | None = None) -> None:
-        if not isinstance(env_ids, torch.Tensor):
-            self._raw.zero_()
-            self._processed.zero_()
-            return
-        # index_fill_ takes the scalar as a kernel argument; `x[ids] = 0.0` would copy a host
-        # scalar to the device, which synchronises the stream.
-        self._raw.index_fill_(0, env_ids, 0.0)
-        self._processed.index_fill_(0, env_ids, 0.0)
+        fill_rows(self._raw, env_ids, 0.0)
+        fill_rows(self._processed, env_ids, 0.0)

@@ -24,6 +24,7 @@ if TYPE_CHECKING:
     import mujoco
     from mjlab.envs import ManagerBasedRlEnv, ManagerBasedRlEnvCfg
 
+    from uniexo.envs.imitation_env import ImitationEnv
     from uniexo.motion.schema import MotionClip
 
 ROBOT = "robot"
@@ -64,6 +65,8 @@ class ImitationTaskConfig:
     njmax: int = 192  # constraint rows per world (MyoLeg needs about 128 standing)
     nconmax: int = 32  # contacts per world
     refresh: str = "kinematic"  # post-step refresh: "kinematic" (physics.py) or "full" (mjlab's forward)
+    defer_refresh: bool = True  # launch the refresh right before the observations (physics.py)
+    sync_free_resets: bool = True  # reset bookkeeping without device syncs (imitation_env.py)
     separate_critic_group: bool = False
     seed: int = 0
 
@@ -163,15 +166,14 @@ def make_imitation_env_cfg(task: ImitationTaskConfig, clips: "Sequence[MotionCli
     )
 
 
-def make_imitation_env(task: ImitationTaskConfig, clips: "Sequence[MotionClip] | None" = None) -> "ManagerBasedRlEnv":
+def make_imitation_env(task: ImitationTaskConfig, clips: "Sequence[MotionClip] | None" = None) -> "ImitationEnv":
     """Build the environment (first build on a fresh GPU machine compiles kernels for minutes)."""
-    from mjlab.envs import ManagerBasedRlEnv
+    from uniexo.envs.imitation_env import ImitationEnv
+    from uniexo.envs.physics import install_refresh
 
-    from uniexo.envs.physics import install_kinematic_refresh
-
-    env = ManagerBasedRlEnv(make_imitation_env_cfg(task, clips), device=task.device)
-    if task.refresh == "kinematic":
-        install_kinematic_refresh(env.sim)
+    env = ImitationEnv(make_imitation_env_cfg(task, clips), device=task.device, sync_free_resets=task.sync_free_resets)
+    if task.refresh != "full" or task.defer_refresh:
+        install_refresh(env.sim, task.refresh, defer=task.defer_refresh)
     return env
 
 

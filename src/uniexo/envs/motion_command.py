@@ -21,6 +21,7 @@ import numpy as np
 import torch
 
 from uniexo.envs import frames
+from uniexo.envs.buffers import fill_rows
 from uniexo.envs.layout import FUTURE_STEP_S, NUM_FUTURE_FRAMES
 from uniexo.errors import InputError
 from uniexo.model.myoleg import JOINT_NAMES, TRACKED_BODIES, body_indices, joint_qpos_indices, myoleg_model
@@ -233,6 +234,13 @@ class MotionCommand(CommandTerm):
 
     def _update_metrics(self) -> None:
         pass
+
+    def reset(self, env_ids: torch.Tensor | slice | None) -> dict[str, float]:
+        """The base class's reset (no metrics to log) with a sync-free counter reset."""
+        assert isinstance(env_ids, torch.Tensor)
+        fill_rows(self.command_counter, env_ids, 0)
+        self._resample(env_ids)
+        return {}
 
     def compute(self, dt, env_ids: torch.Tensor | None = None) -> None:
         """Advance the reference one frame. Clips end in a time-out, never in a timer resample, so

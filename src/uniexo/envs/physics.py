@@ -1,11 +1,19 @@
-"""A cheaper post-step refresh of derived quantities for mjlab's `Simulation.forward()`.
+"""The post-step refresh of derived quantities behind mjlab's `Simulation.forward()`: cheaper, and deferred.
 
-mjlab runs a full `mjwarp.forward` after the physics substeps so observations see current
+Cheaper: mjlab runs a full `mjwarp.forward` after the physics substeps so observations see current
 kinematics. That repeats collision detection, constraint assembly and the constraint solve, which
 none of the imitation observations read: they need body poses (kinematics), com velocities,
 tendon lengths and velocities and actuator forces. `kinematic_refresh` computes exactly those.
 Contacts, constraint forces and sensor values (the foot touch sensors) are then those of the last
 physics substep's forward pass (one substep, 3.3 ms, old), like mjlab's own reward inputs.
+
+Deferred: in `ManagerBasedRlEnv.step` the refresh is launched right before a line that reads a
+value back from the device (`command_dt[reset_env_ids] = 0.0`), so the CPU sat idle for the whole
+refresh (2.7 ms at 8192 envs on an H100) before it could queue the observation kernels.
+`DeferredRefresh` makes `forward()` only mark the derived quantities stale; they are recomputed at
+`sim.sense()` (which mjlab calls right before computing observations, in `step` and in `reset`) or
+at the first read through `ensure_fresh` (the tracking terms), whichever comes first. A physics
+step clears the mark, because `mj_step` recomputes them itself.
 """
 
 from __future__ import annotations
@@ -13,6 +21,8 @@ from __future__ import annotations
 from typing import TYPE_CHECKING
 
 if TYPE_CHECKING:
+    from collections.abc import Callable
+
     from mjlab.sim.sim import Simulation
 
 
@@ -37,28 +47,81 @@ def kinematic_refresh(m, d) -> None:
     mjwarp.fwd_actuation(m, d)
 
 
-def install_kinematic_refresh(sim: "Simulation") -> None:
-    """Make `sim.forward()` run `kinematic_refresh` (re-capturing its CUDA graph on GPU)."""
+def capture_refresh(sim: "Simulation", refresh) -> "Callable[[], None]":
+    """`refresh(m, d)` as one call: a captured CUDA graph on GPU, the kernels themselves on CPU."""
     import warp as wp
 
-    def forward() -> None:
+    if not sim.use_cuda_graph:
+        def run() -> None:
+            with wp.ScopedDevice(sim.wp_device):
+                refresh(sim.wp_model, sim.wp_data)
+        return run
+    import gc
+
+    enabled = gc.isenabled()
+    gc.disable()  # a collection during capture would record destructor calls into the graph
+    try:
+        with wp.ScopedDevice(sim.wp_device), wp.ScopedCapture() as capture:
+            refresh(sim.wp_model, sim.wp_data)
+    finally:
+        if enabled:
+            gc.enable()
+    graph = capture.graph
+
+    def launch() -> None:
         with wp.ScopedDevice(sim.wp_device):
-            if graph is not None:
-                wp.capture_launch(graph)
-            else:
-                kinematic_refresh(sim.wp_model, sim.wp_data)
+            wp.capture_launch(graph)
+    return launch
 
-    graph = None
-    if sim.use_cuda_graph:
-        import gc
 
-        enabled = gc.isenabled()
-        gc.disable()
-        try:
-            with wp.ScopedDevice(sim.wp_device), wp.ScopedCapture() as capture:
-                kinematic_refresh(sim.wp_model, sim.wp_data)
-        finally:
-            if enabled:
-                gc.enable()
-        graph = capture.graph
-    sim.forward = forward
+class DeferredRefresh:
+    """`sim.forward()` marks derived quantities stale; `flush()` (at `sim.sense()` or `ensure_fresh`)
+    recomputes them; `sim.step()` clears the mark. See the module docstring for why."""
+
+    def __init__(self, sim: "Simulation", launch: "Callable[[], None]"):
+        self.launch = launch
+        self.stale = False
+        self.launches = 0
+        step, sense = sim.step, sim.sense
+
+        def forward() -> None:
+            self.stale = True
+
+        def step_() -> None:
+            self.stale = False
+            step()
+
+        def sense_() -> None:
+            self.flush()
+            sense()
+
+        sim.forward, sim.step, sim.sense = forward, step_, sense_
+        sim.deferred_refresh = self
+
+    def flush(self) -> None:
+        if self.stale:
+            self.stale = False
+            self.launches += 1
+            self.launch()
+
+
+def install_refresh(sim: "Simulation", mode: str = "kinematic", defer: bool = True) -> None:
+    """Put the task's refresh behind `sim.forward()`: `mode` "kinematic" (`kinematic_refresh`) or
+    "full" (mjlab's own `mjwarp.forward`); `defer` as in `DeferredRefresh`."""
+    if mode == "kinematic":
+        launch = capture_refresh(sim, kinematic_refresh)
+    elif mode == "full":
+        launch = sim.forward
+    else:
+        raise ValueError(f"refresh must be 'kinematic' or 'full', got {mode!r}")
+    if defer:
+        DeferredRefresh(sim, launch)
+    else:
+        sim.forward = launch
+
+
+def ensure_fresh(sim: "Simulation") -> None:
+    """Run a refresh that `sim.forward()` deferred, before reading derived quantities directly."""
+    deferred = getattr(sim, "deferred_refresh", None)
+    if deferred is not None:
+        deferred.flush()

@@ -18,6 +18,7 @@ import torch
 from uniexo.envs import frames
 from uniexo.envs.layout import FOOT_SENSORS, OBS_BODIES
 from uniexo.envs.motion_command import POS, QD, ROT, VEL, Q, MotionCommand
+from uniexo.envs.physics import ensure_fresh
 from uniexo.model.myoleg import JOINT_NAMES, TRACKED_BODIES
 
 if TYPE_CHECKING:
@@ -144,6 +145,8 @@ class TrackingState:
 
     @staticmethod
     def of(env: "ManagerBasedRlEnv") -> "TrackingState":
+        """The env's state; every term reaches the sim through it, so a deferred refresh runs first."""
+        ensure_fresh(env.sim)
         command = env.command_manager.get_term(COMMAND_NAME)
         state = getattr(command, "tracking_state", None)
         if state is None:
