@@ -44,6 +44,15 @@ def device_name(device: str) -> str:
     return f"cpu: {platform.processor() or platform.machine()} ({os.cpu_count()} cores, Warp CPU device)"
 
 
+def code_commit() -> str | None:
+    """The checkout's commit (UNIEXO_COMMIT where the checkout travels without .git, as to the GPU host)."""
+    try:
+        return subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True, check=True,
+                              cwd=ROOT).stdout.strip()
+    except (OSError, subprocess.CalledProcessError):
+        return os.environ.get("UNIEXO_COMMIT")
+
+
 def benchmark_clips():
     from uniexo.envs.synthetic_motion import synthetic_clip
 
@@ -296,6 +305,7 @@ def main(argv: list[str] | None = None) -> int:
     name = device_name(args.device)
     print(f"device: {name}  ({args.device}); torch {torch.__version__}", flush=True)
     clips = benchmark_clips()
+    commit = code_commit()
     records: list[dict] = []
     largest = max(args.nworld)
     for n in sorted(args.nworld):
@@ -312,7 +322,7 @@ def main(argv: list[str] | None = None) -> int:
             tp = args.torch_profile if (n == largest and base and variant == "default") else None
             first_default = n == min(args.nworld) and base and variant == "default"
             ts = args.trace_syncs if (first_default or variant != "default") else 0
-            rec = {"device": name, **bench_env(n, args.device, clips, mode, args.steps, args.warmup,
+            rec = {"device": name, "code_commit": commit, **bench_env(n, args.device, clips, mode, args.steps, args.warmup,
                                                profile=(n == largest and variant == "default"), integrator=integ,
                                                torch_profile=tp, trace_syncs=ts, variant=variant), **raw}
             if raw:
