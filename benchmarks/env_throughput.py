@@ -45,12 +45,15 @@ def device_name(device: str) -> str:
 
 
 def code_commit() -> str | None:
-    """The checkout's commit (UNIEXO_COMMIT where the checkout travels without .git, as to the GPU host)."""
+    """The checkout's commit; UNIEXO_COMMIT first, since a copied checkout (the GPU host's) may carry
+    a `.git` older than its files."""
+    if os.environ.get("UNIEXO_COMMIT"):
+        return os.environ["UNIEXO_COMMIT"]
     try:
         return subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True, check=True,
                               cwd=ROOT).stdout.strip()
     except (OSError, subprocess.CalledProcessError):
-        return os.environ.get("UNIEXO_COMMIT")
+        return None
 
 
 def benchmark_clips():
