@@ -83,7 +83,7 @@ def timed(fn, reps: int, device: str) -> float:
 # Task switches compared by --variants (all but "default" undo a throughput change of the env).
 VARIANTS = {
     "default": {},
-    "mjlab-resets": {"sync_free_resets": False},  # mjlab's managers: 12 more device syncs per step
+    "mjlab-resets": {"sync_free_resets": False},  # mjlab's managers: 11 more device syncs per step
     "eager-refresh": {"defer_refresh": False},  # refresh launched at sim.forward(), before a sync
     "before-sync-work": {"sync_free_resets": False, "defer_refresh": False},  # the env as first measured
 }

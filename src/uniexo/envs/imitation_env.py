@@ -2,8 +2,9 @@
 
 mjlab's reward, termination and action managers and its `CommandTerm` clear per-env buffers with
 `x[env_ids] = 0.0` and count terminations with `.item()`. On CUDA each such line copies a host
-scalar to the device or reads one back, i.e. synchronises the stream: 12 of the 17 syncs per
-`env.step` measured on the H100 (`benchmarks/results/env_throughput_syncs.txt`). With thousands of
+scalar to the device or reads one back, i.e. synchronises the stream: 11 of the 16 syncs per
+`env.step` with mjlab's managers, traced on an H100 (`benchmarks/results/env_throughput_syncs.txt`;
+`MotionCommand.reset` removes one more of the same kind). With thousands of
 envs some reset every step, so the CPU stalls on each of them and the GPU idles while the CPU
 catches up. The managers below do the same writes with `index_fill_` (the scalar travels as a
 kernel argument) and log episode sums and termination counts as device tensors, which rsl_rl's
