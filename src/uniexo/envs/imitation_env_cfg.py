@@ -172,8 +172,7 @@ def make_imitation_env(task: ImitationTaskConfig, clips: "Sequence[MotionClip] |
     from uniexo.envs.physics import install_refresh
 
     env = ImitationEnv(make_imitation_env_cfg(task, clips), device=task.device, sync_free_resets=task.sync_free_resets)
-    if task.refresh != "full" or task.defer_refresh:
-        install_refresh(env.sim, task.refresh, defer=task.defer_refresh)
+    install_refresh(env.sim, task.refresh, defer=task.defer_refresh)
     return env
 
 

@@ -116,7 +116,7 @@ def install_refresh(sim: "Simulation", mode: str = "kinematic", defer: bool = Tr
         raise ValueError(f"refresh must be 'kinematic' or 'full', got {mode!r}")
     if defer:
         DeferredRefresh(sim, launch)
-    else:
+    elif mode == "kinematic":
         sim.forward = launch
 
 
