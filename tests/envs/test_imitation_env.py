@@ -26,6 +26,16 @@ def _cmd(env):
     return env.command_manager.get_term("motion")
 
 
+def _reset_to_frames(env, frames):
+    """Reset both envs' sim and put them on these reference frames (reference state init)."""
+    cmd = _cmd(env)
+    ids = torch.arange(2)
+    env.sim.reset(ids)
+    cmd.frame[:] = torch.tensor(frames)
+    cmd.write_reference_state(ids)
+    return cmd
+
+
 def _obs(env):
     _cmd(env).version += 1  # recompute from the current sim state
     return env.observation_manager.compute(update_history=True)["actor"]
@@ -78,11 +88,7 @@ def test_reset_state_tracks_its_reference_exactly(env):
     from uniexo.envs.layout import term_slices
     from uniexo.envs.state import TrackingState
 
-    ids = torch.arange(2)
-    cmd = _cmd(env)
-    env.sim.reset(ids)
-    cmd.frame[:] = torch.tensor([10, 20])
-    cmd.write_reference_state(ids)
+    cmd = _reset_to_frames(env, [10, 20])
     env.sim.forward()
     obs = _obs(env)
     err = TrackingState.of(env).errors()
@@ -104,11 +110,7 @@ def test_reset_state_tracks_its_reference_exactly(env):
 
 
 def test_clip_end_is_a_time_out_not_a_failure(env):
-    cmd = _cmd(env)
-    ids = torch.arange(2)
-    env.sim.reset(ids)
-    cmd.frame[:] = torch.tensor([5, 5])
-    cmd.write_reference_state(ids)
+    cmd = _reset_to_frames(env, [5, 5])
     env.sim.forward()
     cmd.frame[0] = cmd.clip_length[0] - 1
     cmd.version += 1
@@ -119,11 +121,7 @@ def test_clip_end_is_a_time_out_not_a_failure(env):
 
 
 def test_tracking_failure_terminates(env):
-    cmd = _cmd(env)
-    ids = torch.arange(2)
-    env.sim.reset(ids)
-    cmd.frame[:] = torch.tensor([5, 5])
-    cmd.write_reference_state(ids)
+    cmd = _reset_to_frames(env, [5, 5])
     adr = cmd.qpos_adr[[0, 14]]  # both hip flexions: legs swung far off the reference
     env.sim.data.qpos[1, adr] = env.sim.data.qpos[1, adr] + 1.5
     env.sim.forward()
@@ -164,11 +162,7 @@ def test_one_policy_step_matches_three_c_engine_steps(env):
     """
     import mujoco
 
-    cmd = _cmd(env)
-    ids = torch.arange(2)
-    env.sim.reset(ids)
-    cmd.frame[:] = torch.tensor([30, 40])
-    cmd.write_reference_state(ids)
+    cmd = _reset_to_frames(env, [30, 40])
     env.sim.forward()
     d = env.sim.data
     act0 = torch.rand(2, d.act.shape[1], generator=torch.Generator().manual_seed(0)) * 0.3
@@ -232,11 +226,7 @@ def test_step_observations_see_the_current_state(env):
 
 
 def test_forward_is_deferred_until_something_reads_the_state(env):
-    cmd = _cmd(env)
-    ids = torch.arange(2)
-    env.sim.reset(ids)
-    cmd.frame[:] = torch.tensor([12, 12])
-    cmd.write_reference_state(ids)
+    cmd = _reset_to_frames(env, [12, 12])
     refresh = env.sim.deferred_refresh
     env.sim.forward()
     assert refresh.stale
