@@ -216,15 +216,14 @@ def sync_trace(env, steps: int) -> list[tuple[int, str]]:
 
 def refresh_parts(env, reps: int, device: str) -> dict[str, float]:
     """Each stage of `kinematic_refresh`, launched eagerly (so including launch overhead)."""
-    import mujoco_warp as mjwarp
     import warp as wp
 
+    from uniexo.envs.physics import kinematic_refresh_stages
+
     m, d = env.sim.wp_model, env.sim.wp_data
-    parts = {"fwd_kinematics": mjwarp.fwd_kinematics, "transmission": mjwarp.transmission,
-             "com_vel": mjwarp.com_vel, "fwd_actuation": mjwarp.fwd_actuation}
     out = {}
     with wp.ScopedDevice(env.sim.wp_device):
-        for name, fn in parts.items():
+        for name, fn in kinematic_refresh_stages():
             out[name] = 1e3 * timed(lambda fn=fn: fn(m, d), reps, device)
     return out
 

@@ -26,25 +26,31 @@ if TYPE_CHECKING:
     from mjlab.sim.sim import Simulation
 
 
-def kinematic_refresh(m, d) -> None:
-    """Body poses, com velocities, tendon and actuator lengths/velocities, actuator forces.
-
-    `fwd_velocity` would add passive forces and the bias (rne) pass, which no observation reads,
-    so its two velocity kernels are launched directly (mujoco-warp 3.11 internals, pinned).
-    """
-    import mujoco_warp as mjwarp
+def _velocities(m, d) -> None:
+    """The actuator and tendon velocity kernels of `fwd_velocity`, without its passive forces and
+    bias (rne) pass, which no observation reads (mujoco-warp 3.11 internals, pinned)."""
     import warp as wp
     from mujoco_warp._src import forward as fw
 
-    mjwarp.fwd_kinematics(m, d)
-    mjwarp.transmission(m, d)
     wp.launch(fw._actuator_velocity, dim=(d.nworld, m.nu),
               inputs=[d.qvel, d.moment_rownnz, d.moment_rowadr, d.moment_colind, d.actuator_moment],
               outputs=[d.actuator_velocity], block_dim=m.block_dim.actuator_velocity)
     wp.launch(fw._tendon_velocity, dim=(d.nworld, m.ntendon),
               inputs=[m.ten_J_rownnz, m.ten_J_rowadr, m.ten_J_colind, d.qvel, d.ten_J], outputs=[d.ten_velocity])
-    mjwarp.com_vel(m, d)
-    mjwarp.fwd_actuation(m, d)
+
+
+def kinematic_refresh_stages() -> "list[tuple[str, Callable]]":
+    """The stages of `kinematic_refresh` in order, named (the benchmark times each)."""
+    import mujoco_warp as mjwarp
+
+    return [("fwd_kinematics", mjwarp.fwd_kinematics), ("transmission", mjwarp.transmission),
+            ("velocities", _velocities), ("com_vel", mjwarp.com_vel), ("fwd_actuation", mjwarp.fwd_actuation)]
+
+
+def kinematic_refresh(m, d) -> None:
+    """Body poses, com velocities, tendon and actuator lengths/velocities, actuator forces."""
+    for _, stage in kinematic_refresh_stages():
+        stage(m, d)
 
 
 def capture_refresh(sim: "Simulation", refresh) -> "Callable[[], None]":
