@@ -4,6 +4,8 @@ import pytest
 
 from uniexo.config import Config, load_config, resolve_profile
 from uniexo.errors import InputError
+from uniexo.motion.retarget import RetargetConfig
+from uniexo.motion.synthetic import SyntheticConfig
 
 
 def write(tmp_path, text):
@@ -60,15 +62,11 @@ def test_missing_file(tmp_path):
     ],
 )
 def test_library_sections_are_checked(tmp_path, text, match):
-    from uniexo.config import check_library_sections
-
-    cfg = load_config(write(tmp_path, text))
     with pytest.raises(InputError, match=match):
-        check_library_sections(cfg)
+        load_config(write(tmp_path, text))
 
 
 def test_repo_library_sections_are_valid():
-    from uniexo.config import check_library_sections
-
     for profile in ("smoke", "paper"):
-        check_library_sections(load_config("params.yaml", overrides={"profile": profile}))
+        cfg = load_config("params.yaml", overrides={"profile": profile})
+        assert isinstance(cfg.retarget.ik, RetargetConfig) and isinstance(cfg.data.synthetic, SyntheticConfig)

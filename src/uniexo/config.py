@@ -2,22 +2,28 @@
 
 A value written as ``{smoke: A, paper: B}`` is resolved to the active profile's value (the
 top-level ``profile`` key), so both scales live side by side in one file and
-``dvc exp run -S profile=paper`` switches every stage at once. Unknown keys and wrong types are
-rejected with a message naming the dotted key.
+``dvc exp run -S profile=paper`` switches every stage at once. Every section, library configs
+included, is built by the one loader `uniexo.typed_config.build`: unknown keys, wrong types and
+out-of-range values are rejected at load with a message naming the dotted key. A new stage's
+section is one field of `Config` (plus its block in params.yaml).
 """
 
 from __future__ import annotations
 
 import dataclasses
-import types
-import typing
+import re
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Literal, get_args, get_origin
+from typing import Any, Literal
 
 from uniexo.errors import InputError
+from uniexo.motion.retarget import RetargetConfig
+from uniexo.motion.synthetic.config import SyntheticConfig
+from uniexo.typed_config import PROFILES, bounds, build, resolve_profile
 
-PROFILES = ("smoke", "paper")
+__all__ = ["PROFILES", "Config", "DataConfig", "EnvConfig", "RetargetStageConfig", "StitchConfig", "load_config",
+           "resolve_profile", "to_flat_dict"]
+
 Profile = Literal["smoke", "paper"]
 DEFAULT_PARAMS = Path("params.yaml")
 
@@ -34,40 +40,74 @@ class DataConfig:
     source: str = "synthetic"  # "synthetic" or a folder of real clips (BVH / SMPL .npz / MyoSkeleton .npz)
     manifest: str = "MANIFEST.tsv"  # skill labels for real data: a file inside `source` (columns file, skill)
     on_bad_clip: Literal["error", "skip"] = "error"
-    test_fraction: float = 0.1
-    synthetic: dict[str, Any] = field(default_factory=dict)  # uniexo.motion.synthetic.SyntheticConfig fields
+    test_fraction: float = field(default=0.1, metadata=bounds(ge=0, lt=1))
+    synthetic: SyntheticConfig = field(default_factory=SyntheticConfig)
 
 
 @dataclass
 class RetargetStageConfig:
-    """Stage `retarget`: IK settings (uniexo.motion.retarget.RetargetConfig fields) and workers."""
+    """Stage `retarget`: IK settings and workers."""
 
-    workers: int = 2
+    workers: int = field(default=2, metadata=bounds(ge=1))
     on_bad_clip: Literal["error", "skip"] = "error"
-    ik: dict[str, Any] = field(default_factory=dict)
+    ik: RetargetConfig = field(default_factory=RetargetConfig)
 
 
 @dataclass
 class StitchConfig:
     """Stage `stitch`: transition sequences through a standing pose (paper Sec. III-D)."""
 
-    num_sequences: int = 600
-    clips_min: int = 2
-    clips_max: int = 4
-    stand_seconds: float = 1.5
-    blend_seconds: float = 0.5
-    max_junction_jump_m: float = 0.01  # paper: pelvis continuous to within 1 cm
+    num_sequences: int = field(default=600, metadata=bounds(ge=1))
+    clips_min: int = field(default=2, metadata=bounds(ge=2))  # a transition needs two clips
+    clips_max: int = field(default=4, metadata=bounds(ge=2))
+    stand_seconds: float = field(default=1.5, metadata=bounds(gt=0))
+    blend_seconds: float = field(default=0.5, metadata=bounds(ge=0.01))
+    max_junction_jump_m: float = field(default=0.01, metadata=bounds(gt=0))  # paper: pelvis continuous to within 1 cm
+
+    def validate(self) -> None:
+        """The rules `motion.stitch` enforces, checked at load instead of after retargeting."""
+        if self.clips_min > self.clips_max:
+            raise InputError("stitch", f"clips_min {self.clips_min} exceeds clips_max {self.clips_max}", field="clips_min")
+        if 2 * self.blend_seconds > self.stand_seconds:
+            raise InputError("stitch", f"must be at most half of stand_seconds ({self.stand_seconds}), "
+                             f"got {self.blend_seconds}", field="blend_seconds")
+
+
+_DEVICE = re.compile(r"cpu|cuda(:\d+)?")
+
+
+@dataclass
+class EnvConfig:
+    """The simulation every training stage shares (experts, DAgger, fine-tuning, rollouts)."""
+
+    num_envs: int = field(default=8192, metadata=bounds(ge=1))
+    device: str = "cuda:0"  # "cpu" (Warp's CPU device) or "cuda" / "cuda:N"
+    episode_length_s: float | None = field(default=None, metadata=bounds(gt=0))  # None: from the data
+
+    def validate(self) -> None:
+        if not _DEVICE.fullmatch(self.device):
+            raise InputError("env", f"expected cpu, cuda or cuda:N, got {self.device!r}", field="device")
+
+    def episode_length(self, longest_motion_s: float) -> float:
+        """The episode time limit: the set value, or (None) the longest clip or stitched sequence."""
+        if self.episode_length_s is not None:
+            return self.episode_length_s
+        if not longest_motion_s > 0:
+            raise InputError("env", f"no motion to take the episode length from (longest {longest_motion_s} s)",
+                             field="episode_length_s")
+        return float(longest_motion_s)
 
 
 @dataclass
 class Config:
-    """The whole of params.yaml."""
+    """The whole of params.yaml: one field per section (a new stage adds one line here)."""
 
     profile: Profile = "smoke"
     seed: int = 0
     data: DataConfig = field(default_factory=DataConfig)
     retarget: RetargetStageConfig = field(default_factory=RetargetStageConfig)
     stitch: StitchConfig = field(default_factory=StitchConfig)
+    env: EnvConfig = field(default_factory=EnvConfig)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -93,108 +133,7 @@ def load_config(path: str | Path = DEFAULT_PARAMS, overrides: dict[str, Any] | N
     profile = raw.get("profile", "smoke")
     if profile not in PROFILES:
         raise InputError(path, f"must be one of {PROFILES}, got {profile!r}", field="profile")
-    return from_dict(Config, raw, profile=profile, where=str(path))
-
-
-def from_dict(cls: type, data: Any, *, profile: str, where: str, prefix: str = "") -> Any:
-    """Build dataclass `cls` from a mapping, checking keys and types recursively."""
-    if not isinstance(data, dict):
-        raise InputError(where, f"expected a mapping, got {type(data).__name__}", field=prefix or "<root>")
-    hints = typing.get_type_hints(cls)
-    names = {f.name for f in dataclasses.fields(cls)}
-    unknown = sorted(set(data) - names)
-    if unknown:
-        key = f"{prefix}.{unknown[0]}" if prefix else unknown[0]
-        raise InputError(where, f"unknown key (known keys here: {sorted(names)})", field=key)
-    kwargs = {}
-    for name in names & set(data):
-        key = f"{prefix}.{name}" if prefix else name
-        kwargs[name] = _coerce(hints[name], resolve_profile(data[name], profile), profile=profile, where=where, key=key)
-    return cls(**kwargs)
-
-
-def resolve_profile(value: Any, profile: str) -> Any:
-    """``{smoke: a, paper: b}`` -> the active profile's value; recurse into other mappings/lists."""
-    if isinstance(value, dict) and value and set(value) <= set(PROFILES) and set(value) == set(PROFILES):
-        return resolve_profile(value[profile], profile)
-    if isinstance(value, dict):
-        return {k: resolve_profile(v, profile) for k, v in value.items()}
-    if isinstance(value, list):
-        return [resolve_profile(v, profile) for v in value]
-    return value
-
-
-def _coerce(tp: Any, value: Any, *, profile: str, where: str, key: str) -> Any:
-    origin = get_origin(tp)
-    if dataclasses.is_dataclass(tp):
-        return from_dict(tp, value, profile=profile, where=where, prefix=key)
-    if tp is Any:
-        return value
-    if origin is Literal:
-        if value not in get_args(tp):
-            raise InputError(where, f"must be one of {get_args(tp)}, got {value!r}", field=key)
-        return value
-    if origin in (typing.Union, types.UnionType):
-        args = get_args(tp)
-        if value is None and type(None) in args:
-            return None
-        errors = []
-        for arg in args:
-            if arg is type(None):
-                continue
-            try:
-                return _coerce(arg, value, profile=profile, where=where, key=key)
-            except InputError as exc:
-                errors.append(exc.problem)
-        raise InputError(where, " / ".join(errors), field=key)
-    if origin in (list, tuple):
-        if not isinstance(value, (list, tuple)):
-            raise InputError(where, f"expected a list, got {type(value).__name__} {value!r}", field=key)
-        args = get_args(tp)
-        if origin is tuple and args and args[-1] is not Ellipsis:
-            if len(args) != len(value):
-                raise InputError(where, f"expected {len(args)} items, got {len(value)}", field=key)
-            items = [_coerce(a, v, profile=profile, where=where, key=f"{key}[{i}]") for i, (a, v) in enumerate(zip(args, value))]
-        else:
-            item_tp = args[0] if args else Any
-            items = [_coerce(item_tp, v, profile=profile, where=where, key=f"{key}[{i}]") for i, v in enumerate(value)]
-        return tuple(items) if origin is tuple else items
-    if origin is dict:
-        if not isinstance(value, dict):
-            raise InputError(where, f"expected a mapping, got {type(value).__name__} {value!r}", field=key)
-        kt, vt = get_args(tp) or (Any, Any)
-        return {_coerce(kt, k, profile=profile, where=where, key=key): _coerce(vt, v, profile=profile, where=where, key=f"{key}.{k}") for k, v in value.items()}
-    if tp is float:
-        if isinstance(value, bool) or not isinstance(value, (int, float)):
-            raise InputError(where, f"expected a number, got {value!r}", field=key)
-        return float(value)
-    if tp is int:
-        if isinstance(value, bool) or not isinstance(value, int):
-            raise InputError(where, f"expected an integer, got {value!r}", field=key)
-        return value
-    if tp is bool:
-        if not isinstance(value, bool):
-            raise InputError(where, f"expected true or false, got {value!r}", field=key)
-        return value
-    if tp is str:
-        if not isinstance(value, str):
-            raise InputError(where, f"expected a string, got {value!r}", field=key)
-        return value
-    raise TypeError(f"config type {tp!r} at {key} is not supported by the loader")
-
-
-def check_library_sections(cfg: Config, where: str = "params.yaml") -> None:
-    """Build the library configs that params hold as free-form mappings, so bad keys surface early."""
-    from uniexo.motion.retarget import RetargetConfig
-    from uniexo.motion.synthetic import SyntheticConfig
-
-    build_dataclass(SyntheticConfig, cfg.data.synthetic, where=where, key="data.synthetic").validate()
-    RetargetConfig.from_dict(cfg.retarget.ik)
-
-
-def build_dataclass(cls: type, data: dict[str, Any], *, where: str, key: str) -> Any:
-    """Build a library config (e.g. RetargetConfig) from a free-form params mapping, checking keys/types."""
-    return from_dict(cls, data, profile="smoke", where=where, prefix=key)
+    return build(Config, raw, profile=profile, where=str(path))
 
 
 def _set_dotted(raw: dict, dotted: str, value: Any) -> None:

@@ -9,10 +9,14 @@ least the columns `file` and `skill`) that labels each one. Skill labels are the
 from __future__ import annotations
 
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from uniexo.errors import InputError
 from uniexo.motion.clip import SourceClip
 from uniexo.motion.skills import ALL_LABELS
+
+if TYPE_CHECKING:
+    from uniexo.motion.synthetic import SyntheticConfig
 
 CLIP_SUFFIXES = (".bvh", ".npz")
 
@@ -73,11 +77,10 @@ def manifest_label(path: Path, root: Path, manifest_name: str = "MANIFEST.tsv",
     return None
 
 
-def collect_clips(source: str, manifest_name: str, synthetic: dict, on_bad_clip: str, seed: int) -> tuple[list[SourceClip], list[dict]]:
+def collect_clips(source: str, manifest_name: str, synthetic: SyntheticConfig, on_bad_clip: str,
+                  seed: int) -> tuple[list[SourceClip], list[dict]]:
     if source == "synthetic":
-        from uniexo.config import build_dataclass
-        from uniexo.motion.synthetic import SyntheticConfig, generate_clips
+        from uniexo.motion.synthetic import generate_clips
 
-        cfg = build_dataclass(SyntheticConfig, synthetic, where="params.yaml", key="data.synthetic")
-        return [c.validate() for c in generate_clips(cfg, seed)], []
+        return [c.validate() for c in generate_clips(synthetic, seed)], []
     return collect_real_clips(Path(source), manifest_name, on_bad_clip)

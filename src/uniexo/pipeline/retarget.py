@@ -1,0 +1,83 @@
+"""Stage `retarget`: every stored clip to MyoLeg references (100 Hz), per split, plus quality.
+
+`retarget_and_write` is the one code path from source clips to the retarget tables: the stage
+calls it with the data stage's split, `uniexo retarget` with none (one `motion.parquet`).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from uniexo import artifacts
+from uniexo.pipeline.context import StageContext
+
+QUALITY_COLUMNS = ("clip", "frames", "ik_residual_feet_mm_mean", "ik_residual_pelvis_mm_mean", "knee_angle_error_deg_mean",
+                   "heading_change_deg")
+
+
+def retarget_and_write(clips, ik, out: Path, *, workers: int, on_bad_clip: str, split_of: dict[str, str] | None = None,
+                       progress: bool = True):
+    """Retarget `clips` and write `out/{train,test}.parquet` (by `split_of`) or `out/motion.parquet`, and quality.
+
+    Returns (motions, quality DataFrame, skipped). Nothing is written when no clip could be retargeted.
+    """
+    import pyarrow as pa
+
+    from uniexo.errors import InputError
+    from uniexo.io import write_parquet
+    from uniexo.motion.retarget import retarget_clips
+    from uniexo.motion.schema import write_motion
+
+    motions, quality, skipped = retarget_clips(clips, ik, workers=workers, on_bad_clip=on_bad_clip, progress=progress)
+    if not motions:
+        raise InputError(", ".join(sorted({str(c.path) for c in clips})) or "retarget", "no clip could be retargeted; nothing written")
+    out = Path(out)
+    if split_of is None:
+        write_motion(out / "motion.parquet", motions)
+    else:
+        quality["split"] = [split_of.get(c, "") for c in quality["clip"]]
+        for split in ("train", "test"):
+            write_motion(out / artifacts.retarget_motion(split).name, [m for m in motions if split_of.get(m.clip_id) == split])
+    write_parquet(out / artifacts.retarget_quality().name, pa.Table.from_pandas(quality, preserve_index=False))
+    return motions, quality, skipped
+
+
+def run_retarget(ctx: StageContext) -> None:
+    import pandas as pd
+
+    from uniexo.errors import InputError
+    from uniexo.io import atomic_path, write_json
+    from uniexo.motion.retarget import RetargetConfig
+    from uniexo.motion.source_store import read_source_clips
+
+    manifest_path = artifacts.data_manifest()
+    if not manifest_path.exists():
+        raise InputError(manifest_path, "missing: run `dvc repro data` first")
+    manifest = pd.read_parquet(manifest_path)
+    clips = read_source_clips(artifacts.data_dir(), manifest)
+    ik = RetargetConfig.from_dict(ctx.section.ik)
+    workers = ctx.section.workers  # speed only: not a DVC param of the stage
+    ctx.log(f"retargeting {len(clips)} clips with {workers} worker(s)")
+    split_of = dict(zip(manifest.clip_id, manifest.split))
+    with atomic_path(artifacts.retarget_dir()) as tmp:
+        tmp.mkdir()
+        motions, quality, skipped = retarget_and_write(clips, ik, tmp, workers=workers, on_bad_clip=ctx.section.on_bad_clip,
+                                                       split_of=split_of)
+    num = quality.select_dtypes("number")
+    suffixes = ("_mm_mean", "_mm_p95", "_deg_mean", "_mm", "_mm_max")
+    metrics = {f"{c}_mean": float(num[c].mean()) for c in num.columns if c.endswith(suffixes)}
+    metrics.update(clips=len(motions), skipped=len(skipped), frames=int(sum(m.num_frames for m in motions)))
+    for skill, g in quality.groupby("skill"):
+        if "ik_residual_feet_mm_mean" in g:
+            metrics[f"{skill}/ik_residual_feet_mm_mean"] = float(g["ik_residual_feet_mm_mean"].mean())
+    from uniexo.eval.motion_report import gait_cycle_summary, plot_gait_cycles
+
+    summary = gait_cycle_summary([m for m in motions if split_of.get(m.clip_id) == "train"])
+    for skill, sk in summary.items():
+        metrics[f"reference/{skill}/stance_fraction"] = sk["stance_fraction"]
+        metrics[f"reference/{skill}/cycles"] = sk["cycles"]
+    figure = plot_gait_cycles(summary, artifacts.gait_cycle_figure())
+    write_json(artifacts.stage_metrics("retarget"), metrics)
+    ctx.run.log_artifact(figure, "figures")
+    ctx.run.log_metrics(metrics)
+    ctx.log(f"{len(motions)} clips, {metrics['frames']} frames; skipped {len(skipped)}")
