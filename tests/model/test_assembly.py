@@ -10,6 +10,7 @@ from uniexo.errors import InputError
 from uniexo.model import assembly
 from uniexo.model.assembly import ModelConfig, build_model, build_model_spec
 from uniexo.model.myoleg import JOINT_NAMES, myoleg_model
+from uniexo.typed_config import build
 
 
 @pytest.fixture(scope="module")
@@ -122,9 +123,9 @@ def test_bad_config_names_the_field(kwargs, field):
 
 
 def test_from_dict_round_trip_and_unknown_keys():
-    cfg = ModelConfig.from_dict({"exo_enabled": False, "tau_max": 12.0, "cuff_solref": [0.02, 1.0],
-                                 "geometry": {"belt_pad_mass": 0.55}}, where="params.yaml:model")
+    cfg = build(ModelConfig, {"exo_enabled": False, "tau_max": 12.0, "cuff_solref": [0.02, 1.0],
+                              "geometry": {"belt_pad_mass": 0.55}}, where="params.yaml:model")
     assert cfg.tau_max == 12.0 and cfg.cuff_solref == (0.02, 1.0) and not cfg.exo_enabled
     with pytest.raises(InputError, match="params.yaml:model") as err:
-        ModelConfig.from_dict({"tau_maxx": 1.0}, where="params.yaml:model")
+        build(ModelConfig, {"tau_maxx": 1.0}, where="params.yaml:model")
     assert err.value.field == "tau_maxx"

@@ -14,7 +14,7 @@ for the world and the options set here (see docs/model.md):
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field, fields
+from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Literal
 
 from uniexo.errors import InputError
@@ -26,6 +26,7 @@ from uniexo.model.myoleg import (  # noqa: F401  (re-exported for the env)
     load_myoleg_spec,
     myoleg_model,
 )
+from uniexo.typed_config import bounds
 
 if TYPE_CHECKING:
     import mujoco
@@ -54,9 +55,9 @@ class ModelConfig:
     solver: Literal["newton", "cg"] = "newton"
     jacobian: Literal["sparse", "dense", "auto"] = "sparse"
     cone: Literal["pyramidal", "elliptic"] = "pyramidal"
-    iterations: int = 10
-    ls_iterations: int = 20
-    tolerance: float = 1e-8
+    iterations: int = field(default=10, metadata=bounds(ge=1))
+    ls_iterations: int = field(default=20, metadata=bounds(ge=1))
+    tolerance: float = field(default=1e-8, metadata=bounds(ge=0))
     floor_friction: tuple[float, float, float] = (1.0, 0.005, 0.0001)  # slide, torsion, roll
     geometry: exo.ExoGeometry = field(default_factory=exo.ExoGeometry)
     # Cuff-to-thigh connect: time constant 10 ms (3 physics steps), critically damped, impedance
@@ -67,7 +68,7 @@ class ModelConfig:
     # N·m·s/rad (N·s/m on the slide) on the exo joints: bearing friction, and what keeps the
     # passive joints from ringing under the explicit Euler step (zero-torque transparency test:
     # max hip/knee/ankle deviation 2.1 deg undamped, 1.0 deg at 0.05).
-    exo_joint_damping: float = 0.05
+    exo_joint_damping: float = field(default=0.05, metadata=bounds(ge=0))
 
     def __post_init__(self) -> None:
         where = "ModelConfig"
@@ -85,22 +86,6 @@ class ModelConfig:
         if len(self.floor_friction) != 3 or min(self.floor_friction) < 0:
             raise InputError(where, f"floor_friction must be 3 non-negative values, got {self.floor_friction}",
                              field="floor_friction")
-
-    @classmethod
-    def from_dict(cls, values: dict, where: str = "params") -> "ModelConfig":
-        """Build from a params mapping (unknown keys are an error naming `where`)."""
-        known = {f.name for f in fields(cls)}
-        unknown = sorted(set(values) - known)
-        if unknown:
-            raise InputError(where, f"unknown model keys {unknown}; expected a subset of {sorted(known)}",
-                             field=unknown[0])
-        kw = dict(values)
-        if "geometry" in kw and isinstance(kw["geometry"], dict):
-            kw["geometry"] = exo.ExoGeometry(**kw["geometry"])
-        for k in ("floor_friction", "cuff_solref", "cuff_solimp"):
-            if k in kw:
-                kw[k] = tuple(float(v) for v in kw[k])
-        return cls(**kw)
 
 
 def _set_options(spec: "mujoco.MjSpec", cfg: ModelConfig) -> None:

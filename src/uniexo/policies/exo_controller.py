@@ -13,7 +13,7 @@ Leg order everywhere: ("l", "r"). Window layout for one leg (122 = 4 * 30 + 2), 
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass, field, fields
+from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -22,6 +22,7 @@ import torch
 from torch import nn
 
 from uniexo.errors import InputError
+from uniexo.typed_config import bounds, build
 
 LEGS = ("l", "r")
 CHECKPOINT_FORMAT = "uniexo-exo-controller/1"
@@ -32,13 +33,13 @@ WINDOW_LAYOUT = "angle_this,vel_this,angle_other,vel_other,mean_abs_vel_this,mea
 class ExoControllerConfig:
     """Shape and output mapping of pi_e; defaults are the paper's values."""
 
-    window_s: float = 0.3  # 300 ms history
-    rate_hz: float = 100.0  # control and logging rate
-    hidden_dims: tuple[int, ...] = (256, 128)
+    window_s: float = field(default=0.3, metadata=bounds(gt=0))  # 300 ms history
+    rate_hz: float = field(default=100.0, metadata=bounds(gt=0))  # control and logging rate
+    hidden_dims: tuple[int, ...] = field(default=(256, 128), metadata=bounds(ge=1))
     activation: str = "silu"
-    tau_max: float = 15.0  # N*m, training and hardware experiments
+    tau_max: float = field(default=15.0, metadata=bounds(gt=0))  # N*m, training and hardware experiments
     lowpass_hz: float = 6.0  # command low-pass cutoff
-    lowpass_order: int = 2  # Butterworth order of the causal command filter
+    lowpass_order: int = field(default=2, metadata=bounds(ge=1))  # Butterworth order of the causal command filter
 
     @property
     def window_samples(self) -> int:
@@ -47,19 +48,6 @@ class ExoControllerConfig:
     @property
     def input_dim(self) -> int:
         return 4 * self.window_samples + 2
-
-    @classmethod
-    def from_dict(cls, data: dict[str, Any], where: str = "exo controller config") -> "ExoControllerConfig":
-        known = {f.name for f in fields(cls)}
-        unknown = sorted(set(data) - known)
-        if unknown:
-            raise InputError(where, f"unknown keys {unknown}; expected a subset of {sorted(known)}")
-        kw = dict(data)
-        if "hidden_dims" in kw:
-            kw["hidden_dims"] = tuple(int(h) for h in kw["hidden_dims"])
-        cfg = cls(**kw)
-        cfg.validate(where)
-        return cfg
 
     def validate(self, where: str = "exo controller config") -> None:
         if self.window_samples < 2:
@@ -179,7 +167,7 @@ def load_checkpoint(path: str | Path) -> Checkpoint:
     for key in ("state_dict", "config"):
         if key not in payload:
             raise InputError(path, "missing; expected the exo controller checkpoint format", field=key)
-    cfg = ExoControllerConfig.from_dict(payload["config"], where=f"{path} [config]")
+    cfg = build(ExoControllerConfig, payload["config"], where=str(path), prefix="config")
     model = ExoController(cfg)
     try:
         model.load_state_dict(payload["state_dict"])
