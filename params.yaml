@@ -71,3 +71,8 @@ stitch:
   stand_seconds: 1.5                       # paper Sec. III-D
   blend_seconds: 0.5
   max_junction_jump_m: 0.01                # paper: pelvis continuous to within 1 cm
+
+env:                                       # the simulation every training stage shares
+  num_envs: {smoke: 2, paper: 8192}        # paper: 8192 parallel environments on one GPU
+  device: {smoke: cpu, paper: "cuda:0"}    # smoke runs on Warp's CPU device
+  episode_length_s: null                   # null: the longest clip or stitched sequence (~36 s; a fixed 20 s cut them)

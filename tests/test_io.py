@@ -1,3 +1,5 @@
+import os
+
 import pytest
 
 from uniexo.io import atomic_path, write_json
@@ -30,3 +32,97 @@ def test_write_json(tmp_path):
 
     write_json(tmp_path / "m.json", {"a": np.float32(1.5), "b": np.arange(2)})
     assert (tmp_path / "m.json").read_text().count("1.5") == 1
+
+
+def _dead_pid() -> int:
+    import subprocess
+    import sys
+
+    child = subprocess.Popen([sys.executable, "-c", "pass"])
+    child.wait()
+    return child.pid
+
+
+def _leftovers(folder):
+    return sorted(p.name for p in folder.iterdir() if p.name.endswith(".tmp"))
+
+
+def test_sigkill_during_a_write_leaves_a_temp_that_the_next_write_removes(tmp_path):
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    out = tmp_path / "m.json"
+    started = tmp_path / "started"
+    code = ("import sys, time\nfrom pathlib import Path\nfrom uniexo.io import atomic_path\n"
+            "with atomic_path(sys.argv[1]) as tmp:\n"
+            "    tmp.write_text('half')\n    Path(sys.argv[2]).touch()\n    time.sleep(60)\n")
+    child = subprocess.Popen([sys.executable, "-c", code, str(out), str(started)])
+    try:
+        deadline = time.monotonic() + 30
+        while not started.exists():
+            assert child.poll() is None and time.monotonic() < deadline, "writer did not start"
+            time.sleep(0.05)
+    finally:
+        child.send_signal(signal.SIGKILL)
+        child.wait()
+    assert len(_leftovers(tmp_path)) == 1  # the killed writer could not clean up
+    write_json(out, {"a": 1})
+    assert _leftovers(tmp_path) == [] and out.exists()
+
+
+def test_stale_temps_of_dead_writers_are_removed_on_the_next_write(tmp_path):
+    stale = tmp_path / f".m.json.pid{_dead_pid()}.abc_123.tmp"
+    (stale / "m.json").mkdir(parents=True)
+    other = tmp_path / f".other.json.pid{_dead_pid()}.abc_123.tmp"  # another file's: not this write's business
+    other.mkdir()
+    write_json(tmp_path / "m.json", {"a": 1})
+    assert not stale.exists() and other.exists()
+
+
+def test_a_live_writers_temp_is_kept(tmp_path):
+    import subprocess
+    import sys
+
+    child = subprocess.Popen([sys.executable, "-c", "import time; time.sleep(60)"])
+    try:
+        live = tmp_path / f".m.json.pid{child.pid}.abc_123.tmp"
+        live.mkdir()
+        write_json(tmp_path / "m.json", {"a": 1})
+        assert live.exists()
+    finally:
+        child.kill()
+        child.wait()
+
+
+def test_a_concurrent_write_in_this_process_keeps_the_other_temp(tmp_path):
+    out = tmp_path / "m.json"
+    with atomic_path(out) as tmp:
+        tmp.write_text("outer")
+        write_json(out, {"inner": 1})
+        assert tmp.exists()
+    assert out.read_text() == "outer" and _leftovers(tmp_path) == []
+
+
+@pytest.mark.skipif(not os.path.exists("/proc/self/stat"), reason="process start times come from Linux /proc")
+def test_a_reused_pid_does_not_keep_a_stale_temp(tmp_path):
+
+    stale = tmp_path / f".m.json.pid{os.getppid()}.abc_123.tmp"  # the parent started before this folder's time
+    stale.mkdir()
+    os.utime(stale, (0, 0))  # made long before any running process started
+    write_json(tmp_path / "m.json", {"a": 1})
+    assert not stale.exists()
+
+
+def test_pidless_temps_are_removed_only_when_old(tmp_path):
+    import time
+
+    from uniexo.io import STALE_AGE_S, remove_stale_temps
+
+    old, recent = tmp_path / ".m.json.abcd1234.tmp", tmp_path / ".m.json.efgh5678.tmp"
+    old.mkdir()
+    recent.mkdir()
+    os.utime(old, (time.time() - STALE_AGE_S - 60,) * 2)
+    assert remove_stale_temps(tmp_path / "m.json") == [old]
+    assert recent.exists()

@@ -28,12 +28,11 @@ def params_cmd(
     import dataclasses
     import json
 
-    from uniexo.config import check_library_sections, load_config
+    from uniexo.config import load_config
     from uniexo.errors import InputError
 
     try:
         cfg = load_config(path, overrides={"profile": profile} if profile else None)
-        check_library_sections(cfg, where=str(path))
     except InputError as exc:
         _fail(exc)
     typer.echo(json.dumps(dataclasses.asdict(cfg), indent=2))

@@ -1,15 +1,26 @@
-"""Atomic writes: a failed stage must leave no half-written artifact behind."""
+"""Atomic writes: a failed stage must leave no half-written artifact behind.
+
+A write goes to a sibling temp folder ``.<name>.pid<PID>.<random>.tmp`` renamed into place on
+success. A killed writer (SIGKILL, power loss) cannot remove its folder, so the next write of the
+same name removes the leftovers of writers that are gone: the pid in the name is no longer
+running, or (names without a pid, from before it was recorded) the folder is older than
+`STALE_AGE_S`. A concurrent writer's live folder is never touched.
+"""
 
 from __future__ import annotations
 
 import contextlib
 import json
 import os
+import re
 import shutil
 import tempfile
+import time
 from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
+
+STALE_AGE_S = 24 * 3600.0  # a pid-less temp folder this old belongs to no running write
 
 
 @contextlib.contextmanager
@@ -20,7 +31,8 @@ def atomic_path(path: str | Path) -> Iterator[Path]:
     """
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent))
+    remove_stale_temps(path)
+    tmp = Path(tempfile.mkdtemp(prefix=f".{path.name}.pid{os.getpid()}.", suffix=".tmp", dir=path.parent))
     target = tmp / path.name
     try:
         yield target
@@ -33,6 +45,65 @@ def atomic_path(path: str | Path) -> Iterator[Path]:
         os.replace(target, path)
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
+
+
+def remove_stale_temps(path: str | Path, now: float | None = None) -> list[Path]:
+    """Remove the temp folders that killed writers of `path` left beside it; return what was removed."""
+    path = Path(path)
+    pattern = re.compile(rf"\.{re.escape(path.name)}\.(?:pid(\d+)\.)?[A-Za-z0-9_]+\.tmp")
+    now = time.time() if now is None else now
+    removed = []
+    try:
+        siblings = list(path.parent.iterdir())
+    except FileNotFoundError:
+        return removed
+    for tmp in siblings:
+        m = pattern.fullmatch(tmp.name)
+        if not m or not tmp.is_dir() or tmp.is_symlink():
+            continue
+        try:
+            made = tmp.stat().st_mtime
+        except FileNotFoundError:  # its writer finished meanwhile
+            continue
+        if m.group(1) is not None:
+            stale = not _writer_alive(int(m.group(1)), made)
+        else:
+            stale = now - made > STALE_AGE_S
+        if stale:
+            shutil.rmtree(tmp, ignore_errors=True)
+            removed.append(tmp)
+    return removed
+
+
+def _writer_alive(pid: int, made: float) -> bool:
+    """Whether process `pid` runs and could have made a folder last changed at `made`.
+
+    A process started after that time is a reused pid, not the writer (Linux: /proc start time).
+    """
+    if pid == os.getpid():
+        return True
+    if pid <= 0:
+        return False
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:  # another user's process: running
+        pass
+    started = _process_start_time(pid)
+    return started is None or started <= made + 1.0
+
+
+def _process_start_time(pid: int) -> float | None:
+    """Wall-clock start time of `pid` from /proc, or None where /proc is not available."""
+    try:
+        stat = Path(f"/proc/{pid}/stat").read_text()
+        btime = next(float(line.split()[1]) for line in Path("/proc/stat").read_text().splitlines()
+                     if line.startswith("btime "))
+        ticks = float(stat.rsplit(")", 1)[1].split()[19])  # field 22 (starttime), after "pid (comm)"
+        return btime + ticks / os.sysconf("SC_CLK_TCK")
+    except (OSError, StopIteration, IndexError, ValueError):
+        return None
 
 
 def write_json(path: str | Path, data: Any) -> None:
