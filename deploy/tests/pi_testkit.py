@@ -126,7 +126,8 @@ class Rig:
             self.sim_motors[leg] = SimulatedMotor(lc.channel, lc.motor_id,
                                                   speed_fn=lambda t, j=j, d=lc.direction: 0.0)
             self.links[leg] = MotorLink(open_bus("virtual", lc.channel), lc.motor_id, kt_nm_per_a=mc.kt_nm_per_a,
-                                        direction=lc.direction, iq_limit_a=mc.iq_limit_a)
+                                        direction=lc.direction, iq_limit_a=mc.iq_limit_a, send_retries=mc.send_retries,
+                                        send_retry_s=mc.send_retry_s)
         self.bundle = load_bundle(bundle_dir)
         self.log = SessionLog(log_path, {"bundle_sha256": self.bundle.sha256}, fmt=log_format) if log_path else None
         self.runtime = Runtime(self.cfg, self.bundle, self.imus, self.links, self.log, clock=self.clock)

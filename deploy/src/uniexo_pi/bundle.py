@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import math
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -120,16 +121,25 @@ class Sidecar:
         sos = np.asarray(get("filter", "sos"), dtype=np.float64)
         if sos.ndim != 2 or sos.shape[1] != 6 or not np.allclose(sos[:, 3], 1.0):
             raise DeployError(where, f"shape {sos.shape}; expected (n, 6) second-order sections with a0 = 1", field="filter.sos")
+        # (NaN coefficients pass allclose on a0 alone; an unstable section would grow without bound)
+        if not np.all(np.isfinite(sos)) or any(np.any(np.abs(np.roots(row[3:])) >= 1.0) for row in sos):
+            raise DeployError(where, "expected finite coefficients with every pole inside the unit circle", field="filter.sos")
         tau_max = float(get("output", "tau_max"))
-        if not tau_max > 0:
-            raise DeployError(where, f"{tau_max}; expected > 0", field="output.tau_max")
+        if not (math.isfinite(tau_max) and tau_max > 0):
+            raise DeployError(where, f"{tau_max}; expected finite and > 0 N*m", field="output.tau_max")
+        rate_hz = float(get("window", "rate_hz"))
+        if not (math.isfinite(rate_hz) and rate_hz > 0):
+            raise DeployError(where, f"{rate_hz}; expected finite and > 0 Hz", field="window.rate_hz")
         parity = data.get("parity") or {}
+        tolerance = float(parity.get("tolerance", 1e-5))
+        if not (math.isfinite(tolerance) and tolerance >= 0):
+            raise DeployError(where, f"{tolerance}; expected finite and >= 0", field="parity.tolerance")
         return cls(
-            rate_hz=float(get("window", "rate_hz")), window_samples=n, input_dim=dim, legs=legs,
+            rate_hz=rate_hz, window_samples=n, input_dim=dim, legs=legs,
             obs_mean=mean, obs_std=std, tau_max=tau_max, filter_sos=sos,
             onnx_file=str(get("onnx", "file")), onnx_input=str(get("onnx", "input")), onnx_output=str(get("onnx", "output")),
             parity_windows_file=parity.get("windows_file"), parity_moments_file=parity.get("moments_file"),
-            parity_tolerance=float(parity.get("tolerance", 1e-5)),
+            parity_tolerance=tolerance,
         )
 
 

@@ -3,7 +3,13 @@
     uniexo-pi verify BUNDLE [--selftest]     sha256 of every file (+ on-device ONNX parity)
     uniexo-pi run --bundle B --config C [--duration S] [--meta speed_mps=1.25 ...]
 
-Exit codes: 0 ok, 2 bad bundle/config, 3 the session ended on a motor fault.
+Exit codes (the systemd unit restarts on 1 only; docs/deploy.md "Restart policy"):
+  0  the session ended normally (duration reached, or a signal's soft stop)
+  1  not ready before any torque: an IMU or a CAN interface could not be opened (systemd retries)
+  2  bad bundle or device config (nothing was started)
+  3  motor fault: error bits, over temperature, missed replies or a CAN send that kept failing,
+     during the session or found at start (a person must look before torque comes back)
+  4  internal error: the session ended on an unexpected exception (motors were sent 0x80)
 SIGINT/SIGTERM: first -> soft stop (torque ramps down, motors off); second -> motors off now.
 """
 
@@ -14,6 +20,7 @@ import json
 import signal
 import sys
 import time
+import traceback
 import uuid
 from datetime import datetime, timezone
 from pathlib import Path
@@ -35,11 +42,28 @@ def _verify(args) -> int:
     return 0
 
 
+EXIT_OK, EXIT_NOT_READY, EXIT_BAD_INPUT, EXIT_MOTOR_FAULT, EXIT_INTERNAL = 0, 1, 2, 3, 4
+
+
+def check_hardware_config(cfg, where: str) -> None:
+    """`run` drives real units: the simulated backends exist for tests and the HIL replay, which
+    build their sources themselves; accepted here they would be ignored or drive nothing."""
+    from uniexo_pi.errors import DeployError
+
+    if cfg.imu.backend != "ble":
+        raise DeployError(where, f"{cfg.imu.backend!r}: `uniexo-pi run` reads real LPMS-B2 units; use ble "
+                                 "(sim is for the tests and the HIL replay)", field="imu.backend")
+    if cfg.motors.interface == "virtual":
+        raise DeployError(where, "'virtual' has no motors on it; use socketcan (virtual is for the tests)",
+                          field="motors.interface")
+
+
 def build_sources(cfg):
     """IMU sources and motor links from the device config (the real hardware path)."""
     from uniexo_pi.imu import BleLpms
     from uniexo_pi.motor import MotorLink, open_bus
 
+    check_hardware_config(cfg, "device config")
     imus = {}
     for name in ("pelvis", "thigh_l", "thigh_r"):
         unit = getattr(cfg.imu, name)
@@ -48,7 +72,8 @@ def build_sources(cfg):
                              clock=time.perf_counter)
     mc = cfg.motors
     motors = {leg: MotorLink(open_bus(mc.interface, getattr(mc, leg).channel, mc.bitrate), getattr(mc, leg).motor_id,
-                             kt_nm_per_a=mc.kt_nm_per_a, direction=getattr(mc, leg).direction, iq_limit_a=mc.iq_limit_a)
+                             kt_nm_per_a=mc.kt_nm_per_a, direction=getattr(mc, leg).direction, iq_limit_a=mc.iq_limit_a,
+                             send_retries=mc.send_retries, send_retry_s=mc.send_retry_s)
               for leg in ("l", "r")}
     return imus, motors
 
@@ -64,18 +89,26 @@ def session_metadata(bundle, cfg, extra: dict[str, str]) -> dict[str, str]:
 def _run(args) -> int:
     from uniexo_pi.bundle import load_bundle
     from uniexo_pi.config import load_config
-    from uniexo_pi.errors import DeployError
+    from uniexo_pi.errors import DeployError, MotorFault
     from uniexo_pi.log import SessionLog
     from uniexo_pi.runtime import Runtime
 
     try:
         bundle = load_bundle(args.bundle)
         cfg = load_config(args.config)
+        check_hardware_config(cfg, str(args.config))
+        bad = [kv for kv in args.meta if "=" not in kv]
+        if bad:
+            raise DeployError("--meta", f"expected key=value tags, got {bad}")
         extra = dict(kv.split("=", 1) for kv in args.meta)
     except (DeployError, ValueError) as exc:
         print(f"uniexo-pi run: {exc}", file=sys.stderr)
-        return 2
-    imus, motors = build_sources(cfg)
+        return EXIT_BAD_INPUT
+    try:
+        imus, motors = build_sources(cfg)
+    except (ConnectionError, OSError, ImportError) as exc:  # not ready yet: no torque has been sent
+        print(f"uniexo-pi run: not ready: {type(exc).__name__}: {exc}", file=sys.stderr)
+        return EXIT_NOT_READY
     meta = session_metadata(bundle, cfg, extra)
     ext = "parquet" if cfg.log.format == "parquet" else "csv"
     path = Path(cfg.log.dir).expanduser() / f"session_{meta['start_utc'].replace(':', '')}_{meta['session_id']}.{ext}"
@@ -88,19 +121,36 @@ def _run(args) -> int:
     signal.signal(signal.SIGINT, on_signal)
     signal.signal(signal.SIGTERM, on_signal)
     print(f"uniexo-pi: bundle {bundle.sha256[:12]}, log {path}", flush=True)
+    code = EXIT_OK
     try:
         rt.start_motors()
-        stats = rt.run(args.duration)
+        rt.run(args.duration)
+    except MotorFault as exc:  # found at start: torque was never sent
+        rt.stats.fault = str(exc)
+    except Exception as exc:  # noqa: BLE001 - the motors are off (run's finally); say what happened, no restart
+        print(f"uniexo-pi run: internal error, motors off: {type(exc).__name__}: {exc}", file=sys.stderr)
+        traceback.print_exc(file=sys.stderr)
+        code = EXIT_INTERNAL
     finally:
         rt.motors_off()
-        log.close()
+        try:
+            log.close()
+        except Exception as exc:  # noqa: BLE001 - a lost log ends the session like an internal error
+            print(f"uniexo-pi run: session log {path} failed: {type(exc).__name__}: {exc}", file=sys.stderr)
+            code = code or EXIT_INTERNAL
         for src in imus.values():
             src.close()
         for link in motors.values():
             link.close()
-    print(json.dumps({"scheduling": rt.scheduling, "ticks": stats.ticks, "missed_deadlines": stats.missed_deadlines, "stale_ticks": stats.stale_ticks,
-                      "reply_timeouts": stats.reply_timeouts, "fault": stats.fault, "log": str(path)}), flush=True)
-    return 3 if stats.fault else 0
+    stats = rt.stats
+    if stats.fault and code == EXIT_OK:
+        code = EXIT_MOTOR_FAULT
+    print(json.dumps({"scheduling": getattr(rt, "scheduling", ""), "ticks": stats.ticks,
+                      "missed_deadlines": stats.missed_deadlines, "stale_ticks": stats.stale_ticks,
+                      "frozen_ticks": stats.frozen_ticks, "stalls": stats.stalls, "send_retries": stats.send_retries,
+                      "reply_timeouts": stats.reply_timeouts, "fault": stats.fault, "log": str(path),
+                      "exit_code": code}), flush=True)
+    return code
 
 
 def main(argv: list[str] | None = None) -> int:

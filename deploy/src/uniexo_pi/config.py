@@ -2,10 +2,14 @@
 
 Hardware specifics (BLE addresses, CAN channels, motor directions, kt) live here, not in the
 bundle: the same bundle runs on any calibrated device. Defaults are the paper's device.
+Every number that a safety rule compares against is checked at load (finite, sign, range): a
+NaN limit never trips (NaN comparisons are false) and a negative current limit inverts the clamp,
+so such a file is refused with the key named rather than run.
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field, fields, is_dataclass
 from pathlib import Path
 from typing import Any, get_type_hints
@@ -65,6 +69,8 @@ class MotorsConfig:
     reply_timeout_s: float = 0.002
     comm_timeout_ms: int = 100  # 0xB3: the motor switches off when commands stop this long
     status_every: int = 10  # ticks between 0x9A status reads (error bits, voltage)
+    send_retries: int = 3  # a transient CAN send error (ENOBUFS, full queue) is retried this often ...
+    send_retry_s: float = 0.001  # ... within this much time per frame; then it is a fault
     l: MotorLegConfig = field(default_factory=lambda: MotorLegConfig("can0", 1, 1))
     r: MotorLegConfig = field(default_factory=lambda: MotorLegConfig("can1", 1, -1))
 
@@ -80,6 +86,8 @@ class SafetyConfig:
     vel_limit_rad_s: float = 12.0
     max_temp_c: float = 70.0
     max_missed_replies: int = 5  # consecutive torque replies missing -> motors off
+    imu_max_identical: int = 10  # this many bit-identical samples in a row: a frozen unit, treated as stale
+    max_gap_s: float = 0.05  # a loop stall / clock jump longer than this: torque zero, state reset, soft start
 
 
 @dataclass
@@ -97,23 +105,9 @@ class DeviceConfig:
     log: LogConfig = field(default_factory=LogConfig)
 
     def validate(self, where: str = "device config") -> "DeviceConfig":
-        checks = [
-            (self.loop.rate_hz > 0, "loop.rate_hz", "> 0"),
-            (self.imu.backend in ("ble", "sim"), "imu.backend", "ble or sim"),
-            (len(self.imu.flexion_axis) == 3 and abs(sum(a * a for a in self.imu.flexion_axis) - 1) < 1e-6,
-             "imu.flexion_axis", "a unit 3-vector"),
-            (self.motors.kt_nm_per_a > 0, "motors.kt_nm_per_a", "> 0"),
-            (self.motors.l.direction in (1, -1) and self.motors.r.direction in (1, -1), "motors.*.direction", "+1 or -1"),
-            (self.motors.status_every >= 1, "motors.status_every", ">= 1"),
-            (self.safety.imu_max_age_s > 0, "safety.imu_max_age_s", "> 0"),
-            (self.safety.rate_limit_nm_per_s > 0, "safety.rate_limit_nm_per_s", "> 0"),
-            (self.safety.soft_start_s >= 0 and self.safety.soft_stop_s >= 0, "safety.soft_*_s", ">= 0"),
-            (self.safety.angle_min_rad < self.safety.angle_max_rad, "safety.angle_min_rad", "< angle_max_rad"),
-            (self.log.format in ("parquet", "csv"), "log.format", "parquet or csv"),
-        ]
-        for ok, name, expected in checks:
+        for ok, name, expected in self._checks():
             if not ok:
-                raise DeployError(where, f"expected {expected}", field=name)
+                raise DeployError(where, f"{_value_of(self, name)!r}; expected {expected}", field=name)
         if self.imu.backend == "ble":
             for unit in ("pelvis", "thigh_l", "thigh_r"):
                 if not getattr(self.imu, unit).address:
@@ -122,6 +116,64 @@ class DeviceConfig:
                 raise DeployError(where, "GATT characteristic UUID required", field="imu.characteristic")
         return self
 
+    def _checks(self) -> list[tuple[bool, str, str]]:
+        """(ok, dotted key, what was expected), in file order; `_in` is False for NaN and inf."""
+        lp, imu, mc, s = self.loop, self.imu, self.motors, self.safety
+        dt = 1.0 / lp.rate_hz if _in(lp.rate_hz, 0, 1000) and lp.rate_hz > 0 else math.nan
+        axis = imu.flexion_axis
+        return [
+            (_in(lp.rate_hz, 0, 1000) and lp.rate_hz > 0, "loop.rate_hz", "a finite rate in (0, 1000] Hz"),
+            (0 <= lp.realtime_priority <= 99, "loop.realtime_priority", "0 .. 99"),
+            (lp.cpu >= -1, "loop.cpu", ">= -1"),
+            (_in(lp.gil_switch_interval_s, 0, 0.1), "loop.gil_switch_interval_s", "finite, 0 .. 0.1 s"),
+            (imu.backend in ("ble", "sim"), "imu.backend", "ble or sim"),
+            (_in(imu.timestamp_lsb_s, 0, 1) and imu.timestamp_lsb_s > 0, "imu.timestamp_lsb_s", "finite, > 0 s"),
+            (len(axis) == 3 and all(math.isfinite(a) for a in axis) and abs(sum(a * a for a in axis) - 1) < 1e-6,
+             "imu.flexion_axis", "a unit 3-vector"),
+            (_in(imu.one_euro.mincutoff, 0, 1e3) and imu.one_euro.mincutoff > 0, "imu.one_euro.mincutoff", "finite, > 0 Hz"),
+            (_in(imu.one_euro.beta, 0, 1e3), "imu.one_euro.beta", "finite, >= 0"),
+            (_in(imu.one_euro.dcutoff, 0, 1e3) and imu.one_euro.dcutoff > 0, "imu.one_euro.dcutoff", "finite, > 0 Hz"),
+            *[(0 <= getattr(imu, u).sensor_id <= 0xFFFF, f"imu.{u}.sensor_id", "0 .. 65535")
+              for u in ("pelvis", "thigh_l", "thigh_r")],
+            (_in(mc.kt_nm_per_a, 0, 100) and mc.kt_nm_per_a > 0, "motors.kt_nm_per_a", "finite, > 0 N*m/A"),
+            (_in(mc.iq_limit_a, 0, 327.67) and mc.iq_limit_a > 0, "motors.iq_limit_a",
+             "finite, > 0 and <= 327.67 A (the 0xA1 frame's range)"),
+            (_in(mc.reply_timeout_s, 0, 1) and mc.reply_timeout_s > 0, "motors.reply_timeout_s", "finite, in (0, 1] s"),
+            (_in(mc.comm_timeout_ms, 2000 * dt, 1000), "motors.comm_timeout_ms",
+             "at least two ticks and at most 1000 ms (0 would switch the motor's own comm-loss stop off)"),
+            (mc.status_every >= 1, "motors.status_every", ">= 1"),
+            (0 <= mc.send_retries <= 10, "motors.send_retries", "0 .. 10"),
+            (_in(mc.send_retry_s, 0, 0.5 * dt), "motors.send_retry_s", "finite, 0 .. half a tick"),
+            *[(getattr(mc, leg).direction in (1, -1), f"motors.{leg}.direction", "+1 or -1") for leg in ("l", "r")],
+            *[(1 <= getattr(mc, leg).motor_id <= 32, f"motors.{leg}.motor_id", "1 .. 32") for leg in ("l", "r")],
+            (_in(s.imu_max_age_s, 0, 1) and s.imu_max_age_s > 0, "safety.imu_max_age_s", "finite, in (0, 1] s"),
+            (_in(s.rate_limit_nm_per_s, 0, 1e5) and s.rate_limit_nm_per_s > 0, "safety.rate_limit_nm_per_s",
+             "finite, > 0 N*m/s"),
+            (_in(s.soft_start_s, 0, 60), "safety.soft_start_s", "finite, 0 .. 60 s"),
+            (_in(s.soft_stop_s, 0, 60), "safety.soft_stop_s", "finite, 0 .. 60 s"),
+            (_in(s.angle_min_rad, -math.pi, math.pi), "safety.angle_min_rad", "finite, within [-pi, pi]"),
+            (_in(s.angle_max_rad, -math.pi, math.pi) and s.angle_min_rad < s.angle_max_rad, "safety.angle_max_rad",
+             "finite, within [-pi, pi] and > angle_min_rad"),
+            (_in(s.vel_limit_rad_s, 0, 100) and s.vel_limit_rad_s > 0, "safety.vel_limit_rad_s", "finite, > 0 rad/s"),
+            (_in(s.max_temp_c, 0, 120) and s.max_temp_c > 0, "safety.max_temp_c", "finite, in (0, 120] C"),
+            (1 <= s.max_missed_replies <= 100, "safety.max_missed_replies", "1 .. 100"),
+            (2 <= s.imu_max_identical <= 1000, "safety.imu_max_identical", "2 .. 1000 samples"),
+            (_in(s.max_gap_s, dt, mc.comm_timeout_ms / 1000) and s.max_gap_s > dt, "safety.max_gap_s",
+             "finite, longer than one tick and at most motors.comm_timeout_ms"),
+            (self.log.format in ("parquet", "csv"), "log.format", "parquet or csv"),
+        ]
+
+
+def _in(x: float, lo: float, hi: float) -> bool:
+    """lo <= x <= hi for a finite x (False for NaN, inf, and NaN bounds)."""
+    return math.isfinite(x) and lo <= x <= hi
+
+
+def _value_of(cfg: DeviceConfig, dotted: str):
+    obj = cfg
+    for part in dotted.split("."):
+        obj = getattr(obj, part)
+    return obj
 
 def _build(cls, data: Any, where: str, prefix: str):
     if data is None:
@@ -147,10 +199,12 @@ def _build(cls, data: Any, where: str, prefix: str):
             elif typ in (int, float, str):
                 if typ is not str and isinstance(value, bool):
                     raise TypeError
+                if typ is int and isinstance(value, float) and not value.is_integer():
+                    raise ValueError  # int(2.7) would silently be 2
                 kw[key] = typ(value)
             else:
                 kw[key] = [float(v) for v in value]
-        except (TypeError, ValueError):
+        except (TypeError, ValueError, OverflowError):
             raise DeployError(where, f"{value!r} is not a valid {getattr(typ, '__name__', typ)}", field=name) from None
     return cls(**kw)
 

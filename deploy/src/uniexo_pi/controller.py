@@ -1,10 +1,12 @@
 """One control tick without I/O: window -> network -> tau_max*clip -> safety chain -> 6 Hz low-pass.
 
-Order of the chain (per leg): non-finite network output -> zero; tau_max * clip(M, -1, 1); the
-hip angle/velocity envelope (outside: zero); the rate limit; the bundle's low-pass; the soft
-start / soft stop gain. Anything that makes the command untrustworthy (stale IMU, non-finite
-output, a leg outside the envelope) zeroes that command *this tick* and resets its rate-limit and
-filter state, so it comes back through the rate limit from zero rather than with a jump.
+Order of the chain (per leg): non-finite kinematics or network output -> zero; tau_max * clip(M,
+-1, 1); the hip angle/velocity envelope (outside, or NaN: zero); the rate limit; the bundle's
+low-pass; the clamp to +-tau_max *after* the low-pass (a Butterworth step response overshoots by
+about 6 %, so the clip before it alone let 15.98 N*m out against 15 N*m); the soft start / soft
+stop gain (<= 1). Anything that makes the command untrustworthy (stale IMU, non-finite values, a
+leg outside the envelope) zeroes that command *this tick* and resets its rate-limit and filter
+state, so it comes back through the rate limit from zero rather than with a jump.
 """
 
 from __future__ import annotations
@@ -31,10 +33,15 @@ MOTOR_FAULT = 1 << 7
 REPLY_TIMEOUT = 1 << 8
 WARMUP = 1 << 9
 DEADLINE_MISSED = 1 << 10
+FROZEN_IMU = 1 << 11  # a unit's readings bit-identical for too many samples (counted as stale too)
+STALL = 1 << 12  # a loop stall or clock jump longer than safety.max_gap_s: state reset, soft start
+TAU_CLAMPED = 1 << 13  # the low-pass output reached +-tau_max and was held there
+SEND_RETRY = 1 << 14  # a transient CAN send error was cured by a retry
 FLAG_NAMES = {STALE_IMU: "stale_imu", NONFINITE: "nonfinite", ENVELOPE_L: "envelope_l", ENVELOPE_R: "envelope_r",
               RATE_LIMITED: "rate_limited", SOFT_START: "soft_start", SOFT_STOP: "soft_stop",
               MOTOR_FAULT: "motor_fault", REPLY_TIMEOUT: "reply_timeout", WARMUP: "warmup",
-              DEADLINE_MISSED: "deadline_missed"}
+              DEADLINE_MISSED: "deadline_missed", FROZEN_IMU: "frozen_imu", STALL: "stall",
+              TAU_CLAMPED: "tau_clamped", SEND_RETRY: "send_retry"}
 _ENVELOPE = (ENVELOPE_L, ENVELOPE_R)
 
 
@@ -78,6 +85,13 @@ class Controller:
         self._tau_rl[0] = self._tau_rl[1] = 0.0
         self.lowpass.reset()
 
+    def reset(self) -> None:
+        """Forget everything (window, rate limit, filter) and ramp up from zero gain again: after a
+        gap in the loop the old state describes a gait that is gone."""
+        self.window.reset()
+        self._reset_all()
+        self.gain = 0.0
+
     def step(self, angle, vel, imu_fresh: bool) -> TickResult:
         """One tick; `angle`, `vel` are the (l, r) hip kinematics (sequences or arrays).
 
@@ -86,10 +100,11 @@ class Controller:
         s = self.safety
         if not imu_fresh:
             # the window would mix old and new samples: drop it, zero now, restart softly
-            self.window.reset()
-            self._reset_all()
-            self.gain = 0.0
+            self.reset()
             return TickResult(np.full(2, np.nan), np.zeros(2), np.zeros(2), 0.0, STALE_IMU | WARMUP)
+        if not math.isfinite(float(angle[0]) + float(angle[1]) + float(vel[0]) + float(vel[1])):
+            self.reset()  # a NaN in the window would poison the next 30 ticks: start over
+            return TickResult(np.full(2, np.nan), np.zeros(2), np.zeros(2), 0.0, NONFINITE | WARMUP)
         self.window.push(angle, vel)
         if not self.window.full:
             return TickResult(np.full(2, np.nan), np.zeros(2), np.zeros(2), self.gain, WARMUP)
@@ -111,7 +126,7 @@ class Controller:
         target, cmd = [0.0, 0.0], [0.0, 0.0]
         for j, m in enumerate((m0, m1)):
             a, v = float(angle[j]), float(vel[j])
-            if a < s.angle_min_rad or a > s.angle_max_rad or abs(v) > s.vel_limit_rad_s:
+            if not (s.angle_min_rad <= a <= s.angle_max_rad and abs(v) <= s.vel_limit_rad_s):  # NaN: outside
                 flags |= _ENVELOPE[j]
                 tau_rl[j] = 0.0
                 lowpass.reset_channel(j)
@@ -122,5 +137,15 @@ class Controller:
             if abs(delta) > step_max:
                 flags |= RATE_LIMITED
             tau_rl[j] += min(step_max, max(-step_max, delta))
-            cmd[j] = gain * lowpass.step_channel(j, tau_rl[j])
+            y = lowpass.step_channel(j, tau_rl[j])
+            if not (-tau_max <= y <= tau_max):  # the filter's overshoot (or a NaN): never past tau_max
+                if y != y:
+                    flags |= NONFINITE
+                    tau_rl[j] = 0.0
+                    lowpass.reset_channel(j)
+                    y = 0.0
+                else:
+                    flags |= TAU_CLAMPED
+                    y = tau_max if y > 0 else -tau_max
+            cmd[j] = gain * y
         return TickResult(moment, np.array(target), np.array(cmd), gain, flags)

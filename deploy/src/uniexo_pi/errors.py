@@ -17,3 +17,15 @@ class DeployError(ValueError):
 
 class BundleIntegrityError(DeployError):
     """A bundle file is missing or its sha256 differs from the manifest: never run such a bundle."""
+
+
+class MotorFault(RuntimeError):
+    """The motors or their CAN link failed (error bits, no reply, a send that keeps failing).
+
+    `uniexo-pi run` exits with code 3 on it, which the systemd unit lists in
+    RestartPreventExitStatus: torque comes back only after a person has looked.
+    """
+
+
+class MotorIOError(MotorFault):
+    """A CAN send or receive that failed for good (after the bounded retries of a transient error)."""

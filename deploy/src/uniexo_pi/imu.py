@@ -1,7 +1,12 @@
 """IMU sources: the three LPMS-B2 units (pelvis, thigh_l, thigh_r) behind one small interface.
 
-`latest(now)` returns the newest decoded sample (with the host time it arrived) or None; the
-runtime judges staleness from that arrival time. Both sources push raw bytes through the same
+`latest(now)` returns the newest decoded sample (with the host time it arrived) or None. A sample
+counts as new only when the unit's own timestamp counter has moved on: a packet that repeats the
+previous counter is a duplicate and leaves the sample (and so its arrival time, from which the
+runtime judges staleness) as it was, so a unit that keeps resending one packet goes stale. A
+sample also carries the length of the run of bit-identical readings it ends (`run`): a unit whose
+counter still ticks but whose values are frozen is caught by the runtime's limit on that run.
+Both sources push raw bytes through the same
 `LpBusParser`, so the simulated IMU tests the real decoding path:
 - `BleLpms`: a unit over Bluetooth Low Energy (bleak, imported only here, in its own asyncio thread).
 - `SimulatedLpms`: replays a (quat, gyro) trajectory as LpBus bytes in BLE-sized chunks, with
@@ -29,6 +34,7 @@ class ImuSample:
     t_sensor: float  # the unit's own timestamp (s)
     quat: np.ndarray  # (4,) w, x, y, z
     gyro: np.ndarray  # (3,) rad/s, body frame
+    run: int = 1  # how many samples in a row (this one included) carried bit-identical readings
 
 
 class ImuSource(Protocol):
@@ -49,6 +55,11 @@ class _LpmsDecoder:
         self.gyro_scale = math.pi / 180.0 if gyro_in_degrees else 1.0
         self.sample: ImuSample | None = None
         self.foreign_frames = 0
+        self.duplicate_frames = 0  # same timestamp counter as the previous sample: not new data
+        self.counter_restarts = 0  # the counter went backwards (the unit restarted)
+        self._counts: int | None = None
+        self._readings = b""  # the previous sample's payload without its timestamp
+        self._run = 0
 
     def feed(self, chunk: bytes, now: float) -> None:
         for f in self.parser.feed(chunk):
@@ -65,7 +76,19 @@ class _LpmsDecoder:
             if not (0.5 < n < 1.5 and math.isfinite(float(d.gyro.sum()))):
                 self.foreign_frames += 1
                 continue
-            self.sample = ImuSample(now, d.timestamp_counts * self.timestamp_lsb_s, q / n, d.gyro * self.gyro_scale)
+            counts = d.timestamp_counts
+            if self._counts is not None:
+                step = (counts - self._counts) & 0xFFFFFFFF  # the u32 counter wraps
+                if step == 0:
+                    self.duplicate_frames += 1
+                    continue
+                if step >= 0x80000000:
+                    self.counter_restarts += 1
+            self._counts = counts
+            readings = f.data[4:]
+            self._run = self._run + 1 if readings == self._readings else 1
+            self._readings = readings
+            self.sample = ImuSample(now, counts * self.timestamp_lsb_s, q / n, d.gyro * self.gyro_scale, self._run)
 
 
 class SimulatedLpms:
@@ -85,22 +108,34 @@ class SimulatedLpms:
         self.dropouts: list[tuple[float, float]] = []  # [t0, t1): samples in here never arrive
         self.corrupt_every = 0  # corrupt one byte of every k-th frame (0: never)
         self.nan_from: float | None = None  # from this time on the unit sends NaN quaternions
+        self.freeze_from: float | None = None  # from this time on: the same packet again (counter and values)
+        self.freeze_values_from: float | None = None  # from this time on: counter ticks, readings frozen
 
     @property
     def parser(self) -> LpBusParser:
         return self._decoder.parser
 
     def _frame(self, k: int, t: float) -> bytes:
+        t_stamp, frozen = t, True
+        if self.freeze_from is not None and t >= self.freeze_from:
+            k, t_stamp = self._index_at(self.freeze_from), self.freeze_from
+        elif self.freeze_values_from is not None and t >= self.freeze_values_from:
+            k = self._index_at(self.freeze_values_from)
+        else:
+            frozen = False
         q, g = self.quat[k].copy(), self.gyro[k].copy()
-        if self.noise_std:
+        if self.noise_std and not frozen:
             g += self._rng.normal(0.0, self.noise_std, 3)
         if self.nan_from is not None and t >= self.nan_from:
             q[:] = np.nan
         frame = bytearray(encode_frame(self.sensor_id, GET_SENSOR_DATA,
-                                       encode_sensor_data(round(t / self.timestamp_lsb_s), g, q)))
+                                       encode_sensor_data(round(t_stamp / self.timestamp_lsb_s), g, q)))
         if self.corrupt_every and k % self.corrupt_every == 0:
             frame[9] ^= 0xFF
         return bytes(frame)
+
+    def _index_at(self, t: float) -> int:
+        return min(self.quat.shape[0] - 1, math.ceil(t * self.rate_hz - 1e-9))
 
     def start(self, t0: float) -> None:
         """Play the trajectory from runtime-clock time t0 on (the runtime calls this as it starts)."""

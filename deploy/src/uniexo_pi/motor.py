@@ -10,15 +10,21 @@ Request id 0x140 + motor id, reply 0x240 + motor id, 8 data bytes, little-endian
   the motor switches itself off when commands stop arriving, the backstop if the Pi hangs.
 Torque <-> current by a calibrated constant kt (N*m/A at the output; X8-25 about 3.13 by its rated
 values). Speeds here are of the motor output shaft (the hip), in rad/s.
+The current clamp is the last line of defence: a non-finite command gives zero current, never
+the limit. A transient send error (the socket's queue full: ENOBUFS, EAGAIN) is retried a few
+times within a short budget; anything else, or a send that keeps failing, is a `MotorIOError`.
 """
 
 from __future__ import annotations
 
+import errno
 import math
 import struct
 import threading
 import time
 from dataclasses import dataclass
+
+from uniexo_pi.errors import MotorIOError
 
 CMD_TORQUE = 0xA1
 CMD_STATUS1 = 0x9A
@@ -33,7 +39,9 @@ ERROR_BITS = {0x0002: "stall", 0x0004: "low voltage", 0x0008: "over voltage", 0x
 
 
 def torque_frame(iq_a: float) -> bytes:
-    raw = max(-32768, min(32767, round(iq_a / IQ_LSB_A)))
+    """0xA1 with iq saturated to the int16 range; a non-finite current is sent as zero."""
+    raw = max(-32768.0, min(32767.0, iq_a / IQ_LSB_A)) if math.isfinite(iq_a) else 0.0
+    raw = round(raw)
     return struct.pack("<B3xh2x", CMD_TORQUE, raw)
 
 
@@ -79,6 +87,26 @@ def describe_errors(bits: int) -> str:
     return ", ".join(names) + (f" (+unknown 0x{bits & ~sum(ERROR_BITS):04x})" if bits & ~sum(ERROR_BITS) else "") if bits else "none"
 
 
+_TRANSIENT_ERRNOS = frozenset({errno.ENOBUFS, errno.EAGAIN, errno.EWOULDBLOCK, errno.EINTR})
+
+
+def is_transient_send_error(exc: BaseException) -> bool:
+    """A full transmit queue or an interrupted call, which clears within a frame time or two.
+
+    python-can's socketcan raises CanOperationError with the errno as `error_code` (ENOBUFS when
+    the qdisc is full) or "Transmit buffer full" without one; other interfaces raise OSError.
+    Bus-off, a downed interface (ENETDOWN) or a closed bus are not transient.
+    """
+    if isinstance(exc, TimeoutError):
+        return True
+    code = getattr(exc, "error_code", None)
+    if code is None and isinstance(exc, OSError):
+        code = exc.errno
+    if code is not None:
+        return code in _TRANSIENT_ERRNOS
+    return "buffer full" in str(exc).lower()
+
+
 def open_bus(interface: str, channel: str, bitrate: int = 1_000_000):
     import can
 
@@ -90,26 +118,68 @@ def open_bus(interface: str, channel: str, bitrate: int = 1_000_000):
 class MotorLink:
     """One motor on its own bus: send a request, collect the replies that belong to it."""
 
-    def __init__(self, bus, motor_id: int, *, kt_nm_per_a: float, direction: int = 1, iq_limit_a: float = 10.0):
+    def __init__(self, bus, motor_id: int, *, kt_nm_per_a: float, direction: int = 1, iq_limit_a: float = 10.0,
+                 send_retries: int = 3, send_retry_s: float = 0.001):
+        import can
+
+        # the config checks these with the key named; a link built by hand must not invert the clamp either
+        if not (math.isfinite(kt_nm_per_a) and kt_nm_per_a > 0):
+            raise ValueError(f"motor {motor_id}: kt_nm_per_a must be finite and > 0, got {kt_nm_per_a}")
+        if not (math.isfinite(iq_limit_a) and iq_limit_a > 0):
+            raise ValueError(f"motor {motor_id}: iq_limit_a must be finite and > 0, got {iq_limit_a}")
+        if direction not in (1, -1):
+            raise ValueError(f"motor {motor_id}: direction must be +1 or -1, got {direction}")
+        if send_retries < 0 or not (math.isfinite(send_retry_s) and send_retry_s >= 0):
+            raise ValueError(f"motor {motor_id}: send_retries >= 0 and a finite send_retry_s >= 0 expected")
         self.bus, self.motor_id = bus, motor_id
         self.kt, self.direction, self.iq_limit = kt_nm_per_a, direction, iq_limit_a
         self.request_id, self.reply_id = REQUEST_BASE + motor_id, REPLY_BASE + motor_id
+        self.send_retries, self.send_retry_s = send_retries, send_retry_s
+        self.retried_sends = 0  # transient send errors that a retry cured
+        self._message = can.Message
+        self._can_errors = (can.CanError, OSError)
 
-    def send(self, data: bytes) -> None:
-        import can
+    def send(self, data: bytes) -> int:
+        """Send one request; returns the number of retries a transient error needed (0 normally)."""
+        msg = self._message(arbitration_id=self.request_id, data=data, is_extended_id=False)
+        try:
+            self.bus.send(msg)
+            return 0
+        except self._can_errors as exc:
+            err = exc
+        deadline = time.perf_counter() + self.send_retry_s
+        pause = self.send_retry_s / (self.send_retries + 1)
+        for attempt in range(1, self.send_retries + 1):
+            if not is_transient_send_error(err) or time.perf_counter() + pause > deadline:
+                break
+            time.sleep(pause)
+            try:
+                self.bus.send(msg)
+                self.retried_sends += attempt
+                return attempt
+            except self._can_errors as exc:
+                err = exc
+        kind = "transient error persisted" if is_transient_send_error(err) else "send failed"
+        raise MotorIOError(f"motor {self.motor_id} ({getattr(self.bus, 'channel_info', 'CAN')}): {kind}: "
+                           f"{type(err).__name__}: {err}") from err
 
-        self.bus.send(can.Message(arbitration_id=self.request_id, data=data, is_extended_id=False))
-
-    def send_torque(self, tau_nm: float) -> None:
+    def send_torque(self, tau_nm: float) -> int:
+        """0xA1 for `tau_nm` at the output, current clamped to +-iq_limit; NaN gives zero current."""
         iq = self.direction * tau_nm / self.kt
-        self.send(torque_frame(max(-self.iq_limit, min(self.iq_limit, iq))))
+        lim = self.iq_limit
+        if not (-lim <= iq <= lim):  # NaN fails both comparisons, so it lands here too
+            iq = 0.0 if iq != iq else (lim if iq > 0 else -lim)
+        return self.send(torque_frame(iq))
 
     def recv(self, timeout: float):
         """The next reply of this motor within `timeout` s (others' frames are dropped), or None."""
         deadline = time.perf_counter() + timeout
         while True:
             # timeout 0 still returns a reply already queued (the other motor's wait may have used the time)
-            msg = self.bus.recv(timeout=max(0.0, deadline - time.perf_counter()))
+            try:
+                msg = self.bus.recv(timeout=max(0.0, deadline - time.perf_counter()))
+            except self._can_errors as exc:
+                raise MotorIOError(f"motor {self.motor_id}: CAN receive failed: {type(exc).__name__}: {exc}") from exc
             if msg is None:
                 return None
             if msg.arbitration_id == self.reply_id and len(msg.data) == 8:

@@ -1,10 +1,17 @@
 """The 100 Hz control loop: IMUs -> kinematics -> One Euro -> controller -> motors -> log.
 
 Ticks run on absolute deadlines (t0 + k * dt, no drift); a tick whose work ends after the next
-deadline counts as missed and the schedule skips ahead rather than bursting. Motor replies are
-collected within `reply_timeout_s`; motor error bits, over-temperature or too many consecutive
-missing replies latch a fault: both motors get 0x80 (off) and the session ends. 0x80 also goes to
-both motors on every exit path (normal end, soft stop, exception, signal).
+deadline counts as missed and the schedule skips ahead rather than bursting. A gap longer than
+`safety.max_gap_s` (a stall of the loop, the process stopped, a forward clock jump), between two
+wake-ups or inside a tick before its command goes out, zeroes that command and resets the filters,
+the window and the gain, so torque comes back through the soft start: the motor may already have
+switched itself off on its comm-loss timeout, and the old state spans a gap it never saw.
+An IMU counts as stale when its newest sample (one whose own counter moved on) is older than
+`imu_max_age_s`, or when its readings have been bit-identical for `imu_max_identical` samples.
+Motor replies are collected within `reply_timeout_s`; motor error bits, over-temperature, too many
+consecutive missing replies or a CAN send that still fails after its bounded retries latch a
+fault: both motors get 0x80 (off) and the session ends. 0x80 also goes to both motors on every
+exit path (normal end, soft stop, exception, signal).
 """
 
 from __future__ import annotations
@@ -21,7 +28,9 @@ import numpy as np
 
 from uniexo_pi.bundle import Bundle
 from uniexo_pi.config import DeviceConfig
-from uniexo_pi.controller import DEADLINE_MISSED, MOTOR_FAULT, REPLY_TIMEOUT, Controller
+from uniexo_pi.controller import (DEADLINE_MISSED, FROZEN_IMU, MOTOR_FAULT, NONFINITE, REPLY_TIMEOUT, SEND_RETRY, STALL,
+                                  Controller)
+from uniexo_pi.errors import MotorFault, MotorIOError
 from uniexo_pi.filters import OneEuroFilter
 from uniexo_pi.imu import IMU_NAMES, ImuSource
 from uniexo_pi.kinematics import hip_kinematics_tick
@@ -66,6 +75,9 @@ class RunStats:
     ticks: int = 0
     missed_deadlines: int = 0
     stale_ticks: int = 0
+    frozen_ticks: int = 0  # ticks with an IMU's readings frozen (also counted in stale_ticks)
+    stalls: int = 0  # gaps longer than safety.max_gap_s (state reset, soft start again)
+    send_retries: int = 0  # CAN sends that needed a retry (transient errors)
     reply_timeouts: dict[str, int] = field(default_factory=lambda: {"l": 0, "r": 0})
     fault: str | None = None
     compute_ms: list[float] = field(default_factory=list)
@@ -122,13 +134,15 @@ class Runtime:
         mc = self.cfg.motors
         for leg, link in self.motors.items():
             if link.request(comm_timeout_frame(mc.comm_timeout_ms), 10 * mc.reply_timeout_s) is None:
-                raise ConnectionError(f"motor {leg} (id {link.motor_id}): no reply to 0xB3")
+                raise MotorFault(f"motor {leg} (id {link.motor_id}): no reply to 0xB3")
             reply = link.request(simple_frame(CMD_STATUS1), 10 * mc.reply_timeout_s)
             if reply is None:
-                raise ConnectionError(f"motor {leg}: no reply to 0x9A")
+                raise MotorFault(f"motor {leg}: no reply to 0x9A")
             st = decode_status1(reply)
             if st.error_bits:
-                raise RuntimeError(f"motor {leg} reports errors: {describe_errors(st.error_bits)}")
+                raise MotorFault(f"motor {leg} reports errors: {describe_errors(st.error_bits)}")
+            if not st.temperature_c <= self.cfg.safety.max_temp_c:
+                raise MotorFault(f"motor {leg} over temperature at start ({st.temperature_c:.0f} C)")
 
     def motors_off(self) -> None:
         for link in self.motors.values():
@@ -139,14 +153,26 @@ class Runtime:
         self.stats.motors_off_sent = True
 
     def _exchange(self, tau_cmd: np.ndarray, tick: int, row: np.ndarray) -> int:
+        """Send both commands, collect the replies; a CAN failure that outlived its retries is a fault."""
+        try:
+            return self._exchange_frames(tau_cmd, tick, row)
+        except MotorIOError as exc:
+            self.stats.fault = f"CAN: {exc}"
+            return 0
+
+    def _exchange_frames(self, tau_cmd: np.ndarray, tick: int, row: np.ndarray) -> int:
         mc, s = self.cfg.motors, self.cfg.safety
         flags = 0
         status_tick = tick % mc.status_every == 0
+        retries = 0
         for j, leg in enumerate(LEGS):
             link = self.motors[leg]
-            link.send_torque(float(tau_cmd[j]))
+            retries += link.send_torque(float(tau_cmd[j]))
             if status_tick:
-                link.send(simple_frame(CMD_STATUS1))
+                retries += link.send(simple_frame(CMD_STATUS1))
+        if retries:
+            self.stats.send_retries += retries
+            flags |= SEND_RETRY
         deadline = time.perf_counter() + mc.reply_timeout_s
         for j, leg in enumerate(LEGS):
             link = self.motors[leg]
@@ -192,6 +218,7 @@ class Runtime:
         `gc_every_ticks` ticks right after a tick's work, only when the next deadline is far enough.
         """
         clock, dt, st, lim = self.clock, self.dt, self.stats, self.cfg.safety.imu_max_age_s
+        max_run, max_gap = self.cfg.safety.imu_max_identical, self.cfg.safety.max_gap_s
         self.scheduling = set_realtime(self.cfg.loop.realtime_priority, self.cfg.loop.cpu)
         if self.cfg.loop.gil_switch_interval_s > 0:
             # other Python threads (BLE callbacks, log writer) hand the GIL back to the loop sooner
@@ -209,12 +236,14 @@ class Runtime:
         for src in self.imus.values():
             if hasattr(src, "start"):  # simulated units play back from the loop's start
                 src.start(t0)
-        t_sched = t0
+        t_sched = t_prev = t0
         tick = slot = 0
         try:
             while not self.abort_event.is_set():
                 clock.sleep_until(t_sched)
                 t_wake = clock.now()
+                gap = t_wake - t_prev
+                t_prev = t_wake
                 if self.on_tick is not None:
                     self.on_tick(tick, t_sched - t0)
                 row = self.log.row() if self.log is not None else np.full(len(INDEX), np.nan)
@@ -224,11 +253,25 @@ class Runtime:
                 c0 = pc()
                 ages = [t_wake - s.t_host if s is not None else math.inf for s in samples]
                 fresh = ages[0] <= lim and ages[1] <= lim and ages[2] <= lim
+                pre = 0  # the runtime's own flags of this tick
+                if fresh and not (p.run < max_run and tl.run < max_run and tr.run < max_run):
+                    fresh = False  # a frozen unit: its counter ticks but its readings do not change
+                    pre |= FROZEN_IMU
+                    st.frozen_ticks += 1
+                if not 0.0 <= gap <= max_gap:  # stalled or the clock jumped: nothing before the gap holds
+                    pre |= STALL
+                    st.stalls += 1
+                    one_euro.reset()
+                    controller.reset()
                 if fresh:
                     a, v = hip_kinematics_tick(p.quat, (tl.quat, tr.quat), p.gyro, (tl.gyro, tr.gyro), axis)
                     filt = one_euro.filter_floats(a + v, t_sched - t0)
                     angle, vel = filt[:2], filt[2:]
-                else:
+                    if not math.isfinite(filt[0] + filt[1] + filt[2] + filt[3]):
+                        # (finite but huge gyro readings overflow; NaN in its state would never leave the filter)
+                        pre |= NONFINITE
+                        fresh = False
+                if not fresh:
                     angle = vel = _NAN2
                     one_euro.reset()
                 if duration_s is not None and t_sched - t0 >= duration_s:
@@ -240,8 +283,14 @@ class Runtime:
                 if not fresh:
                     st.stale_ticks += 1
                 st.imu_read_ms.append((c0 - r0) * 1e3)
-                flags = res.flags
+                flags = res.flags | pre
                 tau_cmd = res.tau_cmd if assist else _ZERO2
+                if clock.now() - t_wake > max_gap:  # stalled inside this tick: its command is too old to send
+                    flags |= STALL
+                    st.stalls += 1
+                    tau_cmd = _ZERO2
+                    one_euro.reset()
+                    controller.reset()
                 if st.fault is None:
                     flags |= self._exchange(tau_cmd, tick, row)
                 if st.fault is not None:
