@@ -285,12 +285,17 @@ class Runtime:
                 st.imu_read_ms.append((c0 - r0) * 1e3)
                 flags = res.flags | pre
                 tau_cmd = res.tau_cmd if assist else _ZERO2
-                if clock.now() - t_wake > max_gap:  # stalled inside this tick: its command is too old to send
+                gain = res.gain
+                t_prev = clock.now()
+                if t_prev - t_wake > max_gap:  # stalled inside this tick: its command is too old to send
                     flags |= STALL
                     st.stalls += 1
                     tau_cmd = _ZERO2
+                    gain = 0.0
                     one_euro.reset()
                     controller.reset()
+                else:
+                    t_prev = t_wake  # (the next gap is measured wake to wake)
                 if st.fault is None:
                     flags |= self._exchange(tau_cmd, tick, row)
                 if st.fault is not None:
@@ -319,7 +324,7 @@ class Runtime:
                 row[c_late] = late_ms
                 row[c_compute] = compute * 1e3
                 row[c_tickms] = tick_ms
-                row[c_gain] = res.gain
+                row[c_gain] = gain
                 row[c_flags] = flags
                 st.ticks += 1
                 st.compute_ms.append(compute * 1e3)
