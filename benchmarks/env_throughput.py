@@ -57,7 +57,7 @@ def code_commit() -> str | None:
 
 
 def benchmark_clips():
-    from uniexo.envs.synthetic_motion import synthetic_clip
+    from uniexo.motion.synthetic.reference import synthetic_clip
 
     specs = [("walk", 1.0, 0.9, 6.0), ("walk", 1.3, 1.0, 5.0), ("run", 2.2, 1.4, 4.0), ("turn", 0.6, 0.8, 5.0),
              ("backward", 0.5, 0.8, 4.0), ("stand", 0.0, 0.5, 3.0)]

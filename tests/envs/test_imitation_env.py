@@ -13,7 +13,7 @@ pytestmark = pytest.mark.filterwarnings("ignore")
 @pytest.fixture(scope="module")
 def env():
     from uniexo.envs.imitation_env_cfg import ImitationTaskConfig, make_imitation_env
-    from uniexo.envs.synthetic_motion import synthetic_clip
+    from uniexo.motion.synthetic.reference import synthetic_clip
 
     clips = [synthetic_clip("walk_a", 2.0, speed=1.0, skill="walk"), synthetic_clip("run_b", 1.5, speed=2.0, skill="run")]
     e = make_imitation_env(ImitationTaskConfig(num_envs=2, device="cpu", seed=3), clips)

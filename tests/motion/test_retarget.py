@@ -16,10 +16,9 @@ from uniexo.model.myoleg import COUPLED_KNEE_JOINTS, INDEPENDENT_JOINTS, JOINT_N
 from uniexo.motion.kinematics import forward_kinematics, model_heading, smpl_heading
 from uniexo.motion.loaders import load_source
 from uniexo.motion.resample import resample_positions
-from uniexo.motion.retarget import (
-    RetargetConfig, foot_heading, ground_plane, level_joints, lowpass, pitch_foot, planted_toe_correction, retarget_clip,
-    retarget_files, sagittal_pitch,
-)
+from uniexo.motion.retarget import RetargetConfig, retarget_clip, retarget_files
+from uniexo.motion.retarget.cleanup import ground_plane, level_joints, lowpass, planted_toe_correction
+from uniexo.motion.retarget.foot import foot_heading, pitch_foot, sagittal_pitch
 from uniexo.motion.skeleton import SMPL_INDEX
 
 FEET = ("talus_l", "talus_r", "toes_l", "toes_r")
@@ -292,7 +291,8 @@ def test_lowest_geom_points_match_the_quality_metric():
     """The floor inequality's points have the heights the penetration metric reads."""
     import mujoco
 
-    from uniexo.motion.retarget import _lowest_geom_z, lowest_geom_points, myoleg_geometry
+    from uniexo.motion.kinematics import lowest_geom_points, lowest_geom_z
+    from uniexo.motion.retarget.geometry import myoleg_geometry
 
     m = myoleg_model()
     d = mujoco.MjData(m)
@@ -304,4 +304,5 @@ def test_lowest_geom_points_match_the_quality_metric():
         d.qpos[3:7] /= np.linalg.norm(d.qpos[3:7])
         d.qpos[7:] += 0.2 * rng.normal(size=m.nq - 7)
         mujoco.mj_kinematics(m, d)
-        np.testing.assert_allclose(lowest_geom_points(m, d, geoms)[:, 2], [_lowest_geom_z(m, d, [g]) for g in geoms], atol=1e-12)
+        np.testing.assert_allclose(lowest_geom_points(m, geoms, d.geom_xpos[geoms], d.geom_xmat[geoms])[:, 2],
+                                   [lowest_geom_z(m, d, [g]) for g in geoms], atol=1e-12)

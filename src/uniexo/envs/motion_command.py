@@ -24,7 +24,7 @@ from uniexo.envs import frames
 from uniexo.envs.buffers import fill_rows
 from uniexo.envs.layout import FUTURE_STEP_S, NUM_FUTURE_FRAMES
 from uniexo.errors import InputError
-from uniexo.model.myoleg import JOINT_NAMES, TRACKED_BODIES, body_indices, joint_qpos_indices, myoleg_model
+from uniexo.model.myoleg import JOINT_NAMES, TRACKED_BODIES
 from uniexo.motion.schema import FPS, MotionClip, read_motion
 from uniexo.motion.skills import ALL_LABELS, SKILL_ID
 
@@ -45,29 +45,6 @@ VEL = slice(ROT.stop, ROT.stop + 3 * NB)
 Q = slice(VEL.stop, VEL.stop + NJ)
 QD = slice(Q.stop, Q.stop + NJ)
 TABLE_WIDTH = QD.stop
-
-
-def reference_body_rot6d(clip: MotionClip) -> np.ndarray:
-    """(T, 7, 6) world 6D orientations of the tracked bodies by forward kinematics of MyoLeg.
-
-    The retarget schema stores tracked-body positions and velocities but not orientations, which
-    the tracking-error and future-frame observations need.
-    """
-    import mujoco
-
-    model = myoleg_model()
-    data = mujoco.MjData(model)
-    qadr = joint_qpos_indices(model)
-    bids = body_indices(model)
-    out = np.empty((clip.num_frames, NB, 6), dtype=np.float32)
-    for t in range(clip.num_frames):
-        data.qpos[0:3] = clip.root_pos[t]
-        data.qpos[3:7] = clip.root_quat[t]
-        data.qpos[qadr] = clip.q[t]
-        mujoco.mj_kinematics(model, data)
-        mat = data.xmat[bids].reshape(NB, 3, 3)
-        out[t] = np.concatenate((mat[:, :, 0], mat[:, :, 1]), axis=1)
-    return out
 
 
 def _skill_ids(clip: MotionClip, where: str) -> np.ndarray:
@@ -106,9 +83,9 @@ class ReferenceLibrary:
             if c.num_frames < 2:
                 raise InputError(where, f"clip {c.clip_id} has {c.num_frames} frame(s); at least 2 are needed", field="frame")
             T = c.num_frames
-            rot = reference_body_rot6d(c)
+            # Orientations come with the clip (computed once at retarget/stitch), never recomputed here.
             rows.append(np.concatenate(
-                [c.body_pos.reshape(T, -1), rot.reshape(T, -1), c.body_vel.reshape(T, -1), c.q, c.qd], axis=1
+                [c.body_pos.reshape(T, -1), c.body_rot6d.reshape(T, -1), c.body_vel.reshape(T, -1), c.q, c.qd], axis=1
             ).astype(np.float32))
             roots.append(np.concatenate([c.root_pos, c.root_quat, c.root_linvel, c.root_angvel], axis=1).astype(np.float32))
             skills.append(_skill_ids(c, where))

@@ -9,7 +9,9 @@ from __future__ import annotations
 import numpy as np
 
 from uniexo.model.myoleg import JOINT_NAMES, TRACKED_BODIES, myoleg_model
-from uniexo.motion.kinematics import model_heading
+from uniexo.motion.kinematics import (
+    SIDES, fk_trajectory, geom_frames, lowest_geom_points, model_heading, myoleg_qpos, segment_angle,
+)
 
 RESIDUAL_BODIES = ("pelvis", "talus_l", "talus_r", "toes_l", "toes_r")
 FEET = ("talus_l", "talus_r", "toes_l", "toes_r")
@@ -28,25 +30,18 @@ COLUMNS = (
 
 def _fk_extras(motion, geom) -> tuple[np.ndarray, dict]:
     """Per frame: lowest foot-geom z per side (T, 2), and femur/tibia/talus positions per side."""
-    import mujoco
-
-    from uniexo.motion.retarget import SIDES, _lowest_geom_z
-
     model = myoleg_model()
-    data = mujoco.MjData(model)
-    qadr = np.array([model.jnt_qposadr[model.joint(n).id] for n in JOINT_NAMES])
-    ids = {f"{b}_{s}": model.body(f"{b}_{s}").id for b in ("femur", "tibia", "talus") for s in SIDES}
-    T = motion.num_frames
-    low = np.empty((T, 2))
-    pts = {k: np.empty((T, 3)) for k in ids}
-    for t in range(T):
-        data.qpos[0:3], data.qpos[3:7], data.qpos[qadr] = motion.root_pos[t], motion.root_quat[t], motion.q[t]
-        mujoco.mj_kinematics(model, data)
-        for i, s in enumerate(SIDES):
-            low[t, i] = _lowest_geom_z(model, data, geom.foot_geoms[s])
-        for k, b in ids.items():
-            pts[k][t] = data.xpos[b]
-    return low, pts
+    names = [f"{b}_{s}" for b in ("femur", "tibia", "talus") for s in SIDES]
+    geoms = {s: np.asarray(geom.foot_geoms[s], dtype=np.int64) for s in SIDES}
+    all_geoms = np.concatenate([geoms[s] for s in SIDES])
+    bodies = np.concatenate([[model.body(n).id for n in names], model.geom_bodyid[all_geoms]])
+    xpos, xmat = fk_trajectory(model, myoleg_qpos(motion.root_pos, motion.root_quat, motion.q, model), bodies)
+    k = len(names)
+    gpos, gmat = geom_frames(model, all_geoms, xpos[:, k:], xmat[:, k:])
+    z = lowest_geom_points(model, all_geoms, gpos, gmat)[..., 2]
+    split = np.cumsum([len(geoms[s]) for s in SIDES])[:-1]
+    low = np.stack([part.min(axis=1) for part in np.split(z, split, axis=1)], axis=1)
+    return low, {n: xpos[:, i] for i, n in enumerate(names)}
 
 
 def stance_phases(height: np.ndarray, threshold: float, min_frames: int = MIN_STANCE_FRAMES) -> list[tuple[int, int]]:
@@ -103,8 +98,6 @@ def clip_quality(motion, clip, targets: dict | None, source_knee: dict | None, c
     errors: angle between the final pose's segments and the source's, the part of the leg the
     IK decides (the knees are only weakly tracked).
     """
-    from uniexo.motion.retarget import SIDES, _angle
-
     T = motion.num_frames
     row: dict = {"clip": motion.clip_id, "skill": clip.skill, "source": clip.source, "frames": int(T),
                  "duration_s": float(motion.time[-1] - motion.time[0])}
@@ -134,7 +127,7 @@ def clip_quality(motion, clip, targets: dict | None, source_knee: dict | None, c
 
     if source_knee is not None:
         err = np.concatenate([
-            np.abs(_angle(pts[f"tibia_{s}"] - pts[f"femur_{s}"], pts[f"talus_{s}"] - pts[f"tibia_{s}"]) - source_knee[s])
+            np.abs(segment_angle(pts[f"tibia_{s}"] - pts[f"femur_{s}"], pts[f"talus_{s}"] - pts[f"tibia_{s}"]) - source_knee[s])
             for s in SIDES])
     else:
         col = {n: i for i, n in enumerate(JOINT_NAMES)}
@@ -149,7 +142,7 @@ def clip_quality(motion, clip, targets: dict | None, source_knee: dict | None, c
         if source_segments is None:
             row[f"{seg}_direction_error_deg_mean"] = row[f"{seg}_direction_error_deg_max"] = float("nan")
             continue
-        e = np.rad2deg(np.concatenate([_angle(pts[f"{b}_{s}"] - pts[f"{a}_{s}"], source_segments[f"{seg}_{s}"]) for s in SIDES]))
+        e = np.rad2deg(np.concatenate([segment_angle(pts[f"{b}_{s}"] - pts[f"{a}_{s}"], source_segments[f"{seg}_{s}"]) for s in SIDES]))
         row[f"{seg}_direction_error_deg_mean"], row[f"{seg}_direction_error_deg_max"] = float(e.mean()), float(e.max())
     row["heading_change_deg"] = heading_change_deg(model_heading(motion.root_quat), cfg.fps)
     return row

@@ -15,6 +15,12 @@ Columns (all float32 unless noted; world frame, z up, MuJoCo quaternions w-first
 | qd_<joint> (28)                | their time derivatives                                          |
 | pos_<body>_{x,y,z} (7)         | world positions of `TRACKED_BODIES` (m)                         |
 | vel_<body>_{x,y,z} (7)         | their world linear velocities (m/s)                             |
+| rot6d_<body>_{0..5} (7)        | their world 6D orientations: the first two columns of the body's |
+|                                | rotation matrix (R00, R10, R20, R01, R11, R21), as `envs/layout` |
+
+Orientations are computed once, by forward kinematics where the clip is made (retarget, stitch),
+so every environment build only loads them. Tables of schema 1 (no `rot6d_` columns) are refused
+with the command that rewrites them.
 
 Arrays go in and out through `MotionClip`, so no stage indexes columns by hand.
 """
@@ -41,8 +47,10 @@ Q_COLS = [f"q_{j}" for j in JOINT_NAMES]
 QD_COLS = [f"qd_{j}" for j in JOINT_NAMES]
 BODY_POS_COLS = [f"pos_{b}_{a}" for b in TRACKED_BODIES for a in XYZ]
 BODY_VEL_COLS = [f"vel_{b}_{a}" for b in TRACKED_BODIES for a in XYZ]
-FLOAT_COLS = ROOT_POS_COLS + ROOT_QUAT_COLS + ROOT_LINVEL_COLS + ROOT_ANGVEL_COLS + Q_COLS + QD_COLS + BODY_POS_COLS + BODY_VEL_COLS
-SCHEMA_VERSION = "1"
+BODY_ROT6D_COLS = [f"rot6d_{b}_{k}" for b in TRACKED_BODIES for k in range(6)]
+FLOAT_COLS = (ROOT_POS_COLS + ROOT_QUAT_COLS + ROOT_LINVEL_COLS + ROOT_ANGVEL_COLS + Q_COLS + QD_COLS + BODY_POS_COLS
+              + BODY_VEL_COLS + BODY_ROT6D_COLS)
+SCHEMA_VERSION = "2"
 
 
 def arrow_schema():
@@ -72,6 +80,7 @@ class MotionClip:
     qd: np.ndarray  # (T, 28)
     body_pos: np.ndarray  # (T, 7, 3)
     body_vel: np.ndarray  # (T, 7, 3)
+    body_rot6d: np.ndarray  # (T, 7, 6) world 6D orientations (first two rotation-matrix columns)
 
     @property
     def num_frames(self) -> int:
@@ -87,6 +96,7 @@ class MotionClip:
             "skill": (T,), "root_pos": (T, 3), "root_quat": (T, 4), "root_linvel": (T, 3),
             "root_angvel": (T, 3), "q": (T, NUM_JOINTS), "qd": (T, NUM_JOINTS),
             "body_pos": (T, len(TRACKED_BODIES), 3), "body_vel": (T, len(TRACKED_BODIES), 3),
+            "body_rot6d": (T, len(TRACKED_BODIES), 6),
         }
         for name, shape in shapes.items():
             value = getattr(self, name)
@@ -120,13 +130,17 @@ def _flat(c: MotionClip) -> np.ndarray:
     T = c.num_frames
     return np.concatenate(
         [c.root_pos, c.root_quat, c.root_linvel, c.root_angvel, c.q, c.qd,
-         c.body_pos.reshape(T, -1), c.body_vel.reshape(T, -1)], axis=1
+         c.body_pos.reshape(T, -1), c.body_vel.reshape(T, -1), c.body_rot6d.reshape(T, -1)], axis=1
     ).astype(np.float32)
 
 
 def from_table(table, where: str = "motion table") -> list[MotionClip]:
     """Split an Arrow table in the retarget schema back into clips (in order of appearance)."""
     missing = [f.name for f in arrow_schema() if f.name not in table.column_names]
+    if missing and set(missing) <= set(BODY_ROT6D_COLS):
+        raise InputError(where, f"motion table of an older schema (version {_version(table)}, no tracked-body orientations, "
+                         f"schema {SCHEMA_VERSION} stores them): re-run `dvc repro retarget` (and `dvc repro stitch`), "
+                         "or `uniexo retarget` for a CLI output", field=missing[0])
     if missing:
         raise InputError(where, f"not a uniexo motion table: missing columns {missing[:5]}{'...' if len(missing) > 5 else ''}")
     clip_ids = np.asarray(table.column("clip_id").to_pylist(), dtype=object)
@@ -152,9 +166,15 @@ def from_table(table, where: str = "motion table") -> list[MotionClip]:
         root_pos, root_quat, root_linvel, root_angvel = take(3), take(4), take(3), take(3)
         q, qd = take(NUM_JOINTS), take(NUM_JOINTS)
         body_pos, body_vel = take(3 * nb).reshape(-1, nb, 3), take(3 * nb).reshape(-1, nb, 3)
+        body_rot6d = take(6 * nb).reshape(-1, nb, 6)
         out.append(MotionClip(str(clip_ids[s]), skills[s:e], time[s:e], root_pos, root_quat, root_linvel,
-                              root_angvel, q, qd, body_pos, body_vel))
+                              root_angvel, q, qd, body_pos, body_vel, body_rot6d))
     return out
+
+
+def _version(table) -> str:
+    meta = table.schema.metadata or {}
+    return meta.get(b"uniexo_motion_schema", b"unknown").decode()
 
 
 def read_motion(path: str | Path) -> list[MotionClip]:
