@@ -2,7 +2,7 @@ import textwrap
 
 import pytest
 
-from uniexo.config import Config, load_config, resolve_profile
+from uniexo.config import Config, EnvConfig, load_config, resolve_profile
 from uniexo.errors import InputError
 from uniexo.motion.retarget import RetargetConfig
 from uniexo.motion.synthetic import SyntheticConfig
@@ -70,3 +70,88 @@ def test_repo_library_sections_are_valid():
     for profile in ("smoke", "paper"):
         cfg = load_config("params.yaml", overrides={"profile": profile})
         assert isinstance(cfg.retarget.ik, RetargetConfig) and isinstance(cfg.data.synthetic, SyntheticConfig)
+
+
+@pytest.mark.parametrize(
+    "text, key, problem",
+    [
+        ("retarget:\n  ik:\n    iterations: three\n", "retarget.ik.iterations", "integer"),
+        ("retarget:\n  ik:\n    per_segment_scaling: 1\n", "retarget.ik.per_segment_scaling", "true or false"),
+        ("retarget:\n  ik:\n    fps: 0\n", "retarget.ik.fps", ">= 10"),
+        ("retarget:\n  ik:\n    lock_talus_share: 1.5\n", "retarget.ik.lock_talus_share", "<= 1"),
+        ("retarget:\n  ik:\n    damping: .nan\n", "retarget.ik.damping", "finite"),
+        ("retarget:\n  ik:\n    solver: no_such_solver\n", "retarget.ik.solver", "QP solver"),
+        ("retarget:\n  ik:\n    lowpass_hz: 60.0\n", "retarget.ik.lowpass_hz", "Nyquist"),
+        ("retarget:\n  workers: 0\n", "retarget.workers", ">= 1"),
+        ("stitch:\n  num_sequences: 0\n", "stitch.num_sequences", ">= 1"),
+        ("stitch:\n  num_sequences: {smoke: -3, paper: 600}\n", "stitch.num_sequences", ">= 1"),
+        ("stitch:\n  clips_min: 4\n  clips_max: 3\n", "stitch.clips_min", "exceeds"),
+        ("stitch:\n  blend_seconds: 1.0\n", "stitch.blend_seconds", "half of stand_seconds"),
+        ("data:\n  test_fraction: 1.0\n", "data.test_fraction", "< 1"),
+        ("data:\n  test_fraction: -0.1\n", "data.test_fraction", ">= 0"),
+        ("data:\n  synthetic:\n    fps: 0.0\n", "data.synthetic.fps", "10..1000"),
+        ("data:\n  synthetic:\n    clips_per_skill: {walk: 1.5}\n", "data.synthetic.clips_per_skill.walk", "integer"),
+        ("env:\n  num_envs: 0\n", "env.num_envs", ">= 1"),
+        ("env:\n  device: gpu\n", "env.device", "cuda:N"),
+        ("env:\n  episode_length_s: 0\n", "env.episode_length_s", "> 0"),
+    ],
+)
+def test_every_section_is_type_and_range_checked_at_load(tmp_path, text, key, problem):
+    with pytest.raises(InputError) as info:
+        load_config(write(tmp_path, "profile: smoke\n" + text))
+    assert info.value.field == key
+    assert problem in info.value.problem
+    assert str(tmp_path / "params.yaml") in str(info.value)
+
+
+def test_sections_are_typed_dataclasses_with_profile_values_resolved(tmp_path):
+    text = "profile: paper\nenv:\n  num_envs: {smoke: 2, paper: 64}\nretarget:\n  ik:\n    iterations: {smoke: 1, paper: 5}\n"
+    cfg = load_config(write(tmp_path, text))
+    assert cfg.env.num_envs == 64 and cfg.retarget.ik.iterations == 5
+    assert cfg.retarget.ik.foot_cost == RetargetConfig().foot_cost  # unset keys keep the library default
+
+
+def test_env_section_in_both_profiles():
+    smoke, paper = (load_config("params.yaml", overrides={"profile": p}).env for p in ("smoke", "paper"))
+    assert (smoke.num_envs, smoke.device) == (2, "cpu")
+    assert (paper.num_envs, paper.device) == (8192, "cuda:0")
+    assert smoke.episode_length_s is None and paper.episode_length_s is None
+
+
+def test_episode_length_comes_from_the_data_unless_set():
+    assert EnvConfig().episode_length(36.4) == 36.4  # the longest stitched sequence, not a fixed 20 s
+    assert EnvConfig(episode_length_s=20.0).episode_length(36.4) == 20.0
+    with pytest.raises(InputError, match="episode_length_s"):
+        EnvConfig().episode_length(0.0)
+
+
+@pytest.mark.parametrize(
+    "text, key",
+    [
+        ("profile: smoke\nstitch:\n  num_sequences: -1\n", "stitch.num_sequences"),
+        ("profile: smoke\ndata:\n  test_fraction: 1.5\n", "data.test_fraction"),
+        ("profile: smoke\nretarget:\n  ik:\n    fps: 0\n", "retarget.ik.fps"),
+        ("profile: smoke\nretarget:\n  ik:\n    iterations: [3]\n", "retarget.ik.iterations"),
+    ],
+)
+def test_params_command_reports_the_dotted_key(tmp_path, text, key):
+    from typer.testing import CliRunner
+
+    from uniexo.cli import app
+
+    result = CliRunner().invoke(app, ["params", "--params", str(write(tmp_path, text))])
+    assert result.exit_code == 2
+    assert f"[{key}]" in result.output
+
+
+def test_params_command_prints_the_typed_sections():
+    import json
+
+    from typer.testing import CliRunner
+
+    from uniexo.cli import app
+
+    result = CliRunner().invoke(app, ["params", "--profile", "paper"])
+    assert result.exit_code == 0, result.output
+    printed = json.loads(result.output)
+    assert printed["env"]["num_envs"] == 8192 and printed["retarget"]["ik"]["fps"] == 100.0
