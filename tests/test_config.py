@@ -4,7 +4,7 @@ import pytest
 
 from uniexo.config import Config, EnvConfig, load_config, resolve_profile
 from uniexo.errors import InputError
-from uniexo.motion.retarget import RetargetConfig
+from uniexo.motion.retarget.config import RetargetConfig
 from uniexo.motion.synthetic import SyntheticConfig
 
 
@@ -23,7 +23,8 @@ def test_repo_params_load_in_both_profiles():
 
 
 def test_profile_values_resolve_recursively():
-    assert resolve_profile({"a": {"smoke": 1, "paper": 2}, "b": [{"smoke": "x", "paper": "y"}]}, "paper") == {"a": 2, "b": ["y"]}
+    resolved = resolve_profile({"a": {"smoke": 1, "paper": 2}, "b": [{"smoke": "x", "paper": "y"}]}, "paper")
+    assert resolved == {"a": 2, "b": ["y"]}
     # a mapping with other keys is an ordinary mapping
     assert resolve_profile({"smoke": 1, "other": 2}, "paper") == {"smoke": 1, "other": 2}
 
@@ -105,7 +106,8 @@ def test_every_section_is_type_and_range_checked_at_load(tmp_path, text, key, pr
 
 
 def test_sections_are_typed_dataclasses_with_profile_values_resolved(tmp_path):
-    text = "profile: paper\nenv:\n  num_envs: {smoke: 2, paper: 64}\nretarget:\n  ik:\n    iterations: {smoke: 1, paper: 5}\n"
+    text = ("profile: paper\nenv:\n  num_envs: {smoke: 2, paper: 64}\n"
+            "retarget:\n  ik:\n    iterations: {smoke: 1, paper: 5}\n")
     cfg = load_config(write(tmp_path, text))
     assert cfg.env.num_envs == 64 and cfg.retarget.ik.iterations == 5
     assert cfg.retarget.ik.foot_cost == RetargetConfig().foot_cost  # unset keys keep the library default

@@ -10,16 +10,15 @@ section is one field of `Config` (plus its block in params.yaml).
 
 from __future__ import annotations
 
-import dataclasses
 import re
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Literal
 
 from uniexo.errors import InputError
-from uniexo.motion.retarget import RetargetConfig
+from uniexo.motion.retarget.config import RetargetConfig
 from uniexo.motion.synthetic.config import SyntheticConfig
-from uniexo.typed_config import PROFILES, bounds, build, resolve_profile
+from uniexo.typed_config import PROFILES, bounds, build, resolve_profile, to_flat_dict
 
 __all__ = ["PROFILES", "Config", "DataConfig", "EnvConfig", "RetargetStageConfig", "StitchConfig", "load_config",
            "resolve_profile", "to_flat_dict"]
@@ -67,7 +66,8 @@ class StitchConfig:
     def validate(self) -> None:
         """The rules `motion.stitch` enforces, checked at load instead of after retargeting."""
         if self.clips_min > self.clips_max:
-            raise InputError("stitch", f"clips_min {self.clips_min} exceeds clips_max {self.clips_max}", field="clips_min")
+            raise InputError("stitch", f"clips_min {self.clips_min} exceeds clips_max {self.clips_max}",
+                             field="clips_min")
         if 2 * self.blend_seconds > self.stand_seconds:
             raise InputError("stitch", f"must be at most half of stand_seconds ({self.stand_seconds}), "
                              f"got {self.blend_seconds}", field="blend_seconds")
@@ -142,16 +142,3 @@ def _set_dotted(raw: dict, dotted: str, value: Any) -> None:
     for p in parts[:-1]:
         node = node.setdefault(p, {})
     node[parts[-1]] = value
-
-
-def to_flat_dict(obj: Any, prefix: str = "") -> dict[str, Any]:
-    """Flatten a (dataclass) config into dotted keys, for MLflow params."""
-    if dataclasses.is_dataclass(obj):
-        obj = dataclasses.asdict(obj)
-    out: dict[str, Any] = {}
-    if isinstance(obj, dict):
-        for k, v in obj.items():
-            out.update(to_flat_dict(v, f"{prefix}.{k}" if prefix else str(k)))
-    else:
-        out[prefix] = obj
-    return out

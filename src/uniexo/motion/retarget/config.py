@@ -30,7 +30,7 @@ class RetargetConfig:
     joint_limit_margin: float = field(default=0.0, metadata=bounds(ge=0))  # widening (rad) of the other joints' ranges
     per_segment_scaling: bool = True  # False: one uniform scale (leg length) for the whole skeleton
     toe_calibration: bool = True
-    foot_heading_sigma_s: float = field(default=0.05, metadata=bounds(ge=0))  # s: smoothing of the foot heading (0: raw)
+    foot_heading_sigma_s: float = field(default=0.05, metadata=bounds(ge=0))  # s: foot heading smoothing (0: raw)
     sole_cost: float = field(default=0.1, metadata=bounds(ge=0))  # level-sole task (per foot); 0 disables
     floor_constraint: bool = True  # foot geoms kept above z = 0 by a QP inequality
     floor_margin: float = field(default=0.0005, metadata=bounds(ge=0))  # m above the floor the inequality asks for
