@@ -1,15 +1,34 @@
 # The uniexo pipeline (GUIDE.md). Every stage logs one MLflow run; metrics also go to reports/.
+# Paths are the ones src/uniexo/artifacts.py names; each stage's deps cover the import closure of its
+# entry point (tests/pipeline/test_dvc_yaml.py checks both); params list only the keys a stage reads.
+# `sh stages/python.sh` runs the checkout's .venv python, so `dvc repro` needs no activated venv.
 stages:
   data:
-    cmd: python stages/data.py
+    cmd: sh stages/python.sh stages/data.py
     deps:
+      - ${data.source}  # the clip folder (hashed: new or relabelled clips re-run the stage); synthetic/ for the embedded set
       - stages/data.py
-      - src/uniexo/runners/data.py
+      - src/uniexo/__init__.py
+      - src/uniexo/artifacts.py
+      - src/uniexo/config.py
+      - src/uniexo/typed_config.py
+      - src/uniexo/errors.py
+      - src/uniexo/io.py
+      - src/uniexo/pipeline/__init__.py
+      - src/uniexo/pipeline/common.py
+      - src/uniexo/pipeline/context.py
+      - src/uniexo/pipeline/data.py
+      - src/uniexo/model/__init__.py
+      - src/uniexo/model/myoleg.py
       - src/uniexo/motion
     params:
       - profile
       - seed
-      - data
+      - data.source
+      - data.manifest
+      - data.on_bad_clip
+      - data.test_fraction
+      - data.synthetic
     outs:
       - artifacts/data
     metrics:
@@ -17,17 +36,29 @@ stages:
           cache: false
 
   retarget:
-    cmd: python stages/retarget.py
+    cmd: sh stages/python.sh stages/retarget.py
     deps:
       - stages/retarget.py
-      - src/uniexo/runners/retarget.py
-      - src/uniexo/motion
-      - src/uniexo/eval/motion_report.py
+      - src/uniexo/__init__.py
+      - src/uniexo/artifacts.py
+      - src/uniexo/config.py
+      - src/uniexo/typed_config.py
+      - src/uniexo/errors.py
+      - src/uniexo/io.py
+      - src/uniexo/pipeline/__init__.py
+      - src/uniexo/pipeline/common.py
+      - src/uniexo/pipeline/context.py
+      - src/uniexo/pipeline/retarget.py
+      - src/uniexo/model/__init__.py
       - src/uniexo/model/myoleg.py
+      - src/uniexo/motion
+      - src/uniexo/eval/__init__.py
+      - src/uniexo/eval/motion_report.py
       - artifacts/data
     params:
       - profile
-      - retarget
+      - retarget.on_bad_clip
+      - retarget.ik
     outs:
       - artifacts/retarget
     metrics:
@@ -38,18 +69,32 @@ stages:
           cache: false
 
   stitch:
-    cmd: python stages/stitch.py
+    cmd: sh stages/python.sh stages/stitch.py
     deps:
       - stages/stitch.py
-      - src/uniexo/runners/stitch.py
-      - src/uniexo/motion/stitch.py
-      - src/uniexo/motion/schema.py
-      - src/uniexo/motion/kinematics.py
+      - src/uniexo/__init__.py
+      - src/uniexo/artifacts.py
+      - src/uniexo/config.py
+      - src/uniexo/typed_config.py
+      - src/uniexo/errors.py
+      - src/uniexo/io.py
+      - src/uniexo/pipeline/__init__.py
+      - src/uniexo/pipeline/common.py
+      - src/uniexo/pipeline/context.py
+      - src/uniexo/pipeline/stitch.py
+      - src/uniexo/model/__init__.py
+      - src/uniexo/model/myoleg.py
+      - src/uniexo/motion
       - artifacts/retarget/train.parquet
     params:
       - profile
       - seed
-      - stitch
+      - stitch.num_sequences
+      - stitch.clips_min
+      - stitch.clips_max
+      - stitch.stand_seconds
+      - stitch.blend_seconds
+      - stitch.max_junction_jump_m
     outs:
       - artifacts/stitch
     metrics:

@@ -51,3 +51,14 @@ def test_params_rejects_a_wrong_key(tmp_path):
     p.write_text("profile: smoke\nstich: {}\n")
     r = uniexo("params", "--params", str(p))
     assert r.returncode == 2 and "[stich]: unknown key" in r.stderr
+
+
+def test_unwritable_out_is_found_before_the_work(tmp_path, shared_mocap):
+    """Issue 11: a bad --out used to surface as a traceback after the whole retargeting."""
+    blocker = tmp_path / "not_a_folder"
+    blocker.write_text("x")
+    for cmd in (["retarget", str(shared_mocap / "cmu30" / "16_35.bvh"), "--skill", "run", "--workers", "1"],
+                ["stitch", str(tmp_path / "missing.parquet")]):
+        r = uniexo(*cmd, "--out", str(blocker / "out"))
+        assert r.returncode == 2 and "Traceback" not in r.stderr, r.stderr
+        assert "[--out]: cannot be created" in r.stderr and "not_a_folder" in r.stderr

@@ -47,14 +47,13 @@ def retarget_cmd(
     workers: int = typer.Option(2, help="processes (one clip each at a time)"),
 ) -> None:
     """Retarget motion files to MyoLeg (100 Hz) and write the motion and per-clip quality tables."""
-    import pyarrow as pa
-
     from uniexo.errors import InputError
-    from uniexo.io import write_parquet
     from uniexo.motion.retarget import RetargetConfig, retarget_files
-    from uniexo.motion.schema import write_motion
+    from uniexo.pipeline.common import check_writable
+    from uniexo.pipeline.retarget import QUALITY_COLUMNS, write_retarget
 
     try:
+        check_writable(out)
         motions, quality, skipped = retarget_files(files, skill, RetargetConfig(), on_bad_clip=on_bad_clip, workers=workers)
     except InputError as exc:
         _fail(exc)
@@ -62,11 +61,9 @@ def retarget_cmd(
         typer.echo(f"skipped {where}: {why}", err=True)
     if not motions:
         _fail(InputError(", ".join(map(str, files)), "no clip could be retargeted; nothing written"))
-    write_motion(out / "motion.parquet", motions)
-    write_parquet(out / "quality.parquet", pa.Table.from_pandas(quality, preserve_index=False))
-    cols = ["clip", "frames", "ik_residual_feet_mm_mean", "ik_residual_pelvis_mm_mean", "knee_angle_error_deg_mean", "heading_change_deg"]
-    typer.echo(quality[cols].to_string(index=False, float_format=lambda v: f"{v:.2f}"))
-    typer.echo(f"{len(motions)} clips -> {out}/motion.parquet, {out}/quality.parquet" + (f"; {len(skipped)} skipped" if skipped else ""))
+    written = write_retarget(out, motions, quality)
+    typer.echo(quality[list(QUALITY_COLUMNS)].to_string(index=False, float_format=lambda v: f"{v:.2f}"))
+    typer.echo(f"{len(motions)} clips -> {', '.join(map(str, written))}" + (f"; {len(skipped)} skipped" if skipped else ""))
 
 
 @app.command("stitch")
@@ -79,17 +76,18 @@ def stitch_cmd(
     blend_seconds: float = typer.Option(0.5),
 ) -> None:
     """Build transition sequences from retargeted clips (2-4 clips through a 1.5 s standing pose)."""
+    from uniexo.config import StitchConfig
     from uniexo.errors import InputError
-    from uniexo.io import write_parquet
-    from uniexo.motion.schema import read_motion, to_table
-    from uniexo.motion.stitch import provenance_table, stitch_sequences
+    from uniexo.motion.schema import read_motion
+    from uniexo.pipeline.common import check_writable
+    from uniexo.pipeline.stitch import stitch_and_write
 
     try:
-        seqs, prov, worst = stitch_sequences(read_motion(motion), sequences, 2, 4, stand_seconds, blend_seconds, seed)
+        check_writable(out)
+        s = StitchConfig(num_sequences=sequences, stand_seconds=stand_seconds, blend_seconds=blend_seconds)
+        seqs, worst = stitch_and_write(read_motion(motion), s, seed, out)
     except InputError as exc:
         _fail(exc)
-    write_parquet(out / "sequences.parquet", to_table(seqs))
-    write_parquet(out / "provenance.parquet", provenance_table(prov))
     typer.echo(f"{len(seqs)} sequences -> {out}; worst junction {worst['max_junction_jump_m'] * 100:.3f} cm")
 
 
@@ -130,10 +128,10 @@ def export_cmd(
         windows = windows_from_motion(motion) if motion else None
         manifest = export_bundle(checkpoint, out, windows=windows, source_run_ids=run_id)
         info = {"bundle": str(out), "bundle_sha256": manifest["bundle_sha256"], "parity_max_abs_err": manifest["parity_max_abs_err"]}
-        if register:
-            from uniexo.export.registry import register_bundle
+        if register:  # an unreachable server: one warning line, the bundle stays written
+            from uniexo.export.registry import register_or_warn
 
-            info["registry"] = register_bundle(out, source_run_ids=run_id)
+            info["registry"] = register_or_warn(out, source_run_ids=run_id, warn=lambda m: typer.echo(m, err=True))
     except InputError as exc:
         _fail(exc)
     typer.echo(json.dumps(info, indent=2))

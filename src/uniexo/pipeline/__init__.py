@@ -1,1 +1,1 @@
-"""Stage runners: what each DVC stage does, callable from `stages/*.py` and the CLI."""
+"""Stage bodies: what each DVC stage does, run by `stages/*.py` through `stage_main` and shared with the CLI."""

@@ -1,4 +1,4 @@
-"""What every stage entry point shares: config loading, MLflow run, clean error exit."""
+"""What every stage entry point shares: config loading, the MLflow run, a clean error exit."""
 
 from __future__ import annotations
 
@@ -6,28 +6,43 @@ import sys
 import time
 from collections.abc import Callable
 from pathlib import Path
-from typing import Any
 
 from uniexo.errors import InputError
+from uniexo.pipeline.context import StageContext
 
 
-def stage_main(name: str, body: "Callable[[Any, Any], None]", params: str | Path = "params.yaml") -> None:
-    """Run `body(cfg, run)` as DVC stage `name`; bad input exits 2 with one clear line."""
+def stage_main(name: str, body: Callable[[StageContext], None], params: str | Path = "params.yaml") -> None:
+    """Run `body(ctx)` as DVC stage `name` (item from `sys.argv[1]`); bad input exits 2 with one line."""
     from uniexo.config import load_config
     from uniexo.tracking import StageRun
 
+    item = sys.argv[1] if len(sys.argv) > 1 else None
+    stage = f"{name}@{item}" if item is not None else name
     t0 = time.perf_counter()
     try:
         cfg = load_config(params)
-        section = getattr(cfg, name.split("@")[0], None)
-        with StageRun(name, params={"profile": cfg.profile, "seed": cfg.seed, name: section}, profile=cfg.profile) as run:
-            body(cfg, run)
+        section = getattr(cfg, name, None)
+        logged = {"profile": cfg.profile, "seed": cfg.seed, **({name: section} if section is not None else {})}
+        with StageRun(stage, params=logged, profile=cfg.profile) as run:
+            body(StageContext(stage=stage, name=name, item=item, cfg=cfg, section=section, run=run))
             run.log_metrics({"stage_seconds": time.perf_counter() - t0})
     except InputError as exc:
-        print(f"uniexo {name}: error: {exc}", file=sys.stderr)
+        print(f"uniexo {stage}: error: {exc}", file=sys.stderr)
         sys.exit(2)
-    print(f"uniexo {name}: done in {time.perf_counter() - t0:.1f} s")
+    print(f"uniexo {stage}: done in {time.perf_counter() - t0:.1f} s")
 
 
-def log(stage: str, message: str) -> None:
-    print(f"[{stage}] {message}", flush=True)
+def check_writable(folder: Path, field: str = "--out") -> None:
+    """Fail before the work, not after it: files must be creatable in `folder` (or its nearest existing parent)."""
+    import tempfile
+
+    probe = Path(folder).absolute()
+    while not probe.exists():
+        probe = probe.parent
+    if not probe.is_dir():
+        raise InputError(folder, f"cannot be created: {probe} is a file, not a folder", field=field)
+    try:
+        with tempfile.TemporaryFile(dir=probe):
+            pass
+    except OSError as exc:
+        raise InputError(folder, f"not writable: cannot create files in {probe} ({exc.strerror})", field=field) from exc

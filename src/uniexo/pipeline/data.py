@@ -2,14 +2,11 @@
 
 from __future__ import annotations
 
-from pathlib import Path
-
 import numpy as np
 
+from uniexo import artifacts
 from uniexo.errors import InputError
-from uniexo.runners.common import log
-
-OUT = Path("artifacts/data")
+from uniexo.pipeline.context import StageContext
 
 
 def clip_summary(clip) -> dict:
@@ -29,41 +26,41 @@ def clip_summary(clip) -> dict:
     }
 
 
-def run_data(cfg, run) -> None:
+def run_data(ctx: StageContext) -> None:
     import pandas as pd
     import pyarrow as pa
+    import pyarrow.parquet as pq
 
     from uniexo.io import atomic_path, write_json
     from uniexo.motion.source_store import angles_table, positions_table
     from uniexo.motion.sources import collect_clips
-    import pyarrow.parquet as pq
-
     from uniexo.motion.split import split_clips
 
-    d = cfg.data
-    log("data", f"collecting clips from {d.source!r}")
-    clips, skipped = collect_clips(d.source, d.manifest, d.synthetic, d.on_bad_clip, cfg.seed)
+    d = ctx.section
+    ctx.log(f"collecting clips from {d.source!r}")
+    clips, skipped = collect_clips(d.source, d.manifest, d.synthetic, d.on_bad_clip, ctx.cfg.seed)
     for s in skipped:
-        log("data", f"skipped {s['path']}: {s['reason']}")
+        ctx.log(f"skipped {s['path']}: {s['reason']}")
     if not clips:
         raise InputError(d.source, "no usable clips", field="data.source")
     ids = [c.clip_id for c in clips]
     if len(set(ids)) != len(ids):
         raise InputError(d.source, "clip ids are not unique", field="clip_id")
     manifest = pd.DataFrame([clip_summary(c) for c in clips])
-    manifest["split"] = split_clips(list(manifest.skill), list(manifest.heading_change_deg), list(manifest.duration_s), d.test_fraction, cfg.seed)
-    with atomic_path(OUT) as tmp:
+    manifest["split"] = split_clips(list(manifest.skill), list(manifest.heading_change_deg), list(manifest.duration_s),
+                                    d.test_fraction, ctx.cfg.seed)
+    with atomic_path(artifacts.data_dir()) as tmp:
         tmp.mkdir()
-        pq.write_table(pa.Table.from_pandas(manifest, preserve_index=False), tmp / "manifest.parquet")
-        pq.write_table(positions_table(clips), tmp / "positions.parquet", compression="zstd")
-        pq.write_table(angles_table(clips), tmp / "angles.parquet", compression="zstd")
+        pq.write_table(pa.Table.from_pandas(manifest, preserve_index=False), tmp / artifacts.data_manifest().name)
+        pq.write_table(positions_table(clips), tmp / artifacts.data_positions().name, compression="zstd")
+        pq.write_table(angles_table(clips), tmp / artifacts.data_angles().name, compression="zstd")
         if skipped:
-            pd.DataFrame(skipped).to_csv(tmp / "skipped.csv", index=False)
+            pd.DataFrame(skipped).to_csv(tmp / artifacts.data_skipped().name, index=False)
     metrics = {"clips": len(clips), "skipped": len(skipped), "minutes": float(manifest.duration_s.sum() / 60)}
     for (skill, split), g in manifest.groupby(["skill", "split"]):
         metrics[f"{split}/{skill}/clips"] = len(g)
         metrics[f"{split}/{skill}/minutes"] = round(float(g.duration_s.sum() / 60), 3)
-    write_json("reports/data.json", metrics)
-    run.log_metrics(metrics)
-    run.log_params({"outputs": str(OUT)})
-    log("data", f"{len(clips)} clips, {metrics['minutes']:.2f} min; skipped {len(skipped)}")
+    write_json(artifacts.stage_metrics("data"), metrics)
+    ctx.run.log_metrics(metrics)
+    ctx.run.log_params({"outputs": str(artifacts.data_dir())})
+    ctx.log(f"{len(clips)} clips, {metrics['minutes']:.2f} min; skipped {len(skipped)}")

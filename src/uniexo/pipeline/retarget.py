@@ -1,7 +1,6 @@
 """Stage `retarget`: every stored clip to MyoLeg references (100 Hz), per split, plus quality.
 
-`retarget_and_write` is the one code path from source clips to the retarget tables: the stage
-calls it with the data stage's split, `uniexo retarget` with none (one `motion.parquet`).
+`write_retarget` is the one output layout of retargeting, shared with `uniexo retarget`.
 """
 
 from __future__ import annotations
@@ -11,35 +10,37 @@ from pathlib import Path
 from uniexo import artifacts
 from uniexo.pipeline.context import StageContext
 
+# Params the stage reads that cannot change its outputs (tests/motion checks 1 and 2 workers agree):
+# dvc.yaml leaves them out, so changing them does not re-run the stage.
+OUTPUT_NEUTRAL_PARAMS = ("retarget.workers",)
 QUALITY_COLUMNS = ("clip", "frames", "ik_residual_feet_mm_mean", "ik_residual_pelvis_mm_mean", "knee_angle_error_deg_mean",
                    "heading_change_deg")
 
 
-def retarget_and_write(clips, ik, out: Path, *, workers: int, on_bad_clip: str, split_of: dict[str, str] | None = None,
-                       progress: bool = True):
-    """Retarget `clips` and write `out/{train,test}.parquet` (by `split_of`) or `out/motion.parquet`, and quality.
+def write_retarget(out: Path, motions, quality, split_of: dict[str, str] | None = None) -> list[Path]:
+    """Write the retarget tables into `out`: `{train,test}.parquet` by `split_of`, or one `motion.parquet`.
 
-    Returns (motions, quality DataFrame, skipped). Nothing is written when no clip could be retargeted.
+    The one output layout of retargeting, for the stage (with the data stage's split) and for
+    `uniexo retarget` (without); `quality.parquet` in both. Returns the files written.
     """
     import pyarrow as pa
 
-    from uniexo.errors import InputError
     from uniexo.io import write_parquet
-    from uniexo.motion.retarget import retarget_clips
     from uniexo.motion.schema import write_motion
 
-    motions, quality, skipped = retarget_clips(clips, ik, workers=workers, on_bad_clip=on_bad_clip, progress=progress)
-    if not motions:
-        raise InputError(", ".join(sorted({str(c.path) for c in clips})) or "retarget", "no clip could be retargeted; nothing written")
     out = Path(out)
+    written = []
     if split_of is None:
         write_motion(out / "motion.parquet", motions)
+        written.append(out / "motion.parquet")
     else:
         quality["split"] = [split_of.get(c, "") for c in quality["clip"]]
         for split in ("train", "test"):
-            write_motion(out / artifacts.retarget_motion(split).name, [m for m in motions if split_of.get(m.clip_id) == split])
+            path = out / artifacts.retarget_motion(split).name
+            write_motion(path, [m for m in motions if split_of.get(m.clip_id) == split])
+            written.append(path)
     write_parquet(out / artifacts.retarget_quality().name, pa.Table.from_pandas(quality, preserve_index=False))
-    return motions, quality, skipped
+    return [*written, out / artifacts.retarget_quality().name]
 
 
 def run_retarget(ctx: StageContext) -> None:
@@ -47,7 +48,7 @@ def run_retarget(ctx: StageContext) -> None:
 
     from uniexo.errors import InputError
     from uniexo.io import atomic_path, write_json
-    from uniexo.motion.retarget import RetargetConfig
+    from uniexo.motion.retarget import retarget_clips
     from uniexo.motion.source_store import read_source_clips
 
     manifest_path = artifacts.data_manifest()
@@ -55,14 +56,14 @@ def run_retarget(ctx: StageContext) -> None:
         raise InputError(manifest_path, "missing: run `dvc repro data` first")
     manifest = pd.read_parquet(manifest_path)
     clips = read_source_clips(artifacts.data_dir(), manifest)
-    ik = RetargetConfig.from_dict(ctx.section.ik)
-    workers = ctx.section.workers  # speed only: not a DVC param of the stage
+    ik = ctx.section.ik
+    workers = ctx.section.workers
     ctx.log(f"retargeting {len(clips)} clips with {workers} worker(s)")
     split_of = dict(zip(manifest.clip_id, manifest.split))
+    motions, quality, skipped = retarget_clips(clips, ik, workers=workers, on_bad_clip=ctx.section.on_bad_clip)
     with atomic_path(artifacts.retarget_dir()) as tmp:
         tmp.mkdir()
-        motions, quality, skipped = retarget_and_write(clips, ik, tmp, workers=workers, on_bad_clip=ctx.section.on_bad_clip,
-                                                       split_of=split_of)
+        write_retarget(tmp, motions, quality, split_of)
     num = quality.select_dtypes("number")
     suffixes = ("_mm_mean", "_mm_p95", "_deg_mean", "_mm", "_mm_max")
     metrics = {f"{c}_mean": float(num[c].mean()) for c in num.columns if c.endswith(suffixes)}

@@ -1,40 +1,55 @@
-"""Stage `stitch`: transition sequences from the training clips (paper Sec. III-D)."""
+"""Stage `stitch`: transition sequences from the training clips (paper Sec. III-D).
+
+`stitch_and_write` is the one code path from clips to the stitch tables, for the stage and for
+`uniexo stitch`; both refuse a pelvis junction jump above `max_junction_jump_m`.
+"""
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from pathlib import Path
 
-from uniexo.runners.common import log
-
-SRC = Path("artifacts/retarget/train.parquet")
-OUT = Path("artifacts/stitch")
+from uniexo import artifacts
+from uniexo.pipeline.context import StageContext
 
 
-def run_stitch(cfg, run) -> None:
-    import pyarrow.parquet as pq
-
+def stitch_and_write(clips, s, seed: int, out: Path, progress: Callable[[int, int], None] | None = None):
+    """Stitch `clips` with StitchConfig `s` and write `out/{sequences,provenance}.parquet` -> (seqs, worst)."""
     from uniexo.errors import InputError
-    from uniexo.io import atomic_path, write_json
-    from uniexo.motion.schema import read_motion, to_table
+    from uniexo.io import write_parquet
+    from uniexo.motion.schema import to_table
     from uniexo.motion.stitch import provenance_table, stitch_sequences
 
-    s = cfg.stitch
-    clips = read_motion(SRC)
+    seqs, provenance, worst = stitch_sequences(clips, s.num_sequences, s.clips_min, s.clips_max, s.stand_seconds,
+                                               s.blend_seconds, seed, progress)
+    if worst["max_junction_jump_m"] > s.max_junction_jump_m:
+        raise InputError("params.yaml", f"worst pelvis junction jump {worst['max_junction_jump_m'] * 100:.2f} cm in "
+                         f"{worst.get('worst_sequence')} exceeds {s.max_junction_jump_m * 100:.1f} cm",
+                         field="stitch.max_junction_jump_m")
+    out = Path(out)
+    write_parquet(out / artifacts.stitch_sequences().name, to_table(seqs))
+    write_parquet(out / artifacts.stitch_provenance().name, provenance_table(provenance))
+    return seqs, worst
+
+
+def run_stitch(ctx: StageContext) -> None:
+    from uniexo.io import atomic_path, write_json
+    from uniexo.motion.schema import read_motion
+
+    clips = read_motion(artifacts.retarget_train())
 
     def progress(i: int, n: int) -> None:
         if i == n or i % max(1, n // 10) == 0:
-            log("stitch", f"{i}/{n} sequences")
+            ctx.log(f"{i}/{n} sequences")
 
-    seqs, provenance, worst = stitch_sequences(clips, s.num_sequences, s.clips_min, s.clips_max, s.stand_seconds, s.blend_seconds, cfg.seed, progress)
-    if worst["max_junction_jump_m"] > s.max_junction_jump_m:
-        raise InputError("params.yaml", f"worst pelvis junction jump {worst['max_junction_jump_m'] * 100:.2f} cm in {worst.get('worst_sequence')} exceeds {s.max_junction_jump_m * 100:.1f} cm", field="stitch.max_junction_jump_m")
-    with atomic_path(OUT) as tmp:
+    with atomic_path(artifacts.stitch_dir()) as tmp:
         tmp.mkdir()
-        pq.write_table(to_table(seqs), tmp / "sequences.parquet", compression="zstd")
-        pq.write_table(provenance_table(provenance), tmp / "provenance.parquet")
+        seqs, worst = stitch_and_write(clips, ctx.section, ctx.cfg.seed, tmp, progress)
     minutes = sum(q.num_frames for q in seqs) / 100 / 60
-    metrics = {"sequences": len(seqs), "minutes": minutes, "max_junction_jump_cm": worst["max_junction_jump_m"] * 100, "junctions": worst["junctions"]}
-    write_json("reports/stitch.json", metrics)
-    run.log_metrics(metrics)
-    run.set_tags({"worst_junction_sequence": worst.get("worst_sequence", "")})
-    log("stitch", f"{len(seqs)} sequences, {minutes:.2f} min, worst junction {metrics['max_junction_jump_cm']:.3f} cm in {worst.get('worst_sequence')}")
+    metrics = {"sequences": len(seqs), "minutes": minutes, "max_junction_jump_cm": worst["max_junction_jump_m"] * 100,
+               "junctions": worst["junctions"]}
+    write_json(artifacts.stage_metrics("stitch"), metrics)
+    ctx.run.log_metrics(metrics)
+    ctx.run.set_tags({"worst_junction_sequence": worst.get("worst_sequence", "")})
+    ctx.log(f"{len(seqs)} sequences, {minutes:.2f} min, worst junction {metrics['max_junction_jump_cm']:.3f} cm in "
+            f"{worst.get('worst_sequence')}")

@@ -1,0 +1,160 @@
+"""Every path a pipeline stage reads or writes, named once.
+
+Stage bodies, the CLI and the tests take their paths from here, and `tests/pipeline/test_dvc_yaml.py`
+checks that every path `dvc.yaml` declares is one of these, so a renamed output cannot leave a
+stage reading a file nobody writes. Paths are relative to the repository root (DVC runs stages
+there). Large outputs live under `artifacts/` (DVC cache), metrics and figures under `reports/`.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+ARTIFACTS = Path("artifacts")
+REPORTS = Path("reports")
+FIGURES = REPORTS / "figures"
+SKILLS = ("walk", "turn", "backward", "run")  # the four experts (paper Sec. III-B)
+
+
+# -- data ------------------------------------------------------------------------------------
+
+
+def data_dir() -> Path:
+    """Stage `data`: the collected, validated clips and their train/test split."""
+    return ARTIFACTS / "data"
+
+
+def data_manifest() -> Path:
+    return data_dir() / "manifest.parquet"
+
+
+def data_positions() -> Path:
+    return data_dir() / "positions.parquet"
+
+
+def data_angles() -> Path:
+    return data_dir() / "angles.parquet"
+
+
+def data_skipped() -> Path:
+    """Clips left out with `data.on_bad_clip: skip` (written only when there are any)."""
+    return data_dir() / "skipped.csv"
+
+
+# -- retarget --------------------------------------------------------------------------------
+
+
+def retarget_dir() -> Path:
+    return ARTIFACTS / "retarget"
+
+
+def retarget_motion(split: str) -> Path:
+    """MyoLeg references at 100 Hz of one split (`train` or `test`)."""
+    if split not in ("train", "test"):
+        raise ValueError(f"split must be 'train' or 'test', got {split!r}")
+    return retarget_dir() / f"{split}.parquet"
+
+
+def retarget_train() -> Path:
+    return retarget_motion("train")
+
+
+def retarget_test() -> Path:
+    return retarget_motion("test")
+
+
+def retarget_quality() -> Path:
+    return retarget_dir() / "quality.parquet"
+
+
+def gait_cycle_figure() -> Path:
+    return FIGURES / "reference_gait_cycle.png"
+
+
+# -- stitch ----------------------------------------------------------------------------------
+
+
+def stitch_dir() -> Path:
+    return ARTIFACTS / "stitch"
+
+
+def stitch_sequences() -> Path:
+    return stitch_dir() / "sequences.parquet"
+
+
+def stitch_provenance() -> Path:
+    return stitch_dir() / "provenance.parquet"
+
+
+# -- training (coming stages) ----------------------------------------------------------------
+
+
+def _skill(skill: str) -> str:
+    if skill not in SKILLS:
+        raise ValueError(f"skill must be one of {SKILLS}, got {skill!r}")
+    return skill
+
+
+def expert_dir(skill: str) -> Path:
+    """Stage `train_expert@<skill>`: checkpoints of one skill's expert."""
+    return ARTIFACTS / "experts" / _skill(skill)
+
+
+def expert_checkpoint(skill: str) -> Path:
+    """The final checkpoint of an expert (what DAgger loads as that skill's teacher)."""
+    return expert_dir(skill) / "model.pt"
+
+
+def expert_metrics(skill: str) -> Path:
+    return REPORTS / "experts" / f"{_skill(skill)}.json"
+
+
+def dagger_round_dir(r: int | str) -> Path:
+    """Stage `dagger@<r>`: the unified policy after DAgger round r (0-based)."""
+    if not str(r).isdigit():
+        raise ValueError(f"DAgger round must be a non-negative integer, got {r!r}")
+    return ARTIFACTS / "dagger" / f"round_{int(r)}"
+
+
+def finetune_dir() -> Path:
+    return ARTIFACTS / "finetune"
+
+
+def rollouts() -> Path:
+    """Recorded hip kinematics and moments of the fine-tuned policy (predictor training data)."""
+    return ARTIFACTS / "rollouts"
+
+
+def predictor_dir() -> Path:
+    return ARTIFACTS / "predictor"
+
+
+def coadapt_dir() -> Path:
+    return ARTIFACTS / "coadapt"
+
+
+def export_bundle() -> Path:
+    """The parity-checked ONNX bundle `uniexo export` writes and `make deploy` flashes."""
+    return ARTIFACTS / "export" / "bundle"
+
+
+# -- reports ---------------------------------------------------------------------------------
+
+
+def stage_metrics(stage: str) -> Path:
+    """`reports/<stage>.json`: what a (non-foreach) stage measured, read by `dvc metrics show`."""
+    return REPORTS / f"{stage}.json"
+
+
+def declared_paths(dagger_rounds: int = 4) -> set[str]:
+    """Every concrete path above (foreach items expanded), as dvc.yaml spells them."""
+    fixed = [
+        data_dir(), data_manifest(), data_positions(), data_angles(), data_skipped(),
+        retarget_dir(), retarget_train(), retarget_test(), retarget_quality(), gait_cycle_figure(),
+        stitch_dir(), stitch_sequences(), stitch_provenance(),
+        finetune_dir(), rollouts(), predictor_dir(), coadapt_dir(), export_bundle(),
+    ]
+    per_skill = [f(s) for s in SKILLS for f in (expert_dir, expert_checkpoint, expert_metrics)]
+    rounds = [dagger_round_dir(r) for r in range(dagger_rounds)]
+    reports = [stage_metrics(s) for s in ("data", "retarget", "stitch", "finetune", "predictor", "coadapt", "evaluate")]
+    return {p.as_posix() for p in (*fixed, *per_skill, *rounds, *reports)}

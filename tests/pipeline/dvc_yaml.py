@@ -1,0 +1,84 @@
+"""Reading dvc.yaml as DVC does (foreach expanded) and the static import closure of a stage entry point."""
+
+from __future__ import annotations
+
+import ast
+from pathlib import Path
+
+import yaml
+
+REPO = Path(__file__).resolve().parents[2]
+SRC = REPO / "src"
+
+
+def stages(root: Path = REPO) -> dict[str, dict]:
+    """`dvc.yaml` stages by the name dvc shows (`train_expert@walk`), `${item}` substituted."""
+    raw = yaml.safe_load((root / "dvc.yaml").read_text())["stages"]
+    out: dict[str, dict] = {}
+    for name, stage in raw.items():
+        if "foreach" not in stage:
+            out[name] = stage
+            continue
+        items = stage["foreach"]
+        for item in items if isinstance(items, list) else list(items):
+            text = yaml.safe_dump(stage["do"]).replace("${item}", str(item))
+            out[f"{name}@{item}"] = yaml.safe_load(text)
+    return out
+
+
+def paths(stage: dict, key: str) -> list[str]:
+    """Paths of one section (`deps`, `outs`, `metrics`, `plots`), with or without per-path options."""
+    return [p if isinstance(p, str) else next(iter(p)) for p in stage.get(key, [])]
+
+
+def _module_file(module: str) -> Path | None:
+    base = SRC.joinpath(*module.split("."))
+    for candidate in (base.with_suffix(".py"), base / "__init__.py"):
+        if candidate.is_file():
+            return candidate
+    return None
+
+
+def _package_inits(module: str) -> list[Path]:
+    """Importing a.b.c runs a/__init__.py and a/b/__init__.py first."""
+    parts = module.split(".")
+    return [f for i in range(1, len(parts)) if (f := SRC.joinpath(*parts[:i], "__init__.py")).is_file()]
+
+
+def _imports(path: Path) -> set[str]:
+    """Every `uniexo` module `path` imports, at top level or inside functions."""
+    tree = ast.parse(path.read_text(), filename=str(path))
+    rel = path.relative_to(SRC).with_suffix("").parts if path.is_relative_to(SRC) else ()
+    package = rel[:-1] if rel and rel[-1] != "__init__" else rel[:-1]
+    found: set[str] = set()
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Import):
+            found.update(a.name for a in node.names)
+        elif isinstance(node, ast.ImportFrom):
+            if node.level:
+                base = ".".join(package[: len(package) - node.level + 1])
+                mod = f"{base}.{node.module}" if node.module else base
+            else:
+                mod = node.module or ""
+            found.add(mod)
+            found.update(f"{mod}.{a.name}" for a in node.names)  # `from pkg import submodule`
+    return {m for m in found if m == "uniexo" or m.startswith("uniexo.")}
+
+
+def import_closure(entry: Path) -> set[Path]:
+    """The files under src/uniexo that running `entry` may execute (static: ast over all imports)."""
+    seen: set[Path] = set()
+    todo = [entry]
+    while todo:
+        path = todo.pop()
+        for module in _imports(path):
+            for f in [_module_file(module), *_package_inits(module)]:
+                if f is not None and f not in seen:
+                    seen.add(f)
+                    todo.append(f)
+    return seen
+
+
+def covered(path: Path, deps: list[str], root: Path = REPO) -> bool:
+    """Whether a dependency (a file, or a folder above it) covers `path`."""
+    return any(path == root / d or (root / d) in path.parents for d in deps)

@@ -1,0 +1,72 @@
+"""stage_main: one StageContext per stage, the foreach item from argv, params logged, bad input exits 2."""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import pytest
+
+from uniexo.pipeline.common import check_writable, stage_main
+from uniexo.pipeline.context import StageContext
+
+
+@pytest.fixture
+def checkout(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    monkeypatch.setenv("MLFLOW_TRACKING_URI", f"sqlite:///{tmp_path / 'mlflow.db'}")
+    (tmp_path / "params.yaml").write_text("profile: smoke\nseed: 3\nstitch:\n  num_sequences: 5\n")
+    return tmp_path
+
+
+def test_foreach_item_from_argv_and_section(checkout, monkeypatch, capsys):
+    seen: list[StageContext] = []
+    monkeypatch.setattr(sys, "argv", ["stages/stitch.py", "walk"])
+    stage_main("stitch", seen.append)
+    (ctx,) = seen
+    assert (ctx.stage, ctx.name, ctx.item) == ("stitch@walk", "stitch", "walk")
+    assert ctx.section is ctx.cfg.stitch and ctx.section.num_sequences == 5 and ctx.cfg.seed == 3
+    ctx.log("hello")
+    assert "[stitch@walk] hello" in capsys.readouterr().out
+
+    from mlflow.tracking import MlflowClient
+
+    run = MlflowClient(tracking_uri=f"sqlite:///{checkout / 'mlflow.db'}").get_run(ctx.run.run_id)
+    assert run.data.params["profile"] == "smoke" and run.data.params["seed"] == "3"
+    assert run.data.params["stitch.num_sequences"] == "5"
+    assert run.data.tags["uniexo.stage"] == "stitch@walk"
+
+
+def test_plain_stage_without_a_section(checkout, monkeypatch):
+    seen: list[StageContext] = []
+    monkeypatch.setattr(sys, "argv", ["stages/evaluate.py"])
+    stage_main("evaluate", seen.append)
+    assert seen[0].item is None and seen[0].section is None and seen[0].stage == "evaluate"
+
+
+def test_input_error_exits_2_with_one_line(checkout, monkeypatch, capsys):
+    from uniexo.errors import InputError
+
+    def body(ctx):
+        raise InputError("artifacts/experts/walk/model.pt", "missing", field="checkpoint")
+
+    monkeypatch.setattr(sys, "argv", ["stages/train_expert.py", "walk"])
+    with pytest.raises(SystemExit) as stop:
+        stage_main("train_expert", body)
+    assert stop.value.code == 2
+    err = capsys.readouterr().err
+    assert "Traceback" not in err
+    (line,) = [ln for ln in err.splitlines() if "error" in ln.lower()]
+    assert line.startswith("uniexo train_expert@walk: error:") and "model.pt [checkpoint]: missing" in line
+
+
+def test_check_writable_names_the_folder(tmp_path):
+    from uniexo.errors import InputError
+
+    check_writable(tmp_path / "new" / "deeper")  # creatable: fine, and nothing is created yet
+    assert not (tmp_path / "new").exists()
+    (tmp_path / "file").write_text("x")
+    with pytest.raises(InputError, match=r"\[--out\]: cannot be created: .*file is a file"):
+        check_writable(tmp_path / "file" / "out")
+    with pytest.raises(InputError, match="not writable"):
+        check_writable(Path("/proc/self/out"))
