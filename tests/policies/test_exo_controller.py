@@ -112,3 +112,15 @@ def test_bad_inputs():
         build_windows(np.zeros((40, 3)), np.zeros((40, 3)))
     with pytest.raises(InputError, match="lowpass_hz"):
         ExoControllerConfig(lowpass_hz=60.0).validate()
+
+
+@pytest.mark.parametrize(("config", "key"), [
+    ({"hidden_dims": ["wide"]}, "config.hidden_dims[0]"),  # was a bare ValueError from int("wide")
+    ({"tau_max": -1.0}, "config.tau_max"),
+    ({"lowpass_hz": 80.0}, "config.lowpass_hz"),
+])
+def test_bad_checkpoint_config_names_the_dotted_key(tmp_path, config, key):
+    torch.save({"state_dict": {}, "config": config}, tmp_path / "c.pt")
+    with pytest.raises(InputError) as err:
+        load_checkpoint(tmp_path / "c.pt")
+    assert err.value.field == key and err.value.where == str(tmp_path / "c.pt")
