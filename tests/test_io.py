@@ -2,7 +2,7 @@ import os
 
 import pytest
 
-from uniexo.io import atomic_path, write_json
+from uniexo.io import _host_tag, atomic_path, write_json
 
 
 def test_atomic_dir_replaces_only_on_success(tmp_path):
@@ -73,12 +73,15 @@ def test_sigkill_during_a_write_leaves_a_temp_that_the_next_write_removes(tmp_pa
 
 
 def test_stale_temps_of_dead_writers_are_removed_on_the_next_write(tmp_path):
-    stale = tmp_path / f".m.json.pid{_dead_pid()}.abc_123.tmp"
+    stale = tmp_path / f".m.json.pid{_dead_pid()}-{_host_tag()}.abc_123.tmp"
     (stale / "m.json").mkdir(parents=True)
-    other = tmp_path / f".other.json.pid{_dead_pid()}.abc_123.tmp"  # another file's: not this write's business
+    # a writer of a unique name (a pending journal) never writes that name again
+    other = tmp_path / f".run-1a2b.json.pid{_dead_pid()}-{_host_tag()}.abc_123.tmp"
     other.mkdir()
+    unrelated = tmp_path / ".other.json.abc_123.tmp"  # no pid, another name, recent: left alone
+    unrelated.mkdir()
     write_json(tmp_path / "m.json", {"a": 1})
-    assert not stale.exists() and other.exists()
+    assert not stale.exists() and not other.exists() and unrelated.exists()
 
 
 def test_a_live_writers_temp_is_kept(tmp_path):
@@ -87,7 +90,7 @@ def test_a_live_writers_temp_is_kept(tmp_path):
 
     child = subprocess.Popen([sys.executable, "-c", "import time; time.sleep(60)"])
     try:
-        live = tmp_path / f".m.json.pid{child.pid}.abc_123.tmp"
+        live = tmp_path / f".m.json.pid{child.pid}-{_host_tag()}.abc_123.tmp"
         live.mkdir()
         write_json(tmp_path / "m.json", {"a": 1})
         assert live.exists()
@@ -108,9 +111,9 @@ def test_a_concurrent_write_in_this_process_keeps_the_other_temp(tmp_path):
 @pytest.mark.skipif(not os.path.exists("/proc/self/stat"), reason="process start times come from Linux /proc")
 def test_a_reused_pid_does_not_keep_a_stale_temp(tmp_path):
 
-    stale = tmp_path / f".m.json.pid{os.getppid()}.abc_123.tmp"  # the parent started before this folder's time
+    stale = tmp_path / f".m.json.pid{os.getppid()}-{_host_tag()}.abc_123.tmp"  # a running pid ...
     stale.mkdir()
-    os.utime(stale, (0, 0))  # made long before any running process started
+    os.utime(stale, (0, 0))  # ... that started long after this folder was made
     write_json(tmp_path / "m.json", {"a": 1})
     assert not stale.exists()
 
@@ -126,3 +129,15 @@ def test_pidless_temps_are_removed_only_when_old(tmp_path):
     os.utime(old, (time.time() - STALE_AGE_S - 60,) * 2)
     assert remove_stale_temps(tmp_path / "m.json") == [old]
     assert recent.exists()
+
+
+def test_another_hosts_temp_is_judged_by_age_not_by_its_pid(tmp_path):
+    import time
+
+    from uniexo.io import STALE_AGE_S, remove_stale_temps
+
+    foreign = tmp_path / f".m.json.pid{_dead_pid()}-{'0' * 8 if _host_tag() != '0' * 8 else '1' * 8}.abc_123.tmp"
+    foreign.mkdir()  # its pid may well run on that host: keep it while recent
+    assert remove_stale_temps(tmp_path / "m.json") == [] and foreign.exists()
+    os.utime(foreign, (time.time() - STALE_AGE_S - 60,) * 2)
+    assert remove_stale_temps(tmp_path / "m.json") == [foreign]

@@ -1,10 +1,11 @@
 """Atomic writes: a failed stage must leave no half-written artifact behind.
 
-A write goes to a sibling temp folder ``.<name>.pid<PID>.<random>.tmp`` renamed into place on
-success. A killed writer (SIGKILL, power loss) cannot remove its folder, so the next write of the
-same name removes the leftovers of writers that are gone: the pid in the name is no longer
-running, or (names without a pid, from before it was recorded) the folder is older than
-`STALE_AGE_S`. A concurrent writer's live folder is never touched.
+A write goes to a sibling temp folder ``.<name>.pid<PID>-<host tag>.<random>.tmp``, renamed into
+place on success. A killed writer (SIGKILL, power loss) cannot remove its folder, so the next
+write into the same folder removes the leftovers of writers that are gone: the pid in the name no
+longer runs on this host (or was reused by a later process), or, for a folder without a pid
+(written before it was recorded) or from another host, it is older than `STALE_AGE_S`. A
+concurrent writer's live folder is never touched.
 """
 
 from __future__ import annotations
@@ -14,13 +15,16 @@ import json
 import os
 import re
 import shutil
+import socket
 import tempfile
 import time
+import zlib
 from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
 STALE_AGE_S = 24 * 3600.0  # a pid-less temp folder this old belongs to no running write
+_TEMP_WITH_PID = re.compile(r"\..+\.pid(\d+)-([0-9a-f]{8})\.[A-Za-z0-9_]+\.tmp")
 
 
 @contextlib.contextmanager
@@ -32,7 +36,7 @@ def atomic_path(path: str | Path) -> Iterator[Path]:
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     remove_stale_temps(path)
-    tmp = Path(tempfile.mkdtemp(prefix=f".{path.name}.pid{os.getpid()}.", suffix=".tmp", dir=path.parent))
+    tmp = Path(tempfile.mkdtemp(prefix=f".{path.name}.pid{os.getpid()}-{_host_tag()}.", suffix=".tmp", dir=path.parent))
     target = tmp / path.name
     try:
         yield target
@@ -48,9 +52,13 @@ def atomic_path(path: str | Path) -> Iterator[Path]:
 
 
 def remove_stale_temps(path: str | Path, now: float | None = None) -> list[Path]:
-    """Remove the temp folders that killed writers of `path` left beside it; return what was removed."""
+    """Remove the temp folders killed writers left beside `path`; return what was removed.
+
+    Folders with this host's pid go whatever file they were for (writers of unique names, such as pending
+    MLflow journals, never write the same name twice); pid-less ones only for `path`'s own name.
+    """
     path = Path(path)
-    pattern = re.compile(rf"\.{re.escape(path.name)}\.(?:pid(\d+)\.)?[A-Za-z0-9_]+\.tmp")
+    legacy = re.compile(rf"\.{re.escape(path.name)}\.[A-Za-z0-9_]+\.tmp")
     now = time.time() if now is None else now
     removed = []
     try:
@@ -58,21 +66,26 @@ def remove_stale_temps(path: str | Path, now: float | None = None) -> list[Path]
     except FileNotFoundError:
         return removed
     for tmp in siblings:
-        m = pattern.fullmatch(tmp.name)
-        if not m or not tmp.is_dir() or tmp.is_symlink():
+        m = _TEMP_WITH_PID.fullmatch(tmp.name)
+        if not (m or legacy.fullmatch(tmp.name)) or not tmp.is_dir() or tmp.is_symlink():
             continue
         try:
             made = tmp.stat().st_mtime
         except FileNotFoundError:  # its writer finished meanwhile
             continue
-        if m.group(1) is not None:
+        if m and m.group(2) == _host_tag():
             stale = not _writer_alive(int(m.group(1)), made)
-        else:
+        else:  # no pid, or another host's (a shared or container-mounted folder): its pid means nothing here
             stale = now - made > STALE_AGE_S
         if stale:
             shutil.rmtree(tmp, ignore_errors=True)
             removed.append(tmp)
     return removed
+
+
+def _host_tag() -> str:
+    """8 hex digits naming this host (and container), so pids are only judged where they live."""
+    return f"{zlib.crc32(socket.gethostname().encode()):08x}"
 
 
 def _writer_alive(pid: int, made: float) -> bool:
