@@ -157,3 +157,23 @@ def test_params_command_prints_the_typed_sections():
     assert result.exit_code == 0, result.output
     printed = json.loads(result.output)
     assert printed["env"]["num_envs"] == 8192 and printed["retarget"]["ik"]["fps"] == 100.0
+
+
+def test_stitch_config_built_in_code_is_range_checked_too():
+    from uniexo.config import StitchConfig
+
+    with pytest.raises(InputError) as info:
+        StitchConfig(num_sequences=0)
+    assert info.value.field == "num_sequences"
+    with pytest.raises(InputError, match="half of stand_seconds"):
+        StitchConfig(stand_seconds=0.5, blend_seconds=0.5)
+
+
+def test_stitch_command_rejects_zero_sequences_before_reading(tmp_path):
+    from typer.testing import CliRunner
+
+    from uniexo.cli import app
+
+    args = ["stitch", str(tmp_path / "absent.parquet"), "--out", str(tmp_path / "out"), "--sequences", "0"]
+    result = CliRunner().invoke(app, args)
+    assert result.exit_code == 2 and "[num_sequences]" in result.output

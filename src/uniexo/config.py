@@ -18,7 +18,7 @@ from typing import Any, Literal
 from uniexo.errors import InputError
 from uniexo.motion.retarget.config import RetargetConfig
 from uniexo.motion.synthetic.config import SyntheticConfig
-from uniexo.typed_config import PROFILES, bounds, build, resolve_profile, to_flat_dict
+from uniexo.typed_config import PROFILES, bounds, build, check_ranges, resolve_profile, to_flat_dict
 
 __all__ = ["PROFILES", "Config", "DataConfig", "EnvConfig", "RetargetStageConfig", "StitchConfig", "load_config",
            "resolve_profile", "to_flat_dict"]
@@ -62,6 +62,10 @@ class StitchConfig:
     stand_seconds: float = field(default=1.5, metadata=bounds(gt=0))
     blend_seconds: float = field(default=0.5, metadata=bounds(ge=0.01))
     max_junction_jump_m: float = field(default=0.01, metadata=bounds(gt=0))  # paper: pelvis continuous to within 1 cm
+
+    def __post_init__(self) -> None:  # also built from the `uniexo stitch` flags, not only from params
+        check_ranges(self, "stitch")
+        self.validate()
 
     def validate(self) -> None:
         """The rules `motion.stitch` enforces, checked at load instead of after retargeting."""

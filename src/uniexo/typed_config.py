@@ -84,6 +84,14 @@ def build(cls: type[T], data: Any, *, where: str, prefix: str = "", profile: str
     return obj
 
 
+def check_ranges(obj: Any, where: str) -> None:
+    """Check `obj`'s field values against their declared bounds, for configs built in code (a CLI's flags)."""
+    for f in dataclasses.fields(obj):
+        rng = f.metadata.get(RANGE_KEY)
+        if rng is not None:
+            _check_range(rng, getattr(obj, f.name), where=where, key=f.name)
+
+
 def resolve_profile(value: Any, profile: str) -> Any:
     """``{smoke: a, paper: b}`` -> the active profile's value; recurse into other mappings/lists."""
     if isinstance(value, dict) and value and set(value) == set(PROFILES):
