@@ -116,3 +116,70 @@ def test_local_bundle_is_verified_before_anything_is_sent(checkpoint, tmp_path, 
     with pytest.raises(InputError, match="UNIEXO_PI_HOST"):
         os.environ.pop("UNIEXO_PI_HOST", None)
         FlashTarget.from_env()
+
+
+@pytest.mark.parametrize("kw, field", [
+    ({"host": "-oProxyCommand=touch /tmp/pwned"}, "host"),  # ssh would read it as an option
+    ({"host": "exo-pi;reboot"}, "host"),
+    ({"host": ""}, "host"),
+    ({"user": "-lroot"}, "user"),
+    ({"user": "pi@other-host"}, "user"),
+    ({"user": "pi user"}, "user"),
+    ({"port": 0}, "port"),
+    ({"key": "-oProxyCommand=x"}, "key"),
+    ({"service": "--now"}, "service"),
+])
+def test_flash_target_refuses_values_ssh_would_read_as_options(kw, field):
+    with pytest.raises(InputError) as err:
+        FlashTarget(**{"host": "exo-pi", "user": "pi", **kw})
+    assert err.value.field == field
+
+
+def test_flash_target_from_env_is_validated_too(monkeypatch):
+    monkeypatch.setenv("UNIEXO_PI_HOST", "-oProxyCommand=x")
+    with pytest.raises(InputError, match="host name"):
+        FlashTarget.from_env()
+    monkeypatch.setenv("UNIEXO_PI_HOST", "exo-pi.local")
+    monkeypatch.setenv("UNIEXO_PI_USER", "-x")
+    with pytest.raises(InputError, match="user name"):
+        FlashTarget.from_env()
+    for host in ("exo-pi.local", "192.168.1.20", "fe80::1", "[fe80::1%eth0]", "pi5"):
+        assert FlashTarget(host=host, user="pi").host == host
+
+
+@pytest.mark.parametrize("rsync", [False, True])
+def test_every_ssh_and_rsync_command_ends_options_before_the_destination(checkpoint, tmp_path, fake_pi, device_yaml,
+                                                                          monkeypatch, rsync):
+    import uniexo.export.flash as mod
+
+    real_which = mod.shutil.which
+    monkeypatch.setattr(mod.shutil, "which", lambda name: "/usr/bin/rsync" if name == "rsync" and rsync else
+                        (None if name == "rsync" else real_which(name)))
+    export_bundle(checkpoint, tmp_path / "bundle")
+    lines = []
+    flash(tmp_path / "bundle", _target(fake_pi), device_config=device_yaml, dry_run=True, echo=lines.append)
+    ssh_lines = [x for x in lines if " ssh -p " in f" {x}" and not x.startswith("[dry-run] rsync")]
+    assert len(ssh_lines) >= 7
+    for x in ssh_lines:
+        assert " -- pi@exo-pi" in x, x
+    rsync_lines = [x for x in lines if x.startswith("[dry-run] rsync")]
+    assert len(rsync_lines) == (4 if rsync else 0)
+    for x in rsync_lines:
+        assert " -- " in x and x.split(" -- ", 1)[1].split()[-1].startswith("pi@exo-pi:"), x
+
+
+def test_dry_run_of_a_registry_version_that_does_not_exist_fails(checkpoint, tmp_path, fake_pi, monkeypatch):
+    from uniexo.export.registry import register_bundle
+
+    uri = f"sqlite:///{tmp_path / 'mlflow.db'}"
+    monkeypatch.setenv("MLFLOW_TRACKING_URI", uri)
+    monkeypatch.setenv("MLFLOW_REGISTRY_URI", uri)
+    monkeypatch.chdir(tmp_path)
+    m = export_bundle(checkpoint, tmp_path / "bundle")
+    register_bundle(tmp_path / "bundle")
+    lines = []
+    with pytest.raises(InputError, match="no such registry version"):
+        flash("models:/uniexo-exo-controller/7", _target(fake_pi), dry_run=True, echo=lines.append)
+    assert lines == []  # refused before any command was planned
+    res = flash("models:/uniexo-exo-controller/1", _target(fake_pi), dry_run=True, echo=lines.append)
+    assert res["bundle_sha256"] == m["bundle_sha256"] and not (fake_pi / ".ssh_calls").exists()

@@ -6,6 +6,10 @@ config when given) with rsync over ssh (or a tar stream over ssh where rsync is 
 the wheel into a venv on the Pi; verify the bundle's sha256 *on the Pi* with the installed runtime;
 point `current` at it; install and restart the systemd unit. Host, user and key come from the
 arguments or the environment (UNIEXO_PI_HOST, UNIEXO_PI_USER, UNIEXO_PI_KEY), never from the repo.
+They reach ssh and rsync as arguments, so they are checked first (a host such as
+`-oProxyCommand=...` would be an option, not a host) and every command ends ssh's options with
+`--` before the destination. A dry run of a registry URI still asks the registry that the
+version exists (nothing is downloaded).
 """
 
 from __future__ import annotations
@@ -13,6 +17,7 @@ from __future__ import annotations
 import json
 import logging
 import os
+import re
 import shlex
 import shutil
 import subprocess
@@ -29,6 +34,11 @@ REPO = Path(__file__).resolve().parents[3]
 DEPLOY_DIR = REPO / "deploy"
 UNIT_TEMPLATE = DEPLOY_DIR / "systemd" / "uniexo-exo.service.in"
 
+# a DNS name or IPv4 address, or an IPv6 address (optionally in brackets); never a leading '-'
+_HOST = re.compile(r"^(?:[A-Za-z0-9](?:[A-Za-z0-9.-]{0,252})|\[?[0-9A-Fa-f:.]+(?:%[A-Za-z0-9]+)?\]?)$")
+_USER = re.compile(r"^[A-Za-z_][A-Za-z0-9_.-]{0,31}$")  # POSIX portable user names
+_SERVICE = re.compile(r"^[A-Za-z0-9_][A-Za-z0-9_.@-]{0,200}$")
+
 
 @dataclass
 class FlashTarget:
@@ -42,6 +52,20 @@ class FlashTarget:
     python: str = "python3"
     pip_args: list[str] = field(default_factory=list)
 
+    def __post_init__(self) -> None:
+        checks = [
+            ("host", self.host, _HOST, "a host name or IP address"),
+            ("user", self.user, _USER, "a user name (letters, digits, _ . -; not starting with - or a digit)"),
+            ("service", self.service, _SERVICE, "a systemd unit name"),
+        ]
+        for name, value, pattern, expected in checks:
+            if value is not None and not pattern.match(str(value)):
+                raise InputError("deploy", f"{value!r} is not {expected}", field=name)
+        if not isinstance(self.port, int) or not 1 <= self.port <= 65535:
+            raise InputError("deploy", f"{self.port!r} is not a TCP port (1..65535)", field="port")
+        if self.key is not None and (not self.key or self.key.startswith("-")):
+            raise InputError("deploy", f"{self.key!r} is not a key file path", field="key")
+
     @classmethod
     def from_env(cls, host: str | None = None, user: str | None = None, key: str | None = None, **kw) -> "FlashTarget":
         host = host or os.environ.get("UNIEXO_PI_HOST")
@@ -54,10 +78,15 @@ class FlashTarget:
         return f"{self.user}@{self.host}" if self.user else self.host
 
     def ssh_base(self) -> list[str]:
+        """ssh and its options; callers append `--`, the destination and the remote command."""
         cmd = ["ssh", "-p", str(self.port), "-o", "BatchMode=yes"]
         if self.key:
             cmd += ["-i", self.key]
         return cmd
+
+    def ssh(self) -> list[str]:
+        """ssh up to the destination, options ended by `--`: append the remote command."""
+        return self.ssh_base() + ["--", self.dest]
 
 
 class Runner:
@@ -110,13 +139,16 @@ def flash(bundle_ref: str | Path, target: FlashTarget, *, device_config: str | P
         if bundle is not None:
             manifest = _verify_local(bundle)
             bhash = manifest["bundle_sha256"]
-        else:  # dry run of a registry URI: nothing downloaded
-            bundle, bhash = Path(f"<download of {bundle_ref}>"), "<bundle_sha256>"
-            run.echo(f"[dry-run] resolve {bundle_ref} via the MLflow registry")
+        else:  # dry run of a registry URI: the version must exist; nothing downloaded
+            from uniexo.export.registry import registry_version
+
+            mv = registry_version(str(bundle_ref))
+            bundle, bhash = Path(f"<download of {bundle_ref}>"), mv.tags.get("bundle_sha256") or "<bundle_sha256>"
+            run.echo(f"[dry-run] resolve {bundle_ref} via the MLflow registry (version {mv.version} exists)")
         if device_config is not None and not Path(device_config).is_file():
             raise InputError(device_config, "device config not found")
         wheel = build_wheel(work, run)
-        ssh = target.ssh_base() + [target.dest]
+        ssh = target.ssh()
         # the remote home, asked once (a dry run assumes the usual /home/USER)
         home = f"/home/{target.user or 'pi'}" if dry_run else run(ssh + ['printf %s "$HOME"'], capture=True).strip()
         root = target.remote_dir if target.remote_dir.startswith("/") else f"{home}/{target.remote_dir}"
@@ -165,16 +197,16 @@ def _rsync_ssh(target: FlashTarget) -> str:
 
 def _copy_dir(run: Runner, target: FlashTarget, src: Path, remote: str) -> None:
     if shutil.which("rsync"):
-        run(["rsync", "-az", "--delete", "-e", _rsync_ssh(target), f"{src}/", f"{target.dest}:{remote}/"])
+        run(["rsync", "-az", "--delete", "-e", _rsync_ssh(target), "--", f"{src}/", f"{target.dest}:{remote}/"])
     else:
-        run(target.ssh_base() + [target.dest, f"tar -C {shlex.quote(remote)} -xf -"], stdin_from=["tar", "-C", str(src), "-cf", "-", "."])
+        run(target.ssh() + [f"tar -C {shlex.quote(remote)} -xf -"], stdin_from=["tar", "-C", str(src), "-cf", "-", "."])
 
 
 def _copy_files(run: Runner, target: FlashTarget, files: list[Path], remote_dir: str) -> None:
     for f in files:
         dest = f"{remote_dir}/wheels" if f.suffix == ".whl" else remote_dir
         if shutil.which("rsync"):
-            run(["rsync", "-az", "-e", _rsync_ssh(target), str(f), f"{target.dest}:{dest}/"])
+            run(["rsync", "-az", "-e", _rsync_ssh(target), "--", str(f), f"{target.dest}:{dest}/"])
             continue
-        run(target.ssh_base() + [target.dest, f"tar -C {shlex.quote(dest)} -xf -"],
-            stdin_from=["tar", "-C", str(f.parent), "-cf", "-", f.name])
+        run(target.ssh() + [f"tar -C {shlex.quote(dest)} -xf -"],
+            stdin_from=["tar", "-C", str(f.parent), "-cf", "-", "--", f.name])
