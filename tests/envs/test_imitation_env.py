@@ -38,7 +38,9 @@ def _reset_to_frames(env, frames):
 
 def _obs(env):
     _cmd(env).version += 1  # recompute from the current sim state
-    return env.observation_manager.compute(update_history=True)["actor"]
+    from uniexo.envs.layout import concat_groups
+
+    return concat_groups(env.observation_manager.compute(update_history=True))
 
 
 def test_model_runs_at_300_hz_with_100_hz_policy(env):
@@ -188,15 +190,22 @@ def test_one_policy_step_matches_three_c_engine_steps(env):
     assert np.abs(d.qpos[1, 7:].numpy() - mjd.qpos[7:]).max() > 1e-2
 
 
-def test_rsl_rl_wrapper_sees_the_actor_group(env):
+def test_rsl_rl_wrapper_sees_the_three_groups(env):
     from mjlab.rl import RslRlVecEnvWrapper
+    from rsl_rl.utils import resolve_obs_groups
 
-    from uniexo.envs.imitation_env_cfg import ImitationTaskConfig, motion_command, rsl_rl_obs_groups
+    from uniexo.envs.imitation_env_cfg import motion_command, rsl_rl_obs_groups
+    from uniexo.envs.layout import PAPER_SIZES
+    from uniexo.errors import InputError
 
     wrapped = RslRlVecEnvWrapper(env)
     obs = wrapped.get_observations()
-    assert obs["actor"].shape == (2, 1474)
-    assert rsl_rl_obs_groups(ImitationTaskConfig()) == {"actor": ("actor",), "critic": ("actor",)}
+    assert {k: obs[k].shape for k in obs.keys()} == {g: (2, n) for g, n in PAPER_SIZES.items()}
+    groups = rsl_rl_obs_groups()
+    assert groups == {"actor": ("proprio", "reference", "scan"), "critic": ("proprio", "reference", "scan")}
+    assert resolve_obs_groups(obs, {k: list(v) for k, v in groups.items()}, ["actor", "critic"])["actor"] == list(groups["actor"])
+    with pytest.raises(InputError, match="privileged"):
+        rsl_rl_obs_groups(critic=("proprio", "privileged"))
     assert motion_command(env).skill_id.shape == (2,)
 
 
@@ -215,7 +224,9 @@ def test_step_observations_see_the_current_state(env):
     before = refresh.launches
     obs, *_ = env.step(torch.full((2, 80), 0.2))
     assert refresh.launches == before + 1 and not refresh.stale
-    stepped = obs["actor"].clone()
+    from uniexo.envs.layout import concat_groups
+
+    stepped = concat_groups(obs).clone()
     with wp.ScopedDevice("cpu"):
         mjwarp.forward(env.sim.wp_model, env.sim.wp_data)
     fresh = _obs(env)

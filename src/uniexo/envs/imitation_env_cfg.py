@@ -4,9 +4,11 @@
 `make_imitation_env_cfg` composes the mjlab config from the terms in this package and
 `make_imitation_env` builds the environment. Observation sizes are fixed by `layout.py`.
 
-Physics 300 Hz, policy 100 Hz (decimation 3). The observation group "actor" is the 1474-value
-concatenation proprio | reference | scan (`layout.split_observation`); the critic reads the same
-group unless `separate_critic_group` asks for its own (identical terms, computed twice).
+Physics 300 Hz, policy 100 Hz (decimation 3). The observations are three mjlab groups, one per
+layout group: `proprio` (471), `reference` (886) and `scan` (117). Policies pick theirs through
+rsl_rl's `obs_groups` (`rsl_rl_obs_groups`): an expert's actor and critic read all three, the
+unified policy's encoder `reference` and its decoder `proprio` + `scan`, so no policy needs the
+layout table. Each term is computed once per step whichever sets read it.
 """
 
 from __future__ import annotations
@@ -15,7 +17,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING
 
-from uniexo.envs.layout import LAYOUT, check_layout
+from uniexo.envs.layout import GROUPS, LAYOUT, check_layout
 from uniexo.errors import InputError
 from uniexo.motion.schema import FPS
 from uniexo.model.assembly import ModelConfig, build_model_spec, mjlab_mujoco_kwargs
@@ -67,7 +69,6 @@ class ImitationTaskConfig:
     refresh: str = "kinematic"  # post-step refresh: "kinematic" (physics.py) or "full" (mjlab's forward)
     defer_refresh: bool = True  # launch the refresh right before the observations (physics.py)
     sync_free_resets: bool = True  # reset bookkeeping without device syncs (imitation_env.py)
-    separate_critic_group: bool = False
     seed: int = 0
 
     def check(self, where: str = "imitation task config") -> "ImitationTaskConfig":
@@ -119,11 +120,13 @@ def make_imitation_env_cfg(task: ImitationTaskConfig, clips: "Sequence[MotionCli
         "reference_pose": obs.reference_pose, "future_frames": obs.future_frames, "phase": obs.phase,
         "previous_action": obs.previous_action, "height_scan": obs.height_scan_flat,
     }
-    order = [t for g in ("proprio", "reference", "scan") for t in LAYOUT if t.group == g]
-    terms = {t.name: ObservationTermCfg(func=funcs[t.name]) for t in order}
-    groups = {"actor": ObservationGroupCfg(terms=terms, concatenate_terms=True, enable_corruption=False)}
-    if task.separate_critic_group:
-        groups["critic"] = ObservationGroupCfg(terms=dict(terms), concatenate_terms=True, enable_corruption=False)
+    groups = {
+        group: ObservationGroupCfg(
+            terms={t.name: ObservationTermCfg(func=funcs[t.name]) for t in LAYOUT if t.group == group},
+            concatenate_terms=True, enable_corruption=False,
+        )
+        for group in GROUPS
+    }
 
     r = task.rewards
     reward_terms = {
@@ -176,9 +179,16 @@ def make_imitation_env(task: ImitationTaskConfig, clips: "Sequence[MotionClip] |
     return env
 
 
-def rsl_rl_obs_groups(task: ImitationTaskConfig) -> dict[str, tuple[str, ...]]:
-    """`obs_groups` for rsl_rl's runner config: the critic reads the actor group unless it has its own."""
-    return {"actor": ("actor",), "critic": ("critic",) if task.separate_critic_group else ("actor",)}
+def rsl_rl_obs_groups(actor: tuple[str, ...] = GROUPS, critic: tuple[str, ...] = GROUPS) -> dict[str, tuple[str, ...]]:
+    """`obs_groups` for rsl_rl: which env groups each model reads, concatenated in this order.
+
+    The default (all three, in layout order) gives the 1474-value proprio | reference | scan vector
+    whose slices `layout.term_slices` names.
+    """
+    unknown = sorted((set(actor) | set(critic)) - set(GROUPS))
+    if unknown:
+        raise InputError("obs_groups", f"unknown observation groups {unknown}; the env has {list(GROUPS)}")
+    return {"actor": tuple(actor), "critic": tuple(critic)}
 
 
 def motion_command(env: "ManagerBasedRlEnv"):

@@ -29,9 +29,10 @@ actuator forces are divided by each muscle's peak isometric force.
 | reference | previous_action     | 80   | last muscle excitation sent (clamped to [0, 1])                                               |
 | scan      | height_scan         | 117  | 13 x 9 grid at 0.1 m around the pelvis: pelvis height above the terrain under each point        |
 
-The actor observation concatenates the groups as proprio | reference | scan (471 + 886 + 117 = 1474).
-The encoder of the unified policy reads `reference`, the decoder `proprio` and `scan`
-(`split_observation`).
+Each group is one mjlab observation group of the env (`imitation_env_cfg`); rsl_rl concatenates
+the groups a model reads (`obs_groups`). An expert reads proprio | reference | scan (471 + 886 +
+117 = 1474, `concat_groups`); the encoder of the unified policy reads `reference`, the decoder
+`proprio` and `scan`.
 """
 
 from __future__ import annotations
@@ -107,6 +108,13 @@ def group_slices() -> dict[str, slice]:
         out[group] = slice(i, i + n)
         i += n
     return out
+
+
+def concat_groups(obs) -> "torch.Tensor":
+    """proprio | reference | scan of an env observation dict (mjlab groups): the 1474-value vector."""
+    import torch
+
+    return torch.cat([obs[g] for g in GROUPS], dim=-1)
 
 
 def split_observation(obs):

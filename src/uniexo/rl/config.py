@@ -1,0 +1,104 @@
+"""Typed configuration of PPO training, filled from params.yaml, turned into rsl_rl's train dict.
+
+Paper values (Sec. III-A) are the defaults; what the paper leaves open carries a reason here and
+in params.yaml.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Literal
+
+GROUPS = ("proprio", "reference", "scan")  # the env's observation groups (uniexo.envs.layout.GROUPS)
+
+
+@dataclass
+class ModelConfig:
+    """One network (actor or critic) of the expert actor-critic."""
+
+    hidden_dims: tuple[int, ...] = (2048, 1536, 1024, 1024, 512, 512)  # paper, as KINESIS
+    activation: str = "silu"  # paper
+    layer_norm: bool = True  # paper
+    obs_normalization: bool = True  # open: empirical normalisation, saved in the checkpoint
+    obs_groups: tuple[str, ...] = GROUPS  # open: experts read the scan too (flat ground: 117 x pelvis height)
+
+
+@dataclass
+class PpoConfig:
+    """rsl_rl PPO hyper-parameters (paper Sec. III-A; entries marked open are ours)."""
+
+    num_learning_epochs: int = 10
+    num_mini_batches: int = 4
+    learning_rate: float = 5.0e-5
+    schedule: Literal["adaptive", "fixed"] = "adaptive"
+    desired_kl: float = 0.01
+    gamma: float = 0.99
+    lam: float = 0.95
+    clip_param: float = 0.2
+    entropy_coef: float = 0.0
+    value_loss_coef: float = 1.0  # open: rsl_rl's default
+    max_grad_norm: float = 1.0  # open: rsl_rl's default
+    use_clipped_value_loss: bool = True  # open: rsl_rl's default
+    normalize_advantage_per_mini_batch: bool = False
+
+
+@dataclass
+class TrainConfig:
+    """A PPO training run: sizes, schedule, precision and the two networks."""
+
+    num_steps_per_env: int = 50  # paper: 8192 envs x 50 steps per iteration
+    iterations: int = 10000  # paper: 2.9-4.9e9 steps per expert = 7k-12k iterations
+    save_interval: int = 100  # iterations between checkpoints (and at the end)
+    resume: bool = False  # continue from the last checkpoint of an interrupted run
+    init_std: float = 0.3  # open: excitations live in [0, 1]; std 1 would saturate the clamp on most samples
+    precision: Literal["fp32", "tf32", "bf16"] = "fp32"  # bf16 = autocast matmuls, fp32 heads and losses
+    fused_optimizer: bool = False  # torch's fused Adam (CUDA)
+    actor: ModelConfig = field(default_factory=ModelConfig)
+    critic: ModelConfig = field(default_factory=ModelConfig)  # open: same inputs as the actor (no privileged state)
+    ppo: PpoConfig = field(default_factory=PpoConfig)
+
+    def validate(self, where: str = "train config") -> "TrainConfig":
+        from uniexo.errors import InputError
+
+        for key in ("num_steps_per_env", "iterations", "save_interval"):
+            if getattr(self, key) < 1:
+                raise InputError(where, f"must be >= 1, got {getattr(self, key)}", field=key)
+        if not self.init_std > 0:
+            raise InputError(where, f"must be > 0, got {self.init_std}", field="init_std")
+        for name, model in (("actor", self.actor), ("critic", self.critic)):
+            unknown = sorted(set(model.obs_groups) - set(GROUPS))
+            if unknown or not model.obs_groups:
+                raise InputError(where, f"observation groups {list(model.obs_groups)}: expected a non-empty subset of "
+                                 f"{list(GROUPS)}", field=f"{name}.obs_groups")
+            if not model.hidden_dims or min(model.hidden_dims) < 1:
+                raise InputError(where, f"hidden_dims must be positive, got {model.hidden_dims}", field=f"{name}.hidden_dims")
+        if self.ppo.num_mini_batches < 1 or self.ppo.num_learning_epochs < 1:
+            raise InputError(where, "num_mini_batches and num_learning_epochs must be >= 1", field="ppo")
+        return self
+
+
+MODEL_CLASS = "uniexo.policies.expert:ExpertModel"
+
+
+def rsl_rl_train_cfg(cfg: TrainConfig, seed: int) -> dict:
+    """The train dict rsl_rl's `PPO.construct_algorithm` reads (it pops keys: build a new one per call)."""
+    from dataclasses import asdict
+
+    def model(m: ModelConfig, distribution: dict | None) -> dict:
+        d = {"class_name": MODEL_CLASS, "hidden_dims": tuple(m.hidden_dims), "activation": m.activation,
+             "obs_normalization": m.obs_normalization, "layer_norm": m.layer_norm}
+        if distribution is not None:
+            d["distribution_cfg"] = distribution
+        return d
+
+    return {
+        "seed": seed,
+        "num_steps_per_env": cfg.num_steps_per_env,
+        "save_interval": cfg.save_interval,
+        "obs_groups": {"actor": list(cfg.actor.obs_groups), "critic": list(cfg.critic.obs_groups)},
+        "actor": model(cfg.actor, {"class_name": "GaussianDistribution", "init_std": cfg.init_std, "std_type": "scalar"}),
+        "critic": model(cfg.critic, None),
+        "algorithm": {"class_name": "PPO", "rnd_cfg": None, "symmetry_cfg": None, **asdict(cfg.ppo)},
+        "multi_gpu": None,
+        "check_for_nan": True,
+    }

@@ -1,0 +1,235 @@
+"""The PPO training loop around rsl_rl's `PPO`: rollout, update, statistics, checkpoints, resume.
+
+rsl_rl's `OnPolicyRunner.learn` is the model: `PPO.act` / `process_env_step` / `compute_returns` /
+`update` are called in the same order with rsl_rl's storage, normalisers and distributed
+gradient averaging. What this loop adds:
+
+- precision: TF32 matmuls, or bf16 autocast of the network passes (the models end in a float32
+  cast, so distributions, ratios and losses stay float32), and torch's fused Adam;
+- episode statistics kept on the device (rsl_rl's logger reads the done ids back every step, a
+  device sync per step), read once per iteration;
+- one progress line per iteration (iteration, steps/s, reward, episode length, ETA) and a metrics
+  dict per iteration for the caller (MLflow);
+- atomic checkpoints every `save_interval` iterations and at the end, holding the algorithm
+  (models with their normalisers, optimiser, learning rate), the iteration counter, the RNG
+  states, the env's state and the last observation, so `resume` continues an interrupted run
+  exactly where it stopped (bit for bit on the CPU).
+
+The loop knows no task: the env is an rsl_rl `VecEnv`; if it has `state_dict()` the checkpoint
+holds the env state too.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import math
+import time
+from collections.abc import Callable
+from dataclasses import asdict
+from pathlib import Path
+from typing import Any
+
+import torch
+from tensordict import TensorDict
+
+from uniexo.rl import distributed
+from uniexo.rl.config import TrainConfig, rsl_rl_train_cfg
+
+CHECKPOINT_FORMAT = 1
+
+
+class EpisodeStats:
+    """Returns, lengths and terminations of the episodes that end, accumulated on the device."""
+
+    def __init__(self, num_envs: int, device: str):
+        z = lambda: torch.zeros(num_envs, device=device)  # noqa: E731
+        self.ret, self.len = z(), z()
+        self.device = device
+        self.clear()
+
+    def clear(self) -> None:
+        self.sums = torch.zeros(4, device=self.device)  # return, length, episodes, terminations
+        self.step_sums: dict[str, torch.Tensor] = {}
+        self.steps = 0
+
+    def add(self, rewards: torch.Tensor, dones: torch.Tensor, extras: dict) -> None:
+        self.ret += rewards
+        self.len += 1
+        done = dones.to(torch.bool)
+        time_outs = extras.get("time_outs")
+        term = done & ~time_outs.to(torch.bool) if time_outs is not None else done
+        d = done.to(self.ret.dtype)
+        self.sums += torch.stack([(self.ret * d).sum(), (self.len * d).sum(), d.sum(), term.to(d.dtype).sum()])
+        self.ret *= 1.0 - d
+        self.len *= 1.0 - d
+        for k, v in extras.get("step", {}).items():
+            self.step_sums[k] = self.step_sums.get(k, 0.0) + v
+        self.steps += 1
+
+    def summary(self) -> dict[str, float]:
+        """One device read: means over the episodes that ended (NaN if none did) and per-step means."""
+        keys = list(self.step_sums)
+        values = torch.cat([self.sums, torch.stack([self.step_sums[k] for k in keys]) / max(self.steps, 1)
+                            if keys else self.sums.new_zeros(0)]).tolist()
+        ret, length, episodes, terms = values[:4]
+        out = {"episodes": episodes,
+               "mean_reward": ret / episodes if episodes else math.nan,
+               "mean_episode_length": length / episodes if episodes else math.nan,
+               "termination_rate": terms / episodes if episodes else math.nan}
+        out.update(zip(keys, values[4:]))
+        return out
+
+    def state_dict(self) -> dict:
+        return {"ret": self.ret.clone(), "len": self.len.clone()}
+
+    def load_state_dict(self, state: dict) -> None:
+        self.ret.copy_(state["ret"])
+        self.len.copy_(state["len"])
+
+
+class PpoTrainer:
+    """Trains an rsl_rl actor-critic with PPO on `env`; see the module docstring."""
+
+    def __init__(self, env, cfg: TrainConfig, device: str, seed: int = 0, name: str = "train",
+                 log_metrics: "Callable[[dict[str, float], int], None] | None" = None, echo: Callable[[str], None] = print):
+        from rsl_rl.algorithms import PPO
+
+        cfg.validate()
+        self.dist, device = distributed.init(device)
+        self.env, self.cfg, self.device, self.seed, self.name = env, cfg, device, seed, name
+        self.log_metrics = log_metrics
+        self.echo = echo if self.dist.is_main else (lambda _msg: None)
+        _seed_everything(seed + self.dist.rank)
+        _set_precision(cfg.precision)
+        self.train_cfg = rsl_rl_train_cfg(cfg, seed)
+        self.train_cfg["multi_gpu"] = self.dist.multi_gpu_cfg()
+        obs = env.get_observations().to(device)
+        self.alg = PPO.construct_algorithm(obs, env, self.train_cfg, device)
+        if cfg.fused_optimizer and str(device).startswith("cuda"):
+            params = [p for g in self.alg.optimizer.param_groups for p in g["params"]]
+            self.alg.optimizer = torch.optim.Adam(params, lr=self.alg.learning_rate, fused=True)
+        self.obs = obs
+        self.iteration = 0  # iterations completed
+        self.stats = EpisodeStats(env.num_envs, device)
+        self.history: list[dict[str, float]] = []
+        self.total_steps = 0
+        if self.dist.is_distributed:
+            self.alg.broadcast_parameters()
+
+    # -- the loop -------------------------------------------------------------------------------
+
+    def autocast(self):
+        if self.cfg.precision == "bf16":
+            return torch.autocast(device_type=torch.device(self.device).type, dtype=torch.bfloat16)
+        return contextlib.nullcontext()
+
+    def learn(self, iterations: int | None = None, checkpoint_dir: str | Path | None = None) -> list[dict[str, float]]:
+        """Run until `iterations` in total (default `cfg.iterations`) are done; returns the per-iteration metrics."""
+        total = self.cfg.iterations if iterations is None else iterations
+        start_it, t_start = self.iteration, time.perf_counter()
+        self.alg.train_mode()
+        batch = self.cfg.num_steps_per_env * self.env.num_envs * self.dist.world_size
+        while self.iteration < total:
+            t0 = time.perf_counter()
+            self.stats.clear()
+            with torch.inference_mode(), self.autocast():
+                obs = self.obs
+                for _ in range(self.cfg.num_steps_per_env):
+                    actions = self.alg.act(obs)
+                    obs, rewards, dones, extras = self.env.step(actions.to(self.env.device))
+                    obs, rewards, dones = obs.to(self.device), rewards.to(self.device), dones.to(self.device)
+                    self.alg.process_env_step(obs, rewards, dones, extras)
+                    self.stats.add(rewards, dones, extras)
+                self.alg.compute_returns(obs)
+            self.obs = obs
+            _sync(self.device)
+            t1 = time.perf_counter()
+            with self.autocast():
+                losses = self.alg.update()
+            _sync(self.device)
+            t2 = time.perf_counter()
+            self.iteration += 1
+            self.total_steps += batch
+            m = self.stats.summary()
+            m.update({f"loss/{k}": v for k, v in losses.items()})
+            m.update({"learning_rate": self.alg.learning_rate, "action_std": float(self.alg.get_policy().output_std.mean()),
+                      "steps_per_s": batch / (t2 - t0), "rollout_s": t1 - t0, "update_s": t2 - t1,
+                      "total_steps": self.total_steps, "iteration": self.iteration})
+            self.history.append(m)
+            done = self.iteration - start_it
+            eta = (time.perf_counter() - t_start) / done * (total - self.iteration)
+            self.echo(f"[{self.name}] it {self.iteration}/{total} | {m['steps_per_s']:,.0f} steps/s "
+                      f"(rollout {m['rollout_s']:.2f} s, update {m['update_s']:.2f} s) | reward {m['mean_reward']:.3f} "
+                      f"| ep len {m['mean_episode_length']:.1f} | term {m['termination_rate']:.2f} | ETA {_hms(eta)}")
+            if self.log_metrics is not None and self.dist.is_main:
+                self.log_metrics(m, self.iteration)
+            if checkpoint_dir is not None and self.dist.is_main and (
+                    self.iteration % self.cfg.save_interval == 0 or self.iteration == total):
+                self.save(Path(checkpoint_dir) / "last.pt")
+        return self.history
+
+    # -- checkpoints ------------------------------------------------------------------------------
+
+    def state_dict(self) -> dict[str, Any]:
+        from uniexo.envs.snapshot import rng_state
+
+        state = {"format": CHECKPOINT_FORMAT, "iteration": self.iteration, "total_steps": self.total_steps,
+                 "alg": self.alg.save(), "learning_rate": self.alg.learning_rate, "rng": rng_state(),
+                 "obs": {k: v.clone() for k, v in self.obs.items()}, "stats": self.stats.state_dict(),
+                 "history": list(self.history), "config": asdict(self.cfg), "seed": self.seed,
+                 "obs_groups": self.train_cfg["obs_groups"]}
+        if hasattr(self.env, "state_dict"):
+            state["env"] = self.env.state_dict()
+        return state
+
+    def save(self, path: str | Path) -> Path:
+        from uniexo.io import atomic_path
+
+        path = Path(path)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        with atomic_path(path) as tmp:
+            torch.save(self.state_dict(), tmp)
+        return path
+
+    def load(self, path: str | Path) -> None:
+        """Restore a checkpoint written by `save` (resume): models, optimiser, RNG, env, counters."""
+        from uniexo.envs.snapshot import set_rng_state
+
+        state = torch.load(path, map_location=self.device, weights_only=False)
+        if state.get("format") != CHECKPOINT_FORMAT:
+            raise ValueError(f"{path}: not a uniexo training checkpoint (format {state.get('format')!r})")
+        self.alg.load(state["alg"], None, strict=True)
+        self.alg.learning_rate = state["learning_rate"]
+        self.iteration, self.total_steps = state["iteration"], state["total_steps"]
+        self.history = list(state["history"])
+        if "env" in state and hasattr(self.env, "load_state_dict"):
+            self.env.load_state_dict(state["env"])
+        self.obs = TensorDict({k: v.to(self.device) for k, v in state["obs"].items()}, batch_size=[self.env.num_envs])
+        self.stats.load_state_dict(state["stats"])
+        set_rng_state(state["rng"])
+
+
+def _seed_everything(seed: int) -> None:
+    import random
+
+    import numpy as np
+
+    random.seed(seed)
+    np.random.seed(seed)
+    torch.manual_seed(seed)
+
+
+def _set_precision(precision: str) -> None:
+    tf32 = precision in ("tf32", "bf16")
+    torch.backends.cuda.matmul.allow_tf32 = tf32
+    torch.backends.cudnn.allow_tf32 = tf32
+
+
+def _sync(device: str) -> None:
+    if str(device).startswith("cuda"):
+        torch.cuda.synchronize()
+
+
+def _hms(seconds: float) -> str:
+    s = int(max(seconds, 0))
+    return f"{s // 3600}:{s % 3600 // 60:02d}:{s % 60:02d}"
