@@ -219,3 +219,131 @@ def test_relog_killed_midway_is_resumed_without_duplicates(tmp_path, monkeypatch
     assert [r.info.run_id for r in found] == new and found[0].data.metrics == {"clips": 5.0}
     assert client.get_run(half).info.lifecycle_stage == "deleted"
     assert list((tmp_path / PENDING_DIR).iterdir()) == []
+
+
+# -- the dashboard: experiment kind, one parent per execution, dataset inputs (issue 17) ---------
+
+
+def test_experiment_opens_on_runs_when_created_and_when_it_existed(tmp_path, monkeypatch):
+    from mlflow.tracking import MlflowClient
+
+    monkeypatch.chdir(tmp_path)
+    uri = sqlite_uri(tmp_path)
+    monkeypatch.setenv("MLFLOW_TRACKING_URI", uri)
+    client = MlflowClient(tracking_uri=uri)
+    old = client.create_experiment("older")  # made before this code: no kind tag
+    assert "mlflow.experimentKind" not in client.get_experiment(old).tags
+    monkeypatch.setenv("MLFLOW_EXPERIMENT_NAME", "older")
+    with StageRun("data", profile="smoke", execution=None):
+        pass
+    assert client.get_experiment(old).tags["mlflow.experimentKind"] == "custom_model_development"
+    monkeypatch.setenv("MLFLOW_EXPERIMENT_NAME", "fresh")
+    with StageRun("data", profile="smoke", execution=None):
+        pass
+    assert client.get_experiment_by_name("fresh").tags["mlflow.experimentKind"] == "custom_model_development"
+
+
+def test_stage_runs_of_one_execution_nest_under_one_parent(tmp_path, monkeypatch):
+    from uniexo.execution import Execution
+
+    monkeypatch.chdir(tmp_path)
+    uri = sqlite_uri(tmp_path)
+    monkeypatch.setenv("MLFLOW_TRACKING_URI", uri)
+    first, second = Execution("dvc-1-1", "repro-a", None, None), Execution("dvc-2-2", "repro-b", None, None)
+    made = []
+    for execution, stage in ((first, "data"), (first, "retarget"), (second, "data")):
+        with StageRun(stage, profile="smoke", execution=execution) as run:
+            run.log_metrics({"x": 1})
+        made.append(run)
+    client, found = runs(uri)
+    parents = {r.info.run_name: r for r in found if r.data.tags.get("uniexo.kind") == "execution"}
+    assert set(parents) == {"repro-a", "repro-b"}
+    assert made[0].parent_run_id == made[1].parent_run_id == parents["repro-a"].info.run_id
+    assert made[2].parent_run_id == parents["repro-b"].info.run_id
+    for run in made:
+        assert client.get_run(run.run_id).data.tags["mlflow.parentRunId"] == run.parent_run_id
+    assert parents["repro-a"].info.status == "FINISHED"
+    exp = client.get_experiment_by_name(tracking.experiment_name()).experiment_id
+    assert made[0].dashboard_url() == f"http://127.0.0.1:5000/#/experiments/{exp}/runs/{parents['repro-a'].info.run_id}"
+
+
+def test_stages_under_one_dvc_process_share_an_execution(tmp_path):
+    """Two stage processes started by one `dvc` (here a stand-in script of that name) get one key."""
+    probe = "from uniexo.execution import current_execution as c; e = c(); print(e.key if e else None)"
+    fake = tmp_path / "bin" / "dvc"
+    fake.parent.mkdir()
+    fake.write_text(f"#!/bin/sh\necho $$\n'{sys.executable}' -c '{probe}'\nsh -c \"'{sys.executable}' -c '{probe}'\"\n")
+    fake.chmod(0o755)
+    env = dict(os.environ, PYTHONPATH=str(REPO / "src"))
+    env.pop("UNIEXO_EXECUTION", None)
+    out = subprocess.run([str(fake)], capture_output=True, text=True, env=env, timeout=60, check=True).stdout.split()
+    pid, a, b = out
+    assert a == b and a.startswith(f"dvc-{pid}-")
+    alone = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, env=env, timeout=60).stdout.strip()
+    assert alone == "None"
+
+
+def test_inputs_are_logged_as_datasets_with_dvc_md5(tmp_path, monkeypatch):
+    import hashlib
+
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    monkeypatch.chdir(tmp_path)
+    uri = sqlite_uri(tmp_path)
+    monkeypatch.setenv("MLFLOW_TRACKING_URI", uri)
+    (tmp_path / "artifacts" / "retarget").mkdir(parents=True)
+    table = tmp_path / "artifacts" / "retarget" / "train.parquet"
+    pq.write_table(pa.table({"t": [0.0, 0.01, 0.02], "clip": ["a", "a", "a"]}), table)
+    with StageRun("stitch", profile="smoke", execution=None) as run:
+        run.log_inputs(["artifacts/retarget", "artifacts/missing"])
+    client, (r,) = runs(uri)
+    (ds,) = [d.dataset for d in r.inputs.dataset_inputs]
+    assert ds.name == "artifacts/retarget/train.parquet"
+    assert ds.digest == hashlib.md5(table.read_bytes()).hexdigest()
+    assert json.loads(ds.profile)["num_rows"] == 3 and "clip" in ds.schema
+
+
+def test_killed_run_is_marked_failed_on_the_next_start(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    uri = sqlite_uri(tmp_path)
+    killed = textwrap.dedent(
+        """
+        import os, signal
+        from uniexo.tracking import StageRun
+        with StageRun("retarget", profile="smoke", execution=None) as run:
+            print(run.run_id, flush=True)
+            os.kill(os.getpid(), signal.SIGKILL)
+        """
+    )
+    res = run_py(tmp_path, killed, uri)
+    assert res.returncode == -9
+    dead = res.stdout.strip()
+    client, found = runs(uri)
+    assert [r.info.status for r in found] == ["RUNNING"]
+    monkeypatch.setenv("MLFLOW_TRACKING_URI", uri)
+    with StageRun("retarget", profile="smoke", execution=None) as run:
+        assert client.get_run(run.run_id).info.status == "RUNNING"  # a live run is left alone
+    old = client.get_run(dead)
+    assert old.info.status == "FAILED" and "killed" in old.data.tags["uniexo.failed_reason"]
+
+
+def test_one_corrupt_journal_does_not_block_the_others(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    uri = sqlite_uri(tmp_path)
+    monkeypatch.setenv("MLFLOW_TRACKING_URI", uri)
+    monkeypatch.setattr(tracking, "_client", lambda root=None: (_ for _ in ()).throw(ConnectionError("down")))
+    for stage in ("data", "retarget"):
+        with StageRun(stage, profile="smoke", execution=None) as run:
+            run.log_metrics({"n": 1})
+    monkeypatch.undo()
+    monkeypatch.chdir(tmp_path)
+    first, second = pending(tmp_path)
+    first.write_text('{"stage": "data", "tags": {')  # truncated by a full disk, say
+    res = run_py(tmp_path, "", uri, "-m", "uniexo.cli", "relog")
+    assert res.returncode == 1 and "Traceback" not in res.stderr
+    assert "re-logged 1 run(s)" in res.stdout
+    assert f"skipped {first.name}: not a readable JSON journal" in res.stderr
+    assert pending(tmp_path) == [] and (tmp_path / PENDING_DIR / (first.name + ".corrupt")).exists()
+    _, found = runs(uri)
+    assert [r.data.tags["dvc.stage"] for r in found] == ["retarget"]

@@ -102,12 +102,18 @@ def relog_cmd(
     if not waiting:
         typer.echo(f"nothing to re-log in {root / '.mlflow-pending'}")
         return
+    corrupt: list = []
     try:
-        ids = relog_pending(root)
+        ids = relog_pending(root, corrupt=corrupt)
     except RelogError as exc:
         typer.echo(f"error: {exc}", err=True)
         raise typer.Exit(1)
+    finally:
+        for aside, why in corrupt:
+            typer.echo(f"skipped {aside.name.removesuffix('.corrupt')}: {why}; kept as {aside}", err=True)
     typer.echo(f"re-logged {len(ids)} run(s) to {tracking_uri(root)}: {' '.join(ids)}")
+    if corrupt:
+        raise typer.Exit(1)
 
 
 @app.command("export")

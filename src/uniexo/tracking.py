@@ -25,6 +25,9 @@ from typing import Any
 
 EXPERIMENT = "uniexo"  # default; MLflow's own MLFLOW_EXPERIMENT_NAME overrides it
 PENDING_DIR = ".mlflow-pending"
+# MLflow 3 opens an experiment without this tag on its GenAI onboarding page; with it, on the runs.
+EXPERIMENT_KIND = {"mlflow.experimentKind": "custom_model_development"}
+UI_URL = "http://127.0.0.1:5000"  # `make ui` for a local store
 
 
 def tracking_uri(root: Path | None = None) -> str:
@@ -64,8 +67,11 @@ def _experiment_id(client, name: str | None = None) -> str:
     name = name or experiment_name()
     exp = client.get_experiment_by_name(name)
     if exp is not None:
+        for key, value in EXPERIMENT_KIND.items():
+            if exp.tags.get(key) != value:
+                client.set_experiment_tag(exp.experiment_id, key, value)
         return exp.experiment_id
-    kwargs = {}
+    kwargs: dict[str, Any] = {"tags": dict(EXPERIMENT_KIND)}
     uri = client.tracking_uri
     if uri.startswith("sqlite:") and not os.environ.get("MLFLOW_ARTIFACT_ROOT"):
         # Local default: artifacts beside the database, not wherever the process happens to run.
@@ -98,6 +104,8 @@ class Journal:
     run_id: str | None = None  # the server-side run, if one was created before logging failed
     tracking_uri: str = ""
     experiment: str = ""
+    execution: dict[str, Any] | None = None  # the pipeline execution (uniexo.execution.Execution) it nests under
+    inputs: list[dict[str, str]] = field(default_factory=list)  # MLflow dataset inputs (uniexo.dataset_inputs)
 
 
 class StageRun:
@@ -107,8 +115,10 @@ class StageRun:
     ...     run.log_metrics({"frames": 1234})
     """
 
-    def __init__(self, stage: str, params: Any = None, profile: str = "smoke", tags: dict[str, str] | None = None):
+    def __init__(self, stage: str, params: Any = None, profile: str = "smoke", tags: dict[str, str] | None = None,
+                 execution: Any = "auto"):
         from uniexo.config import to_flat_dict
+        from uniexo.execution import current_execution, process_start
 
         self.journal = Journal(stage=stage, run_name=f"{stage}-{time.strftime('%Y%m%d-%H%M%S')}")
         self.journal.tags = {
@@ -117,13 +127,22 @@ class StageRun:
             "profile": profile,
             "mlflow.source.git.commit": git_commit(),
             "mlflow.runName": self.journal.run_name,
+            **_process_tags(os.getpid(), process_start(os.getpid())),
             **(tags or {}),
         }
+        execution = current_execution() if execution == "auto" else execution
+        if execution is not None:
+            self.journal.execution = dict(execution.__dict__)
+            self.journal.tags["uniexo.execution"] = execution.key
+            if os.environ.get("DVC_EXP_NAME"):
+                self.journal.tags["dvc.exp_name"] = os.environ["DVC_EXP_NAME"]
         self.journal.params = {k: _param_str(v) for k, v in to_flat_dict(params or {}).items()}
         self.journal.tracking_uri = tracking_uri()
         self.journal.experiment = experiment_name()
         self._client = None
         self._run_id: str | None = None
+        self._experiment_id: str | None = None
+        self.parent_run_id: str | None = None
         self.offline = False
         self.pending_path: Path | None = None
 
@@ -140,6 +159,8 @@ class StageRun:
         self.journal.end_ms = _now_ms()
         if self._run_id is not None:
             self._try(lambda: self._client.set_terminated(self._run_id, self.journal.status, self.journal.end_ms))
+        if self.parent_run_id is not None:  # the execution's status is its latest stage's
+            self._try(lambda: self._client.set_terminated(self.parent_run_id, self.journal.status, self.journal.end_ms))
         if not self.offline:
             return
         self.journal.run_id = self._run_id
@@ -161,9 +182,20 @@ class StageRun:
     def run_id(self) -> str | None:
         return self._run_id
 
+    def dashboard_url(self) -> str | None:
+        """The MLflow UI page of this run's execution (its parent run), or of the run itself."""
+        run_id = self.parent_run_id or self._run_id
+        if self.offline or run_id is None:
+            return None
+        return f"{ui_base(self.journal.tracking_uri)}/#/experiments/{self._experiment_id}/runs/{run_id}"
+
     def _start(self) -> None:
         self._client = _client()
-        exp_id = _experiment_id(self._client, self.journal.experiment)
+        exp_id = self._experiment_id = _experiment_id(self._client, self.journal.experiment)
+        fail_dead_runs(self._client, exp_id)
+        if self.journal.execution:
+            self.parent_run_id = _parent_run(self._client, exp_id, self.journal.execution, self.journal.start_ms)
+            self.journal.tags["mlflow.parentRunId"] = self.parent_run_id
         run = self._client.create_run(exp_id, start_time=self.journal.start_ms, tags=self.journal.tags, run_name=self.journal.run_name)
         self._run_id = run.info.run_id
         _log_params(self._client, self._run_id, self.journal.params)
@@ -198,11 +230,74 @@ class StageRun:
         if self._run_id and rows:
             self._try(lambda: _log_metrics(self._client, self._run_id, rows))
 
+    def log_inputs(self, paths: list[str | Path]) -> None:
+        """Log the Parquet tables among `paths` (a stage's DVC deps) as the run's dataset inputs."""
+        from uniexo.dataset_inputs import describe, parquet_files
+
+        found = [describe(p) for p in parquet_files(paths)]
+        self.journal.inputs.extend(found)
+        if self._run_id and found:
+            self._try(lambda: _log_inputs(self._client, self._run_id, found))
+
     def log_artifact(self, path: str | Path, artifact_path: str | None = None) -> None:
         """Log a small file as an artifact (large outputs are DVC's: log their paths as params)."""
         self.journal.artifacts.append((str(Path(path).resolve()), artifact_path))
         if self._run_id:
             self._try(lambda: self._client.log_artifact(self._run_id, str(path), artifact_path))
+
+
+def ui_base(uri: str) -> str:
+    """Where a browser finds the runs: the tracking server itself, or `make ui` for a local store."""
+    return uri.rstrip("/") if uri.startswith(("http://", "https://")) else UI_URL
+
+
+def _process_tags(pid: int, start: str | None) -> dict[str, str]:
+    import socket
+
+    return {"uniexo.host": socket.gethostname(), "uniexo.pid": str(pid), "uniexo.pid_start": str(start)}
+
+
+def _parent_run(client, exp_id: str, execution: dict[str, Any], start_ms: int) -> str:
+    """The execution's parent run (found by its tag), created by the execution's first stage."""
+    key = execution["key"]
+    found = client.search_runs([exp_id], filter_string=f"tags.`uniexo.execution` = '{key}' and tags.`uniexo.kind` = 'execution'",
+                               max_results=1)
+    if found:
+        client.update_run(found[0].info.run_id, status="RUNNING")
+        return found[0].info.run_id
+    tags = {"uniexo.kind": "execution", "uniexo.execution": key, "mlflow.runName": execution["name"],
+            "mlflow.source.git.commit": git_commit()}
+    if execution.get("pid"):
+        tags.update(_process_tags(execution["pid"], execution.get("pid_start")))
+    if os.environ.get("DVC_EXP_NAME"):
+        tags["dvc.exp_name"] = os.environ["DVC_EXP_NAME"]
+    return client.create_run(exp_id, start_time=start_ms, tags=tags, run_name=execution["name"]).info.run_id
+
+
+def fail_dead_runs(client, exp_id: str) -> list[str]:
+    """Mark FAILED the RUNNING runs of this host whose process is gone (killed: it never ended its run)."""
+    import socket
+
+    from uniexo.execution import process_alive
+
+    host = socket.gethostname()
+    stale = []
+    for run in client.search_runs([exp_id], filter_string=f"attributes.status = 'RUNNING' and tags.`uniexo.host` = '{host}'",
+                                  max_results=1000):
+        tags = run.data.tags
+        pid = tags.get("uniexo.pid", "")
+        start = tags.get("uniexo.pid_start")
+        if pid.isdigit() and not process_alive(int(pid), None if start in (None, "None") else start):
+            client.set_tag(run.info.run_id, "uniexo.failed_reason", f"process {pid} ended without closing the run (killed?)")
+            client.set_terminated(run.info.run_id, "FAILED")
+            stale.append(run.info.run_id)
+    return stale
+
+
+def _log_inputs(client, run_id: str, inputs: list[dict[str, str]]) -> None:
+    from mlflow.entities import Dataset, DatasetInput, InputTag
+
+    client.log_inputs(run_id, [DatasetInput(Dataset(**d), tags=[InputTag("mlflow.data.context", "dvc dep")]) for d in inputs])
 
 
 def _log_params(client, run_id: str, params: dict[str, str]) -> None:
@@ -310,12 +405,25 @@ def _reclaim_stale_claims(directory: Path) -> None:
             claimed.rename(claimed.with_suffix(".json"))
 
 
-def relog_pending(root: Path | None = None) -> list[str]:
+def _read_journal(path: Path) -> dict[str, Any]:
+    """A pending journal, or ValueError saying why it cannot be replayed (truncated, edited, not ours)."""
+    try:
+        data = json.loads(path.read_text())
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise ValueError(f"not a readable JSON journal ({exc})") from exc
+    missing = [k for k in ("tags", "params", "metrics", "artifacts", "status", "start_ms", "run_name") if not isinstance(data, dict) or k not in data]
+    if missing:
+        raise ValueError(f"not a uniexo journal (missing {', '.join(missing)})")
+    return data
+
+
+def relog_pending(root: Path | None = None, corrupt: list[tuple[Path, str]] | None = None) -> list[str]:
     """Replay every pending journal into the tracking server; return the new run ids.
 
     Each journal is claimed by renaming it first, so two `uniexo relog` at once never log a run
     twice. If the server fails midway, the half-made run is deleted again, the journal goes back
-    to pending and RelogError says how far it got.
+    to pending and RelogError says how far it got. A journal that cannot be read is set aside as
+    `<name>.json.corrupt` (appended to `corrupt` with the reason) and the others are still re-logged.
     """
     import shutil
 
@@ -331,10 +439,19 @@ def relog_pending(root: Path | None = None) -> list[str]:
             continue
         rid = None
         try:
-            data = json.loads(claimed.read_text())
+            data = _read_journal(claimed)
+        except ValueError as exc:
+            aside = path.with_name(path.name + ".corrupt")
+            claimed.rename(aside)
+            if corrupt is not None:
+                corrupt.append((aside, str(exc)))
+            continue
+        try:
             client = client or _client(root)
             exp_id = _experiment_id(client, data.get("experiment") or None)
             tags = dict(data["tags"], **{"uniexo.relogged_from": path.name})
+            if data.get("execution"):
+                tags["mlflow.parentRunId"] = _parent_run(client, exp_id, data["execution"], data["start_ms"])
             run = client.create_run(exp_id, start_time=data["start_ms"], tags=tags, run_name=data["run_name"])
             rid = run.info.run_id
             # Remember it in the journal: if this attempt dies, the next one removes the half-run.
@@ -345,7 +462,11 @@ def relog_pending(root: Path | None = None) -> list[str]:
                 _log_metrics(client, rid, [tuple(m) for m in data["metrics"]])
             for local, art_dir in data["artifacts"]:
                 client.log_artifact(rid, str(directory / local), art_dir)
+            if data.get("inputs"):
+                _log_inputs(client, rid, data["inputs"])
             client.set_terminated(rid, data["status"], data["end_ms"] or None)
+            if data.get("execution"):
+                client.set_terminated(tags["mlflow.parentRunId"], data["status"], data["end_ms"] or None)
             # The half-logged original (if the server got that far) and half-runs of earlier attempts.
             for stale in [data.get("run_id"), *data["relog_attempts"][:-1]]:
                 if stale:

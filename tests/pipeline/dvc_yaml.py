@@ -1,34 +1,20 @@
-"""Reading dvc.yaml as DVC does (foreach expanded) and the static import closure of a stage entry point."""
+"""dvc.yaml (as uniexo.pipeline.dvcfile reads it) and the static import closure of a stage entry point."""
 
 from __future__ import annotations
 
 import ast
 from pathlib import Path
 
-import yaml
+from uniexo.pipeline import dvcfile
+from uniexo.pipeline.dvcfile import paths  # noqa: F401 - re-exported for the tests
 
 REPO = Path(__file__).resolve().parents[2]
 SRC = REPO / "src"
 
 
 def stages(root: Path = REPO) -> dict[str, dict]:
-    """`dvc.yaml` stages by the name dvc shows (`train_expert@walk`), `${item}` substituted."""
-    raw = yaml.safe_load((root / "dvc.yaml").read_text())["stages"]
-    out: dict[str, dict] = {}
-    for name, stage in raw.items():
-        if "foreach" not in stage:
-            out[name] = stage
-            continue
-        items = stage["foreach"]
-        for item in items if isinstance(items, list) else list(items):
-            text = yaml.safe_dump(stage["do"]).replace("${item}", str(item))
-            out[f"{name}@{item}"] = yaml.safe_load(text)
-    return out
-
-
-def paths(stage: dict, key: str) -> list[str]:
-    """Paths of one section (`deps`, `outs`, `metrics`, `plots`), with or without per-path options."""
-    return [p if isinstance(p, str) else next(iter(p)) for p in stage.get(key, [])]
+    """`dvc.yaml` stages by the name dvc shows (`train_expert@walk`)."""
+    return dvcfile.stages(root)
 
 
 def _module_file(module: str) -> Path | None:

@@ -15,7 +15,7 @@ from uniexo.config import Config
 
 # Modules that cannot change what a stage writes, left out of its deps so that editing them does not
 # re-run hours of training: the MLflow logging (it only reports what the stage computed).
-OUTPUT_NEUTRAL = {SRC / "uniexo" / "tracking.py"}
+OUTPUT_NEUTRAL = {SRC / "uniexo" / f for f in ("tracking.py", "execution.py", "dataset_inputs.py", "pipeline/dvcfile.py")}
 SOURCE_PREFIXES = ("stages/", "src/")
 STAGES = stages()
 

@@ -9,6 +9,7 @@ from pathlib import Path
 
 from uniexo.errors import InputError
 from uniexo.pipeline.context import StageContext
+from uniexo.pipeline.dvcfile import artifact_deps
 
 
 def stage_main(name: str, body: Callable[[StageContext], None], params: str | Path = "params.yaml") -> None:
@@ -24,12 +25,14 @@ def stage_main(name: str, body: Callable[[StageContext], None], params: str | Pa
         section = getattr(cfg, name, None)
         logged = {"profile": cfg.profile, "seed": cfg.seed, **({name: section} if section is not None else {})}
         with StageRun(stage, params=logged, profile=cfg.profile) as run:
+            run.log_inputs(artifact_deps(stage))
             body(StageContext(stage=stage, name=name, item=item, cfg=cfg, section=section, run=run))
             run.log_metrics({"stage_seconds": time.perf_counter() - t0})
     except InputError as exc:
         print(f"uniexo {stage}: error: {exc}", file=sys.stderr)
         sys.exit(2)
-    print(f"uniexo {stage}: done in {time.perf_counter() - t0:.1f} s")
+    url = run.dashboard_url()
+    print(f"uniexo {stage}: done in {time.perf_counter() - t0:.1f} s" + (f"; runs of this execution: {url}" if url else ""))
 
 
 def check_writable(folder: Path, field: str = "--out") -> None:

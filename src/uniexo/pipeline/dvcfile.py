@@ -1,0 +1,35 @@
+"""dvc.yaml read as DVC shows it: `foreach` stages expanded to `name@item`, `${item}` substituted."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+
+def stages(root: str | Path = ".") -> dict[str, dict]:
+    import yaml
+
+    raw = yaml.safe_load((Path(root) / "dvc.yaml").read_text())["stages"]
+    out: dict[str, dict] = {}
+    for name, stage in raw.items():
+        if "foreach" not in stage:
+            out[name] = stage
+            continue
+        items = stage["foreach"]
+        for item in items if isinstance(items, list) else list(items):
+            text = yaml.safe_dump(stage["do"]).replace("${item}", str(item))
+            out[f"{name}@{item}"] = yaml.safe_load(text)
+    return out
+
+
+def paths(stage: dict, key: str) -> list[str]:
+    """Paths of one section (`deps`, `outs`, `metrics`, `plots`), with or without per-path options."""
+    return [p if isinstance(p, str) else next(iter(p)) for p in stage.get(key, [])]
+
+
+def artifact_deps(stage: str, root: str | Path = ".") -> list[str]:
+    """The deps of `stage` that are pipeline artifacts (not source code), [] if dvc.yaml lacks it."""
+    try:
+        declared = stages(root).get(stage)
+    except OSError:
+        return []
+    return [p for p in paths(declared or {}, "deps") if p.startswith("artifacts/")]
