@@ -106,12 +106,15 @@ def _broken(tmp_path, **kw) -> Path:
         (lambda tp: _broken(tp, frames=1), "Frames"),
         (lambda tp: write(tp, bvh_text(frames=0, motion_rows=[]), "broken.bvh"), "Frames"),
         (lambda tp: _broken(tp, frames=3, frame_time=0.0), "Frame Time"),
+        (lambda tp: _broken(tp, frames=3, frame_time=1.0e-5), "Frame Time"),  # 100 kHz
+        (lambda tp: _broken(tp, frames=3, frame_time=3600.0), "Frame Time"),  # resampled: 360,000 frames per frame
         (lambda tp: _broken(tp, names={"Left": "Port", "Right": "Starboard"}), "HIERARCHY"),  # unknown layout
         (lambda tp: write(tp, bvh_text().split("MOTION")[0], "broken.bvh"), "MOTION"),  # no MOTION section
         (lambda tp: write(tp, bvh_text().replace("}\n", "", 1), "broken.bvh"), "HIERARCHY"),  # unbalanced braces
         (lambda tp: write(tp, bvh_text().replace("CHANNELS 3 Zrotation Yrotation Xrotation", "CHANNELS 3 Zrotation Yrotation", 1), "broken.bvh"), "CHANNELS"),
     ],
-    ids=["truncated", "channel-count", "nan", "one-frame", "zero-frames", "frame-time-0", "unknown-layout",
+    ids=["truncated", "channel-count", "nan", "one-frame", "zero-frames", "frame-time-0", "frame-time-10us",
+         "frame-time-1h", "unknown-layout",
          "no-motion", "unbalanced", "bad-channels"],
 )
 def test_bad_input_names_file_and_field(tmp_path, make, field):

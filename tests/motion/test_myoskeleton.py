@@ -64,3 +64,44 @@ def test_bad_input(tmp_path):
     with pytest.raises(InputError) as info:
         load_myoskeleton(tmp_path / "b.npz")
     assert info.value.field == "frequency" and "b.npz" in str(info.value)
+
+
+class _Payload:
+    """Unpickling this creates `marker`: proof that code from the file ran."""
+
+    def __init__(self, marker):
+        self.marker = str(marker)
+
+    def __reduce__(self):
+        return (open, (self.marker, "w"))
+
+
+def test_object_arrays_are_refused_never_unpickled(tmp_path):
+    names, qpos = write_locomujoco(tmp_path / "ok.npz")
+    marker = tmp_path / "code_ran"
+    bad = dict(np.load(tmp_path / "ok.npz"))
+    bad["joint_names"] = np.array([_Payload(marker)] + names[1:], dtype=object)
+    np.savez(tmp_path / "evil.npz", **bad)
+    with pytest.raises(InputError, match="object array") as info:
+        load_myoskeleton(tmp_path / "evil.npz")
+    assert info.value.field == "joint_names" and "evil.npz" in str(info.value)
+    assert not marker.exists()
+    # a bare pickle named .npz: refused the same way, nothing runs
+    import pickle
+
+    (tmp_path / "pickle.npz").write_bytes(pickle.dumps(_Payload(marker)))
+    with pytest.raises(InputError, match="cannot read npz"):
+        load_myoskeleton(tmp_path / "pickle.npz")
+    assert not marker.exists()
+
+
+def test_joint_names_as_bytes_and_implausible_frame_rates(tmp_path):
+    names, qpos = write_locomujoco(tmp_path / "ok.npz")
+    arrays = dict(np.load(tmp_path / "ok.npz"))
+    np.savez(tmp_path / "bytes.npz", **{**arrays, "joint_names": np.array(names, dtype="S")})
+    (traj,) = load_myoskeleton(tmp_path / "bytes.npz")
+    np.testing.assert_allclose(traj["joint_angles"]["knee_angle_l"], qpos[:, 7 + names.index("knee_angle_l") - 1])
+    np.savez(tmp_path / "fast.npz", **{**arrays, "frequency": 5000.0})
+    with pytest.raises(InputError, match="implausible frame rate") as info:
+        load_myoskeleton(tmp_path / "fast.npz")
+    assert info.value.field == "frequency"

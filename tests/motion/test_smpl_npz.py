@@ -41,8 +41,12 @@ def test_y_up_and_units_and_extra_joints(tmp_path):
         ({"joints": np.zeros((4, 10, 3)), "fps": 30.0}, "joints"),
         ({"joints": _joints()}, "fps"),
         ({"joints": _joints(), "fps": 30.0, "up_axis": "x"}, "up_axis"),
+        ({"joints": _joints(), "fps": 1.0e6}, "fps"),
+        ({"joints": _joints(), "fps": np.array([30.0, 30.0])}, "fps"),
+        ({"joints": _joints(), "fps": 30.0, "units": np.array(["m"], dtype=object)}, "units"),
     ],
-    ids=["fps-0", "one-frame", "nan", "wrong-shape", "no-fps", "bad-up-axis"],
+    ids=["fps-0", "one-frame", "nan", "wrong-shape", "no-fps", "bad-up-axis", "fps-1MHz", "fps-not-scalar",
+         "object-array"],
 )
 def test_bad_input(tmp_path, arrays, field):
     path = tmp_path / "bad.npz"

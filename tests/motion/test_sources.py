@@ -28,3 +28,29 @@ def test_missing_manifest_and_folder(tmp_path):
         collect_real_clips(tmp_path, "MANIFEST.tsv", "error")
     with pytest.raises(InputError, match="data.source"):
         collect_real_clips(tmp_path / "nope", "MANIFEST.tsv", "error")
+
+
+def _clip_folder(tmp_path: Path, manifest: str) -> Path:
+    from tests.motion.test_bvh import bvh_text
+
+    (tmp_path / "set").mkdir()
+    (tmp_path / "a.bvh").write_text(bvh_text(frames=4))
+    (tmp_path / "set" / "b.bvh").write_text(bvh_text(frames=4))
+    (tmp_path / "MANIFEST.tsv").write_text(manifest)
+    return tmp_path
+
+
+def test_a_listed_file_that_does_not_exist_is_an_error_naming_manifest_and_line(tmp_path):
+    folder = _clip_folder(tmp_path, "file\tskill\na.bvh\twalk\nset/b.bvh\trun\ngone.bvh\twalk\n")
+    with pytest.raises(InputError, match="line 4: 'gone.bvh' is listed but does not exist") as err:
+        collect_real_clips(folder, "MANIFEST.tsv", "error")
+    assert err.value.where == str(folder / "MANIFEST.tsv") and err.value.field == "file"
+
+
+def test_missing_listed_files_are_skipped_entries_with_skip(tmp_path):
+    folder = _clip_folder(tmp_path, "file\tskill\na.bvh\twalk\nset/b.bvh\trun\n")
+    (folder / "set" / "MANIFEST.tsv").write_text("file\tskill\nb.bvh\trun\nc.bvh\twalk\n")  # nested manifest
+    clips, skipped = collect_real_clips(folder, "MANIFEST.tsv", "skip")
+    assert sorted(c.clip_id for c in clips) == ["a", "set__b"]
+    assert [s["path"] for s in skipped] == [str(folder / "set" / "MANIFEST.tsv")]
+    assert "line 3: 'c.bvh'" in skipped[0]["reason"]

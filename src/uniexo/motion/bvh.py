@@ -27,6 +27,8 @@ from uniexo.motion.transforms import Y_UP_TO_Z_UP, euler_to_matrix
 UNITS: dict[str, float] = {"m": 1.0, "cm": 0.01, "mm": 0.001, "inch": 0.0254, "cmu": 0.0254 / 0.45}
 TYPICAL_HIP_TO_ANKLE_M = 0.83
 _PLAUSIBLE_HIP_TO_ANKLE_M = (0.45, 1.3)
+# Motion capture runs at 1000 Hz at most; slower than 1 fps is a corrupt header (checked before allocating frames).
+MIN_FRAME_TIME_S, MAX_FRAME_TIME_S = 1.0e-3, 1.0
 
 # SMPL joint -> BVH joint names (normalised: lower case, alphanumerics only), first present wins.
 _ALIASES: dict[str, tuple[str, ...]] = {
@@ -115,6 +117,9 @@ def parse_bvh(path: str | Path) -> BvhMotion:
         raise InputError(path, f"frame time {m.group(1)!r} is not a number", field="Frame Time") from None
     if not np.isfinite(frame_time) or frame_time <= 0:
         raise InputError(path, f"frame time must be positive, got {frame_time!r} (fps would be {0 if frame_time == 0 else 1 / frame_time})", field="Frame Time")
+    if not MIN_FRAME_TIME_S <= frame_time <= MAX_FRAME_TIME_S:
+        raise InputError(path, f"implausible frame time {frame_time!r} s ({1 / frame_time:.4g} fps): expected "
+                         f"{MIN_FRAME_TIME_S:g} .. {MAX_FRAME_TIME_S:g} s (1000 .. 1 fps)", field="Frame Time")
     if n_frames < 2:
         raise InputError(path, f"a clip needs at least 2 frames, got Frames: {n_frames}", field="Frames")
     rows = lines[2:]

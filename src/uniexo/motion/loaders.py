@@ -30,11 +30,9 @@ def detect_format(path: str | Path) -> str:
         from uniexo.motion.myoskeleton import is_myoskeleton_npz
         from uniexo.motion.smpl_npz import is_smpl_npz
 
-        try:
-            with np.load(path, allow_pickle=False) as data:
-                files = list(data.files)
-        except (OSError, ValueError) as exc:
-            raise InputError(path, f"cannot read npz file: {exc}") from exc
+        from uniexo.motion.npz import read_npz
+
+        files = list(read_npz(path))
         if is_smpl_npz(files):
             return "smpl_npz"
         if is_myoskeleton_npz(files):

@@ -9,7 +9,8 @@ Two layouts are read (both `.npz`):
   `frequency`/`fps`.
 MyoSkeleton shares MyoLeg's leg joint names (hip_flexion_r, knee_angle_r, ankle_angle_r, ...);
 the knee's coupled coordinates are recomputed from MyoLeg's polynomials by the retargeter, so only
-the independent joints are taken. The root free joint is taken in MyoLeg's root convention
+the independent joints are taken. Files are read pickle-free (`uniexo.motion.npz`): joint names
+must be a string array. The root free joint is taken in MyoLeg's root convention
 (faces -y at the identity quaternion); `yaw_offset` rotates it about the root's z axis where a
 release differs.
 """
@@ -23,6 +24,7 @@ from scipy.spatial.transform import Rotation
 
 from uniexo.errors import InputError
 from uniexo.model.myoleg import INDEPENDENT_JOINTS
+from uniexo.motion.npz import frame_rate, read_npz
 from uniexo.motion.transforms import rotz, quat_to_matrix, matrix_to_quat, xyzw_to_wxyz
 
 FREE, BALL = 0, 1
@@ -41,24 +43,17 @@ def load_myoskeleton(path: str | Path, *, yaw_offset: float = 0.0) -> list[dict]
     """Read a LocoMuJoCo MyoSkeleton file -> one dict per trajectory with keys
     joint_angles (name -> (T,)), root_pos (T, 3), root_quat (T, 4 wxyz), fps, meta."""
     path = Path(path)
-    try:
-        data = np.load(path, allow_pickle=True)
-    except (OSError, ValueError) as exc:
-        raise InputError(path, f"cannot read npz file: {exc}") from exc
-    with data:
-        files = list(data.files)
-        fkey = next((k for k in FPS_KEYS if k in files), None)
-        if fkey is None:
-            raise InputError(path, f"no frame rate: expected one of {FPS_KEYS}", field="frequency")
-        fps = float(np.asarray(data[fkey], dtype=np.float64).reshape(-1)[0])
-        if not np.isfinite(fps) or fps <= 0:
-            raise InputError(path, f"frame rate must be positive, got {fps!r}", field=fkey)
-        if "qpos" in files:
-            angles, root_pos, root_quat = _from_qpos(path, data)
-            splits = np.asarray(data["split_points"]).astype(int).reshape(-1) if "split_points" in files else None
-        else:
-            angles, root_pos, root_quat = _from_per_joint(path, data)
-            splits = None
+    data = read_npz(path)  # pickle-free: a crafted object array is refused, never run
+    fkey = next((k for k in FPS_KEYS if k in data), None)
+    if fkey is None:
+        raise InputError(path, f"no frame rate: expected one of {FPS_KEYS}", field="frequency")
+    fps = frame_rate(path, data[fkey], fkey)
+    if "qpos" in data:
+        angles, root_pos, root_quat = _from_qpos(path, data)
+        splits = np.asarray(data["split_points"]).astype(int).reshape(-1) if "split_points" in data else None
+    else:
+        angles, root_pos, root_quat = _from_per_joint(path, data)
+        splits = None
     T = root_pos.shape[0]
     if yaw_offset:
         root_quat = matrix_to_quat(quat_to_matrix(root_quat) @ rotz(yaw_offset))
@@ -86,10 +81,13 @@ def _take_joints(path: Path, named: dict[str, np.ndarray]) -> dict[str, np.ndarr
     return {j: np.asarray(named.get(j, np.zeros(T)), dtype=np.float64) for j in INDEPENDENT_JOINTS}
 
 
-def _from_qpos(path: Path, data) -> tuple[dict, np.ndarray, np.ndarray]:
+def _from_qpos(path: Path, data: dict) -> tuple[dict, np.ndarray, np.ndarray]:
     qpos = np.asarray(data["qpos"], dtype=np.float64)
-    names = [str(n) for n in np.asarray(data["joint_names"]).reshape(-1)]
-    types = np.asarray(data["jnt_type"]).astype(int).reshape(-1) if "jnt_type" in data.files else None
+    raw_names = np.asarray(data["joint_names"])
+    if raw_names.dtype.kind not in "US":
+        raise InputError(path, f"joint names must be a string array, got {raw_names.dtype}", field="joint_names")
+    names = [n.decode() if isinstance(n, bytes) else str(n) for n in raw_names.reshape(-1).tolist()]
+    types = np.asarray(data["jnt_type"]).astype(int).reshape(-1) if "jnt_type" in data else None
     if qpos.ndim != 2:
         raise InputError(path, f"qpos must be (T, nq), got {qpos.shape}", field="qpos")
     if types is None:
@@ -108,10 +106,10 @@ def _from_qpos(path: Path, data) -> tuple[dict, np.ndarray, np.ndarray]:
     return _take_joints(path, named), qpos[:, r:r + 3].copy(), qpos[:, r + 3:r + 7].copy()
 
 
-def _from_per_joint(path: Path, data) -> tuple[dict, np.ndarray, np.ndarray]:
-    named = {k[2:]: np.asarray(data[k], dtype=np.float64).reshape(-1) for k in data.files
+def _from_per_joint(path: Path, data: dict) -> tuple[dict, np.ndarray, np.ndarray]:
+    named = {k[2:]: np.asarray(data[k], dtype=np.float64).reshape(-1) for k in data
              if k.startswith("q_") and k != "q_root"}
-    if "q_root" in data.files:
+    if "q_root" in data:
         root = np.asarray(data["q_root"], dtype=np.float64)
         if root.ndim != 2 or root.shape[1] != 7:
             raise InputError(path, f"q_root must be (T, 7), got {root.shape}", field="q_root")

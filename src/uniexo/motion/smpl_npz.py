@@ -13,6 +13,7 @@ from pathlib import Path
 import numpy as np
 
 from uniexo.errors import InputError
+from uniexo.motion.npz import frame_rate, read_npz
 from uniexo.motion.skeleton import NUM_SMPL_JOINTS
 from uniexo.motion.transforms import Y_UP_TO_Z_UP
 
@@ -23,13 +24,13 @@ _UNITS = {"m": 1.0, "cm": 0.01, "mm": 0.001}
 
 def _first_key(path: Path, data, keys: tuple[str, ...], what: str) -> str:
     for k in keys:
-        if k in data.files:
+        if k in data:
             return k
-    raise InputError(path, f"no {what} array: expected one of {keys}, file has {data.files}", field=what)
+    raise InputError(path, f"no {what} array: expected one of {keys}, file has {sorted(data)}", field=what)
 
 
 def _scalar_str(data, key: str, default: str) -> str:
-    if key not in data.files:
+    if key not in data:
         return default
     return str(np.asarray(data[key]).reshape(-1)[0]).strip().lower()
 
@@ -41,22 +42,16 @@ def is_smpl_npz(files: list[str]) -> bool:
 def load_smpl_npz(path: str | Path) -> tuple[np.ndarray, float, dict]:
     """Read an SMPL joint-position npz -> (joints (T, 24, 3) metres z-up, fps, meta)."""
     path = Path(path)
-    try:
-        data = np.load(path, allow_pickle=False)
-    except (OSError, ValueError) as exc:
-        raise InputError(path, f"cannot read npz file: {exc}") from exc
-    with data:
-        pkey = _first_key(path, data, POSITION_KEYS, "joints")
-        fkey = _first_key(path, data, FPS_KEYS, "fps")
-        joints = np.asarray(data[pkey], dtype=np.float64)
-        fps_arr = np.asarray(data[fkey], dtype=np.float64).reshape(-1)
-        up = _scalar_str(data, "up_axis", "z")
-        units = _scalar_str(data, "units", "m")
-    if fps_arr.size != 1:
-        raise InputError(path, f"frame rate must be a scalar, got shape {fps_arr.shape}", field=fkey)
-    fps = float(fps_arr[0])
-    if not np.isfinite(fps) or fps <= 0:
-        raise InputError(path, f"frame rate must be positive, got {fps!r}", field=fkey)
+    data = read_npz(path)  # pickle-free: an object array is an InputError naming it
+    pkey = _first_key(path, data, POSITION_KEYS, "joints")
+    fkey = _first_key(path, data, FPS_KEYS, "fps")
+    joints = data[pkey]
+    if joints.dtype.kind not in "iuf":
+        raise InputError(path, f"joint positions must be numeric, got {joints.dtype}", field=pkey)
+    joints = joints.astype(np.float64)
+    up = _scalar_str(data, "up_axis", "z")
+    units = _scalar_str(data, "units", "m")
+    fps = frame_rate(path, data[fkey], fkey)
     if joints.ndim != 3 or joints.shape[1] < NUM_SMPL_JOINTS or joints.shape[2] != 3:
         raise InputError(path, f"joint positions must have shape (T, 24, 3), got {joints.shape}", field=pkey)
     joints = joints[:, :NUM_SMPL_JOINTS]  # SMPL-H/X exports carry hand joints after the 24 body joints

@@ -21,18 +21,35 @@ if TYPE_CHECKING:
 CLIP_SUFFIXES = (".bvh", ".npz")
 
 
-def read_manifest(folder: Path, manifest_name: str) -> dict[str, str]:
-    """file name -> raw skill label, from the folder's manifest (tab-separated)."""
+def manifest_rows(path: Path) -> list[tuple[int, str, str]]:
+    """(line number, file, raw skill label) of each row of a manifest (tab-separated, with a header)."""
     import csv
 
-    path = folder / manifest_name
     if not path.exists():
         raise InputError(path, "real-data folders need a manifest labelling every clip (columns: file, skill)", field="data.manifest")
     with path.open(newline="") as fh:
-        rows = list(csv.DictReader(fh, delimiter="\t"))
-    if not rows or "file" not in rows[0] or "skill" not in rows[0]:
+        reader = csv.DictReader(fh, delimiter="\t")
+        rows = [(reader.line_num, r) for r in reader]
+    if not rows or "file" not in rows[0][1] or "skill" not in rows[0][1]:
         raise InputError(path, "manifest needs tab-separated columns `file` and `skill`", field="columns")
-    return {r["file"].strip(): (r.get("skill") or "").strip() for r in rows if r.get("file")}
+    return [(n, r["file"].strip(), (r.get("skill") or "").strip()) for n, r in rows if (r.get("file") or "").strip()]
+
+
+def read_manifest(folder: Path, manifest_name: str) -> dict[str, str]:
+    """file name -> raw skill label, from the folder's manifest (tab-separated)."""
+    return {name: label for _, name, label in manifest_rows(folder / manifest_name)}
+
+
+def missing_manifest_files(folder: Path, manifest_name: str) -> list[InputError]:
+    """One error (naming the manifest, its line and the file) per manifest row under `folder`
+    whose file does not exist: a clip listed but absent is lost data, not a silent drop."""
+    errors = []
+    for manifest in sorted(folder.rglob(manifest_name)):
+        for line, name, _ in manifest_rows(manifest):
+            if not (manifest.parent / name).exists():
+                errors.append(InputError(manifest, f"line {line}: {name!r} is listed but does not exist in "
+                                         f"{manifest.parent}", field="file"))
+    return errors
 
 
 def collect_real_clips(folder: Path, manifest_name: str, on_bad_clip: str) -> tuple[list[SourceClip], list[dict]]:
@@ -58,6 +75,10 @@ def collect_real_clips(folder: Path, manifest_name: str, on_bad_clip: str) -> tu
             if on_bad_clip != "skip":
                 raise
             skipped.append({"path": str(path), "reason": str(exc)})
+    for exc in missing_manifest_files(folder, manifest_name):
+        if on_bad_clip != "skip":
+            raise exc
+        skipped.append({"path": str(exc.where), "reason": str(exc)})
     return clips, skipped
 
 
