@@ -22,6 +22,8 @@ motors:
   reply_timeout_s: 0.002
   comm_timeout_ms: 100
   status_every: 10
+  send_retries: 3              # a transient CAN send error (ENOBUFS) is retried this often ...
+  send_retry_s: 0.001          # ... within this time per frame; then it is a motor fault (exit 3)
   l: {channel: can0, motor_id: 1, direction: 1}
   r: {channel: can1, motor_id: 1, direction: -1}
 safety:
@@ -34,6 +36,8 @@ safety:
   vel_limit_rad_s: 12.0
   max_temp_c: 70
   max_missed_replies: 5
+  imu_max_identical: 10        # bit-identical IMU readings in a row: a frozen unit, torque zero
+  max_gap_s: 0.05              # a loop stall / clock jump longer than this: torque zero, soft start again
 log:
   dir: ~/uniexo/logs
   format: parquet

@@ -12,8 +12,17 @@ import pyarrow.parquet as pq
 import pytest
 from pi_testkit import Rig
 
-from uniexo_pi.controller import (FROZEN_IMU, NONFINITE, SEND_RETRY, SOFT_START, STALE_IMU, STALL, TAU_CLAMPED, WARMUP,
-                                  Controller)
+from uniexo_pi.controller import (
+    FROZEN_IMU,
+    NONFINITE,
+    SEND_RETRY,
+    SOFT_START,
+    STALE_IMU,
+    STALL,
+    TAU_CLAMPED,
+    WARMUP,
+    Controller,
+)
 from uniexo_pi.errors import DeployError, MotorFault
 from uniexo_pi.motor import CMD_OFF, IQ_LSB_A, MotorLink, torque_frame
 
@@ -521,7 +530,8 @@ def test_motor_errors_at_start_exit_with_the_no_restart_code(bundle_dir, tmp_pat
     try:
         rig.sim_motors["r"].error_bits = 0x0004
         monkeypatch.setattr(cli, "build_sources", lambda cfg: (rig.imus, rig.links))
-        code = cli.main(["run", "--bundle", str(bundle_dir), "--config", str(_hardware_yaml(tmp_path)), "--duration", "1"])
+        code = cli.main(["run", "--bundle", str(bundle_dir), "--config", str(_hardware_yaml(tmp_path)),
+                         "--duration", "1"])
     finally:
         rig.close()
     assert code == cli.EXIT_MOTOR_FAULT == 3  # was an uncaught RuntimeError: exit 1, restarted by systemd

@@ -15,7 +15,7 @@ import json
 import math
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from uniexo_pi.errors import BundleIntegrityError, DeployError
 
@@ -23,6 +23,9 @@ BUNDLE_FORMAT = "uniexo-exo-bundle/1"
 MANIFEST = "manifest.json"
 SUMS = "SHA256SUMS"
 SIDECAR = "sidecar.json"
+
+if TYPE_CHECKING:  # numpy is imported where arrays are made: `verify_bundle` needs only the stdlib
+    import numpy as np
 
 
 def sha256_file(path: str | Path) -> str:
@@ -123,7 +126,8 @@ class Sidecar:
             raise DeployError(where, f"shape {sos.shape}; expected (n, 6) second-order sections with a0 = 1", field="filter.sos")
         # (NaN coefficients pass allclose on a0 alone; an unstable section would grow without bound)
         if not np.all(np.isfinite(sos)) or any(np.any(np.abs(np.roots(row[3:])) >= 1.0) for row in sos):
-            raise DeployError(where, "expected finite coefficients with every pole inside the unit circle", field="filter.sos")
+            raise DeployError(where, "expected finite coefficients with every pole inside the unit circle",
+                              field="filter.sos")
         tau_max = float(get("output", "tau_max"))
         if not (math.isfinite(tau_max) and tau_max > 0):
             raise DeployError(where, f"{tau_max}; expected finite and > 0 N*m", field="output.tau_max")

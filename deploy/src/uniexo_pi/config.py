@@ -130,7 +130,8 @@ class DeviceConfig:
             (_in(imu.timestamp_lsb_s, 0, 1) and imu.timestamp_lsb_s > 0, "imu.timestamp_lsb_s", "finite, > 0 s"),
             (len(axis) == 3 and all(math.isfinite(a) for a in axis) and abs(sum(a * a for a in axis) - 1) < 1e-6,
              "imu.flexion_axis", "a unit 3-vector"),
-            (_in(imu.one_euro.mincutoff, 0, 1e3) and imu.one_euro.mincutoff > 0, "imu.one_euro.mincutoff", "finite, > 0 Hz"),
+            (_in(imu.one_euro.mincutoff, 0, 1e3) and imu.one_euro.mincutoff > 0, "imu.one_euro.mincutoff",
+             "finite, > 0 Hz"),
             (_in(imu.one_euro.beta, 0, 1e3), "imu.one_euro.beta", "finite, >= 0"),
             (_in(imu.one_euro.dcutoff, 0, 1e3) and imu.one_euro.dcutoff > 0, "imu.one_euro.dcutoff", "finite, > 0 Hz"),
             *[(0 <= getattr(imu, u).sensor_id <= 0xFFFF, f"imu.{u}.sensor_id", "0 .. 65535")

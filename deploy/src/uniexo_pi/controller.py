@@ -2,8 +2,8 @@
 
 Order of the chain (per leg): non-finite kinematics or network output -> zero; tau_max * clip(M,
 -1, 1); the hip angle/velocity envelope (outside, or NaN: zero); the rate limit; the bundle's
-low-pass; the clamp to +-tau_max *after* the low-pass (a Butterworth step response overshoots by
-about 6 %, so the clip before it alone let 15.98 N*m out against 15 N*m); the soft start / soft
+low-pass; the clamp to +-tau_max *after* the low-pass (its step response overshoots by about 4 %
+of the step: with the clip before it alone, a reversal from -15 to +15 N*m sent 16.4 N*m); the soft start / soft
 stop gain (<= 1). Anything that makes the command untrustworthy (stale IMU, non-finite values, a
 leg outside the envelope) zeroes that command *this tick* and resets its rate-limit and filter
 state, so it comes back through the rate limit from zero rather than with a jump.

@@ -28,15 +28,31 @@ import numpy as np
 
 from uniexo_pi.bundle import Bundle
 from uniexo_pi.config import DeviceConfig
-from uniexo_pi.controller import (DEADLINE_MISSED, FROZEN_IMU, MOTOR_FAULT, NONFINITE, REPLY_TIMEOUT, SEND_RETRY, STALL,
-                                  Controller)
+from uniexo_pi.controller import (
+    DEADLINE_MISSED,
+    FROZEN_IMU,
+    MOTOR_FAULT,
+    NONFINITE,
+    REPLY_TIMEOUT,
+    SEND_RETRY,
+    STALL,
+    Controller,
+)
 from uniexo_pi.errors import MotorFault, MotorIOError
 from uniexo_pi.filters import OneEuroFilter
 from uniexo_pi.imu import IMU_NAMES, ImuSource
 from uniexo_pi.kinematics import hip_kinematics_tick
 from uniexo_pi.log import INDEX, SessionLog
-from uniexo_pi.motor import (CMD_STATUS1, CMD_TORQUE, MotorLink, comm_timeout_frame, decode_state, decode_status1,
-                             describe_errors, simple_frame)
+from uniexo_pi.motor import (
+    CMD_STATUS1,
+    CMD_TORQUE,
+    MotorLink,
+    comm_timeout_frame,
+    decode_state,
+    decode_status1,
+    describe_errors,
+    simple_frame,
+)
 
 LEGS = ("l", "r")
 _NAN2 = (math.nan, math.nan)

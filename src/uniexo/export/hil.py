@@ -138,7 +138,8 @@ def replay(bundle_dir: str | Path, angle: np.ndarray, vel: np.ndarray, log_path:
         speed = (lambda t, j=j, d=lc.direction: d * float(vel[min(int(t * cfg.loop.rate_hz), len(vel) - 1), j]))
         sims[leg] = SimulatedMotor(lc.channel, lc.motor_id, speed_fn=speed if realtime else None)
         links[leg] = MotorLink(open_bus("virtual", lc.channel), lc.motor_id, kt_nm_per_a=cfg.motors.kt_nm_per_a,
-                               direction=lc.direction, iq_limit_a=cfg.motors.iq_limit_a, send_retries=cfg.motors.send_retries,
+                               direction=lc.direction, iq_limit_a=cfg.motors.iq_limit_a,
+                               send_retries=cfg.motors.send_retries,
                                send_retry_s=cfg.motors.send_retry_s)
     meta = {"bundle_sha256": bundle.sha256, "source": "hil_replay", **(metadata or {})}
     slog = SessionLog(log_path, meta, fmt="csv" if str(log_path).endswith(".csv") else "parquet")

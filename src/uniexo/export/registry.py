@@ -53,9 +53,11 @@ def register_bundle(bundle_dir: str | Path, *, name: str = REGISTERED_MODEL, exp
         except MlflowException as exc:
             if exc.error_code != "RESOURCE_DOES_NOT_EXIST":
                 raise
-            client.create_registered_model(name, description="UniExo per-leg hip exoskeleton controller bundles (ONNX + sidecar)")
+            client.create_registered_model(
+                name, description="UniExo per-leg hip exoskeleton controller bundles (ONNX + sidecar)")
         tags = {"bundle_sha256": manifest["bundle_sha256"], "git_commit": str(manifest.get("git_commit")),
-                "source_run_ids": ",".join(run_ids), "checkpoint_sha256": manifest.get("source", {}).get("checkpoint_sha256", "")}
+                "source_run_ids": ",".join(run_ids),
+                "checkpoint_sha256": manifest.get("source", {}).get("checkpoint_sha256", "")}
         mv = client.create_model_version(name=name, source=f"{artifact_uri}/{ARTIFACT_PATH}", run_id=run_id, tags=tags)
         status = "FINISHED"
     finally:
@@ -71,7 +73,8 @@ def register_bundle(bundle_dir: str | Path, *, name: str = REGISTERED_MODEL, exp
     return info
 
 
-def register_or_warn(bundle_dir: str | Path, *, source_run_ids: list[str] | None = None, warn=None) -> dict[str, Any] | None:
+def register_or_warn(bundle_dir: str | Path, *, source_run_ids: list[str] | None = None,
+                     warn=None) -> dict[str, Any] | None:
     """`register_bundle`, but a tracking failure is one warning line and None: the bundle on disk is
     the export's output (written and verified before this), the registry entry is bookkeeping."""
     import sys
@@ -112,7 +115,8 @@ def registry_version(ref: str):
             raise InputError(ref, f"no such registry version at {client.tracking_uri}") from exc
         raise InputError(ref, f"the model registry at {client.tracking_uri} failed ({_describe(exc)})") from exc
     except Exception as exc:  # noqa: BLE001 - connection errors surface as requests/urllib3 exceptions
-        raise InputError(ref, f"the model registry at {client.tracking_uri} cannot be reached ({_describe(exc)})") from exc
+        raise InputError(ref, f"the model registry at {client.tracking_uri} cannot be reached "
+                              f"({_describe(exc)})") from exc
 
 
 def resolve_bundle(ref: str | Path, dst: str | Path | None = None) -> Path:
