@@ -27,7 +27,7 @@ data:
       stand: [4.0, 6.0]
     walk_speed: [0.8, 1.8]
     backward_speed: [0.5, 1.0]
-    run_speed: [2.0, 3.0]      # keeps the paper's 45 % running stance (stance shortens at higher speed)
+    run_speed: [2.2, 3.5]      # normative running (Cavanagh & Kram 1989; Novacheck 1998), not tuned to the paper's results
     turn_angle_deg: [45.0, 180.0]
     turn_radius: [0.8, 3.0]
 

@@ -17,7 +17,12 @@ from uniexo.motion.skeleton import SMPL_INDEX
 from uniexo.motion.synthetic import SyntheticConfig, generate_clip, generate_clips
 
 FPS = 100.0
-PAPER_STANCE = {"walk": 0.53, "turn": 0.53, "backward": 0.51, "run": 0.45}  # paper, Fig. "gait cycle"
+# Normative stance fractions (ranges as published, independent of the generator's settings): walking
+# 60-62 % (Perry & Burnfield 2010), turning as walking, backward walking 60-65 % (Winter et al. 1989;
+# Grasso et al. 1998), running 35-40 % (Novacheck 1998). The paper's 53 / 45 / 51 % are results of its
+# policy, not inputs: the synthetic set must not reproduce them.
+NORMATIVE_STANCE = {"walk": (0.58, 0.64), "turn": (0.58, 0.64), "backward": (0.60, 0.66), "run": (0.33, 0.42)}
+PAPER_STANCE = {"walk": 0.53, "turn": 0.53, "backward": 0.51, "run": 0.45}  # paper, Fig. "gait cycle": results
 COUNTS = {"walk": 5, "turn": 4, "backward": 3, "run": 4, "stand": 2}
 
 
@@ -81,14 +86,17 @@ def test_clip_to_clip_variation(clips):
 
 
 @pytest.mark.parametrize("skill", ["walk", "turn", "backward", "run"])
-def test_stance_fraction_matches_the_paper(clips, skill):
+def test_stance_fraction_is_normative_not_the_papers_result(clips, skill):
     fractions = []
     for c in by_skill(clips, skill):
         f = ge.stance_fractions(ge.gait_events(c.joints, c.fps))
         assert len(f) >= 2, c.clip_id
         assert abs(f.mean() - c.meta["duty"]) < 0.025, (c.clip_id, f.mean(), c.meta["duty"])
         fractions.append(f)
-    assert abs(np.concatenate(fractions).mean() - PAPER_STANCE[skill]) < 0.03
+    lo, hi = NORMATIVE_STANCE[skill]
+    mean = np.concatenate(fractions).mean()
+    assert lo <= mean <= hi, (skill, mean)
+    assert abs(mean - PAPER_STANCE[skill]) > 0.04, (skill, mean)  # comparing with the paper stays meaningful
 
 
 def test_walking_has_double_support_and_running_flight(clips):
@@ -258,3 +266,14 @@ def test_clip_seconds_by_skill_overrides_the_length():
     out = generate_clips(cfg, 0)
     assert all(3.0 <= c.duration <= 3.21 for c in out if c.skill == "run")
     assert [c for c in out if c.skill == "walk"][0].duration >= 4.0
+
+
+def test_walking_stance_shortens_as_speed_rises():
+    """Stance takes a smaller share of the cycle in faster walking (Perry & Burnfield 2010)."""
+    cfg = dataclasses.replace(SyntheticConfig(clips_per_skill={"walk": 8}), duty_jitter=0.0)
+    walks = generate_clips(cfg, 1)
+    speed, duty = [c.meta["speed"] for c in walks], [c.meta["duty"] for c in walks]
+    assert np.corrcoef(speed, duty)[0, 1] < -0.8
+    fast, slow = int(np.argmax(speed)), int(np.argmin(speed))
+    f = {i: ge.stance_fractions(ge.gait_events(walks[i].joints, walks[i].fps)).mean() for i in (fast, slow)}
+    assert f[fast] < f[slow] - 0.01, (speed[fast], f[fast], speed[slow], f[slow])

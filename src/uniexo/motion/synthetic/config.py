@@ -7,6 +7,12 @@ from dataclasses import dataclass, field
 from uniexo.errors import InputError
 from uniexo.motion.skills import ALL_LABELS
 
+# Stance fraction per gait skill from normative data (sources in `uniexo.motion.synthetic.normative`):
+# walking 60 % at free speed (Perry & Burnfield 2010: 60-62 %; shorter when faster, see `generate`),
+# turning as walking, backward walking 60-65 % (Winter et al. 1989, Grasso et al. 1998), running ~40 %
+# (Novacheck 1998: 39 % at 3.2 m/s).
+NORMATIVE_DUTY_FACTOR = {"walk": 0.60, "turn": 0.60, "backward": 0.63, "run": 0.40}
+
 WHERE = "params.yaml"
 PREFIX = "data.synthetic"
 
@@ -16,8 +22,9 @@ class SyntheticConfig:
     """How many clips of each skill to generate and the ranges their parameters are drawn from.
 
     Every range is (low, high), drawn uniformly per clip. Speeds in m/s, lengths in m, angles in
-    degrees. `duty_factor` is the stance fraction of the gait cycle per gait skill; the defaults
-    are the paper's measured values (walk 53 %, run 45 %, backward 51 %).
+    degrees. `duty_factor` is the stance fraction of the gait cycle per gait skill. Defaults and
+    speeds come from normative gait literature (sources in `normative`), never from the paper's
+    results: its 53 / 45 / 51 % stance is the unified policy's outcome, an evaluation reference.
     """
 
     clips_per_skill: dict[str, int] = field(default_factory=lambda: {"walk": 6, "turn": 4, "backward": 3, "run": 3, "stand": 2})
@@ -26,14 +33,14 @@ class SyntheticConfig:
     stand_clip_seconds: tuple[float, float] = (3.0, 5.0)
     clip_seconds_by_skill: dict[str, tuple[float, float]] = field(default_factory=dict)  # overrides the three above per skill
     fps: float = 100.0
-    walk_speed: tuple[float, float] = (0.8, 1.8)
-    backward_speed: tuple[float, float] = (0.5, 1.0)
-    run_speed: tuple[float, float] = (2.0, 3.0)  # jogging, as the paper's 45 % stance implies; faster runs get shorter stance
+    walk_speed: tuple[float, float] = (0.8, 1.8)  # slow to fast about the free 1.37 m/s (Perry & Burnfield 2010)
+    backward_speed: tuple[float, float] = (0.5, 1.0)  # self-selected ~0.75 m/s (Laufer 2005)
+    run_speed: tuple[float, float] = (2.2, 3.5)  # Cavanagh & Kram 1989's range, Novacheck's 3.2 m/s run within it
     turn_speed: tuple[float, float] = (0.7, 1.4)
     turn_angle_deg: tuple[float, float] = (45.0, 180.0)
     turn_radius: tuple[float, float] = (0.8, 3.0)
     turn_left_fraction: float = 0.5
-    duty_factor: dict[str, float] = field(default_factory=lambda: {"walk": 0.53, "turn": 0.53, "backward": 0.51, "run": 0.45})
+    duty_factor: dict[str, float] = field(default_factory=lambda: dict(NORMATIVE_DUTY_FACTOR))
     duty_jitter: float = 0.01  # +- uniform per clip
     cadence_jitter: float = 0.04  # +- relative, per clip, about the speed law
     height: tuple[float, float] = (1.55, 1.90)

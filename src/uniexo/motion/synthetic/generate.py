@@ -15,6 +15,11 @@ from uniexo.motion.synthetic.standing import StandSpec, generate_stand
 
 GENERATOR_VERSION = 1
 RUN_CONTACT_LENGTH_PER_HEIGHT = 0.50
+# Walking stance shortens as speed rises (Perry & Burnfield 2010; Hebenstreit et al., Hum. Mov. Sci.
+# 43:118, 2015): a linear approximation about the free speed at which `duty_factor` is given, in
+# dynamically similar speed (scaled by sqrt(0.90 m / leg length), as `run_step_frequency`).
+WALK_DUTY_PER_SPEED = -0.06  # fraction of the cycle per m/s
+WALK_DUTY_REF_SPEED = 1.3  # m/s for a 0.90 m leg
 
 
 def _u(rng: np.random.Generator, lo_hi: tuple[float, float]) -> float:
@@ -69,6 +74,9 @@ def _locomotion(cfg: SyntheticConfig, skill: str, rng: np.random.Generator, body
         freq = walk_step_frequency(speed, body.height, backward=backward)
     freq *= 1 + rng.uniform(-cfg.cadence_jitter, cfg.cadence_jitter)
     duty = cfg.duty_factor[skill] + rng.uniform(-cfg.duty_jitter, cfg.duty_jitter)
+    if skill in ("walk", "turn"):
+        similar = speed * np.sqrt(0.90 / (body.leg_length + body.ankle_height))
+        duty += WALK_DUTY_PER_SPEED * (similar - WALK_DUTY_REF_SPEED)
     duty = min(duty, 0.49) if run else max(duty, 0.505)  # running keeps a flight phase, walking double support
     if run:
         # The ground contact length (speed x contact time) stays near one leg length, so at faster

@@ -17,6 +17,13 @@ Sources
   kinematics are close to forward walking reversed in time (Thorstensson, J. Biomech. 19:469, 1986;
   Grasso et al., J. Neurophysiol. 80:1868, 1998). Running: step frequency rises only slowly with
   speed (Cavanagh & Kram, Med. Sci. Sports Exerc. 21:467, 1989).
+- Stance fraction (duty factor, `config.NORMATIVE_DUTY_FACTOR`): walking 60-62 % of the cycle at
+  free speed (Perry & Burnfield 2010, toe-off at 62 %; ~1.37 m/s); backward walking 60-65 %, a
+  longer stance than forward at the same speed (D. A. Winter, N. Pluck and J. F. Yang, "Backward
+  walking: a simple reversal of forward walking?", J. Motor Behav. 21:291-305, 1989; Grasso et
+  al. 1998); running at 2.2-3.5 m/s ~0.35-0.40 (Novacheck 1998: toe-off at 39 % at 3.2 m/s,
+  falling with speed). The paper's own stance fractions (53 / 45 / 51 %) are results of the
+  policy it trains and serve only as evaluation references, never as generator inputs.
 
 The key values below were read off the published mean curves by hand (a few degrees of reading
 error); a periodic 6-harmonic Fourier series through them gives smooth, periodic curves. They
