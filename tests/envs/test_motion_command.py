@@ -18,10 +18,13 @@ def test_library_loads_the_stored_orientations_and_recomputes_nothing():
     clips[1].body_rot6d = marker
     lib = ReferenceLibrary.from_clips(clips, "cpu")
     t = lib.table.numpy()
-    want = [(ROT, np.concatenate([c.body_rot6d for c in clips]).reshape(len(t), -1)),
-            (POS, np.concatenate([c.body_pos for c in clips]).reshape(len(t), -1)),
-            (VEL, np.concatenate([c.body_vel for c in clips]).reshape(len(t), -1)),
-            (Q, np.concatenate([c.q for c in clips])), (QD, np.concatenate([c.qd for c in clips]))]
+    want = [
+        (ROT, np.concatenate([c.body_rot6d for c in clips]).reshape(len(t), -1)),
+        (POS, np.concatenate([c.body_pos for c in clips]).reshape(len(t), -1)),
+        (VEL, np.concatenate([c.body_vel for c in clips]).reshape(len(t), -1)),
+        (Q, np.concatenate([c.q for c in clips])),
+        (QD, np.concatenate([c.qd for c in clips])),
+    ]
     for cols, value in want:
         np.testing.assert_allclose(t[:, cols], value, atol=1e-6)
     assert lib.clip_start.tolist() == [0, 50] and torch.equal(lib.clip_length, torch.tensor([50, 40]))

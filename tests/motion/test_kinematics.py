@@ -8,7 +8,13 @@ import pytest
 
 from uniexo.model.myoleg import TRACKED_BODIES, body_indices, joint_qpos_indices, myoleg_model
 from uniexo.motion.kinematics import (
-    complete_motion, fk_trajectory, geom_frames, lowest_geom_points, lowest_geom_z, myoleg_qpos, rot6d,
+    complete_motion,
+    fk_trajectory,
+    geom_frames,
+    lowest_geom_points,
+    lowest_geom_z,
+    myoleg_qpos,
+    rot6d,
 )
 
 

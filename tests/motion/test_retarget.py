@@ -4,15 +4,19 @@ joint-angle sources, and bad-clip handling."""
 
 from __future__ import annotations
 
-from pathlib import Path
-
 import numpy as np
 import pytest
 
 from tests.motion.test_bvh import bvh_text
 from tests.motion.test_myoskeleton import write_locomujoco
 from uniexo.errors import InputError
-from uniexo.model.myoleg import COUPLED_KNEE_JOINTS, INDEPENDENT_JOINTS, JOINT_NAMES, knee_coupling_polynomials, myoleg_model
+from uniexo.model.myoleg import (
+    COUPLED_KNEE_JOINTS,
+    INDEPENDENT_JOINTS,
+    JOINT_NAMES,
+    knee_coupling_polynomials,
+    myoleg_model,
+)
 from uniexo.motion.kinematics import forward_kinematics, model_heading, smpl_heading
 from uniexo.motion.loaders import load_source
 from uniexo.motion.resample import resample_positions

@@ -19,6 +19,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 import torch
+from mjlab.managers.command_manager import CommandTerm, CommandTermCfg
 
 from uniexo.envs import frames
 from uniexo.envs.buffers import fill_rows
@@ -27,8 +28,6 @@ from uniexo.errors import InputError
 from uniexo.model.myoleg import JOINT_NAMES, TRACKED_BODIES
 from uniexo.motion.schema import FPS, MotionClip, read_motion
 from uniexo.motion.skills import ALL_LABELS, SKILL_ID
-
-from mjlab.managers.command_manager import CommandTerm, CommandTermCfg
 
 if TYPE_CHECKING:
     from mjlab.envs import ManagerBasedRlEnv
@@ -50,7 +49,9 @@ TABLE_WIDTH = QD.stop
 def _skill_ids(clip: MotionClip, where: str) -> np.ndarray:
     unknown = sorted(set(clip.skill.tolist()) - set(ALL_LABELS))
     if unknown:
-        raise InputError(where, f"clip {clip.clip_id}: unknown skill labels {unknown}, expected {ALL_LABELS}", field="skill")
+        raise InputError(
+            where, f"clip {clip.clip_id}: unknown skill labels {unknown}, expected {ALL_LABELS}", field="skill"
+        )
     return np.array([SKILL_ID[s] for s in clip.skill], dtype=np.int64)
 
 
@@ -81,13 +82,20 @@ class ReferenceLibrary:
         for i, c in enumerate(clips):
             c.check(where)
             if c.num_frames < 2:
-                raise InputError(where, f"clip {c.clip_id} has {c.num_frames} frame(s); at least 2 are needed", field="frame")
+                raise InputError(
+                    where, f"clip {c.clip_id} has {c.num_frames} frame(s); at least 2 are needed", field="frame"
+                )
             T = c.num_frames
             # Orientations come with the clip (computed once at retarget/stitch), never recomputed here.
-            rows.append(np.concatenate(
-                [c.body_pos.reshape(T, -1), c.body_rot6d.reshape(T, -1), c.body_vel.reshape(T, -1), c.q, c.qd], axis=1
-            ).astype(np.float32))
-            roots.append(np.concatenate([c.root_pos, c.root_quat, c.root_linvel, c.root_angvel], axis=1).astype(np.float32))
+            rows.append(
+                np.concatenate(
+                    [c.body_pos.reshape(T, -1), c.body_rot6d.reshape(T, -1), c.body_vel.reshape(T, -1), c.q, c.qd],
+                    axis=1,
+                ).astype(np.float32)
+            )
+            roots.append(
+                np.concatenate([c.root_pos, c.root_quat, c.root_linvel, c.root_angvel], axis=1).astype(np.float32)
+            )
             skills.append(_skill_ids(c, where))
             lengths.append(T)
             if (i + 1) % 200 == 0:
@@ -100,12 +108,19 @@ class ReferenceLibrary:
             clip_start=torch.as_tensor(starts, device=device),
             clip_length=torch.as_tensor(lengths_np, device=device),
             table=torch.as_tensor(np.concatenate(rows), device=device),
-            root_pos=root[:, 0:3].contiguous(), root_quat=root[:, 3:7].contiguous(),
-            root_linvel=root[:, 7:10].contiguous(), root_angvel=root[:, 10:13].contiguous(),
+            root_pos=root[:, 0:3].contiguous(),
+            root_quat=root[:, 3:7].contiguous(),
+            root_linvel=root[:, 7:10].contiguous(),
+            root_angvel=root[:, 10:13].contiguous(),
             skill=torch.as_tensor(np.concatenate(skills), device=device),
         )
-        log.info("reference library: %d clips, %d frames on %s (%.1f s)", lib.num_clips, int(lengths_np.sum()), device,
-                 time.perf_counter() - t0)
+        log.info(
+            "reference library: %d clips, %d frames on %s (%.1f s)",
+            lib.num_clips,
+            int(lengths_np.sum()),
+            device,
+            time.perf_counter() - t0,
+        )
         return lib
 
 
@@ -115,15 +130,20 @@ def load_clips(paths: Sequence[str | Path], skills: Sequence[str] | None = None)
     if skills is not None:
         bad = sorted(set(skills) - set(ALL_LABELS))
         if bad:
-            raise InputError("imitation task config", f"unknown skills {bad}, expected a subset of {ALL_LABELS}", field="skills")
+            raise InputError(
+                "imitation task config", f"unknown skills {bad}, expected a subset of {ALL_LABELS}", field="skills"
+            )
     clips: list[MotionClip] = []
     for p in paths:
         for c in read_motion(p):
             if skills is None or set(c.skill.tolist()) <= set(skills):
                 clips.append(c)
     if not clips:
-        raise InputError(", ".join(map(str, paths)) or "imitation task config",
-                         f"no clips match skills {list(skills) if skills else 'any'}", field="motion_files")
+        raise InputError(
+            ", ".join(map(str, paths)) or "imitation task config",
+            f"no clips match skills {list(skills) if skills else 'any'}",
+            field="motion_files",
+        )
     return clips
 
 
@@ -150,12 +170,16 @@ class MotionCommand(CommandTerm):
     def __init__(self, cfg: MotionCommandCfg, env: "ManagerBasedRlEnv"):
         super().__init__(cfg, env)
         clips = cfg.clips if cfg.clips is not None else load_clips(cfg.motion_files, cfg.skills)
-        self.library = ReferenceLibrary.from_clips(clips, self.device, where=", ".join(cfg.motion_files) or "motion clips")
+        self.library = ReferenceLibrary.from_clips(
+            clips, self.device, where=", ".join(cfg.motion_files) or "motion clips"
+        )
         mj = env.sim.mj_model
         prefix = f"{cfg.entity_name}/"
         self.qpos_adr = torch.tensor([mj.jnt_qposadr[mj.joint(prefix + n).id] for n in JOINT_NAMES], device=self.device)
         self.qvel_adr = torch.tensor([mj.jnt_dofadr[mj.joint(prefix + n).id] for n in JOINT_NAMES], device=self.device)
-        root_joint = [j for j in range(mj.njnt) if mj.jnt_type[j] == 0 and mj.jnt_bodyid[j] == mj.body(prefix + cfg.root_body).id]
+        root_joint = [
+            j for j in range(mj.njnt) if mj.jnt_type[j] == 0 and mj.jnt_bodyid[j] == mj.body(prefix + cfg.root_body).id
+        ]
         if len(root_joint) != 1:
             raise InputError("model", f"expected one free joint on body {cfg.root_body!r}", field="root_body")
         self.root_qadr = int(mj.jnt_qposadr[root_joint[0]])
@@ -170,15 +194,19 @@ class MotionCommand(CommandTerm):
         self._num_frames = int(self.library.clip_length.sum())
         self._offsets = torch.arange(NUM_FUTURE_FRAMES + 1, device=self.device) * round(FUTURE_STEP_S * FPS)
         self.version = 0  # bumped whenever the reference or the sim state it pairs with changes
-        self._q_full_idx = torch.cat([torch.arange(self.root_qadr, self.root_qadr + 7, device=self.device), self.qpos_adr])
-        self._v_full_idx = torch.cat([torch.arange(self.root_vadr, self.root_vadr + 6, device=self.device), self.qvel_adr])
+        self._q_full_idx = torch.cat(
+            [torch.arange(self.root_qadr, self.root_qadr + 7, device=self.device), self.qpos_adr]
+        )
+        self._v_full_idx = torch.cat(
+            [torch.arange(self.root_vadr, self.root_vadr + 6, device=self.device), self.qvel_adr]
+        )
 
     # Reference lookups -------------------------------------------------------------------
 
     @property
     def command(self) -> torch.Tensor:
         """Current reference joint angles and velocities (the generic mjlab command view)."""
-        return self.library.table[self.flat_frame, Q.start:QD.stop]
+        return self.library.table[self.flat_frame, Q.start : QD.stop]
 
     @property
     def flat_frame(self) -> torch.Tensor:
@@ -246,7 +274,9 @@ class MotionCommand(CommandTerm):
         quat = lib.root_quat[f]
         qpos = torch.cat([lib.root_pos[f] + self.env_origins[env_ids], quat, lib.table[f, Q]], dim=1)
         # MuJoCo's free joint takes the angular velocity in the body frame.
-        qvel = torch.cat([lib.root_linvel[f], frames.quat_rotate_inverse(quat, lib.root_angvel[f]), lib.table[f, QD]], dim=1)
+        qvel = torch.cat(
+            [lib.root_linvel[f], frames.quat_rotate_inverse(quat, lib.root_angvel[f]), lib.table[f, QD]], dim=1
+        )
         data = self._env.sim.data
         data.qpos[env_ids[:, None], self._q_full_idx[None, :]] = qpos
         data.qvel[env_ids[:, None], self._v_full_idx[None, :]] = qvel

@@ -9,7 +9,14 @@ from __future__ import annotations
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from uniexo.model.myoleg import FORWARD_IN_ROOT, JOINT_NAMES, TRACKED_BODIES, body_indices, joint_qpos_indices, myoleg_model
+from uniexo.model.myoleg import (
+    FORWARD_IN_ROOT,
+    JOINT_NAMES,
+    TRACKED_BODIES,
+    body_indices,
+    joint_qpos_indices,
+    myoleg_model,
+)
 
 SIDES = ("l", "r")  # suffixes of MyoLeg's left and right bodies and joints
 
@@ -151,8 +158,9 @@ def segment_angle(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return np.arccos(np.clip(cos, -1.0, 1.0))
 
 
-def body_frames(root_pos: np.ndarray, root_quat: np.ndarray, q: np.ndarray,
-                bodies: tuple[str, ...] = TRACKED_BODIES) -> tuple[np.ndarray, np.ndarray]:
+def body_frames(
+    root_pos: np.ndarray, root_quat: np.ndarray, q: np.ndarray, bodies: tuple[str, ...] = TRACKED_BODIES
+) -> tuple[np.ndarray, np.ndarray]:
     """World positions (T, len(bodies), 3) and 6D orientations (T, len(bodies), 6) of `bodies` for each
     frame of (root pose, 28 joints)."""
     model = myoleg_model()
@@ -160,12 +168,16 @@ def body_frames(root_pos: np.ndarray, root_quat: np.ndarray, q: np.ndarray,
     return xpos, rot6d(xmat)
 
 
-def forward_kinematics(root_pos: np.ndarray, root_quat: np.ndarray, q: np.ndarray, bodies: tuple[str, ...] = TRACKED_BODIES) -> np.ndarray:
+def forward_kinematics(
+    root_pos: np.ndarray, root_quat: np.ndarray, q: np.ndarray, bodies: tuple[str, ...] = TRACKED_BODIES
+) -> np.ndarray:
     """World positions (T, len(bodies), 3) of `bodies` for each frame of (root pose, 28 joints)."""
     return body_frames(root_pos, root_quat, q, bodies)[0]
 
 
-def complete_motion(clip_id: str, skill: np.ndarray, root_pos: np.ndarray, root_quat: np.ndarray, q: np.ndarray, fps: float = 100.0):
+def complete_motion(
+    clip_id: str, skill: np.ndarray, root_pos: np.ndarray, root_quat: np.ndarray, q: np.ndarray, fps: float = 100.0
+):
     """A MotionClip from a configuration trajectory: FK positions and orientations, finite-difference
     velocities. The one place reference orientations are computed (the env only loads them)."""
     from uniexo.motion.schema import MotionClip

@@ -9,8 +9,6 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import numpy as np
-
 from uniexo.errors import InputError
 from uniexo.motion.clip import SourceClip
 from uniexo.motion.skills import ALL_LABELS
@@ -28,9 +26,8 @@ def detect_format(path: str | Path) -> str:
         return "bvh"
     if head.startswith(b"PK") or path.suffix.lower() == ".npz":
         from uniexo.motion.myoskeleton import is_myoskeleton_npz
-        from uniexo.motion.smpl_npz import is_smpl_npz
-
         from uniexo.motion.npz import read_npz
+        from uniexo.motion.smpl_npz import is_smpl_npz
 
         files = list(read_npz(path))
         if is_smpl_npz(files):
@@ -46,8 +43,13 @@ def skill_from_label(text: str) -> str | None:
     word = text.strip().split(" ")[0].split("(")[0].lower()
     if "->" in word:  # a sequence of activities has no single skill
         return None
-    for label, prefixes in (("turn", ("walk_turn", "turn")), ("backward", ("walk_back", "backward")),
-                            ("run", ("run", "jog")), ("walk", ("walk",)), ("stand", ("stand", "idle"))):
+    for label, prefixes in (
+        ("turn", ("walk_turn", "turn")),
+        ("backward", ("walk_back", "backward")),
+        ("run", ("run", "jog")),
+        ("walk", ("walk",)),
+        ("stand", ("stand", "idle")),
+    ):
         if word.startswith(prefixes):
             return label
     return None
@@ -72,7 +74,9 @@ def load_source(path: str | Path, skill: str | None = None, clip_id: str | None 
     if skill is None:
         skill = skill_from_manifest(path)
         if skill is None:
-            raise InputError(path, "no skill label (pass --skill/skill= or list the file in a MANIFEST.tsv)", field="skill")
+            raise InputError(
+                path, "no skill label (pass --skill/skill= or list the file in a MANIFEST.tsv)", field="skill"
+            )
     if skill not in ALL_LABELS:
         raise InputError(path, f"skill label {skill!r} is not one of {ALL_LABELS}", field="skill")
     clip_id = clip_id or path.stem
@@ -90,7 +94,18 @@ def load_source(path: str | Path, skill: str | None = None, clip_id: str | None 
         from uniexo.motion.myoskeleton import load_myoskeleton
 
         trajs = load_myoskeleton(path, yaw_offset=float(options.get("yaw_offset", 0.0)))
-        clips = [SourceClip(clip_id if len(trajs) == 1 else f"{clip_id}_{i:03d}", skill, t["fps"], "myoskeleton",
-                            str(path), joint_angles=t["joint_angles"], root_pos=t["root_pos"],
-                            root_quat=t["root_quat"], meta=t["meta"]) for i, t in enumerate(trajs)]
+        clips = [
+            SourceClip(
+                clip_id if len(trajs) == 1 else f"{clip_id}_{i:03d}",
+                skill,
+                t["fps"],
+                "myoskeleton",
+                str(path),
+                joint_angles=t["joint_angles"],
+                root_pos=t["root_pos"],
+                root_quat=t["root_quat"],
+                meta=t["meta"],
+            )
+            for i, t in enumerate(trajs)
+        ]
     return [c.validate() for c in clips]

@@ -25,7 +25,7 @@ from scipy.spatial.transform import Rotation
 from uniexo.errors import InputError
 from uniexo.model.myoleg import INDEPENDENT_JOINTS
 from uniexo.motion.npz import frame_rate, read_npz
-from uniexo.motion.transforms import rotz, quat_to_matrix, matrix_to_quat, xyzw_to_wxyz
+from uniexo.motion.transforms import matrix_to_quat, quat_to_matrix, rotz, xyzw_to_wxyz
 
 FREE, BALL = 0, 1
 # Joints a clip must have; subtalar and mtp default to 0 (several LocoMuJoCo skeletons lack them).

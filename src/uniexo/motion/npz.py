@@ -32,9 +32,12 @@ def read_npz(path: str | Path) -> dict[str, np.ndarray]:
             try:
                 out[key] = data[key]
             except ValueError as exc:
-                raise InputError(path, "holds an object array, i.e. pickled Python objects, which are never loaded "
-                                 "from input files (store names as a string array, numbers as numeric arrays)",
-                                 field=key) from exc
+                raise InputError(
+                    path,
+                    "holds an object array, i.e. pickled Python objects, which are never loaded "
+                    "from input files (store names as a string array, numbers as numeric arrays)",
+                    field=key,
+                ) from exc
             except (OSError, EOFError) as exc:
                 raise InputError(path, f"cannot read array: {exc}", field=key) from exc
     return out
@@ -44,7 +47,9 @@ def frame_rate(path: str | Path, value, field: str) -> float:
     """A scalar frame rate within MIN_FPS..MAX_FPS Hz, or an InputError naming the array."""
     arr = np.asarray(value)
     if arr.dtype.kind not in "iuf" or arr.size != 1:
-        raise InputError(path, f"frame rate must be one number, got {arr.dtype} array of shape {arr.shape}", field=field)
+        raise InputError(
+            path, f"frame rate must be one number, got {arr.dtype} array of shape {arr.shape}", field=field
+        )
     fps = float(arr.reshape(-1)[0])
     if not np.isfinite(fps) or not MIN_FPS <= fps <= MAX_FPS:
         raise InputError(path, f"implausible frame rate {fps!r} Hz: expected {MIN_FPS:g}..{MAX_FPS:g}", field=field)

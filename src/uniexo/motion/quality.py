@@ -10,7 +10,13 @@ import numpy as np
 
 from uniexo.model.myoleg import JOINT_NAMES, TRACKED_BODIES, myoleg_model
 from uniexo.motion.kinematics import (
-    SIDES, fk_trajectory, geom_frames, lowest_geom_points, model_heading, myoleg_qpos, segment_angle,
+    SIDES,
+    fk_trajectory,
+    geom_frames,
+    lowest_geom_points,
+    model_heading,
+    myoleg_qpos,
+    segment_angle,
 )
 
 RESIDUAL_BODIES = ("pelvis", "talus_l", "talus_r", "toes_l", "toes_r")
@@ -21,10 +27,22 @@ HEADING_WINDOW_S = 1.0
 COLUMNS = (
     ["clip", "skill", "source", "frames", "duration_s"]
     + [f"ik_residual_{b}_mm_{s}" for b in RESIDUAL_BODIES for s in ("mean", "p95")]
-    + ["ik_residual_feet_mm_mean", "ik_residual_feet_mm_p95", "foot_penetration_mm_max", "stance_foot_sliding_mm",
-       "stance_phases", "source_stance_foot_sliding_mm", "source_stance_phases", "knee_angle_error_deg_mean", "knee_angle_error_deg_max",
-       "thigh_direction_error_deg_mean", "thigh_direction_error_deg_max", "shank_direction_error_deg_mean",
-       "shank_direction_error_deg_max", "heading_change_deg"]
+    + [
+        "ik_residual_feet_mm_mean",
+        "ik_residual_feet_mm_p95",
+        "foot_penetration_mm_max",
+        "stance_foot_sliding_mm",
+        "stance_phases",
+        "source_stance_foot_sliding_mm",
+        "source_stance_phases",
+        "knee_angle_error_deg_mean",
+        "knee_angle_error_deg_max",
+        "thigh_direction_error_deg_mean",
+        "thigh_direction_error_deg_max",
+        "shank_direction_error_deg_mean",
+        "shank_direction_error_deg_max",
+        "heading_change_deg",
+    ]
 )
 
 
@@ -53,8 +71,10 @@ def stance_phases(height: np.ndarray, threshold: float, min_frames: int = MIN_ST
 
 def sliding_mm(toes_xy: np.ndarray, toes_z: np.ndarray, threshold: float) -> tuple[float, int]:
     """Mean horizontal path length (mm) of the toes body over its stance phases, and their count."""
-    slides = [float(np.sum(np.linalg.norm(np.diff(toes_xy[s:e], axis=0), axis=1)))
-              for s, e in stance_phases(toes_z, threshold)]
+    slides = [
+        float(np.sum(np.linalg.norm(np.diff(toes_xy[s:e], axis=0), axis=1)))
+        for s, e in stance_phases(toes_z, threshold)
+    ]
     return (1000.0 * float(np.mean(slides)) if slides else float("nan")), len(slides)
 
 
@@ -80,15 +100,24 @@ def heading_change_deg(yaw: np.ndarray, fps: float, window_s: float = HEADING_WI
     return float(np.rad2deg(y[-w:].mean() - y[:w].mean()))
 
 
-def clip_quality(motion, clip, targets: dict | None, source_knee: dict | None, cfg, geom,
-                 source_toes: dict | None = None, source_segments: dict | None = None) -> dict:
+def clip_quality(
+    motion,
+    clip,
+    targets: dict | None,
+    source_knee: dict | None,
+    cfg,
+    geom,
+    source_toes: dict | None = None,
+    source_segments: dict | None = None,
+) -> dict:
     """Quality row of one retargeted clip (see COLUMNS). IK residuals are NaN for joint-angle
     sources, which have no IK.
 
     IK residuals are against the IK targets: the levelled, 8 Hz-filtered source rebuilt with
     MyoLeg's segment lengths (every segment keeps the source direction), the foot's direction
     turned toe-up by one constant angle per foot (the toe calibration), planted toes moving as
-    the source toe does. Nothing in them depends on what MyoLeg can reach. Penetration: lowest foot collision geom below z = 0. Sliding: mean
+    the source toe does. Nothing in them depends on what MyoLeg can reach. Penetration: lowest foot
+    collision geom below z = 0. Sliding: mean
     toes path length per stance phase (toes within `cfg.stance_height` of their flat-foot
     height for >= 5 frames), for the retargeted clip and, with the same threshold, for the
     source's own toe joint (levelled, scaled, each foot's planted height at the flat-foot one).
@@ -99,8 +128,13 @@ def clip_quality(motion, clip, targets: dict | None, source_knee: dict | None, c
     IK decides (the knees are only weakly tracked).
     """
     T = motion.num_frames
-    row: dict = {"clip": motion.clip_id, "skill": clip.skill, "source": clip.source, "frames": int(T),
-                 "duration_s": float(motion.time[-1] - motion.time[0])}
+    row: dict = {
+        "clip": motion.clip_id,
+        "skill": clip.skill,
+        "source": clip.source,
+        "frames": int(T),
+        "duration_s": float(motion.time[-1] - motion.time[0]),
+    }
     idx = {b: i for i, b in enumerate(TRACKED_BODIES)}
     res = {}
     for b in RESIDUAL_BODIES:
@@ -119,30 +153,47 @@ def clip_quality(motion, clip, targets: dict | None, source_knee: dict | None, c
     row["foot_penetration_mm_max"] = float(max(0.0, -1000.0 * low.min()))
     threshold = geom.toes_flat_z + cfg.stance_height
     row["stance_foot_sliding_mm"], row["stance_phases"] = _sliding(
-        {s: motion.body_pos[:, idx[f"toes_{s}"]] for s in SIDES}, threshold)
+        {s: motion.body_pos[:, idx[f"toes_{s}"]] for s in SIDES}, threshold
+    )
     if source_toes is not None:
         row["source_stance_foot_sliding_mm"], row["source_stance_phases"] = _sliding(source_toes, threshold)
     else:
         row["source_stance_foot_sliding_mm"], row["source_stance_phases"] = float("nan"), 0
 
     if source_knee is not None:
-        err = np.concatenate([
-            np.abs(segment_angle(pts[f"tibia_{s}"] - pts[f"femur_{s}"], pts[f"talus_{s}"] - pts[f"tibia_{s}"]) - source_knee[s])
-            for s in SIDES])
+        err = np.concatenate(
+            [
+                np.abs(
+                    segment_angle(pts[f"tibia_{s}"] - pts[f"femur_{s}"], pts[f"talus_{s}"] - pts[f"tibia_{s}"])
+                    - source_knee[s]
+                )
+                for s in SIDES
+            ]
+        )
     else:
         col = {n: i for i, n in enumerate(JOINT_NAMES)}
         from uniexo.motion.resample import resample_positions
 
-        err = np.concatenate([
-            np.abs(motion.q[:, col[f"knee_angle_{s}"]]
-                   - resample_positions(clip.joint_angles[f"knee_angle_{s}"], clip.fps, cfg.fps)) for s in SIDES])
+        err = np.concatenate(
+            [
+                np.abs(
+                    motion.q[:, col[f"knee_angle_{s}"]]
+                    - resample_positions(clip.joint_angles[f"knee_angle_{s}"], clip.fps, cfg.fps)
+                )
+                for s in SIDES
+            ]
+        )
     row["knee_angle_error_deg_mean"] = float(np.rad2deg(err.mean()))
     row["knee_angle_error_deg_max"] = float(np.rad2deg(err.max()))
     for seg, (a, b) in (("thigh", ("femur", "tibia")), ("shank", ("tibia", "talus"))):
         if source_segments is None:
             row[f"{seg}_direction_error_deg_mean"] = row[f"{seg}_direction_error_deg_max"] = float("nan")
             continue
-        e = np.rad2deg(np.concatenate([segment_angle(pts[f"{b}_{s}"] - pts[f"{a}_{s}"], source_segments[f"{seg}_{s}"]) for s in SIDES]))
+        e = np.rad2deg(
+            np.concatenate(
+                [segment_angle(pts[f"{b}_{s}"] - pts[f"{a}_{s}"], source_segments[f"{seg}_{s}"]) for s in SIDES]
+            )
+        )
         row[f"{seg}_direction_error_deg_mean"], row[f"{seg}_direction_error_deg_max"] = float(e.mean()), float(e.max())
     row["heading_change_deg"] = heading_change_deg(model_heading(motion.root_quat), cfg.fps)
     return row

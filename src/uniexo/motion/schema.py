@@ -48,8 +48,17 @@ QD_COLS = [f"qd_{j}" for j in JOINT_NAMES]
 BODY_POS_COLS = [f"pos_{b}_{a}" for b in TRACKED_BODIES for a in XYZ]
 BODY_VEL_COLS = [f"vel_{b}_{a}" for b in TRACKED_BODIES for a in XYZ]
 BODY_ROT6D_COLS = [f"rot6d_{b}_{k}" for b in TRACKED_BODIES for k in range(6)]
-FLOAT_COLS = (ROOT_POS_COLS + ROOT_QUAT_COLS + ROOT_LINVEL_COLS + ROOT_ANGVEL_COLS + Q_COLS + QD_COLS + BODY_POS_COLS
-              + BODY_VEL_COLS + BODY_ROT6D_COLS)
+FLOAT_COLS = (
+    ROOT_POS_COLS
+    + ROOT_QUAT_COLS
+    + ROOT_LINVEL_COLS
+    + ROOT_ANGVEL_COLS
+    + Q_COLS
+    + QD_COLS
+    + BODY_POS_COLS
+    + BODY_VEL_COLS
+    + BODY_ROT6D_COLS
+)
 SCHEMA_VERSION = "2"
 
 
@@ -93,9 +102,15 @@ class MotionClip:
     def check(self, where: str = "motion") -> "MotionClip":
         T = self.num_frames
         shapes = {
-            "skill": (T,), "root_pos": (T, 3), "root_quat": (T, 4), "root_linvel": (T, 3),
-            "root_angvel": (T, 3), "q": (T, NUM_JOINTS), "qd": (T, NUM_JOINTS),
-            "body_pos": (T, len(TRACKED_BODIES), 3), "body_vel": (T, len(TRACKED_BODIES), 3),
+            "skill": (T,),
+            "root_pos": (T, 3),
+            "root_quat": (T, 4),
+            "root_linvel": (T, 3),
+            "root_angvel": (T, 3),
+            "q": (T, NUM_JOINTS),
+            "qd": (T, NUM_JOINTS),
+            "body_pos": (T, len(TRACKED_BODIES), 3),
+            "body_vel": (T, len(TRACKED_BODIES), 3),
             "body_rot6d": (T, len(TRACKED_BODIES), 6),
         }
         for name, shape in shapes.items():
@@ -129,8 +144,18 @@ def to_table(clips: list[MotionClip]):
 def _flat(c: MotionClip) -> np.ndarray:
     T = c.num_frames
     return np.concatenate(
-        [c.root_pos, c.root_quat, c.root_linvel, c.root_angvel, c.q, c.qd,
-         c.body_pos.reshape(T, -1), c.body_vel.reshape(T, -1), c.body_rot6d.reshape(T, -1)], axis=1
+        [
+            c.root_pos,
+            c.root_quat,
+            c.root_linvel,
+            c.root_angvel,
+            c.q,
+            c.qd,
+            c.body_pos.reshape(T, -1),
+            c.body_vel.reshape(T, -1),
+            c.body_rot6d.reshape(T, -1),
+        ],
+        axis=1,
     ).astype(np.float32)
 
 
@@ -138,15 +163,25 @@ def from_table(table, where: str = "motion table") -> list[MotionClip]:
     """Split an Arrow table in the retarget schema back into clips (in order of appearance)."""
     missing = [f.name for f in arrow_schema() if f.name not in table.column_names]
     if missing and set(missing) <= set(BODY_ROT6D_COLS):
-        raise InputError(where, f"motion table of an older schema (version {_version(table)}, no tracked-body orientations, "
-                         f"schema {SCHEMA_VERSION} stores them): re-run `dvc repro retarget` (and `dvc repro stitch`), "
-                         "or `uniexo retarget` for a CLI output", field=missing[0])
+        raise InputError(
+            where,
+            f"motion table of an older schema (version {_version(table)}, no tracked-body orientations, "
+            f"schema {SCHEMA_VERSION} stores them): re-run `dvc repro retarget` (and `dvc repro stitch`), "
+            "or `uniexo retarget` for a CLI output",
+            field=missing[0],
+        )
     if missing:
-        raise InputError(where, f"not a uniexo motion table: missing columns {missing[:5]}{'...' if len(missing) > 5 else ''}")
+        raise InputError(
+            where, f"not a uniexo motion table: missing columns {missing[:5]}{'...' if len(missing) > 5 else ''}"
+        )
     clip_ids = np.asarray(table.column("clip_id").to_pylist(), dtype=object)
     skills = np.asarray(table.column("skill").to_pylist(), dtype=object)
     time = table.column("time").to_numpy()
-    flat = np.stack([table.column(c).to_numpy().astype(np.float64) for c in FLOAT_COLS], axis=1) if len(time) else np.zeros((0, len(FLOAT_COLS)))
+    flat = (
+        np.stack([table.column(c).to_numpy().astype(np.float64) for c in FLOAT_COLS], axis=1)
+        if len(time)
+        else np.zeros((0, len(FLOAT_COLS)))
+    )
     out: list[MotionClip] = []
     if len(time) == 0:
         return out
@@ -159,7 +194,7 @@ def from_table(table, where: str = "motion table") -> list[MotionClip]:
 
         def take(n: int) -> np.ndarray:
             nonlocal i
-            v = f[:, i:i + n]
+            v = f[:, i : i + n]
             i += n
             return v
 
@@ -167,8 +202,22 @@ def from_table(table, where: str = "motion table") -> list[MotionClip]:
         q, qd = take(NUM_JOINTS), take(NUM_JOINTS)
         body_pos, body_vel = take(3 * nb).reshape(-1, nb, 3), take(3 * nb).reshape(-1, nb, 3)
         body_rot6d = take(6 * nb).reshape(-1, nb, 6)
-        out.append(MotionClip(str(clip_ids[s]), skills[s:e], time[s:e], root_pos, root_quat, root_linvel,
-                              root_angvel, q, qd, body_pos, body_vel, body_rot6d))
+        out.append(
+            MotionClip(
+                str(clip_ids[s]),
+                skills[s:e],
+                time[s:e],
+                root_pos,
+                root_quat,
+                root_linvel,
+                root_angvel,
+                q,
+                qd,
+                body_pos,
+                body_vel,
+                body_rot6d,
+            )
+        )
     return out
 
 

@@ -26,7 +26,9 @@ def manifest_rows(path: Path) -> list[tuple[int, str, str]]:
     import csv
 
     if not path.exists():
-        raise InputError(path, "real-data folders need a manifest labelling every clip (columns: file, skill)", field="data.manifest")
+        raise InputError(
+            path, "real-data folders need a manifest labelling every clip (columns: file, skill)", field="data.manifest"
+        )
     with path.open(newline="") as fh:
         reader = csv.DictReader(fh, delimiter="\t")
         rows = [(reader.line_num, r) for r in reader]
@@ -47,8 +49,13 @@ def missing_manifest_files(folder: Path, manifest_name: str) -> list[InputError]
     for manifest in sorted(folder.rglob(manifest_name)):
         for line, name, _ in manifest_rows(manifest):
             if not (manifest.parent / name).exists():
-                errors.append(InputError(manifest, f"line {line}: {name!r} is listed but does not exist in "
-                                         f"{manifest.parent}", field="file"))
+                errors.append(
+                    InputError(
+                        manifest,
+                        f"line {line}: {name!r} is listed but does not exist in {manifest.parent}",
+                        field="file",
+                    )
+                )
     return errors
 
 
@@ -69,7 +76,11 @@ def collect_real_clips(folder: Path, manifest_name: str, on_bad_clip: str) -> tu
             raw = manifest_label(path, folder, manifest_name, manifests)
             skill = skill_from_label(raw) if raw else None
             if skill is None:
-                raise InputError(path, f"no skill label in {manifest_name} (got {raw!r}; expected one of {ALL_LABELS})", field="skill")
+                raise InputError(
+                    path,
+                    f"no skill label in {manifest_name} (got {raw!r}; expected one of {ALL_LABELS})",
+                    field="skill",
+                )
             clips.extend(load_source(path, skill=skill, clip_id=rel.rsplit(".", 1)[0].replace("/", "__")))
         except InputError as exc:
             if on_bad_clip != "skip":
@@ -82,8 +93,9 @@ def collect_real_clips(folder: Path, manifest_name: str, on_bad_clip: str) -> tu
     return clips, skipped
 
 
-def manifest_label(path: Path, root: Path, manifest_name: str = "MANIFEST.tsv",
-                   cache: dict[Path, dict[str, str]] | None = None) -> str | None:
+def manifest_label(
+    path: Path, root: Path, manifest_name: str = "MANIFEST.tsv", cache: dict[Path, dict[str, str]] | None = None
+) -> str | None:
     """The raw label of `path` in the nearest manifest listing it, from its folder up to `root`
     (nested data sets: each folder's manifest names its files relative to that folder)."""
     cache = {} if cache is None else cache
@@ -98,8 +110,9 @@ def manifest_label(path: Path, root: Path, manifest_name: str = "MANIFEST.tsv",
     return None
 
 
-def collect_clips(source: str, manifest_name: str, synthetic: SyntheticConfig, on_bad_clip: str,
-                  seed: int) -> tuple[list[SourceClip], list[dict]]:
+def collect_clips(
+    source: str, manifest_name: str, synthetic: SyntheticConfig, on_bad_clip: str, seed: int
+) -> tuple[list[SourceClip], list[dict]]:
     if source == "synthetic":
         from uniexo.motion.synthetic import generate_clips
 

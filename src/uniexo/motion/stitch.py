@@ -15,8 +15,22 @@ from dataclasses import dataclass
 import numpy as np
 
 from uniexo.errors import InputError
-from uniexo.model.myoleg import COUPLED_KNEE_JOINTS, FOOT_BODIES, JOINT_NAMES, TRACKED_BODIES, knee_coupling_polynomials, myoleg_model, coupled_knee_values
-from uniexo.motion.kinematics import complete_motion, forward_kinematics, model_heading, rotation_to_wxyz, wxyz_to_rotation, yaw_rotation
+from uniexo.model.myoleg import (
+    FOOT_BODIES,
+    JOINT_NAMES,
+    TRACKED_BODIES,
+    coupled_knee_values,
+    knee_coupling_polynomials,
+    myoleg_model,
+)
+from uniexo.motion.kinematics import (
+    complete_motion,
+    forward_kinematics,
+    model_heading,
+    rotation_to_wxyz,
+    wxyz_to_rotation,
+    yaw_rotation,
+)
 from uniexo.motion.schema import FPS, MotionClip
 from uniexo.motion.skills import SKILLS
 

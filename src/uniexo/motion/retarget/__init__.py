@@ -17,7 +17,8 @@ The foot calibration is a rotation toe-up about the lateral axis of the foot's o
 plane, whose heading is kept forward (early swing puts the toe behind the ankle: a heading
 taken from the foot vector then points backwards and the same rotation turned those frames
 toe-down instead, 33 deg off on CMU 02_01's left foot and beyond MyoLeg's ankle range: the IK
-twisted the leg and missed the feet by 2-3 cm) and smoothed where the foot stands near vertical (its direction is noise).
+twisted the leg and missed the feet by 2-3 cm) and smoothed where the foot stands near vertical (its
+direction is noise).
 Joint-angle sources (MyoSkeleton): angles used directly, positions from FK.
 
 Modules, one job each: `config` (settings), `geometry` (MyoLeg measures), `cleanup` (levelling,

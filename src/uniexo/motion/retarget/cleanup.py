@@ -86,8 +86,12 @@ def level_joints(joints: np.ndarray, fps: float, cfg: RetargetConfig) -> tuple[n
     n, _ = ground_plane(joints, fps)
     tilt = float(np.rad2deg(np.arccos(np.clip(n[2], -1.0, 1.0))))
     if tilt > cfg.max_ground_tilt_deg:
-        raise InputError("source clip", f"the planted feet lie on a plane tilted {tilt:.1f} deg (more than "
-                         f"max_ground_tilt_deg = {cfg.max_ground_tilt_deg}): not level-ground locomotion", field="joints")
+        raise InputError(
+            "source clip",
+            f"the planted feet lie on a plane tilted {tilt:.1f} deg (more than "
+            f"max_ground_tilt_deg = {cfg.max_ground_tilt_deg}): not level-ground locomotion",
+            field="joints",
+        )
     if tilt < 1e-6:
         return joints, 0.0
     axis = np.cross(n, [0.0, 0.0, 1.0])
@@ -96,8 +100,9 @@ def level_joints(joints: np.ndarray, fps: float, cfg: RetargetConfig) -> tuple[n
     return rot.apply((joints - centre).reshape(-1, 3)).reshape(joints.shape) + centre, tilt
 
 
-def planted_toe_correction(target: np.ndarray, source: np.ndarray, planted: np.ndarray,
-                           min_frames: int = 5) -> np.ndarray:
+def planted_toe_correction(
+    target: np.ndarray, source: np.ndarray, planted: np.ndarray, min_frames: int = 5
+) -> np.ndarray:
     """Per-frame offset (T, 3) that makes a toes target move like the source toe while planted.
 
     Rebuilding the leg with MyoLeg's segment lengths moves the foot wherever the source's own

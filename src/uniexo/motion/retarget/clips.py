@@ -12,7 +12,13 @@ from typing import Literal
 import numpy as np
 
 from uniexo.errors import InputError
-from uniexo.model.myoleg import INDEPENDENT_JOINTS, JOINT_NAMES, KNEE_FLEXION_JOINTS, knee_coupling_polynomials, myoleg_model
+from uniexo.model.myoleg import (
+    INDEPENDENT_JOINTS,
+    JOINT_NAMES,
+    KNEE_FLEXION_JOINTS,
+    knee_coupling_polynomials,
+    myoleg_model,
+)
 from uniexo.motion.clip import SourceClip
 from uniexo.motion.kinematics import fk_trajectory, myoleg_qpos
 from uniexo.motion.resample import resample_positions, resample_quats
@@ -68,7 +74,9 @@ def _from_angles(clip: SourceClip, cfg: RetargetConfig, geom: MyoLegGeometry):
     knee = {s: np.clip(q[:, col[f"knee_angle_{s}"]], *rng[f"knee_angle_{s}"]) for s in SIDES}
     set_knee_coordinates(q, col, knee, polys)
     # Floor: as for joint-position sources, the lower toe in stance at the flat-foot toes height.
-    toes, _ = fk_trajectory(model, myoleg_qpos(root_pos, root_quat, q, model), [model.body(f"toes_{s}").id for s in SIDES])
+    toes, _ = fk_trajectory(
+        model, myoleg_qpos(root_pos, root_quat, q, model), [model.body(f"toes_{s}").id for s in SIDES]
+    )
     low = toes[..., 2].min(axis=1)
     root_pos = root_pos + np.array([0.0, 0.0, geom.toes_flat_z - np.percentile(low, cfg.ground_percentile)])
     return root_pos, root_quat, q
@@ -83,11 +91,21 @@ def _work(args) -> tuple[MotionClip | None, dict | None, tuple[str, str, str | N
     except InputError as exc:
         return None, None, (exc.where, f"clip {clip.clip_id}: {exc.problem}", exc.field)
     except Exception as exc:  # a solver failure on one clip must name the clip
-        return None, None, (clip.path, f"clip {clip.clip_id}: retargeting failed: {exc.__class__.__name__}: {exc}", None)
+        return (
+            None,
+            None,
+            (clip.path, f"clip {clip.clip_id}: retargeting failed: {exc.__class__.__name__}: {exc}", None),
+        )
 
 
-def retarget_clips(clips: list[SourceClip], cfg: RetargetConfig = RetargetConfig(), *, workers: int = 1,
-                   on_bad_clip: Literal["error", "skip"] = "error", progress: bool = True):
+def retarget_clips(
+    clips: list[SourceClip],
+    cfg: RetargetConfig = RetargetConfig(),
+    *,
+    workers: int = 1,
+    on_bad_clip: Literal["error", "skip"] = "error",
+    progress: bool = True,
+):
     """Retarget clips (in order) over `workers` processes -> (motions, quality DataFrame, skipped).
 
     skipped: list of (clip path/id, message) for clips that failed with on_bad_clip="skip";
@@ -113,8 +131,11 @@ def retarget_clips(clips: list[SourceClip], cfg: RetargetConfig = RetargetConfig
             motion, row, err = res
             if err is not None and on_bad_clip == "error":
                 raise InputError(err[0], err[1], field=err[2])
-            msg = (f"skipped {clips[i].clip_id}: {err[1]}" if err else
-                   f"{clips[i].clip_id}: {row['frames']} frames, feet {row['ik_residual_feet_mm_mean']:.1f} mm")
+            msg = (
+                f"skipped {clips[i].clip_id}: {err[1]}"
+                if err
+                else f"{clips[i].clip_id}: {row['frames']} frames, feet {row['ik_residual_feet_mm_mean']:.1f} mm"
+            )
             log.info("retarget %d/%d %s", i + 1, len(jobs), msg)
             if bar is not None:
                 bar[0].update(bar[1], advance=1, description=f"retarget {clips[i].clip_id}")
@@ -125,12 +146,21 @@ def retarget_clips(clips: list[SourceClip], cfg: RetargetConfig = RetargetConfig
             bar[0].stop()
     motions = [r[0] for r in results if r[2] is None]
     rows = [r[1] for r in results if r[2] is None]
-    skipped = [(clips[i].path, str(InputError(*r[2][:2], field=r[2][2]))) for i, r in enumerate(results) if r[2] is not None]
+    skipped = [
+        (clips[i].path, str(InputError(*r[2][:2], field=r[2][2]))) for i, r in enumerate(results) if r[2] is not None
+    ]
     return motions, pd.DataFrame(rows), skipped
 
 
-def retarget_files(paths: list[str | Path], skill: str | None = None, cfg: RetargetConfig = RetargetConfig(), *,
-                   on_bad_clip: Literal["error", "skip"] = "error", workers: int = 1, progress: bool = True):
+def retarget_files(
+    paths: list[str | Path],
+    skill: str | None = None,
+    cfg: RetargetConfig = RetargetConfig(),
+    *,
+    on_bad_clip: Literal["error", "skip"] = "error",
+    workers: int = 1,
+    progress: bool = True,
+):
     """Load (auto-detecting the format) and retarget files -> (motions, quality DataFrame, skipped).
 
     A file that cannot be loaded is, like a clip that cannot be retargeted, an InputError naming

@@ -51,8 +51,14 @@ class RetargetConfig:
         import qpsolvers
 
         if self.solver not in qpsolvers.available_solvers:
-            raise InputError("RetargetConfig", f"unknown or uninstalled QP solver {self.solver!r}; "
-                             f"available: {sorted(qpsolvers.available_solvers)}", field="solver")
+            raise InputError(
+                "RetargetConfig",
+                f"unknown or uninstalled QP solver {self.solver!r}; available: {sorted(qpsolvers.available_solvers)}",
+                field="solver",
+            )
         if self.lowpass_hz >= self.fps / 2:
-            raise InputError("RetargetConfig", f"{self.lowpass_hz} Hz is not below the Nyquist frequency of "
-                             f"fps={self.fps}", field="lowpass_hz")
+            raise InputError(
+                "RetargetConfig",
+                f"{self.lowpass_hz} Hz is not below the Nyquist frequency of fps={self.fps}",
+                field="lowpass_hz",
+            )

@@ -47,10 +47,16 @@ def myoleg_geometry() -> MyoLegGeometry:
     x = lambda b: data.xpos[model.body(b).id].copy()  # noqa: E731
     root = data.xpos[model.body("Full Body").id].copy()
     hip = {s: x(f"femur_{s}") - root for s in SIDES}
-    geoms = {s: [g for g in range(model.ngeom)
-                 if model.body(model.geom_bodyid[g]).name in (f"calcn_{s}", f"toes_{s}")
-                 and (model.geom_contype[g] or model.geom_conaffinity[g]) and model.geom_type[g] in (2, 3, 4)]
-             for s in SIDES}
+    geoms = {
+        s: [
+            g
+            for g in range(model.ngeom)
+            if model.body(model.geom_bodyid[g]).name in (f"calcn_{s}", f"toes_{s}")
+            and (model.geom_contype[g] or model.geom_conaffinity[g])
+            and model.geom_type[g] in (2, 3, 4)
+        ]
+        for s in SIDES
+    }
     floor = min(lowest_geom_z(model, data, geoms[s]) for s in SIDES)
     talus, toes = x("talus_r"), x("toes_r")
     foot_vec = toes - talus
@@ -64,12 +70,17 @@ def myoleg_geometry() -> MyoLegGeometry:
     if np.any(np.diff(geo) <= 0):
         raise RuntimeError("MyoLeg's geometric knee angle is not monotonic in knee_angle_r")
     return MyoLegGeometry(
-        hip_offset=hip, hip_mid=0.5 * (hip["l"] + hip["r"]),
+        hip_offset=hip,
+        hip_mid=0.5 * (hip["l"] + hip["r"]),
         thigh=float(np.linalg.norm(x("tibia_r") - x("femur_r"))),
         shank=float(np.linalg.norm(talus - x("tibia_r"))),
-        foot=float(np.linalg.norm(foot_vec)), foot_pitch_flat=pitch_flat,
-        toes_flat_z=float(toes[2] - floor), pelvis_in_root=pelvis_in_root,
-        knee_geo_table=geo, knee_q_table=knee_q, foot_geoms=geoms,
+        foot=float(np.linalg.norm(foot_vec)),
+        foot_pitch_flat=pitch_flat,
+        toes_flat_z=float(toes[2] - floor),
+        pelvis_in_root=pelvis_in_root,
+        knee_geo_table=geo,
+        knee_q_table=knee_q,
+        foot_geoms=geoms,
     )
 
 

@@ -9,7 +9,12 @@ from functools import lru_cache
 import numpy as np
 
 from uniexo.model.myoleg import (
-    COUPLED_KNEE_JOINTS, JOINT_NAMES, KNEE_FLEXION_JOINTS, knee_coupling_polynomials, load_myoleg_spec, myoleg_model,
+    COUPLED_KNEE_JOINTS,
+    JOINT_NAMES,
+    KNEE_FLEXION_JOINTS,
+    knee_coupling_polynomials,
+    load_myoleg_spec,
+    myoleg_model,
 )
 from uniexo.motion.kinematics import lowest_geom_points
 from uniexo.motion.retarget.config import RetargetConfig
@@ -75,7 +80,7 @@ def _ik_terms():
             n = len(self.ids)
             J = np.empty((3 * n + len(self.sole_ids), m.nv))
             for i, b in enumerate(self.ids):
-                mujoco.mj_jacBody(m, d, J[3 * i:3 * i + 3], None, b)
+                mujoco.mj_jacBody(m, d, J[3 * i : 3 * i + 3], None, b)
             for i, b in enumerate(self.sole_ids):
                 mujoco.mj_jacBody(m, d, None, self._jr, b)
                 axis = d.xmat[b].reshape(3, 3) @ self.sole_axes[i]
@@ -110,7 +115,9 @@ def _ik_terms():
         def lowest(self, configuration) -> float:
             """Lowest foot-geom height now (m)."""
             d = configuration.data
-            return float(lowest_geom_points(self.model, self.geoms, d.geom_xpos[self.geoms], d.geom_xmat[self.geoms])[:, 2].min())
+            return float(
+                lowest_geom_points(self.model, self.geoms, d.geom_xpos[self.geoms], d.geom_xmat[self.geoms])[:, 2].min()
+            )
 
     return PointsTask, FloorLimit
 
@@ -160,8 +167,15 @@ class _Solver:
 
     def _step(self) -> None:
         cfg = self.cfg
-        v = self.mink.solve_ik(self.conf, self.tasks, 1.0, cfg.solver, damping=cfg.damping,
-                               limits=self.limits, constraints=self.constraints)
+        v = self.mink.solve_ik(
+            self.conf,
+            self.tasks,
+            1.0,
+            cfg.solver,
+            damping=cfg.damping,
+            limits=self.limits,
+            constraints=self.constraints,
+        )
         self.conf.integrate_inplace(v, 1.0)
 
     def solve(self, tg: Targets) -> np.ndarray:
@@ -180,8 +194,9 @@ class _Solver:
         for t in range(T):
             q[fixed] = start[t, fixed]
             self.conf.update(q)
-            self.pelvis.set_target(mink.SE3.from_rotation_and_translation(
-                mink.SO3.from_matrix(tg.pelvis_rot[t]), tg.body["pelvis"][t]))
+            self.pelvis.set_target(
+                mink.SE3.from_rotation_and_translation(mink.SO3.from_matrix(tg.pelvis_rot[t]), tg.body["pelvis"][t])
+            )
             self.points.targets = targets[t]
             for _ in range(cfg.first_frame_iterations if t == 0 else cfg.iterations):
                 self._step()

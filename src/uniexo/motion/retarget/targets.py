@@ -50,7 +50,9 @@ def build_targets(joints: np.ndarray, cfg: RetargetConfig, geom: MyoLegGeometry 
     src_shank = np.mean([seg(knee[s], ankle[s]) for s in SIDES])
     src_foot = np.mean([seg(ankle[s], toe[s]) for s in SIDES])
     if min(src_thigh, src_shank, src_foot) < 1e-3:
-        raise InputError("source clip", "degenerate leg: a thigh, shank or foot segment has zero length", field="joints")
+        raise InputError(
+            "source clip", "degenerate leg: a thigh, shank or foot segment has zero length", field="joints"
+        )
     leg_scale = (geom.thigh + geom.shank) / (src_thigh + src_shank)
     if cfg.per_segment_scaling:
         length = {"thigh": geom.thigh, "shank": geom.shank, "foot": geom.foot}
@@ -85,8 +87,11 @@ def build_targets(joints: np.ndarray, cfg: RetargetConfig, geom: MyoLegGeometry 
         knee_q[s] = knee_coordinate_from_geometric(knee_geo[s], geom)
         # Toe height above this foot's own floor (toe markers differ in height between feet).
         planted[s] = planted_points(raw_toe[s], cfg.fps)
-        ground[s] = float(np.median(raw_toe[s][planted[s], 2]) if planted[s].sum() >= 5
-                          else np.percentile(raw_toe[s][:, 2], cfg.ground_percentile))
+        ground[s] = float(
+            np.median(raw_toe[s][planted[s], 2])
+            if planted[s].sum() >= 5
+            else np.percentile(raw_toe[s][:, 2], cfg.ground_percentile)
+        )
     # Floor: the lower toe sits on the ground in stance; put it at MyoLeg's flat-foot toes height.
     low_toe = np.minimum(body["toes_l"][:, 2], body["toes_r"][:, 2])
     dz = geom.toes_flat_z - float(np.percentile(low_toe, cfg.ground_percentile))
@@ -105,9 +110,19 @@ def build_targets(joints: np.ndarray, cfg: RetargetConfig, geom: MyoLegGeometry 
             c = planted_toe_correction(body[f"toes_{s}"], on_floor(toe[s], s), planted[s])
             body[f"toes_{s}"] = body[f"toes_{s}"] + c
             body[f"talus_{s}"] = body[f"talus_{s}"] + cfg.lock_talus_share * c
-    meta = {"ground_tilt_deg": tilt, "leg_scale": leg_scale, "source_thigh_m": src_thigh, "source_shank_m": src_shank,
-            "source_foot_m": src_foot, "toe_pitch_shift_deg_l": np.rad2deg(pitch_shift["l"]),
-            "toe_pitch_shift_deg_r": np.rad2deg(pitch_shift["r"]), "floor_shift_m": dz}
-    segments = {f"{n}_{s}": normalize(b - a) for s in SIDES for n, a, b in
-                (("thigh", hip[s], knee[s]), ("shank", knee[s], ankle[s]))}
+    meta = {
+        "ground_tilt_deg": tilt,
+        "leg_scale": leg_scale,
+        "source_thigh_m": src_thigh,
+        "source_shank_m": src_shank,
+        "source_foot_m": src_foot,
+        "toe_pitch_shift_deg_l": np.rad2deg(pitch_shift["l"]),
+        "toe_pitch_shift_deg_r": np.rad2deg(pitch_shift["r"]),
+        "floor_shift_m": dz,
+    }
+    segments = {
+        f"{n}_{s}": normalize(b - a)
+        for s in SIDES
+        for n, a, b in (("thigh", hip[s], knee[s]), ("shank", knee[s], ankle[s]))
+    }
     return Targets(root_pos, root_rot, pelvis_rot, body, knee_q, knee_geo, src_toes, segments, meta)

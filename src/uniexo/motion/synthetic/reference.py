@@ -12,15 +12,26 @@ from __future__ import annotations
 
 import numpy as np
 
-from uniexo.model.myoleg import FORWARD_IN_ROOT, JOINT_NAMES, coupled_knee_values, knee_coupling_polynomials, myoleg_model
+from uniexo.model.myoleg import (
+    FORWARD_IN_ROOT,
+    JOINT_NAMES,
+    coupled_knee_values,
+    knee_coupling_polynomials,
+    myoleg_model,
+)
 from uniexo.motion.kinematics import complete_motion, fk_trajectory, myoleg_qpos
 from uniexo.motion.schema import FPS, MotionClip
 
 FOOT_CLEARANCE_M = 0.04  # lowest foot-body origin above the floor
 
 
-def synthetic_clip(clip_id: str = "synthetic_walk", seconds: float = 4.0, speed: float = 1.0, cadence_hz: float = 0.9,
-                   skill: str = "walk") -> MotionClip:
+def synthetic_clip(
+    clip_id: str = "synthetic_walk",
+    seconds: float = 4.0,
+    speed: float = 1.0,
+    cadence_hz: float = 0.9,
+    skill: str = "walk",
+) -> MotionClip:
     """A gait-like MotionClip of `seconds` at 100 Hz with the given forward speed and cadence."""
     model = myoleg_model()
     T = int(round(seconds * FPS))
