@@ -40,7 +40,8 @@ def test_one_mlflow_run_per_stage_with_params_and_metrics(smoke_repro):
     stages = yaml.safe_load((smoke_repro / "dvc.yaml").read_text())["stages"]
     by_stage = {}
     for r in runs:
-        by_stage.setdefault(r.data.tags["dvc.stage"], []).append(r)
+        if r.data.tags.get("uniexo.kind") != "execution":  # the one parent run of this `dvc repro`
+            by_stage.setdefault(r.data.tags["dvc.stage"], []).append(r)
     assert set(by_stage) == set(stages)
     for name, rs in by_stage.items():
         assert len(rs) == 1, f"{name}: {len(rs)} runs"
@@ -72,3 +73,27 @@ def test_rerun_with_same_params_writes_identical_outputs(smoke_repro, tmp_path):
         return {name: [(o["path"], o["md5"]) for o in stage.get("outs", [])] for name, stage in lock.items()}
 
     assert outs(copy) == outs(smoke_repro)
+
+
+def test_dashboard_opens_on_runs_grouped_by_execution_with_inputs(smoke_repro, tmp_path):
+    """Issue 17, in headless Chromium against `mlflow server` over the smoke pipeline's runs."""
+    import pytest
+    from mlflow.tracking import MlflowClient
+
+    from tests.dashboard import chromium, mlflow_server, rendered_dom
+
+    if chromium() is None:
+        pytest.skip("Debian's chromium is not installed (.ci/run installs it)")
+    uri = f"sqlite:///{smoke_repro / 'mlflow.db'}"
+    client = MlflowClient(tracking_uri=uri)
+    exp = client.get_experiment_by_name("uniexo")
+    (parent,) = client.search_runs([exp.experiment_id], filter_string="tags.`uniexo.kind` = 'execution'")
+    stitch = next(r for r in client.search_runs([exp.experiment_id]) if r.data.tags.get("dvc.stage") == "stitch")
+    assert stitch.data.tags["mlflow.parentRunId"] == parent.info.run_id
+    with mlflow_server(uri, tmp_path / "artifacts") as url:
+        runs_page = rendered_dom(f"{url}/#/experiments/{exp.experiment_id}/runs?workflowType=machine_learning")
+        run_page = rendered_dom(f"{url}/#/experiments/{exp.experiment_id}/runs/{stitch.info.run_id}?workflowType=machine_learning")
+    assert "Send your first trace" not in runs_page and "Run Name" in runs_page
+    assert parent.info.run_name in runs_page  # the execution is one row ...
+    assert stitch.info.run_name not in runs_page  # ... its stage runs folded under it
+    assert "artifacts/retarget/train.parquet" in run_page  # the stage's dataset input

@@ -264,7 +264,7 @@ def test_stage_runs_of_one_execution_nest_under_one_parent(tmp_path, monkeypatch
         assert client.get_run(run.run_id).data.tags["mlflow.parentRunId"] == run.parent_run_id
     assert parents["repro-a"].info.status == "FINISHED"
     exp = client.get_experiment_by_name(tracking.experiment_name()).experiment_id
-    assert made[0].dashboard_url() == f"http://127.0.0.1:5000/#/experiments/{exp}/runs/{parents['repro-a'].info.run_id}"
+    assert made[0].dashboard_url() == f"http://127.0.0.1:5000/#/experiments/{exp}/runs/{parents['repro-a'].info.run_id}?workflowType=machine_learning"
 
 
 def test_stages_under_one_dvc_process_share_an_execution(tmp_path):

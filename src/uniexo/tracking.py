@@ -28,6 +28,7 @@ PENDING_DIR = ".mlflow-pending"
 # MLflow 3 opens an experiment without this tag on its GenAI onboarding page; with it, on the runs.
 EXPERIMENT_KIND = {"mlflow.experimentKind": "custom_model_development"}
 UI_URL = "http://127.0.0.1:5000"  # `make ui` for a local store
+UI_RUNS_VIEW = "?workflowType=machine_learning"  # MLflow 3.18's UI keeps its GenAI/training switch in the URL
 
 
 def tracking_uri(root: Path | None = None) -> str:
@@ -187,7 +188,7 @@ class StageRun:
         run_id = self.parent_run_id or self._run_id
         if self.offline or run_id is None:
             return None
-        return f"{ui_base(self.journal.tracking_uri)}/#/experiments/{self._experiment_id}/runs/{run_id}"
+        return f"{ui_base(self.journal.tracking_uri)}/#/experiments/{self._experiment_id}/runs/{run_id}{UI_RUNS_VIEW}"
 
     def _start(self) -> None:
         self._client = _client()
