@@ -14,23 +14,53 @@ from uniexo.motion.skeleton import SMPL_INDEX
 DATA = Path(__file__).parents[1] / "data"
 
 # A cgspeed-like skeleton in CMU units (inches / 0.45), y-up, facing +z.
-_LEG = [("UpLeg", (1.5, -1.8, 0.8)), ("Leg", (0.0, -7.2, 0.0)), ("Foot", (0.0, -7.2, 0.0)), ("ToeBase", (0.0, -0.6, 2.3))]
+_LEG = [
+    ("UpLeg", (1.5, -1.8, 0.8)),
+    ("Leg", (0.0, -7.2, 0.0)),
+    ("Foot", (0.0, -7.2, 0.0)),
+    ("ToeBase", (0.0, -0.6, 2.3)),
+]
 
 
-def bvh_text(frames: int = 10, frame_time: float = 1 / 120, names=None, root_order="Zrotation Yrotation Xrotation",
-             motion_rows: list[str] | None = None, root_pos=(0.0, 17.0, 0.0)) -> str:
+def bvh_text(
+    frames: int = 10,
+    frame_time: float = 1 / 120,
+    names=None,
+    root_order="Zrotation Yrotation Xrotation",
+    motion_rows: list[str] | None = None,
+    root_pos=(0.0, 17.0, 0.0),
+) -> str:
     names = names or {"Left": "Left", "Right": "Right"}
     out = ["HIERARCHY", "ROOT Hips", "{", "  OFFSET 0 0 0", f"  CHANNELS 6 Xposition Yposition Zposition {root_order}"]
     for side, sign in (("Left", 1), ("Right", -1)):
         depth = 0
         for part, off in _LEG:
             x = off[0] * sign
-            out += [f"JOINT {names[side]}{part}", "{", f"OFFSET {x} {off[1]} {off[2]}", "CHANNELS 3 Zrotation Yrotation Xrotation"]
+            out += [
+                f"JOINT {names[side]}{part}",
+                "{",
+                f"OFFSET {x} {off[1]} {off[2]}",
+                "CHANNELS 3 Zrotation Yrotation Xrotation",
+            ]
             depth += 1
         out += ["End Site", "{", "OFFSET 0 0 1", "}"] + ["}"] * depth
-    out += ["JOINT LowerBack", "{", "OFFSET 0 0 0", "CHANNELS 3 Zrotation Yrotation Xrotation",
-            "JOINT Neck", "{", "OFFSET 0 9 0", "CHANNELS 3 Zrotation Yrotation Xrotation",
-            "End Site", "{", "OFFSET 0 3 0", "}", "}", "}", "}"]
+    out += [
+        "JOINT LowerBack",
+        "{",
+        "OFFSET 0 0 0",
+        "CHANNELS 3 Zrotation Yrotation Xrotation",
+        "JOINT Neck",
+        "{",
+        "OFFSET 0 9 0",
+        "CHANNELS 3 Zrotation Yrotation Xrotation",
+        "End Site",
+        "{",
+        "OFFSET 0 3 0",
+        "}",
+        "}",
+        "}",
+        "}",
+    ]
     nch = 6 + 2 * 4 * 3 + 2 * 3
     if motion_rows is None:
         rows = []
@@ -78,7 +108,9 @@ def test_channel_order_is_respected(tmp_path):
         v[1] = 17.0
         v[3:6] = angles
         rows.append(" ".join(map(str, v)))
-    motion = parse_bvh(write(tmp_path, bvh_text(frames=2, root_order="Xrotation Yrotation Zrotation", motion_rows=rows)))
+    motion = parse_bvh(
+        write(tmp_path, bvh_text(frames=2, root_order="Xrotation Yrotation Zrotation", motion_rows=rows))
+    )
     pos, rot = forward_kinematics(motion)
     expect = Rotation.from_euler("XYZ", angles, degrees=True).as_matrix()
     np.testing.assert_allclose(rot[0, 0], expect, atol=1e-12)
@@ -101,8 +133,18 @@ def _broken(tmp_path, **kw) -> Path:
     "make, field",
     [
         (lambda tp: write(tp, bvh_text(frames=10).rsplit("\n", 4)[0] + "\n", "broken.bvh"), "MOTION"),  # truncated
-        (lambda tp: write(tp, bvh_text(frames=4, motion_rows=["0 " * 36, "0 " * 35, "0 " * 36, "0 " * 36]), "broken.bvh"), "MOTION frame 1"),
-        (lambda tp: write(tp, bvh_text(frames=2, motion_rows=["0 " * 36, "0 " * 10 + "nan " + "0 " * 25]), "broken.bvh"), "MOTION"),
+        (
+            lambda tp: write(
+                tp, bvh_text(frames=4, motion_rows=["0 " * 36, "0 " * 35, "0 " * 36, "0 " * 36]), "broken.bvh"
+            ),
+            "MOTION frame 1",
+        ),
+        (
+            lambda tp: write(
+                tp, bvh_text(frames=2, motion_rows=["0 " * 36, "0 " * 10 + "nan " + "0 " * 25]), "broken.bvh"
+            ),
+            "MOTION",
+        ),
         (lambda tp: _broken(tp, frames=1), "Frames"),
         (lambda tp: write(tp, bvh_text(frames=0, motion_rows=[]), "broken.bvh"), "Frames"),
         (lambda tp: _broken(tp, frames=3, frame_time=0.0), "Frame Time"),
@@ -111,11 +153,29 @@ def _broken(tmp_path, **kw) -> Path:
         (lambda tp: _broken(tp, names={"Left": "Port", "Right": "Starboard"}), "HIERARCHY"),  # unknown layout
         (lambda tp: write(tp, bvh_text().split("MOTION")[0], "broken.bvh"), "MOTION"),  # no MOTION section
         (lambda tp: write(tp, bvh_text().replace("}\n", "", 1), "broken.bvh"), "HIERARCHY"),  # unbalanced braces
-        (lambda tp: write(tp, bvh_text().replace("CHANNELS 3 Zrotation Yrotation Xrotation", "CHANNELS 3 Zrotation Yrotation", 1), "broken.bvh"), "CHANNELS"),
+        (
+            lambda tp: write(
+                tp,
+                bvh_text().replace("CHANNELS 3 Zrotation Yrotation Xrotation", "CHANNELS 3 Zrotation Yrotation", 1),
+                "broken.bvh",
+            ),
+            "CHANNELS",
+        ),
     ],
-    ids=["truncated", "channel-count", "nan", "one-frame", "zero-frames", "frame-time-0", "frame-time-10us",
-         "frame-time-1h", "unknown-layout",
-         "no-motion", "unbalanced", "bad-channels"],
+    ids=[
+        "truncated",
+        "channel-count",
+        "nan",
+        "one-frame",
+        "zero-frames",
+        "frame-time-0",
+        "frame-time-10us",
+        "frame-time-1h",
+        "unknown-layout",
+        "no-motion",
+        "unbalanced",
+        "bad-channels",
+    ],
 )
 def test_bad_input_names_file_and_field(tmp_path, make, field):
     path = make(tmp_path)
@@ -126,12 +186,18 @@ def test_bad_input_names_file_and_field(tmp_path, make, field):
 
 
 def test_real_cmu_conventions(shared_mocap):
-    for rel, unit, fps in [("cmu/02_01.bvh", "cmu", 120.0), ("cmu/imusim_16_15.bvh", "cm", 120.0), ("cmu30/16_27.bvh", "cmu", 30.0)]:
+    for rel, unit, fps in [
+        ("cmu/02_01.bvh", "cmu", 120.0),
+        ("cmu/imusim_16_15.bvh", "cm", 120.0),
+        ("cmu30/16_27.bvh", "cmu", 30.0),
+    ]:
         joints, got_fps, meta = load_bvh(shared_mocap / rel)
         assert meta["unit"] == unit and got_fps == fps, rel
-        leg = [np.linalg.norm(joints[:, SMPL_INDEX[f"{s}_knee"]] - joints[:, SMPL_INDEX[f"{s}_hip"]], axis=1).mean()
-               + np.linalg.norm(joints[:, SMPL_INDEX[f"{s}_ankle"]] - joints[:, SMPL_INDEX[f"{s}_knee"]], axis=1).mean()
-               for s in ("left", "right")]
+        leg = [
+            np.linalg.norm(joints[:, SMPL_INDEX[f"{s}_knee"]] - joints[:, SMPL_INDEX[f"{s}_hip"]], axis=1).mean()
+            + np.linalg.norm(joints[:, SMPL_INDEX[f"{s}_ankle"]] - joints[:, SMPL_INDEX[f"{s}_knee"]], axis=1).mean()
+            for s in ("left", "right")
+        ]
         assert 0.75 < np.mean(leg) < 0.9, rel
         # Standing height: the pelvis about a leg length above the lowest toe.
         assert 0.8 < joints[:, 0, 2].mean() - joints[:, SMPL_INDEX["left_foot"], 2].min() < 1.1, rel

@@ -24,8 +24,16 @@ def write_locomujoco(path, T: int = 20, drop: str | None = None, split_points=No
     for i, n in enumerate(names[1:]):
         qpos[:, 7 + i] = 0.1 * (i + 1) * np.sin(2 * np.pi * t) + (0.6 if n.startswith("knee") else 0.0)
     extra = {} if split_points is None else {"split_points": np.asarray(split_points)}
-    np.savez(path, qpos=qpos, qvel=np.zeros_like(qpos)[:, :-1], joint_names=np.array(names), jnt_type=np.array(types),
-             njnt=len(names), frequency=fps, **extra)
+    np.savez(
+        path,
+        qpos=qpos,
+        qvel=np.zeros_like(qpos)[:, :-1],
+        joint_names=np.array(names),
+        jnt_type=np.array(types),
+        njnt=len(names),
+        frequency=fps,
+        **extra,
+    )
     return names, qpos
 
 
@@ -49,7 +57,9 @@ def test_per_joint_layout(tmp_path):
     T = 10
     arrays = {f"q_{j}": np.full(T, 0.1) for j in INDEPENDENT_JOINTS}
     arrays.update({f"q_pelvis_t{a}": np.zeros(T) for a in "xyz"})
-    arrays.update({"q_pelvis_tilt": np.zeros(T), "q_pelvis_list": np.zeros(T), "q_pelvis_rotation": np.full(T, np.pi / 2)})
+    arrays.update(
+        {"q_pelvis_tilt": np.zeros(T), "q_pelvis_list": np.zeros(T), "q_pelvis_rotation": np.full(T, np.pi / 2)}
+    )
     np.savez(tmp_path / "old.npz", frequency=100.0, **arrays)
     (traj,) = load_myoskeleton(tmp_path / "old.npz")
     np.testing.assert_allclose(traj["root_quat"][0], [np.cos(np.pi / 4), 0, 0, np.sin(np.pi / 4)], atol=1e-12)

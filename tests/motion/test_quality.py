@@ -30,12 +30,22 @@ def test_heading_change_cancels_stride_oscillation():
     turn = np.deg2rad(-90.0) + np.deg2rad(90.0) * np.clip((t - 1.0) / 1.0, 0, 1)  # 90 deg left turn in the middle
     assert np.isclose(heading_change_deg(turn, 100.0), 90.0, atol=1.0)
     # Across the +-180 deg seam the yaw is unwrapped.
-    assert np.isclose(heading_change_deg(np.angle(np.exp(1j * (np.pi - 0.5 + t / 3.0))), 100.0), np.rad2deg(2 / 3.0), atol=1.0)
+    assert np.isclose(
+        heading_change_deg(np.angle(np.exp(1j * (np.pi - 0.5 + t / 3.0))), 100.0), np.rad2deg(2 / 3.0), atol=1.0
+    )
 
 
 def test_columns_cover_the_cli_contract():
-    for c in ("clip", "frames", "ik_residual_feet_mm_mean", "ik_residual_pelvis_mm_mean", "knee_angle_error_deg_mean",
-              "heading_change_deg", "foot_penetration_mm_max", "stance_foot_sliding_mm"):
+    for c in (
+        "clip",
+        "frames",
+        "ik_residual_feet_mm_mean",
+        "ik_residual_pelvis_mm_mean",
+        "knee_angle_error_deg_mean",
+        "heading_change_deg",
+        "foot_penetration_mm_max",
+        "stance_foot_sliding_mm",
+    ):
         assert c in COLUMNS
 
 
@@ -54,6 +64,10 @@ def test_sliding_averages_phases_over_both_feet():
 
 
 def test_columns_carry_the_source_comparison():
-    for c in ("source_stance_foot_sliding_mm", "source_stance_phases", "thigh_direction_error_deg_mean",
-              "shank_direction_error_deg_mean"):
+    for c in (
+        "source_stance_foot_sliding_mm",
+        "source_stance_phases",
+        "thigh_direction_error_deg_mean",
+        "shank_direction_error_deg_mean",
+    ):
         assert c in COLUMNS

@@ -164,7 +164,9 @@ def test_past_vertical_foot_is_calibrated_toe_up():
     d = pitch_foot(foot, np.zeros(60), np.deg2rad(15.0))
     np.testing.assert_allclose(sagittal_pitch(d, np.zeros(60)), pitch - np.deg2rad(15.0), atol=1e-9)
     np.testing.assert_allclose(np.linalg.norm(d, axis=1), 1.0)
-    assert np.all(np.abs(np.angle(np.exp(1j * foot_heading(foot, 100.0, 0.0))))[pitch > np.pi / 2] > np.pi / 2)  # raw: backwards
+    assert np.all(
+        np.abs(np.angle(np.exp(1j * foot_heading(foot, 100.0, 0.0))))[pitch > np.pi / 2] > np.pi / 2
+    )  # raw: backwards
 
 
 def test_lowpass_removes_jitter_and_keeps_gait():
@@ -173,7 +175,9 @@ def test_lowpass_removes_jitter_and_keeps_gait():
     jitter = 0.003 * np.random.default_rng(0).standard_normal(400)
     out = lowpass((gait + jitter)[:, None], 100.0, 8.0)[:, 0]
     assert np.std(out - gait) < 0.4 * np.std(jitter)
-    assert lowpass(gait[:, None], 100.0, 0.0) is not None and np.array_equal(lowpass(gait[:, None], 100.0, 0.0)[:, 0], gait)
+    assert lowpass(gait[:, None], 100.0, 0.0) is not None and np.array_equal(
+        lowpass(gait[:, None], 100.0, 0.0)[:, 0], gait
+    )
 
 
 def test_knee_error_reports_a_source_knee_beyond_myolegs_range(synthetic):
@@ -210,13 +214,17 @@ def test_turn_heading_and_skills(real):
 @pytest.mark.parametrize("rel", STRAIGHT + TURN_JOG)
 def test_positions_are_fk_of_angles_and_model_faces_source(real, rel):
     clip, motion, row = real[rel]
-    np.testing.assert_allclose(motion.body_pos, forward_kinematics(motion.root_pos, motion.root_quat, motion.q), atol=1e-9)
+    np.testing.assert_allclose(
+        motion.body_pos, forward_kinematics(motion.root_pos, motion.root_quat, motion.q), atol=1e-9
+    )
     assert np.allclose(np.diff(motion.time), 0.01) and row["frames"] == motion.num_frames
     assert motion.num_frames == int(np.floor(clip.duration * 100 + 1e-9)) + 1
     # Coupled knee coordinates follow MyoLeg's polynomials of the knee angle.
     col = {n: i for i, n in enumerate(JOINT_NAMES)}
     for name, (driver, c) in knee_coupling_polynomials(myoleg_model()).items():
-        np.testing.assert_allclose(motion.q[:, col[name]], np.polynomial.polynomial.polyval(motion.q[:, col[driver]], c), atol=1e-9)
+        np.testing.assert_allclose(
+            motion.q[:, col[name]], np.polynomial.polynomial.polyval(motion.q[:, col[driver]], c), atol=1e-9
+        )
     # The model faces where the source faces (MyoLeg faces -y at the identity root quaternion).
     src = smpl_heading(resample_positions(clip.joints, clip.fps, 100.0))
     diff = np.angle(np.exp(1j * (model_heading(motion.root_quat) - src)))
@@ -249,7 +257,9 @@ def test_joint_angle_source_uses_angles_directly(tmp_path):
         np.testing.assert_allclose(motion.q[:, col[j]], expect, atol=1e-6, err_msg=j)
     assert all(np.ptp(motion.q[:, col[n]]) > 0 for n in COUPLED_KNEE_JOINTS)  # set from the polynomials
     assert np.isnan(row["ik_residual_feet_mm_mean"]) and row["source"] == "myoskeleton"
-    np.testing.assert_allclose(motion.body_pos, forward_kinematics(motion.root_pos, motion.root_quat, motion.q), atol=1e-9)
+    np.testing.assert_allclose(
+        motion.body_pos, forward_kinematics(motion.root_pos, motion.root_quat, motion.q), atol=1e-9
+    )
 
 
 def test_bad_clips_stop_or_are_skipped(tmp_path):
@@ -308,5 +318,8 @@ def test_lowest_geom_points_match_the_quality_metric():
         d.qpos[3:7] /= np.linalg.norm(d.qpos[3:7])
         d.qpos[7:] += 0.2 * rng.normal(size=m.nq - 7)
         mujoco.mj_kinematics(m, d)
-        np.testing.assert_allclose(lowest_geom_points(m, geoms, d.geom_xpos[geoms], d.geom_xmat[geoms])[:, 2],
-                                   [lowest_geom_z(m, d, [g]) for g in geoms], atol=1e-12)
+        np.testing.assert_allclose(
+            lowest_geom_points(m, geoms, d.geom_xpos[geoms], d.geom_xmat[geoms])[:, 2],
+            [lowest_geom_z(m, d, [g]) for g in geoms],
+            atol=1e-12,
+        )

@@ -45,8 +45,17 @@ def test_y_up_and_units_and_extra_joints(tmp_path):
         ({"joints": _joints(), "fps": np.array([30.0, 30.0])}, "fps"),
         ({"joints": _joints(), "fps": 30.0, "units": np.array(["m"], dtype=object)}, "units"),
     ],
-    ids=["fps-0", "one-frame", "nan", "wrong-shape", "no-fps", "bad-up-axis", "fps-1MHz", "fps-not-scalar",
-         "object-array"],
+    ids=[
+        "fps-0",
+        "one-frame",
+        "nan",
+        "wrong-shape",
+        "no-fps",
+        "bad-up-axis",
+        "fps-1MHz",
+        "fps-not-scalar",
+        "object-array",
+    ],
 )
 def test_bad_input(tmp_path, arrays, field):
     path = tmp_path / "bad.npz"

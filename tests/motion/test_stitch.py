@@ -34,8 +34,8 @@ def test_sequence_is_continuous_and_matches_heading(clips):
     assert np.max(np.linalg.norm(np.diff(pelvis, axis=0), axis=1)) < 3.2 / 100 + 0.005  # never faster than the run clip
     for prev, clip in zip(segs[:-1], segs[1:]):
         if clip.kind == "clip":
-            before = model_heading(seq.root_quat[clip.start_frame - 1:clip.start_frame])[0]
-            after = model_heading(seq.root_quat[clip.start_frame:clip.start_frame + 1])[0]
+            before = model_heading(seq.root_quat[clip.start_frame - 1 : clip.start_frame])[0]
+            after = model_heading(seq.root_quat[clip.start_frame : clip.start_frame + 1])[0]
             assert abs(np.angle(np.exp(1j * (after - before)))) < np.deg2rad(1.0)
     # Standing segments are labelled and hold still in their middle.
     mid = segs[1].start_frame + 75

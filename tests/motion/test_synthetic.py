@@ -206,12 +206,21 @@ def test_standing_is_quiet(clips):
 def test_body_is_rigid_and_human_sized(clips):
     for c in clips:
         j = c.joints
-        for a, b in (("left_hip", "left_knee"), ("right_knee", "right_ankle"), ("left_shoulder", "left_elbow"), ("neck", "head")):
+        for a, b in (
+            ("left_hip", "left_knee"),
+            ("right_knee", "right_ankle"),
+            ("left_shoulder", "left_elbow"),
+            ("neck", "head"),
+        ):
             bone = np.linalg.norm(j[:, SMPL_INDEX[a]] - j[:, SMPL_INDEX[b]], axis=-1)
             assert np.ptp(bone) < 1e-9, (c.clip_id, a, b)
         h = c.meta["height"]
         # the pelvis joint sits a little above the hip joints (0.53 H standing, Winter 2009)
-        assert 0.50 * h < j[:, 0, 2].min() and j[:, 0, 2].max() < 0.62 * h, (c.clip_id, j[:, 0, 2].min() / h, j[:, 0, 2].max() / h)
+        assert 0.50 * h < j[:, 0, 2].min() and j[:, 0, 2].max() < 0.62 * h, (
+            c.clip_id,
+            j[:, 0, 2].min() / h,
+            j[:, 0, 2].max() / h,
+        )
         assert np.all(j[:, SMPL_INDEX["head"], 2] > j[:, SMPL_INDEX["neck"], 2])
         # arms swing in antiphase: left wrist forward while right wrist back
         if c.skill in ("walk", "run"):
@@ -248,8 +257,14 @@ def test_generate_clip_records_its_parameters():
         ({"clips_per_skill": {"jump": 3}}, "data.synthetic.clips_per_skill"),
         ({"clips_per_skill": {"walk": -1}}, "data.synthetic.clips_per_skill.walk"),
         ({"walk_speed": (1.8, 0.8)}, "data.synthetic.walk_speed"),
-        ({"duty_factor": {"walk": 0.53, "turn": 0.53, "backward": 0.51, "run": 0.55}}, "data.synthetic.duty_factor.run"),
-        ({"duty_factor": {"walk": 0.45, "turn": 0.53, "backward": 0.51, "run": 0.45}}, "data.synthetic.duty_factor.walk"),
+        (
+            {"duty_factor": {"walk": 0.53, "turn": 0.53, "backward": 0.51, "run": 0.55}},
+            "data.synthetic.duty_factor.run",
+        ),
+        (
+            {"duty_factor": {"walk": 0.45, "turn": 0.53, "backward": 0.51, "run": 0.45}},
+            "data.synthetic.duty_factor.walk",
+        ),
         ({"turn_clip_seconds": (2.0, 3.0)}, "data.synthetic.turn_clip_seconds"),
         ({"clip_seconds_by_skill": {"run": (0.5, 1.0)}}, "data.synthetic.clip_seconds"),
         ({"fps": 0.0}, "data.synthetic.fps"),

@@ -39,7 +39,7 @@ def gait_cycles(clip: MotionClip) -> tuple[list[np.ndarray], np.ndarray]:
         if b - a < 0.3 * FPS or b - a > 2.5 * FPS:
             continue  # not a stride (a stop, or a missed contact)
         t = np.linspace(0.0, 1.0, b - a + 1)
-        cycles.append(np.stack([np.interp(phase, t, clip.q[a:b + 1, j]) for j in range(len(JOINT_NAMES))], axis=1))
+        cycles.append(np.stack([np.interp(phase, t, clip.q[a : b + 1, j]) for j in range(len(JOINT_NAMES))], axis=1))
     return cycles, stance_fractions(events)
 
 
@@ -78,7 +78,7 @@ def plot_gait_cycles(summary: dict[str, dict], path: str | Path) -> Path:
         j = JOINT_NAMES.index(joint)
         for skill, s in summary.items():
             m, sd = np.rad2deg(s["mean"][:, j]), np.rad2deg(s["std"][:, j])
-            line, = ax.plot(x, m, label=f"{skill} (n={s['cycles']}, stance {100 * s['stance_fraction']:.0f}%)")
+            (line,) = ax.plot(x, m, label=f"{skill} (n={s['cycles']}, stance {100 * s['stance_fraction']:.0f}%)")
             ax.fill_between(x, m - sd, m + sd, color=line.get_color(), alpha=0.15)
         ax.set_title(joint.replace("_r", " (right)"))
         ax.set_xlabel("gait cycle (%)")

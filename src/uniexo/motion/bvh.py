@@ -33,7 +33,17 @@ MIN_FRAME_TIME_S, MAX_FRAME_TIME_S = 1.0e-3, 1.0
 # SMPL joint -> BVH joint names (normalised: lower case, alphanumerics only), first present wins.
 _ALIASES: dict[str, tuple[str, ...]] = {
     "left_hip": ("leftupleg", "lefthip", "lfemur", "leftthigh", "thighl", "lthigh", "leftupperleg", "lhip", "lupleg"),
-    "right_hip": ("rightupleg", "righthip", "rfemur", "rightthigh", "thighr", "rthigh", "rightupperleg", "rhip", "rupleg"),
+    "right_hip": (
+        "rightupleg",
+        "righthip",
+        "rfemur",
+        "rightthigh",
+        "thighr",
+        "rthigh",
+        "rightupperleg",
+        "rhip",
+        "rupleg",
+    ),
     "left_knee": ("leftleg", "leftknee", "ltibia", "leftshin", "shinl", "lshin", "leftlowerleg", "lknee", "lleg"),
     "right_knee": ("rightleg", "rightknee", "rtibia", "rightshin", "shinr", "rshin", "rightlowerleg", "rknee", "rleg"),
     "left_ankle": ("leftfoot", "leftankle", "lfoot", "footl", "lankle"),
@@ -48,7 +58,15 @@ _ALIASES: dict[str, tuple[str, ...]] = {
     "left_collar": ("leftcollar", "lclavicle", "leftshoulder", "shoulderl", "lcollar"),
     "right_collar": ("rightcollar", "rclavicle", "rightshoulder", "shoulderr", "rcollar"),
     "left_shoulder": ("leftarm", "lhumerus", "upperarml", "leftupperarm", "leftuparm", "leftshoulder", "lshoulder"),
-    "right_shoulder": ("rightarm", "rhumerus", "upperarmr", "rightupperarm", "rightuparm", "rightshoulder", "rshoulder"),
+    "right_shoulder": (
+        "rightarm",
+        "rhumerus",
+        "upperarmr",
+        "rightupperarm",
+        "rightuparm",
+        "rightshoulder",
+        "rshoulder",
+    ),
     "left_elbow": ("leftforearm", "leftelbow", "lradius", "forearml", "lelbow", "leftlowerarm"),
     "right_elbow": ("rightforearm", "rightelbow", "rradius", "forearmr", "relbow", "rightlowerarm"),
     "left_wrist": ("leftwrist", "lwrist", "lefthand", "handl", "lhand"),
@@ -116,31 +134,46 @@ def parse_bvh(path: str | Path) -> BvhMotion:
     except ValueError:
         raise InputError(path, f"frame time {m.group(1)!r} is not a number", field="Frame Time") from None
     if not np.isfinite(frame_time) or frame_time <= 0:
-        raise InputError(path, f"frame time must be positive, got {frame_time!r} (fps would be {0 if frame_time == 0 else 1 / frame_time})", field="Frame Time")
+        raise InputError(
+            path,
+            f"frame time must be positive, got {frame_time!r} "
+            f"(fps would be {0 if frame_time == 0 else 1 / frame_time})",
+            field="Frame Time",
+        )
     if not MIN_FRAME_TIME_S <= frame_time <= MAX_FRAME_TIME_S:
-        raise InputError(path, f"implausible frame time {frame_time!r} s ({1 / frame_time:.4g} fps): expected "
-                         f"{MIN_FRAME_TIME_S:g} .. {MAX_FRAME_TIME_S:g} s (1000 .. 1 fps)", field="Frame Time")
+        raise InputError(
+            path,
+            f"implausible frame time {frame_time!r} s ({1 / frame_time:.4g} fps): expected "
+            f"{MIN_FRAME_TIME_S:g} .. {MAX_FRAME_TIME_S:g} s (1000 .. 1 fps)",
+            field="Frame Time",
+        )
     if n_frames < 2:
         raise InputError(path, f"a clip needs at least 2 frames, got Frames: {n_frames}", field="Frames")
     rows = lines[2:]
     if len(rows) < n_frames:
-        raise InputError(path, f"MOTION block truncated: header says {n_frames} frames, file has {len(rows)}", field="MOTION")
+        raise InputError(
+            path, f"MOTION block truncated: header says {n_frames} frames, file has {len(rows)}", field="MOTION"
+        )
     if len(rows) > n_frames:
         raise InputError(path, f"MOTION block has {len(rows)} frame lines, header says {n_frames}", field="Frames")
     data = np.empty((n_frames, nch))
     for i, row in enumerate(rows):
         tokens = row.split()
         if len(tokens) != nch:
-            raise InputError(path, f"frame {i} has {len(tokens)} values, the hierarchy declares {nch} channels",
-                             field=f"MOTION frame {i}")
+            raise InputError(
+                path,
+                f"frame {i} has {len(tokens)} values, the hierarchy declares {nch} channels",
+                field=f"MOTION frame {i}",
+            )
         try:
             data[i] = np.array(tokens, dtype=np.float64)
         except ValueError:
             raise InputError(path, f"frame {i} has a non-numeric value", field=f"MOTION frame {i}") from None
     if not np.all(np.isfinite(data)):
         f, c = np.argwhere(~np.isfinite(data))[0]
-        raise InputError(path, f"non-finite value (NaN/inf) at frame {f}, channel {c} ({_channel_name(joints, c)})",
-                         field="MOTION")
+        raise InputError(
+            path, f"non-finite value (NaN/inf) at frame {f}, channel {c} ({_channel_name(joints, c)})", field="MOTION"
+        )
     return BvhMotion(joints, frame_time, data)
 
 
@@ -148,7 +181,7 @@ def _split_motion(text: str) -> tuple[str, str, str]:
     m = re.search(r"^\s*MOTION\s*$", text, flags=re.MULTILINE)
     if not m:
         return text, "", ""
-    return text[: m.start()], "MOTION", text[m.end():]
+    return text[: m.start()], "MOTION", text[m.end() :]
 
 
 def _channel_name(joints: list[BvhJoint], c: int) -> str:
@@ -198,7 +231,7 @@ def _parse_hierarchy(path: Path, head: str) -> list[BvhJoint]:
                 stack.pop()
                 i += 1
             elif tok == "OFFSET":
-                off = np.array([float(t) for t in tokens[i + 1:i + 4]])
+                off = np.array([float(t) for t in tokens[i + 1 : i + 4]])
                 if off.shape != (3,) or not np.all(np.isfinite(off)):
                     raise InputError(path, "OFFSET needs 3 finite numbers", field="HIERARCHY")
                 top = stack[-1]
@@ -209,10 +242,12 @@ def _parse_hierarchy(path: Path, head: str) -> list[BvhJoint]:
                 i += 4
             elif tok == "CHANNELS":
                 n = int(tokens[i + 1])
-                chans = tokens[i + 2:i + 2 + n]
+                chans = tokens[i + 2 : i + 2 + n]
                 valid = {f"{a}{k}" for a in "XYZ" for k in ("position", "rotation")}
                 if len(chans) != n or any(c not in valid for c in chans):
-                    raise InputError(path, f"joint {joints[stack[-1]].name}: bad CHANNELS {' '.join(chans)}", field="CHANNELS")
+                    raise InputError(
+                        path, f"joint {joints[stack[-1]].name}: bad CHANNELS {' '.join(chans)}", field="CHANNELS"
+                    )
                 j = joints[stack[-1]]
                 j.channels, j.channel_start = list(chans), nch
                 nch += n
@@ -241,7 +276,7 @@ def forward_kinematics(motion: BvhMotion) -> tuple[np.ndarray, np.ndarray]:
     pos = np.zeros((T, J, 3))
     rot = np.zeros((T, J, 3, 3))
     for k, j in enumerate(motion.joints):
-        ch = motion.data[:, j.channel_start:j.channel_start + len(j.channels)]
+        ch = motion.data[:, j.channel_start : j.channel_start + len(j.channels)]
         rot_idx = [i for i, c in enumerate(j.channels) if c.endswith("rotation")]
         pos_idx = {c[0]: i for i, c in enumerate(j.channels) if c.endswith("position")}
         local = np.broadcast_to(j.offset, (T, 3)).copy()
@@ -307,8 +342,12 @@ def infer_unit(path: Path, motion: BvhMotion, layout: dict[str, int]) -> tuple[s
     metres = length * UNITS[name]
     lo, hi = _PLAUSIBLE_HIP_TO_ANKLE_M
     if not lo <= metres <= hi:
-        raise InputError(path, f"rest-pose hip-to-ankle length {length:.3g} file units fits no known unit "
-                               f"({', '.join(UNITS)}); pass unit=", field="OFFSET")
+        raise InputError(
+            path,
+            f"rest-pose hip-to-ankle length {length:.3g} file units fits no known unit "
+            f"({', '.join(UNITS)}); pass unit=",
+            field="OFFSET",
+        )
     return name, UNITS[name]
 
 
@@ -333,14 +372,21 @@ def load_bvh(path: str | Path, *, unit: str | None = None) -> tuple[np.ndarray, 
         if np.isnan(out[0, toe, 0]):
             ankle = motion.joints[layout[f"{side}_ankle"]]
             if ankle.end_site is None:
-                raise InputError(path, f"unknown joint layout: no toe joint or End Site below the {side} ankle "
-                                       f"({ankle.name})", field="HIERARCHY")
+                raise InputError(
+                    path,
+                    f"unknown joint layout: no toe joint or End Site below the {side} ankle ({ankle.name})",
+                    field="HIERARCHY",
+                )
             k = layout[f"{side}_ankle"]
             out[:, toe] = pos[:, k] + np.einsum("tij,j->ti", rot[:, k], ankle.end_site)
     _fill_upper_body(out)
     out = np.einsum("ij,tkj->tki", Y_UP_TO_Z_UP, out * scale)
-    meta = {"unit": unit, "metres_per_unit": scale, "bvh_joints": [j.name for j in motion.joints],
-            "layout": {s: motion.joints[k].name for s, k in layout.items()}}
+    meta = {
+        "unit": unit,
+        "metres_per_unit": scale,
+        "bvh_joints": [j.name for j in motion.joints],
+        "layout": {s: motion.joints[k].name for s, k in layout.items()},
+    }
     return out, motion.fps, meta
 
 

@@ -53,16 +53,22 @@ class SourceClip:
         if self.joints is not None:
             j = self.joints
             if j.ndim != 3 or j.shape[1:] != (NUM_SMPL_JOINTS, 3):
-                raise InputError(self.path, f"joint positions must have shape (T, 24, 3), got {j.shape}", field="joints")
+                raise InputError(
+                    self.path, f"joint positions must have shape (T, 24, 3), got {j.shape}", field="joints"
+                )
             if not np.all(np.isfinite(j)):
                 bad = np.argwhere(~np.isfinite(j))[0]
-                raise InputError(self.path, f"non-finite joint position at frame {bad[0]}, joint {bad[1]}", field="joints")
+                raise InputError(
+                    self.path, f"non-finite joint position at frame {bad[0]}, joint {bad[1]}", field="joints"
+                )
         else:
             if self.root_pos is None or self.root_quat is None:
                 raise InputError(self.path, "joint-angle clips need root_pos and root_quat", field="root")
             for name, values in {"root_pos": self.root_pos, "root_quat": self.root_quat, **self.joint_angles}.items():
                 if values.shape[0] != self.root_pos.shape[0]:
-                    raise InputError(self.path, f"{values.shape[0]} frames, expected {self.root_pos.shape[0]}", field=name)
+                    raise InputError(
+                        self.path, f"{values.shape[0]} frames, expected {self.root_pos.shape[0]}", field=name
+                    )
                 if not np.all(np.isfinite(values)):
                     raise InputError(self.path, "non-finite values", field=name)
         if self.num_frames < 2:

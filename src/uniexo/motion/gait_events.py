@@ -31,10 +31,16 @@ def _check(joints: np.ndarray, fps: float) -> None:
 
 def rest_heights(joints: np.ndarray, percentile: float = REST_PERCENTILE) -> dict[str, float]:
     """Resting (on-ground) height of each foot joint, e.g. {'left_ankle': 0.068, 'left_foot': 0.019, ...}."""
-    return {f"{s}_{j}": float(np.percentile(joints[:, SMPL_INDEX[f"{s}_{j}"], 2], percentile)) for s in SIDES for j in FOOT_JOINTS}
+    return {
+        f"{s}_{j}": float(np.percentile(joints[:, SMPL_INDEX[f"{s}_{j}"], 2], percentile))
+        for s in SIDES
+        for j in FOOT_JOINTS
+    }
 
 
-def joint_contacts(joints: np.ndarray, fps: float, height_tol: float = HEIGHT_TOL, vertical_speed_tol: float = VERTICAL_SPEED_TOL) -> dict[str, np.ndarray]:
+def joint_contacts(
+    joints: np.ndarray, fps: float, height_tol: float = HEIGHT_TOL, vertical_speed_tol: float = VERTICAL_SPEED_TOL
+) -> dict[str, np.ndarray]:
     """Per foot joint ('left_ankle', 'left_foot', ...): (T,) bool, low and not moving vertically.
 
     Use these masks to measure stance sliding: a joint counted in contact here should not move
@@ -50,7 +56,9 @@ def joint_contacts(joints: np.ndarray, fps: float, height_tol: float = HEIGHT_TO
     return out
 
 
-def foot_down(joints: np.ndarray, fps: float, height_tol: float = HEIGHT_TOL, min_run_s: float = 0.05) -> dict[str, np.ndarray]:
+def foot_down(
+    joints: np.ndarray, fps: float, height_tol: float = HEIGHT_TOL, min_run_s: float = 0.05
+) -> dict[str, np.ndarray]:
     """Per side: (T,) bool, the foot touches the ground (its ankle or its toe joint is low).
 
     On/off runs shorter than `min_run_s` are merged into their neighbours (marker noise).

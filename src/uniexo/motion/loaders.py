@@ -57,7 +57,7 @@ def skill_from_label(text: str) -> str | None:
 
 def skill_from_manifest(path: str | Path) -> str | None:
     """The skill a MANIFEST.tsv in the file's folder or one of its two parents gives it."""
-    from uniexo.motion.sources import manifest_label
+    from uniexo.motion.manifest import manifest_label
 
     path = Path(path).resolve()
     raw = manifest_label(path, path.parents[min(2, len(path.parents) - 1)])

@@ -29,8 +29,11 @@ from uniexo.motion.transforms import matrix_to_quat, quat_to_matrix, rotz, xyzw_
 
 FREE, BALL = 0, 1
 # Joints a clip must have; subtalar and mtp default to 0 (several LocoMuJoCo skeletons lack them).
-REQUIRED = tuple(f"{j}_{s}" for s in ("r", "l") for j in ("hip_flexion", "hip_adduction", "hip_rotation",
-                                                           "knee_angle", "ankle_angle"))
+REQUIRED = tuple(
+    f"{j}_{s}"
+    for s in ("r", "l")
+    for j in ("hip_flexion", "hip_adduction", "hip_rotation", "knee_angle", "ankle_angle")
+)
 _ALIASES = {"knee_r": "knee_angle_r", "knee_l": "knee_angle_l", "ankle_r": "ankle_angle_r", "ankle_l": "ankle_angle_l"}
 FPS_KEYS = ("frequency", "fps", "mocap_framerate")
 
@@ -67,8 +70,15 @@ def load_myoskeleton(path: str | Path, *, yaw_offset: float = 0.0) -> list[dict]
     for s, e in zip(bounds[:-1], bounds[1:]):
         if e - s < 2:
             raise InputError(path, f"trajectory [{s}:{e}] has fewer than 2 frames", field="split_points")
-        out.append({"joint_angles": {k: v[s:e] for k, v in angles.items()}, "root_pos": root_pos[s:e],
-                    "root_quat": root_quat[s:e], "fps": fps, "meta": {"frames": [s, e]}})
+        out.append(
+            {
+                "joint_angles": {k: v[s:e] for k, v in angles.items()},
+                "root_pos": root_pos[s:e],
+                "root_quat": root_quat[s:e],
+                "fps": fps,
+                "meta": {"frames": [s, e]},
+            }
+        )
     return out
 
 
@@ -103,12 +113,13 @@ def _from_qpos(path: Path, data: dict) -> tuple[dict, np.ndarray, np.ndarray]:
         raise InputError(path, "no free root joint", field="jnt_type")
     r = adr[free[0]]
     named = {n: qpos[:, a] for n, a, w in zip(names, adr, widths) if w == 1}
-    return _take_joints(path, named), qpos[:, r:r + 3].copy(), qpos[:, r + 3:r + 7].copy()
+    return _take_joints(path, named), qpos[:, r : r + 3].copy(), qpos[:, r + 3 : r + 7].copy()
 
 
 def _from_per_joint(path: Path, data: dict) -> tuple[dict, np.ndarray, np.ndarray]:
-    named = {k[2:]: np.asarray(data[k], dtype=np.float64).reshape(-1) for k in data
-             if k.startswith("q_") and k != "q_root"}
+    named = {
+        k[2:]: np.asarray(data[k], dtype=np.float64).reshape(-1) for k in data if k.startswith("q_") and k != "q_root"
+    }
     if "q_root" in data:
         root = np.asarray(data["q_root"], dtype=np.float64)
         if root.ndim != 2 or root.shape[1] != 7:
@@ -117,8 +128,9 @@ def _from_per_joint(path: Path, data: dict) -> tuple[dict, np.ndarray, np.ndarra
     keys = ["pelvis_tx", "pelvis_ty", "pelvis_tz", "pelvis_tilt", "pelvis_list", "pelvis_rotation"]
     missing = [k for k in keys if k not in named]
     if missing:
-        raise InputError(path, f"no root: expected q_root or q_{missing[0]} (and the other pelvis coordinates)",
-                         field="q_root")
+        raise InputError(
+            path, f"no root: expected q_root or q_{missing[0]} (and the other pelvis coordinates)", field="q_root"
+        )
     pos = np.stack([named[k] for k in keys[:3]], axis=1)
     # OpenSim pelvis: rotation (about z) then list (x) then tilt (y), intrinsic, in the model's frame.
     eul = np.stack([named["pelvis_rotation"], named["pelvis_list"], named["pelvis_tilt"]], axis=1)

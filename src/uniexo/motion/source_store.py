@@ -26,7 +26,11 @@ def positions_table(clips: list[SourceClip]):
         "clip_id": pa.array([c.clip_id for c in clips for _ in range(c.num_frames)], pa.string()),
         "frame": pa.array(np.concatenate([np.arange(c.num_frames) for c in clips]) if clips else [], pa.int32()),
     }
-    flat = np.concatenate([c.joints.reshape(c.num_frames, -1) for c in clips]) if clips else np.zeros((0, len(POSITION_COLS)))
+    flat = (
+        np.concatenate([c.joints.reshape(c.num_frames, -1) for c in clips])
+        if clips
+        else np.zeros((0, len(POSITION_COLS)))
+    )
     for i, name in enumerate(POSITION_COLS):
         cols[name] = pa.array(flat[:, i], pa.float32())  # 1e-5 m resolution within 100 m of the origin
     return pa.table(cols)
@@ -42,9 +46,13 @@ def angles_table(clips: list[SourceClip]):
         "frame": pa.array(np.concatenate([np.arange(c.num_frames) for c in clips]) if clips else [], pa.int32()),
     }
     for k, a in enumerate("xyz"):
-        cols[f"root_pos_{a}"] = pa.array(np.concatenate([c.root_pos[:, k] for c in clips]) if clips else [], pa.float64())
+        cols[f"root_pos_{a}"] = pa.array(
+            np.concatenate([c.root_pos[:, k] for c in clips]) if clips else [], pa.float64()
+        )
     for k, a in enumerate("wxyz"):
-        cols[f"root_quat_{a}"] = pa.array(np.concatenate([c.root_quat[:, k] for c in clips]) if clips else [], pa.float64())
+        cols[f"root_quat_{a}"] = pa.array(
+            np.concatenate([c.root_quat[:, k] for c in clips]) if clips else [], pa.float64()
+        )
     for n in names:
         cols[f"q_{n}"] = pa.array(
             np.concatenate([c.joint_angles.get(n, np.full(c.num_frames, np.nan)) for c in clips]), pa.float64()
@@ -73,8 +81,14 @@ def read_source_clips(directory: str | Path, manifest) -> list[SourceClip]:
         r = meta[clip_id]
         q = {c[2:]: g[c].to_numpy() for c in g.columns if c.startswith("q_") and not np.all(np.isnan(g[c].to_numpy()))}
         out[clip_id] = SourceClip(
-            clip_id, r.skill, float(r.fps), r.source, r.path, joint_angles=q,
-            root_pos=g[[f"root_pos_{a}" for a in "xyz"]].to_numpy(), root_quat=g[[f"root_quat_{a}" for a in "wxyz"]].to_numpy(),
+            clip_id,
+            r.skill,
+            float(r.fps),
+            r.source,
+            r.path,
+            joint_angles=q,
+            root_pos=g[[f"root_pos_{a}" for a in "xyz"]].to_numpy(),
+            root_quat=g[[f"root_quat_{a}" for a in "wxyz"]].to_numpy(),
         )
     missing = [c for c in manifest.clip_id if c not in out]
     if missing:

@@ -10,7 +10,9 @@ from __future__ import annotations
 import numpy as np
 
 
-def split_clips(skills: list[str], heading_change: list[float], duration: list[float], test_fraction: float, seed: int) -> list[str]:
+def split_clips(
+    skills: list[str], heading_change: list[float], duration: list[float], test_fraction: float, seed: int
+) -> list[str]:
     """Return "train" / "test" for each clip."""
     if not 0.0 <= test_fraction < 1.0:
         raise ValueError(f"test_fraction must be in [0, 1), got {test_fraction}")

@@ -88,7 +88,9 @@ def standing_pose(clips: list[MotionClip]) -> StandingPose:
     q = enforce_knee_coupling(np.zeros(len(JOINT_NAMES)))
     # Put the lowest foot body of the neutral pose at the clips' typical stance height.
     feet = [TRACKED_BODIES.index(b) for b in FOOT_BODIES]
-    ground = float(np.percentile(np.concatenate([c.body_pos[:, feet, 2].min(axis=1) for c in clips]), 5)) if clips else 0.0
+    ground = (
+        float(np.percentile(np.concatenate([c.body_pos[:, feet, 2].min(axis=1) for c in clips]), 5)) if clips else 0.0
+    )
     tilt = rotation_to_wxyz(yaw_rotation(np.pi / 2))  # identity faces -y; this faces +x
     fk = forward_kinematics(np.array([[0.0, 0.0, 1.0]]), tilt[None], q[None])[0]
     z = 1.0 - fk[feet, 2].min() + ground
@@ -130,21 +132,29 @@ def _blend(pos0, vel0, quat0, q0, qd0, pos1_z, vel1, quat1, q1, qd1, n: int, dt:
     return np.column_stack([xy, z]), quat, q
 
 
-def build_sequence(sequence_id: str, members: list[MotionClip], stand: StandingPose, stand_seconds: float, blend_seconds: float) -> tuple[MotionClip, list[Segment], dict]:
+def build_sequence(
+    sequence_id: str, members: list[MotionClip], stand: StandingPose, stand_seconds: float, blend_seconds: float
+) -> tuple[MotionClip, list[Segment], dict]:
     """Chain `members` through standing segments; return the sequence, its provenance and junction stats."""
     dt = 1.0 / FPS
     nb = int(round(blend_seconds * FPS))
     total = int(round(stand_seconds * FPS))
     nh = total - 2 * nb
     if nb < 1 or nh < 0:
-        raise InputError("params.yaml", f"blend_seconds ({blend_seconds}) must be >= 0.01 s and at most half of stand_seconds ({stand_seconds})", field="stitch.blend_seconds")
+        raise InputError(
+            "params.yaml",
+            f"blend_seconds ({blend_seconds}) must be >= 0.01 s and at most half of stand_seconds ({stand_seconds})",
+            field="stitch.blend_seconds",
+        )
     roots, quats, qs, skills, segments, junctions = [], [], [], [], [], []
     first = members[0]
     roots.append(first.root_pos)
     quats.append(first.root_quat)
     qs.append(first.q)
     skills.append(first.skill)
-    segments.append(Segment(sequence_id, 0, "clip", first.clip_id, str(first.skill[0]), 0, first.num_frames, 0.0, 0.0, 0.0))
+    segments.append(
+        Segment(sequence_id, 0, "clip", first.clip_id, str(first.skill[0]), 0, first.num_frames, 0.0, 0.0, 0.0)
+    )
     frame = first.num_frames
     for order, nxt in enumerate(members[1:], start=1):
         pos_e, quat_e, q_e = roots[-1][-1], quats[-1][-1], qs[-1][-1]
@@ -155,23 +165,42 @@ def build_sequence(sequence_id: str, members: list[MotionClip], stand: StandingP
         # Out of the previous clip into the standing pose (velocity decays to zero).
         zero = np.zeros(3)
         still = np.zeros_like(stand.q)
-        p_out, r_out, q_out = _blend(pos_e, v_e, quat_e, q_e, qd_e, stand.root_height, zero, stand_quat, stand.q, still, nb, dt)
+        p_out, r_out, q_out = _blend(
+            pos_e, v_e, quat_e, q_e, qd_e, stand.root_height, zero, stand_quat, stand.q, still, nb, dt
+        )
         hold_pos = np.repeat(p_out[-1:], nh, axis=0)
         # The next clip, rotated to continue the heading, then placed after the blend into it.
         yaw = heading - float(model_heading(nxt.root_quat[:1])[0])
         pos_n, quat_n = _transform(nxt, yaw, np.zeros(2))
         v_n = (pos_n[1] - pos_n[0]) / dt
         qd_n = (nxt.q[1] - nxt.q[0]) / dt
-        p_in, r_in, q_in = _blend(p_out[-1], zero, stand_quat, stand.q, still, pos_n[0, 2], v_n, quat_n[0], nxt.q[0], qd_n, nb, dt)
+        p_in, r_in, q_in = _blend(
+            p_out[-1], zero, stand_quat, stand.q, still, pos_n[0, 2], v_n, quat_n[0], nxt.q[0], qd_n, nb, dt
+        )
         offset = p_in[-1, :2] - pos_n[0, :2]
         pos_n[:, :2] += offset
         conn_pos = np.vstack([p_out[1:], hold_pos, p_in[:-1]])
         conn_quat = np.vstack([r_out[1:], np.repeat(stand_quat[None], nh, axis=0), r_in[:-1]])
         conn_q = np.vstack([q_out[1:], np.repeat(stand.q[None], nh, axis=0), q_in[:-1]])
-        segments.append(Segment(sequence_id, 2 * order - 1, "stand", "", "stand", frame, frame + len(conn_pos), 0.0, 0.0, 0.0))
+        segments.append(
+            Segment(sequence_id, 2 * order - 1, "stand", "", "stand", frame, frame + len(conn_pos), 0.0, 0.0, 0.0)
+        )
         frame += len(conn_pos)
         junctions.extend([frame - len(conn_pos), frame])
-        segments.append(Segment(sequence_id, 2 * order, "clip", nxt.clip_id, str(nxt.skill[0]), frame, frame + nxt.num_frames, yaw, float(offset[0]), float(offset[1])))
+        segments.append(
+            Segment(
+                sequence_id,
+                2 * order,
+                "clip",
+                nxt.clip_id,
+                str(nxt.skill[0]),
+                frame,
+                frame + nxt.num_frames,
+                yaw,
+                float(offset[0]),
+                float(offset[1]),
+            )
+        )
         frame += nxt.num_frames
         roots += [conn_pos, pos_n]
         quats += [conn_quat, quat_n]
@@ -200,10 +229,21 @@ def sample_members(clips_by_skill: dict[str, list[MotionClip]], n: int, rng: np.
     return [clips_by_skill[s][int(rng.integers(len(clips_by_skill[s])))] for s in chosen]
 
 
-def stitch_sequences(clips: list[MotionClip], num_sequences: int, clips_min: int, clips_max: int, stand_seconds: float, blend_seconds: float, seed: int, progress=None) -> tuple[list[MotionClip], list[Segment], dict]:
+def stitch_sequences(
+    clips: list[MotionClip],
+    num_sequences: int,
+    clips_min: int,
+    clips_max: int,
+    stand_seconds: float,
+    blend_seconds: float,
+    seed: int,
+    progress=None,
+) -> tuple[list[MotionClip], list[Segment], dict]:
     """Build `num_sequences` transition sequences from training clips."""
     if not 2 <= clips_min <= clips_max:
-        raise InputError("params.yaml", f"need 2 <= clips_min <= clips_max, got {clips_min}, {clips_max}", field="stitch.clips_min")
+        raise InputError(
+            "params.yaml", f"need 2 <= clips_min <= clips_max, got {clips_min}, {clips_max}", field="stitch.clips_min"
+        )
     rng = np.random.default_rng(seed)
     by_skill: dict[str, list[MotionClip]] = {}
     for c in clips:
@@ -212,7 +252,9 @@ def stitch_sequences(clips: list[MotionClip], num_sequences: int, clips_min: int
     sequences, provenance, worst = [], [], {"max_junction_jump_m": 0.0, "junctions": 0}
     for i in range(num_sequences):
         n = int(rng.integers(clips_min, clips_max + 1))
-        seq, segs, stats = build_sequence(f"seq_{i:04d}", sample_members(by_skill, n, rng), stand, stand_seconds, blend_seconds)
+        seq, segs, stats = build_sequence(
+            f"seq_{i:04d}", sample_members(by_skill, n, rng), stand, stand_seconds, blend_seconds
+        )
         sequences.append(seq)
         provenance.extend(segs)
         worst["junctions"] += stats["junctions"]

@@ -116,7 +116,9 @@ def apply(rot: np.ndarray, vec: np.ndarray) -> np.ndarray:
     return np.einsum("nij,...nj->...ni", rot, vec) if vec.ndim == 2 else rot @ vec
 
 
-def solve_knee(hip: np.ndarray, ankle: np.ndarray, forward: np.ndarray, thigh: float, shank: float) -> tuple[np.ndarray, np.ndarray]:
+def solve_knee(
+    hip: np.ndarray, ankle: np.ndarray, forward: np.ndarray, thigh: float, shank: float
+) -> tuple[np.ndarray, np.ndarray]:
     """Two-link leg: knee position bending towards `forward`; returns (knee, ankle actually reached).
 
     The ankle is pulled in along the hip-ankle line where it lies beyond 99.95 % of the leg length,
@@ -153,7 +155,13 @@ class UpperBodyMotion:
     head_pitch: float = 0.0
 
 
-def assemble(body: Body, pelvis: np.ndarray, pelvis_rot: np.ndarray, legs: dict[int, dict[str, np.ndarray]], upper: UpperBodyMotion) -> np.ndarray:
+def assemble(
+    body: Body,
+    pelvis: np.ndarray,
+    pelvis_rot: np.ndarray,
+    legs: dict[int, dict[str, np.ndarray]],
+    upper: UpperBodyMotion,
+) -> np.ndarray:
     """(N,24,3) SMPL joint positions from the pelvis pose, leg joints per side and the upper-body drive."""
     n = pelvis.shape[0]
     h = body.height

@@ -50,10 +50,25 @@ def generate_clip(cfg: SyntheticConfig, skill: str, index: int, seed: int) -> So
     start_xy = np.array([r * np.cos(a), r * np.sin(a)])
     heading = float(rng.uniform(-np.pi, np.pi))
     toe_out = np.deg2rad(_u(rng, cfg.toe_out_deg))
-    meta: dict = {"generator": f"uniexo.motion.synthetic v{GENERATOR_VERSION}", "seed": int(seed), "height": body.height, "leg_scale": body.leg_scale}
+    meta: dict = {
+        "generator": f"uniexo.motion.synthetic v{GENERATOR_VERSION}",
+        "seed": int(seed),
+        "height": body.height,
+        "leg_scale": body.leg_scale,
+    }
     if skill == "stand":
         duration = _u(rng, cfg.seconds_range(skill))
-        spec = StandSpec(body, start_xy, heading, duration, cfg.fps, _u(rng, cfg.stance_width), toe_out, cfg.stand_sway * rng.uniform(0.6, 1.4), np.deg2rad(rng.uniform(2.0, 6.0)))
+        spec = StandSpec(
+            body,
+            start_xy,
+            heading,
+            duration,
+            cfg.fps,
+            _u(rng, cfg.stance_width),
+            toe_out,
+            cfg.stand_sway * rng.uniform(0.6, 1.4),
+            np.deg2rad(rng.uniform(2.0, 6.0)),
+        )
         joints = generate_stand(spec, rng)
         meta.update(speed=0.0, heading_start_deg=float(np.rad2deg(heading)), stance_width=spec.stance_width)
     else:
@@ -61,13 +76,32 @@ def generate_clip(cfg: SyntheticConfig, skill: str, index: int, seed: int) -> So
         meta.update(extra)
     meta = {k: (float(v) if isinstance(v, (float, np.floating)) else v) for k, v in meta.items()}
     name = f"{skill}_{index:03d}"
-    return SourceClip(clip_id=f"syn_{name}", skill=skill, fps=float(cfg.fps), source="synthetic", path=f"synthetic://{name}", joints=joints, meta=meta)
+    return SourceClip(
+        clip_id=f"syn_{name}",
+        skill=skill,
+        fps=float(cfg.fps),
+        source="synthetic",
+        path=f"synthetic://{name}",
+        joints=joints,
+        meta=meta,
+    )
 
 
-def _locomotion(cfg: SyntheticConfig, skill: str, rng: np.random.Generator, body: Body, start_xy: np.ndarray, heading: float, toe_out: float):
+def _locomotion(
+    cfg: SyntheticConfig,
+    skill: str,
+    rng: np.random.Generator,
+    body: Body,
+    start_xy: np.ndarray,
+    heading: float,
+    toe_out: float,
+):
     run = skill == "run"
     backward = skill == "backward"
-    speed = _u(rng, {"walk": cfg.walk_speed, "turn": cfg.turn_speed, "backward": cfg.backward_speed, "run": cfg.run_speed}[skill])
+    speed = _u(
+        rng,
+        {"walk": cfg.walk_speed, "turn": cfg.turn_speed, "backward": cfg.backward_speed, "run": cfg.run_speed}[skill],
+    )
     if run:
         freq = run_step_frequency(speed, body.leg_length + body.ankle_height)
     else:
@@ -96,7 +130,11 @@ def _locomotion(cfg: SyntheticConfig, skill: str, rng: np.random.Generator, body
         radius = max(radius, cfg.turn_radius[0])
         duration = max(duration, lead_in_t + lead_out_t + radius * angle / speed)
         path = turn_path(start_xy, heading, lead_in_t * speed, radius, sign * angle, duration * speed, margin)
-        extra.update(turn_angle_deg=float(np.rad2deg(sign * angle)), turn_radius=radius, direction="left" if sign > 0 else "right")
+        extra.update(
+            turn_angle_deg=float(np.rad2deg(sign * angle)),
+            turn_radius=radius,
+            direction="left" if sign > 0 else "right",
+        )
     else:
         drift = np.deg2rad(rng.uniform(-cfg.path_drift_deg_per_m, cfg.path_drift_deg_per_m))
         path = straight_path(start_xy, heading, duration * speed, drift, margin)
@@ -116,7 +154,8 @@ def _locomotion(cfg: SyntheticConfig, skill: str, rng: np.random.Generator, body
         phase0=float(rng.uniform()),
         pelvis_tilt=np.deg2rad(rng.uniform(4.0, 8.0) if run else rng.uniform(1.0, 4.0)),
         trunk_lean=np.deg2rad(rng.uniform(7.0, 12.0) if run else rng.uniform(2.0, 5.0)),
-        arm_swing=np.deg2rad((30.0 * (speed / 3.2) ** 0.5) if run else 16.0 * min(speed / 1.3, 1.4) ** 0.8) * rng.uniform(0.8, 1.2),
+        arm_swing=np.deg2rad((30.0 * (speed / 3.2) ** 0.5) if run else 16.0 * min(speed / 1.3, 1.4) ** 0.8)
+        * rng.uniform(0.8, 1.2),
         arm_offset=np.deg2rad(8.0 if run else 3.0),
         elbow_mean=np.deg2rad(rng.uniform(75.0, 95.0) if run else rng.uniform(12.0, 25.0)),
         elbow_swing=np.deg2rad(15.0 if run else 8.0),

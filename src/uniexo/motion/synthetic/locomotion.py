@@ -124,9 +124,12 @@ def generate_gait(spec: GaitSpec) -> np.ndarray:
 
     # --- pelvis progression along the path ---
     a = pat.speed_fluctuation
+
     def s_of(tt: np.ndarray) -> np.ndarray:
         ph = (tt - t_ref) / stride
-        return spec.speed * tt - spec.speed * a * stride / (4 * np.pi) * (np.sin(4 * np.pi * (ph - duty / 2)) - np.sin(4 * np.pi * (-t_ref / stride - duty / 2)))
+        return spec.speed * tt - spec.speed * a * stride / (4 * np.pi) * (
+            np.sin(4 * np.pi * (ph - duty / 2)) - np.sin(4 * np.pi * (-t_ref / stride - duty / 2))
+        )
 
     s = s_of(t)
     c_xy, psi, kappa = spec.path.at(s)
@@ -203,7 +206,21 @@ def generate_gait(spec: GaitSpec) -> np.ndarray:
         for side in (1, -1):
             leg, plan = legs[side], plans[side]
             leg["ankle"], leg["pitch"] = stance_ankle[side].copy(), stance_pitch[side].copy()
-            _swing(body, pat, spec, t, t_ref, pelvis + leg["hip_off"], psi, leg, plan, fk, theta_hs, theta_to, 0.5 if side == 1 else 0.0)
+            _swing(
+                body,
+                pat,
+                spec,
+                t,
+                t_ref,
+                pelvis + leg["hip_off"],
+                psi,
+                leg,
+                plan,
+                fk,
+                theta_hs,
+                theta_to,
+                0.5 if side == 1 else 0.0,
+            )
             if not second:
                 a = leg["ankle"]
                 h = np.linalg.norm(pelvis[:, :2] + leg["hip_off"][:, :2] - a[:, :2], axis=-1)
@@ -237,7 +254,9 @@ def generate_gait(spec: GaitSpec) -> np.ndarray:
     return joints[pad : pad + n_out]
 
 
-def _stance_pose(body: Body, pat: GaitPattern, plan: dict, k: np.ndarray, u: np.ndarray, theta_hs: float, theta_to: float) -> tuple[np.ndarray, np.ndarray]:
+def _stance_pose(
+    body: Body, pat: GaitPattern, plan: dict, k: np.ndarray, u: np.ndarray, theta_hs: float, theta_to: float
+) -> tuple[np.ndarray, np.ndarray]:
     """Ankle position and foot pitch of a planted foot at stance fraction u (heel, flat, toe rocker)."""
     ff, ho = pat.foot_flat, pat.heel_off
     yaw = plan["yaw"][k]
@@ -307,7 +326,9 @@ def _swing(body, pat, spec, t, t_ref, hip, psi, leg, plan, fk, theta_hs, theta_t
         x0 = np.clip(w * dur / lc, 0.0, 1.0)
         x1 = np.clip((1 - w) * dur / lc, 0.0, 1.0)
         g0, g1 = lc * x0 * (1 - x0) ** 2, lc * x1 * (1 - x1) ** 2
-        ankle = f + (1 - b)[:, None] * (to_a - f_to) + b[:, None] * (hs_a - f_hs) + dv0 * g0[:, None] - dv1 * g1[:, None]
+        ankle = (
+            f + (1 - b)[:, None] * (to_a - f_to) + b[:, None] * (hs_a - f_hs) + dv0 * g0[:, None] - dv1 * g1[:, None]
+        )
         pitch = fp + (1 - b) * (to_p - fp_to) + b * (hs_p - fp_hs) + dp0 * g0 - dp1 * g1
         return ankle, pitch, w
 
@@ -326,7 +347,10 @@ def _swing(body, pat, spec, t, t_ref, hip, psi, leg, plan, fk, theta_hs, theta_t
     z1 = hs_a[:, 2]
     delta = z1 - za
     falling = delta < 0
-    a_, b_ = np.where(falling, m0 / np.where(falling, delta, 1.0), 0.0), np.where(falling, m1 / np.where(falling, delta, 1.0), 0.0)
+    a_, b_ = (
+        np.where(falling, m0 / np.where(falling, delta, 1.0), 0.0),
+        np.where(falling, m1 / np.where(falling, delta, 1.0), 0.0),
+    )
     scale = np.where(falling & (a_ > 0) & (a_**2 + b_**2 > 9), 3 / np.sqrt(np.maximum(a_**2 + b_**2, 1e-12)), 1.0)
     m0 = np.where(a_ > 0, m0 * scale, m0)
     m1 = m1 * scale

@@ -17,7 +17,9 @@ class Path2D:
     kappa: np.ndarray
 
     @staticmethod
-    def from_curvature(start_xy: np.ndarray, start_psi: float, s_lo: float, s_hi: float, kappa_fn, ds: float = 0.005) -> "Path2D":
+    def from_curvature(
+        start_xy: np.ndarray, start_psi: float, s_lo: float, s_hi: float, kappa_fn, ds: float = 0.005
+    ) -> "Path2D":
         """Integrate heading and position from a curvature function kappa(s), with s = 0 at `start_xy`."""
         s = np.arange(s_lo, s_hi + ds, ds)
         kappa = kappa_fn(s)
@@ -41,7 +43,9 @@ def straight_path(start_xy: np.ndarray, start_psi: float, length: float, drift: 
     return Path2D.from_curvature(start_xy, start_psi, -margin, length + margin, lambda s: np.full_like(s, drift))
 
 
-def turn_path(start_xy: np.ndarray, start_psi: float, lead_in: float, radius: float, angle: float, length: float, margin: float) -> Path2D:
+def turn_path(
+    start_xy: np.ndarray, start_psi: float, lead_in: float, radius: float, angle: float, length: float, margin: float
+) -> Path2D:
     """Straight for `lead_in` m, then an arc of `radius` turning by signed `angle` (rad, + left), then straight.
 
     The curvature ramps in and out over 0.3 m (a clothoid-like entry) so the heading rate is continuous.
