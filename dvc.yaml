@@ -12,6 +12,8 @@ stages:
       - src/uniexo/artifacts.py
       - src/uniexo/config.py
       - src/uniexo/typed_config.py
+      - src/uniexo/rl/__init__.py
+      - src/uniexo/rl/config.py
       - src/uniexo/errors.py
       - src/uniexo/io.py
       - src/uniexo/pipeline/__init__.py
@@ -43,6 +45,8 @@ stages:
       - src/uniexo/artifacts.py
       - src/uniexo/config.py
       - src/uniexo/typed_config.py
+      - src/uniexo/rl/__init__.py
+      - src/uniexo/rl/config.py
       - src/uniexo/errors.py
       - src/uniexo/io.py
       - src/uniexo/pipeline/__init__.py
@@ -76,6 +80,8 @@ stages:
       - src/uniexo/artifacts.py
       - src/uniexo/config.py
       - src/uniexo/typed_config.py
+      - src/uniexo/rl/__init__.py
+      - src/uniexo/rl/config.py
       - src/uniexo/errors.py
       - src/uniexo/io.py
       - src/uniexo/pipeline/__init__.py
@@ -100,3 +106,40 @@ stages:
     metrics:
       - reports/stitch.json:
           cache: false
+
+  train_expert:
+    foreach: [walk, turn, backward, run]
+    do:
+      cmd: sh stages/python.sh stages/train_expert.py ${item}
+      deps:
+        - stages/train_expert.py
+        - src/uniexo/__init__.py
+        - src/uniexo/artifacts.py
+        - src/uniexo/config.py
+        - src/uniexo/typed_config.py
+        - src/uniexo/errors.py
+        - src/uniexo/io.py
+        - src/uniexo/pipeline/__init__.py
+        - src/uniexo/pipeline/common.py
+        - src/uniexo/pipeline/context.py
+        - src/uniexo/pipeline/train_expert.py
+        - src/uniexo/rl
+        - src/uniexo/policies/__init__.py
+        - src/uniexo/policies/expert.py
+        - src/uniexo/envs
+        - src/uniexo/model
+        - src/uniexo/motion
+        - src/uniexo/eval/__init__.py
+        - src/uniexo/eval/rollout.py
+        - artifacts/retarget/train.parquet
+        - artifacts/retarget/test.parquet
+      params:
+        - profile
+        - seed
+        - env
+        - train_expert
+      outs:
+        - artifacts/experts/${item}
+      metrics:
+        - reports/experts/${item}.json:
+            cache: false

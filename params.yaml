@@ -76,3 +76,39 @@ env:                                       # the simulation every training stage
   num_envs: {smoke: 2, paper: 8192}        # paper: 8192 parallel environments on one GPU
   device: {smoke: cpu, paper: "cuda:0"}    # smoke runs on Warp's CPU device
   episode_length_s: null                   # null: the longest clip or stitched sequence (~36 s; a fixed 20 s cut them)
+
+train_expert:                # uniexo.config.TrainExpertConfig; paper Sec. III-A (PPO from scratch, one skill's clips)
+  num_steps_per_env: {smoke: 8, paper: 50}        # paper: 8192 envs x 50 steps per iteration
+  iterations: {smoke: 3, paper: 10000}           # paper: 2.9-4.9e9 env steps per expert = 7k-12k iterations
+  save_interval: {smoke: 2, paper: 100}          # checkpoint (atomic) every N iterations and at the end
+  resume: false                                  # true: continue an interrupted run from its last checkpoint
+  init_std: 0.3                                  # open: excitations live in [0, 1]; std 1 would saturate the clamp
+  precision: {smoke: fp32, paper: bf16}          # bf16 autocast of the MLPs (heads, ratios, losses fp32): 2.6x faster update
+  fused_optimizer: {smoke: false, paper: true}   # torch's fused Adam (CUDA only)
+  eval_episodes_per_clip: 1                      # deterministic policy from frame 0: one episode per held-out clip
+  actor:
+    hidden_dims: {smoke: [64, 64], paper: [2048, 1536, 1024, 1024, 512, 512]}   # paper (KINESIS sizes)
+    activation: silu                             # paper
+    layer_norm: true                             # paper
+    obs_normalization: true                      # open: empirical normalisation, saved in the checkpoint
+    obs_groups: [proprio, reference, scan]       # open: experts read the (flat-ground) scan like the decoder will
+  critic:
+    hidden_dims: {smoke: [64, 64], paper: [2048, 1536, 1024, 1024, 512, 512]}   # paper: identical actor-critic
+    activation: silu
+    layer_norm: true
+    obs_normalization: true
+    obs_groups: [proprio, reference, scan]       # open: no privileged state; the actor's inputs determine the state
+  ppo:
+    num_learning_epochs: {smoke: 2, paper: 10}   # paper
+    num_mini_batches: {smoke: 2, paper: 4}       # paper
+    learning_rate: 5.0e-5                        # paper, adapted to the target KL
+    schedule: adaptive                           # paper
+    desired_kl: 0.01                             # paper
+    gamma: 0.99                                  # paper
+    lam: 0.95                                    # paper
+    clip_param: 0.2                              # paper
+    entropy_coef: 0.0                            # paper
+    value_loss_coef: 1.0                         # open: rsl_rl's default
+    max_grad_norm: 1.0                           # open: rsl_rl's default
+    use_clipped_value_loss: true                 # open: rsl_rl's default
+    normalize_advantage_per_mini_batch: false    # open: rsl_rl's default (whole-batch normalisation)

@@ -30,30 +30,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "src"))
 
 
-def device_name(device: str) -> str:
-    if device.startswith("cuda"):
-        try:
-            out = subprocess.run(["nvidia-smi", "--query-gpu=name", "--format=csv,noheader"], capture_output=True,
-                                 text=True, check=True).stdout.strip().splitlines()
-            idx = int(device.split(":")[1]) if ":" in device else 0
-            return out[idx].strip()
-        except (OSError, subprocess.CalledProcessError, IndexError):
-            import torch
-
-            return torch.cuda.get_device_name(0)
-    return f"cpu: {platform.processor() or platform.machine()} ({os.cpu_count()} cores, Warp CPU device)"
-
-
-def code_commit() -> str | None:
-    """The checkout's commit; UNIEXO_COMMIT first, since a copied checkout (the GPU host's) may carry
-    a `.git` older than its files."""
-    if os.environ.get("UNIEXO_COMMIT"):
-        return os.environ["UNIEXO_COMMIT"]
-    try:
-        return subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True, check=True,
-                              cwd=ROOT).stdout.strip()
-    except (OSError, subprocess.CalledProcessError):
-        return None
+from machine import code_commit, device_name  # noqa: E402
 
 
 def benchmark_clips():

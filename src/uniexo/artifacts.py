@@ -109,6 +109,12 @@ def expert_metrics(skill: str) -> Path:
     return REPORTS / "experts" / f"{_skill(skill)}.json"
 
 
+def training_state_dir(stage: str) -> Path:
+    """Resumable training state of a stage (`last.pt`): outside every DVC output, which DVC empties
+    before a stage runs, so an interrupted run can be continued (`resume: true`)."""
+    return ARTIFACTS / "training-state" / stage.replace("@", "-")
+
+
 def dagger_round_dir(r: int | str) -> Path:
     """Stage `dagger@<r>`: the unified policy after DAgger round r (0-based)."""
     if not str(r).isdigit():

@@ -16,6 +16,7 @@ from pathlib import Path
 from typing import Any, Literal
 
 from uniexo.errors import InputError
+from uniexo.rl.config import TrainConfig
 from uniexo.motion.retarget.config import RetargetConfig
 from uniexo.motion.synthetic.config import SyntheticConfig
 from uniexo.typed_config import PROFILES, bounds, build, check_ranges, resolve_profile, to_flat_dict
@@ -103,6 +104,13 @@ class EnvConfig:
 
 
 @dataclass
+class TrainExpertConfig(TrainConfig):
+    """Stage `train_expert@<skill>`: PPO from scratch on one skill's training clips (paper Sec. III-A)."""
+
+    eval_episodes_per_clip: int = field(default=1, metadata=bounds(ge=1))  # deterministic: 1 is enough
+
+
+@dataclass
 class Config:
     """The whole of params.yaml: one field per section (a new stage adds one line here)."""
 
@@ -112,6 +120,7 @@ class Config:
     retarget: RetargetStageConfig = field(default_factory=RetargetStageConfig)
     stitch: StitchConfig = field(default_factory=StitchConfig)
     env: EnvConfig = field(default_factory=EnvConfig)
+    train_expert: TrainExpertConfig = field(default_factory=TrainExpertConfig)
 
 
 # ---------------------------------------------------------------------------------------------

@@ -1,0 +1,36 @@
+"""What every benchmark records about where and what it ran: the device's name and the code commit."""
+
+from __future__ import annotations
+
+import os
+import platform
+import subprocess
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def device_name(device: str) -> str:
+    if device.startswith("cuda"):
+        try:
+            out = subprocess.run(["nvidia-smi", "--query-gpu=name", "--format=csv,noheader"], capture_output=True,
+                                 text=True, check=True).stdout.strip().splitlines()
+            idx = int(device.split(":")[1]) if ":" in device else 0
+            return out[idx].strip()
+        except (OSError, subprocess.CalledProcessError, IndexError):
+            import torch
+
+            return torch.cuda.get_device_name(0)
+    return f"cpu: {platform.processor() or platform.machine()} ({os.cpu_count()} cores, Warp CPU device)"
+
+
+def code_commit() -> str | None:
+    """The checkout's commit; UNIEXO_COMMIT first, since a copied checkout (the GPU host's) may carry
+    a `.git` older than its files."""
+    if os.environ.get("UNIEXO_COMMIT"):
+        return os.environ["UNIEXO_COMMIT"]
+    try:
+        return subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True, check=True,
+                              cwd=ROOT).stdout.strip()
+    except (OSError, subprocess.CalledProcessError):
+        return None

@@ -1,0 +1,178 @@
+"""PPO training throughput (policy steps/s including the update) of the expert, ours vs off-the-shelf rsl_rl.
+
+For each env count: the imitation env on the walk clips, the paper's networks and PPO (8192 x 50
+steps per iteration at the paper size, 10 epochs, 4 minibatches), timed over `--iterations`
+iterations after `--warmup`. Variants, in the same process and on the same env:
+
+- `ours`: `uniexo.rl.trainer.PpoTrainer` as the stage runs it (params `train_expert`, paper
+  profile: bf16 autocast of the MLPs, TF32, fused Adam, device-side episode statistics);
+- `rsl_rl`: rsl_rl's own `OnPolicyRunner.learn`, fp32 (TF32 off), same model class, same env.
+
+Targets (issue 10), one H100 at 8192 envs: >= 1.2e5 policy steps/s including the update and >= 2x
+the rsl_rl baseline. Prints a table and writes records with device, num_envs, variant,
+policy_steps_per_s, rollout_s, update_s, peak_gpu_mem_gib.
+
+  python benchmarks/train_throughput.py --device cuda:0 --num-envs 2048 4096 8192 16384 --out results.json
+  python benchmarks/train_throughput.py --device cpu --num-envs 4 --smoke     # CPU check of the code path
+"""
+
+from __future__ import annotations
+
+import argparse
+import copy
+import json
+import sys
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT / "src"))
+
+from machine import code_commit, device_name  # noqa: E402
+
+
+def load_clips(motion: str | None, skill: str):
+    if motion:
+        from uniexo.motion.schema import read_motion
+
+        clips = [c for c in read_motion(motion) if set(c.skill.tolist()) == {skill}]
+        if clips:
+            return clips
+    from uniexo.motion.synthetic.reference import synthetic_clip
+
+    return [synthetic_clip(f"walk_{i}", 4.0, speed=0.9 + 0.1 * i, skill="walk") for i in range(8)]
+
+
+def train_config(smoke: bool):
+    from uniexo.config import load_config
+
+    cfg = load_config(ROOT / "params.yaml", overrides={"profile": "smoke" if smoke else "paper"})
+    return cfg.train_expert
+
+
+def peak_mem_gib(device: str) -> tuple[float, float]:
+    import torch
+
+    if not device.startswith("cuda"):
+        return float("nan"), float("nan")
+    free, total = torch.cuda.mem_get_info()
+    return torch.cuda.max_memory_allocated() / 2**30, (total - free) / 2**30
+
+
+def run_ours(venv, cfg, device, warmup, iterations):
+    import torch
+
+    from uniexo.rl.trainer import PpoTrainer
+
+    if device.startswith("cuda"):
+        torch.cuda.reset_peak_memory_stats()
+    trainer = PpoTrainer(venv, copy.deepcopy(cfg), device, seed=0, name="ours", echo=lambda m: print("  " + m))
+    trainer.learn(warmup + iterations)
+    timed = trainer.history[warmup:]
+    rollout = sum(h["rollout_s"] for h in timed) / len(timed)
+    update = sum(h["update_s"] for h in timed) / len(timed)
+    return rollout, update
+
+
+def run_rsl_rl(venv, cfg, device, warmup, iterations):
+    """rsl_rl's OnPolicyRunner as it comes (fp32), its update timed by a wrapper (with a device sync)."""
+    import torch
+    from rsl_rl.runners import OnPolicyRunner
+
+    from uniexo.rl.config import rsl_rl_train_cfg
+
+    torch.backends.cuda.matmul.allow_tf32 = False
+    torch.backends.cudnn.allow_tf32 = False
+    if device.startswith("cuda"):
+        torch.cuda.reset_peak_memory_stats()
+    train_cfg = rsl_rl_train_cfg(cfg, seed=0)
+    train_cfg.update({"logger": "tensorboard", "upload_model": False})
+    runner = OnPolicyRunner(venv, train_cfg, log_dir=None, device=device)
+    update_times: list[float] = []
+    update = runner.alg.update
+
+    def timed_update():
+        sync(device)
+        t = time.perf_counter()
+        out = update()
+        sync(device)
+        update_times.append(time.perf_counter() - t)
+        return out
+
+    runner.alg.update = timed_update
+    runner.learn(warmup)
+    sync(device)
+    t0 = time.perf_counter()
+    runner.learn(iterations)
+    sync(device)
+    per_it = (time.perf_counter() - t0) / iterations
+    upd = sum(update_times[warmup:]) / iterations
+    return per_it - upd, upd
+
+
+def sync(device: str) -> None:
+    import torch
+
+    if device.startswith("cuda"):
+        torch.cuda.synchronize()
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--device", default="cuda:0")
+    ap.add_argument("--num-envs", type=int, nargs="+", default=[2048, 4096, 8192, 16384])
+    ap.add_argument("--variants", nargs="+", default=["ours", "rsl_rl"], choices=["ours", "rsl_rl"])
+    ap.add_argument("--baseline-envs", type=int, nargs="*", default=None, help="env counts that also time rsl_rl (default: all)")
+    ap.add_argument("--warmup", type=int, default=1)
+    ap.add_argument("--iterations", type=int, default=3)
+    ap.add_argument("--motion", default=None, help="a retargeted motion table (default: synthetic walks)")
+    ap.add_argument("--smoke", action="store_true", help="smoke-profile networks and PPO sizes (CPU check)")
+    ap.add_argument("--out", default=None)
+    args = ap.parse_args()
+
+    from uniexo.envs.imitation_env_cfg import ImitationTaskConfig, make_imitation_env
+    from uniexo.envs.metrics import tracking_metrics
+    from uniexo.rl.vecenv import TrainingVecEnv
+
+    cfg = train_config(args.smoke)
+    clips = load_clips(args.motion, "walk")
+    name, commit = device_name(args.device), code_commit()
+    records = []
+    for n in args.num_envs:
+        t = time.perf_counter()
+        env = make_imitation_env(ImitationTaskConfig(num_envs=n, device=args.device, episode_length_s=20.0), clips)
+        venv = TrainingVecEnv(env, metrics_fn=tracking_metrics)
+        print(f"[bench] {n} envs built in {time.perf_counter() - t:.1f} s", flush=True)
+        for variant in args.variants:
+            if variant == "rsl_rl" and args.baseline_envs is not None and n not in args.baseline_envs:
+                continue
+            run = run_ours if variant == "ours" else run_rsl_rl
+            rollout, update = run(venv, cfg, args.device, args.warmup, args.iterations)
+            steps = n * cfg.num_steps_per_env
+            torch_peak, device_used = peak_mem_gib(args.device)
+            rec = {"device": name, "code_commit": commit, "num_envs": n, "variant": variant,
+                   "precision": cfg.precision if variant == "ours" else "fp32",
+                   "steps_per_iteration": steps, "policy_steps_per_s": steps / (rollout + update),
+                   "rollout_s": rollout, "update_s": update, "peak_gpu_mem_gib": torch_peak,
+                   "device_mem_used_gib": device_used, "iterations_timed": args.iterations,
+                   "hidden_dims": list(cfg.actor.hidden_dims)}
+            records.append(rec)
+            print(f"[bench] {n} envs {variant}: {rec['policy_steps_per_s']:,.0f} steps/s (rollout {rollout:.2f} s, "
+                  f"update {update:.2f} s, torch peak {torch_peak:.1f} GiB)", flush=True)
+        venv.close()
+        del env, venv
+    print(f"\n{name} (code {commit})")
+    print(f"{'envs':>6} {'variant':>8} {'steps/s':>10} {'rollout s':>10} {'update s':>9} {'peak GiB':>9}")
+    for r in records:
+        print(f"{r['num_envs']:>6} {r['variant']:>8} {r['policy_steps_per_s']:>10,.0f} {r['rollout_s']:>10.2f} "
+              f"{r['update_s']:>9.2f} {r['peak_gpu_mem_gib']:>9.1f}")
+    for n in args.num_envs:
+        by = {r["variant"]: r for r in records if r["num_envs"] == n}
+        if {"ours", "rsl_rl"} <= set(by):
+            print(f"{n} envs: ours / rsl_rl = {by['ours']['policy_steps_per_s'] / by['rsl_rl']['policy_steps_per_s']:.2f}x")
+    if args.out:
+        Path(args.out).write_text(json.dumps(records, indent=2))
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,84 @@
+"""Stage `train_expert@<skill>`: one imitation expert trained from scratch with PPO (paper Sec. III-A).
+
+The env tracks only this skill's training clips (Table I); at the end the expert is evaluated
+deterministically on the skill's held-out clips from frame 0 (`uniexo.eval.rollout`). Outputs:
+the policy checkpoint and a JSON of its training and held-out metrics. The resumable training
+state lives outside the DVC output (DVC empties outputs before a stage runs), so an interrupted
+run can continue with `train_expert.resume: true`.
+"""
+
+from __future__ import annotations
+
+from uniexo import artifacts
+from uniexo.errors import InputError
+from uniexo.pipeline.context import StageContext
+
+
+def skill_clips(path, skill: str, where: str):
+    """The clips of `path` whose every frame carries `skill` (an expert sees its own skill only)."""
+    from uniexo.motion.schema import read_motion
+
+    clips = [c for c in read_motion(path) if set(c.skill.tolist()) == {skill}]
+    if not clips:
+        raise InputError(path, f"no {skill} clips to train on ({where})", field="skill")
+    return clips
+
+
+def build_env(ctx: StageContext, clips, num_envs: int | None = None):
+    """The imitation task of Sec. II-C on `clips`, sized and placed by the shared `env` params."""
+    from uniexo.envs.imitation_env_cfg import ImitationTaskConfig, make_imitation_env
+
+    env_cfg = ctx.cfg.env
+    longest = max(c.num_frames for c in clips) / 100.0
+    task = ImitationTaskConfig(num_envs=num_envs or env_cfg.num_envs, device=env_cfg.device,
+                               episode_length_s=env_cfg.episode_length(longest), seed=ctx.cfg.seed)
+    return make_imitation_env(task, clips)
+
+
+def run_train_expert(ctx: StageContext) -> None:
+    from uniexo.envs.metrics import tracking_metrics
+    from uniexo.eval.rollout import evaluate_policy, summarize
+    from uniexo.io import write_json
+    from uniexo.rl.checkpoint import load_actor, save_policy
+    from uniexo.rl.trainer import PpoTrainer
+    from uniexo.rl.vecenv import TrainingVecEnv
+
+    skill = ctx.item
+    if skill not in artifacts.SKILLS:
+        raise InputError("dvc.yaml", f"train_expert item must be one of {artifacts.SKILLS}, got {skill!r}", field="foreach")
+    sec = ctx.section
+    train = skill_clips(artifacts.retarget_train(), skill, "training split")
+    ctx.log(f"{len(train)} {skill} training clips, {sum(c.num_frames for c in train) / 6000:.2f} min; "
+            f"{ctx.cfg.env.num_envs} envs on {ctx.cfg.env.device}")
+    venv = TrainingVecEnv(build_env(ctx, train), metrics_fn=tracking_metrics)
+    trainer = PpoTrainer(venv, sec, ctx.cfg.env.device, seed=ctx.cfg.seed, name=ctx.stage,
+                         log_metrics=lambda m, it: ctx.run.log_metrics(m, step=it), echo=ctx.log)
+    state_dir = artifacts.training_state_dir(ctx.stage)
+    last = state_dir / "last.pt"
+    if sec.resume and last.exists():
+        trainer.load(last)
+        ctx.log(f"resumed from {last} at iteration {trainer.iteration}")
+    elif last.exists():
+        last.unlink()  # a fresh run: an old state must not be resumed by a later `resume: true`
+    history = trainer.learn(checkpoint_dir=state_dir)
+    checkpoint = save_policy(trainer, artifacts.expert_checkpoint(skill), skill=skill, profile=ctx.cfg.profile)
+    venv.close()
+
+    test = skill_clips(artifacts.retarget_test(), skill, "test split")
+    actor, _ = load_actor(checkpoint, ctx.cfg.env.device)
+    episodes = len(test) * sec.eval_episodes_per_clip
+    eval_env = build_env(ctx, test, num_envs=min(ctx.cfg.env.num_envs, episodes))
+    results = evaluate_policy(eval_env, actor, episodes_per_clip=sec.eval_episodes_per_clip)
+    eval_env.close()
+    heldout = summarize(results)
+    final = history[-1]
+    metrics = {"iterations": trainer.iteration, "total_steps": trainer.total_steps,
+               **{f"train/{k}": v for k, v in final.items() if k not in ("iteration", "total_steps")},
+               **{f"heldout/{k}": v for k, v in heldout.items()}}
+    write_json(artifacts.expert_metrics(skill), {"skill": skill, "profile": ctx.cfg.profile, **metrics,
+                                                 "heldout_episodes": [r.as_dict() for r in results]})
+    ctx.run.log_metrics({k: v for k, v in metrics.items() if isinstance(v, (int, float))})
+    ctx.run.set_tags({"skill": skill})
+    ctx.run.log_artifact(checkpoint, "checkpoint")
+    ctx.log(f"{trainer.iteration} iterations, {trainer.total_steps} steps; held-out coverage "
+            f"{heldout.get('coverage', float('nan')):.3f}, termination rate {heldout.get('termination_rate', float('nan')):.2f}")
