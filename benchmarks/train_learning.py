@@ -119,10 +119,6 @@ def main() -> None:
         meta = {"device": device_name(args.device), "code_commit": code_commit(), "profile": args.profile,
                 "num_envs": n, "train_clips": len(train), "heldout_clips": len(heldout)}
         (out / "train_learning.json").write_text(json.dumps([{**meta, **r} for r in records], indent=2))
-    plot(records, out / "walk_expert_learning.png",
-         f"walk expert, {device_name(args.device)}, {n} envs, {trainer.total_steps / 1e6:.0f} M steps "
-         f"(paper: 2.9-4.9e9 per expert)")
-
-
-if __name__ == "__main__":
-    main()
+        plot(records, out / "walk_expert_learning.png",  # after every check, so a cut-off run keeps its curve
+             f"walk expert, {meta['device']}, {n} envs, {trainer.total_steps / 1e6:.0f} M steps "
+             f"(paper: 2.9-4.9e9 per expert)")

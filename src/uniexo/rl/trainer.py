@@ -152,7 +152,7 @@ class PpoTrainer:
             self.total_steps += batch
             m = self.stats.summary()
             m.update({f"loss/{k}": v for k, v in losses.items()})
-            m.update({"learning_rate": self.alg.learning_rate, "action_std": float(self.alg.get_policy().output_std.mean()),
+            m.update({"learning_rate": self.alg.learning_rate, "action_std": float(self.alg.get_policy().output_std.mean().detach()),
                       "steps_per_s": batch / (t2 - t0), "rollout_s": t1 - t0, "update_s": t2 - t1,
                       "total_steps": self.total_steps, "iteration": self.iteration})
             self.history.append(m)

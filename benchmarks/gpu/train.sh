@@ -1,0 +1,25 @@
+#!/usr/bin/env bash
+# Issue-10 GPU runs on the device machine, after the bundle is staged (../shared/gpu/README.md):
+#   bash /tmp/devpkg/stage.sh && LEARN_MINUTES=3 bash benchmarks/gpu/train.sh
+# 1. training throughput, ours vs rsl_rl's OnPolicyRunner (train_throughput.json);
+# 2. the walk-expert learning run on the carried CMU + synthetic walks (train_learning.json + PNG).
+# Results and logs go under $OUT (default results/).
+set -uo pipefail
+OUT=${OUT:-results}
+DATA=${DATA:-artifacts/gpu}  # retargeted walks: cmu/{train,test}.parquet and syn/{train,test}.parquet
+mkdir -p "$OUT"
+export PYTHONPATH=/tmp/devpkg/site:$PWD/src MUJOCO_GL=disable PYTHONUNBUFFERED=1
+nvidia-smi --query-gpu=name,driver_version,memory.total --format=csv,noheader | tee "$OUT/gpu.txt"
+if [ "${SKIP_THROUGHPUT:-0}" != 1 ]; then
+  timeout "${THROUGHPUT_TIMEOUT:-330}" python3 benchmarks/train_throughput.py --device cuda:0 \
+    --num-envs ${NUM_ENVS:-2048 4096 8192 16384} --baseline-envs ${BASELINE_ENVS:-8192} \
+    --motion $DATA/cmu/train.parquet --warmup 1 --iterations ${ITERS:-2} --out "$OUT/train_throughput.json" 2>&1 \
+    | grep -v "^\[INFO\]\|Model: \|^  (\|^    (\|^)" | tee "$OUT/train_throughput.log"
+fi
+if [ "${LEARN_MINUTES:-0}" != 0 ]; then
+  timeout "${LEARN_TIMEOUT:-600}" python3 benchmarks/train_learning.py --device cuda:0 --minutes "$LEARN_MINUTES" \
+    --train $DATA/cmu/train.parquet $DATA/syn/train.parquet \
+    --heldout $DATA/cmu/test.parquet $DATA/syn/test.parquet \
+    --eval-every ${EVAL_EVERY:-10} --out "$OUT" 2>&1 | grep -v "^\[INFO\]\|Model: \|^  (\|^    (\|^)" | tee "$OUT/train_learning.log"
+fi
+ls -la "$OUT"

@@ -1,0 +1,103 @@
+"""The PPO loop: exact resume, device-side episode statistics, checkpoints, progress and metrics."""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+import torch
+
+from tests.rl.fake_env import FakeVecEnv, tiny_config
+
+
+def _params(trainer) -> torch.Tensor:
+    return torch.cat([p.detach().flatten() for p in (*trainer.alg.actor.parameters(), *trainer.alg.critic.parameters())])
+
+
+def _buffers(trainer) -> torch.Tensor:
+    return torch.cat([b.float().flatten() for b in trainer.alg.actor.buffers()])
+
+
+def test_resume_continues_bit_for_bit(tmp_path):
+    """4 iterations in one go == 2 iterations, a checkpoint, a new process state, 2 more (same seed)."""
+    from uniexo.rl.trainer import PpoTrainer
+
+    straight = PpoTrainer(FakeVecEnv(seed=3), tiny_config(), "cpu", seed=7, echo=lambda m: None)
+    straight.learn(4)
+
+    first = PpoTrainer(FakeVecEnv(seed=3), tiny_config(), "cpu", seed=7, echo=lambda m: None)
+    first.learn(2, checkpoint_dir=tmp_path)
+    assert (tmp_path / "last.pt").exists() and first.iteration == 2
+    torch.manual_seed(999)  # whatever happens between the runs must not matter
+    resumed = PpoTrainer(FakeVecEnv(seed=11), tiny_config(), "cpu", seed=7, echo=lambda m: None)
+    resumed.load(tmp_path / "last.pt")
+    assert resumed.iteration == 2 and resumed.alg.learning_rate == first.alg.learning_rate
+    resumed.learn(4)
+
+    assert torch.equal(_params(straight), _params(resumed))
+    assert torch.equal(_buffers(straight), _buffers(resumed))  # observation normaliser (mean, var, count)
+    opt_a, opt_b = straight.alg.optimizer.state_dict()["state"], resumed.alg.optimizer.state_dict()["state"]
+    assert all(torch.equal(opt_a[k]["exp_avg"], opt_b[k]["exp_avg"]) for k in opt_a)
+    assert [h["mean_reward"] for h in straight.history] == pytest.approx([h["mean_reward"] for h in resumed.history], nan_ok=True)
+    # and training moved the weights at all (the comparison is not between two untouched nets)
+    fresh = PpoTrainer(FakeVecEnv(seed=3), tiny_config(), "cpu", seed=7, echo=lambda m: None)
+    assert not torch.equal(_params(fresh), _params(straight))
+
+
+def test_fresh_process_without_resume_differs_from_resumed(tmp_path):
+    """The check above can fail: continuing without the saved env/RNG state gives other weights."""
+    from uniexo.rl.trainer import PpoTrainer
+
+    straight = PpoTrainer(FakeVecEnv(seed=3), tiny_config(), "cpu", seed=7, echo=lambda m: None)
+    straight.learn(4)
+    first = PpoTrainer(FakeVecEnv(seed=3), tiny_config(), "cpu", seed=7, echo=lambda m: None)
+    first.learn(2, checkpoint_dir=tmp_path)
+    state = torch.load(tmp_path / "last.pt", weights_only=False)
+    partial = PpoTrainer(FakeVecEnv(seed=3), tiny_config(), "cpu", seed=7, echo=lambda m: None)
+    partial.alg.load(state["alg"], None, strict=True)  # models and optimiser only
+    partial.iteration = 2
+    partial.learn(4)
+    assert not torch.equal(_params(straight), _params(partial))
+
+
+def test_progress_line_and_metrics_per_iteration(tmp_path):
+    from uniexo.rl.trainer import PpoTrainer
+
+    lines, logged = [], []
+    t = PpoTrainer(FakeVecEnv(), tiny_config(iterations=3), "cpu", seed=0, name="train_expert@walk", echo=lines.append,
+                   log_metrics=lambda m, it: logged.append((it, m)))
+    t.learn(checkpoint_dir=tmp_path)
+    assert len(lines) == 3 and lines[-1].startswith("[train_expert@walk] it 3/3 |")
+    assert all(k in lines[0] for k in ("steps/s", "reward", "ep len", "ETA"))
+    assert [it for it, _ in logged] == [1, 2, 3]
+    m = logged[-1][1]
+    for key in ("mean_reward", "mean_episode_length", "termination_rate", "loss/surrogate", "loss/value", "learning_rate",
+                "steps_per_s", "metric", "action_std"):
+        assert key in m and math.isfinite(m[key]), key
+    assert m["mean_episode_length"] == 5.0 and m["termination_rate"] == 0.0  # fake env: time-outs every 5 steps
+    assert (tmp_path / "last.pt").exists()  # written at the end (3 is not a multiple of save_interval 2)
+
+
+def test_episode_stats_count_only_finished_episodes():
+    from uniexo.rl.trainer import EpisodeStats
+
+    s = EpisodeStats(3, "cpu")
+    s.add(torch.tensor([1.0, 2.0, 3.0]), torch.tensor([0, 1, 0]), {"time_outs": torch.tensor([False, True, False])})
+    s.add(torch.tensor([1.0, 2.0, 3.0]), torch.tensor([1, 0, 0]), {"time_outs": torch.tensor([False, False, False])})
+    out = s.summary()
+    assert out["episodes"] == 2 and out["mean_reward"] == pytest.approx((2.0 + 2.0) / 2)
+    assert out["mean_episode_length"] == pytest.approx(1.5) and out["termination_rate"] == pytest.approx(0.5)
+    assert s.ret.tolist() == [0.0, 2.0, 6.0]  # env 2 still running
+
+
+def test_bf16_precision_keeps_distribution_float32():
+    from uniexo.rl.trainer import PpoTrainer
+
+    cfg = tiny_config(iterations=1)
+    cfg.precision = "bf16"
+    t = PpoTrainer(FakeVecEnv(), cfg, "cpu", seed=0, echo=lambda m: None)
+    with t.autocast():
+        a = t.alg.act(t.env.get_observations())
+    assert a.dtype == torch.float32 and t.alg.transition.actions_log_prob.dtype == torch.float32
+    t.learn(1)
+    assert math.isfinite(t.history[-1]["loss/surrogate"])
