@@ -84,7 +84,7 @@ def evaluate_policy(env, policy: "Callable[[object], torch.Tensor]", episodes_pe
         err_sum = torch.zeros(n, device=env.device)
         world_sum = torch.zeros(n, device=env.device)
         world_max = torch.zeros(n, device=env.device)
-        for _ in range(int(length.max()) - 1):
+        for _ in range(int(length.max())):
             obs_dict, _, term, trunc, _ = env.step(policy(obs))
             obs = TensorDict(obs_dict, batch_size=[n])
             errors = TrackingState.of(env).errors()

@@ -52,7 +52,7 @@ def run_train_expert(ctx: StageContext) -> None:
             f"{ctx.cfg.env.num_envs} envs on {ctx.cfg.env.device}")
     venv = TrainingVecEnv(build_env(ctx, train), metrics_fn=tracking_metrics)
     trainer = PpoTrainer(venv, sec, ctx.cfg.env.device, seed=ctx.cfg.seed, name=ctx.stage,
-                         log_metrics=lambda m, it: ctx.run.log_metrics(m, step=it), echo=ctx.log)
+                         log_metrics=lambda m, it: ctx.run.log_metrics(m, step=it), echo=lambda line: print(line, flush=True))
     state_dir = artifacts.training_state_dir(ctx.stage)
     last = state_dir / "last.pt"
     if sec.resume and last.exists():
