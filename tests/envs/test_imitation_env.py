@@ -254,6 +254,17 @@ def test_forward_is_deferred_until_something_reads_the_state(env):
     assert not refresh.stale
 
 
+def _tensor_attrs(manager) -> dict:
+    """All tensor attributes of a manager, and tensors inside its dict attributes, by name."""
+    out = {}
+    for k, v in vars(manager).items():
+        if isinstance(v, torch.Tensor):
+            out[k] = v
+        elif isinstance(v, dict):
+            out.update({f"{k}[{kk}]": vv for kk, vv in v.items() if isinstance(vv, torch.Tensor)})
+    return out
+
+
 def test_sync_free_managers_match_mjlabs(env):
     """Same buffers and same logged values as mjlab's managers, from the same state."""
     from mjlab.managers.action_manager import ActionManager
@@ -280,11 +291,16 @@ def test_sync_free_managers_match_mjlabs(env):
                 buf[:] = v
             logs = {k: float(v) for part in reset() for k, v in part.items()}
             bufs = [t.clone() for t in (*rm._episode_sums.values(), am._action, am._prev_action, am._prev_prev_action)]
-            results.append((logs, bufs))
-        (ref_logs, ref_bufs), (logs, bufs) = results
+            # every tensor the three managers hold, so a buffer added upstream cannot be skipped silently
+            every = {f"{n}.{k}": v.clone() for n, m in (("rm", rm), ("tm", tm), ("am", am)) for k, v in _tensor_attrs(m).items()}
+            results.append((logs, bufs, every))
+        (ref_logs, ref_bufs, ref_every), (logs, bufs, every) = results
         assert logs.keys() == ref_logs.keys() and logs == pytest.approx(ref_logs, rel=1e-6)
         for a, b in zip(bufs, ref_bufs):
             assert torch.equal(a, b)
+        assert every.keys() == ref_every.keys() and len(every) >= len(bufs)
+        for k in every:
+            assert torch.equal(every[k], ref_every[k]), k
         if ids is not None and len(ids) == 1:
             assert all(float(b[0].abs().sum()) > 0 and float(b[1].abs().sum()) == 0 for b in bufs)
 

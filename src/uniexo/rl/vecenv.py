@@ -24,8 +24,7 @@ class TrainingVecEnv(RslRlVecEnvWrapper):
 
     def step(self, actions: torch.Tensor):
         obs, rew, dones, extras = super().step(actions)
-        step_rewards = self.unwrapped.reward_manager._step_reward.mean(0)
-        step = {f"reward/{n}": step_rewards[i] for i, n in enumerate(self._reward_names)}
+        step = reward_term_means(self.unwrapped.reward_manager, self._reward_names)
         if self.metrics_fn is not None:
             step.update(self.metrics_fn(self.unwrapped))
         extras["step"] = step
@@ -40,3 +39,9 @@ class TrainingVecEnv(RslRlVecEnvWrapper):
         from uniexo.envs.snapshot import load_env_state_dict
 
         load_env_state_dict(self.unwrapped, state)
+
+
+def reward_term_means(reward_manager, names: list[str]) -> dict[str, torch.Tensor]:
+    """Mean over envs of each weighted reward term of the last step (device scalars)."""
+    means = reward_manager._step_reward.mean(0)  # (num_envs, num_terms) in active_terms order
+    return {f"reward/{n}": means[i] for i, n in enumerate(names)}
