@@ -8,11 +8,12 @@ export MUJOCO_GL ?= disable
 
 include mk/team.mk
 
-.PHONY: help install repro test test-fast ui metrics clean-artifacts deploy
+.PHONY: help install repro lint test test-fast ui metrics clean-artifacts deploy
 
 help:
 	@echo "make repro   - set up .venv and run the default (smoke) pipeline with dvc repro"
 	@echo "make test    - set up .venv and run the test suite (includes a smoke dvc repro)"
+	@echo "make lint    - ruff (120 columns, import order, formatting)"
 	@echo "make ui      - MLflow dashboard on http://127.0.0.1:5000"
 
 $(STAMP): pyproject.toml deploy/pyproject.toml
@@ -28,7 +29,11 @@ repro: $(STAMP)
 	$(BIN)/dvc repro
 	$(BIN)/dvc metrics show
 
-test: $(STAMP)
+lint: $(STAMP)
+	$(BIN)/ruff check .
+	$(BIN)/ruff format --check .
+
+test: $(STAMP) lint
 	$(BIN)/python -m pytest
 
 test-fast: $(STAMP)

@@ -17,9 +17,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
-import platform
-import subprocess
 import sys
 import time
 from pathlib import Path
@@ -36,9 +33,18 @@ from machine import code_commit, device_name  # noqa: E402
 def benchmark_clips():
     from uniexo.motion.synthetic.reference import synthetic_clip
 
-    specs = [("walk", 1.0, 0.9, 6.0), ("walk", 1.3, 1.0, 5.0), ("run", 2.2, 1.4, 4.0), ("turn", 0.6, 0.8, 5.0),
-             ("backward", 0.5, 0.8, 4.0), ("stand", 0.0, 0.5, 3.0)]
-    return [synthetic_clip(f"bench_{i}_{s}", seconds=T, speed=v, cadence_hz=c, skill=s) for i, (s, v, c, T) in enumerate(specs)]
+    specs = [
+        ("walk", 1.0, 0.9, 6.0),
+        ("walk", 1.3, 1.0, 5.0),
+        ("run", 2.2, 1.4, 4.0),
+        ("turn", 0.6, 0.8, 5.0),
+        ("backward", 0.5, 0.8, 4.0),
+        ("stand", 0.0, 0.5, 3.0),
+    ]
+    return [
+        synthetic_clip(f"bench_{i}_{s}", seconds=T, speed=v, cadence_hz=c, skill=s)
+        for i, (s, v, c, T) in enumerate(specs)
+    ]
 
 
 def sync(device: str) -> None:
@@ -66,7 +72,9 @@ VARIANTS = {
 }
 
 
-def task_config(n: int, device: str, refresh: str = "kinematic", integrator: str | None = None, variant: str = "default"):
+def task_config(
+    n: int, device: str, refresh: str = "kinematic", integrator: str | None = None, variant: str = "default"
+):
     """The task's defaults, optionally with another integrator or a `VARIANTS` entry."""
     import dataclasses
 
@@ -78,9 +86,19 @@ def task_config(n: int, device: str, refresh: str = "kinematic", integrator: str
     return task
 
 
-def bench_env(n: int, device: str, clips, refresh: str, steps: int, warmup: int, profile: bool,
-              integrator: str | None = None, torch_profile: Path | None = None, trace_syncs: int = 0,
-              variant: str = "default") -> dict:
+def bench_env(
+    n: int,
+    device: str,
+    clips,
+    refresh: str,
+    steps: int,
+    warmup: int,
+    profile: bool,
+    integrator: str | None = None,
+    torch_profile: Path | None = None,
+    trace_syncs: int = 0,
+    variant: str = "default",
+) -> dict:
     import torch
 
     from uniexo.envs.imitation_env_cfg import make_imitation_env
@@ -118,11 +136,22 @@ def bench_env(n: int, device: str, clips, refresh: str, steps: int, warmup: int,
     sync(device)
     dt = time.perf_counter() - t0
     rec = {
-        "nworld": n, "variant": variant, "defer_refresh": task.defer_refresh, "sync_free_resets": task.sync_free_resets,
-        "refresh": refresh, "device_syncs_per_step": syncs, "policy_steps_per_s": n * steps / dt, "step_ms": 1e3 * dt / steps,
-        "timed_steps": steps, "resets_per_step": float(resets) / steps, "build_s": build_s, "warmup_s": first_steps_s,
-        "decimation": env.cfg.decimation, "physics_dt": env.physics_dt,
-        "integrator": int(env.sim.mj_model.opt.integrator), "solver_iterations": int(env.sim.mj_model.opt.iterations),
+        "nworld": n,
+        "variant": variant,
+        "defer_refresh": task.defer_refresh,
+        "sync_free_resets": task.sync_free_resets,
+        "refresh": refresh,
+        "device_syncs_per_step": syncs,
+        "policy_steps_per_s": n * steps / dt,
+        "step_ms": 1e3 * dt / steps,
+        "timed_steps": steps,
+        "resets_per_step": float(resets) / steps,
+        "build_s": build_s,
+        "warmup_s": first_steps_s,
+        "decimation": env.cfg.decimation,
+        "physics_dt": env.physics_dt,
+        "integrator": int(env.sim.mj_model.opt.integrator),
+        "solver_iterations": int(env.sim.mj_model.opt.iterations),
     }
     d = env.sim.wp_data
     rec["max_nefc"] = int(d.nefc.numpy().max())
@@ -133,7 +162,8 @@ def bench_env(n: int, device: str, clips, refresh: str, steps: int, warmup: int,
         reps = max(3, steps // 4)
         om, rm, tm = env.observation_manager, env.reward_manager, env.termination_manager
         prof = {
-            "physics_substeps_ms": 1e3 * timed(lambda: [env.sim.step() for _ in range(env.cfg.decimation)], reps, device),
+            "physics_substeps_ms": 1e3
+            * timed(lambda: [env.sim.step() for _ in range(env.cfg.decimation)], reps, device),
             "refresh_ms": 1e3 * timed(lambda: (env.sim.forward(), ensure_fresh(env.sim)), reps, device),
             "observations_ms": 1e3 * timed(lambda: (_bump(env), om.compute(update_history=True)), reps, device),
             "rewards_ms": 1e3 * timed(lambda: (_bump(env), rm.compute(dt=env.step_dt)), reps, device),
@@ -144,7 +174,8 @@ def bench_env(n: int, device: str, clips, refresh: str, steps: int, warmup: int,
         if refresh == "kinematic":
             rec["refresh_parts_ms"] = refresh_parts(env, reps, device)
     if torch_profile is not None:
-        from torch.profiler import ProfilerActivity, profile as tprofile
+        from torch.profiler import ProfilerActivity
+        from torch.profiler import profile as tprofile
 
         acts = [ProfilerActivity.CPU] + ([ProfilerActivity.CUDA] if device.startswith("cuda") else [])
         with tprofile(activities=acts) as prof_t:
@@ -152,9 +183,12 @@ def bench_env(n: int, device: str, clips, refresh: str, steps: int, warmup: int,
                 env.step(actions[i % 8])
             sync(device)
         key = "self_cpu_time_total"
-        torch_profile.write_text(prof_t.key_averages().table(sort_by=key, row_limit=45) + "\n\n" +
-                                 prof_t.key_averages(group_by_stack_n=0).table(sort_by="cpu_time_total", row_limit=45))
-    del env
+        torch_profile.write_text(
+            prof_t.key_averages().table(sort_by=key, row_limit=45)
+            + "\n\n"
+            + prof_t.key_averages(group_by_stack_n=0).table(sort_by="cpu_time_total", row_limit=45)
+        )
+    env = None  # frees the device memory before the next size
     return rec
 
 
@@ -255,7 +289,11 @@ def bench_raw(n: int, device: str, clips, graph_steps: int, reps: int, integrato
         wp.synchronize()
         dt = time.perf_counter() - t0
         max_nefc = int(d.nefc.numpy().max())
-    return {"raw_physics_steps_per_s": n * graph_steps * reps / dt, "raw_first_step_s": first_s, "raw_max_nefc": max_nefc}
+    return {
+        "raw_physics_steps_per_s": n * graph_steps * reps / dt,
+        "raw_first_step_s": first_s,
+        "raw_max_nefc": max_nefc,
+    }
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -266,11 +304,21 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--warmup", type=int, default=30)
     ap.add_argument("--refresh", nargs="+", default=["kinematic"], help="post-step refresh modes to time")
     ap.add_argument("--compare-full-at-largest", action="store_true", help="also time refresh=full at the largest size")
-    ap.add_argument("--variants", nargs="+", default=[], choices=sorted(set(VARIANTS) - {"default"}),
-                    help="also time these task variants (see VARIANTS) at the largest size")
-    ap.add_argument("--alt-integrator", default=None,
-                    help="also time raw + env with this integrator (e.g. implicitfast) at the largest size")
-    ap.add_argument("--torch-profile", type=Path, default=None, help="write a torch.profiler table of 20 steps at the largest size")
+    ap.add_argument(
+        "--variants",
+        nargs="+",
+        default=[],
+        choices=sorted(set(VARIANTS) - {"default"}),
+        help="also time these task variants (see VARIANTS) at the largest size",
+    )
+    ap.add_argument(
+        "--alt-integrator",
+        default=None,
+        help="also time raw + env with this integrator (e.g. implicitfast) at the largest size",
+    )
+    ap.add_argument(
+        "--torch-profile", type=Path, default=None, help="write a torch.profiler table of 20 steps at the largest size"
+    )
     ap.add_argument("--trace-syncs", type=int, default=0, help="at the smallest size, list device syncs over N steps")
     ap.add_argument("--raw-graph-steps", type=int, default=30)
     ap.add_argument("--raw-reps", type=int, default=10)
@@ -289,10 +337,16 @@ def main(argv: list[str] | None = None) -> int:
     largest = max(args.nworld)
     for n in sorted(args.nworld):
         raw = {} if args.no_raw else bench_raw(n, args.device, clips, args.raw_graph_steps, args.raw_reps)
-        modes = list(args.refresh) + (["full"] if args.compare_full_at_largest and n == largest and "full" not in args.refresh else [])
+        modes = list(args.refresh) + (
+            ["full"] if args.compare_full_at_largest and n == largest and "full" not in args.refresh else []
+        )
         variants = [(mode, None, raw, "default") for mode in modes]
         if args.alt_integrator and n == largest:
-            raw_e = {} if args.no_raw else bench_raw(n, args.device, clips, args.raw_graph_steps, args.raw_reps, args.alt_integrator)
+            raw_e = (
+                {}
+                if args.no_raw
+                else bench_raw(n, args.device, clips, args.raw_graph_steps, args.raw_reps, args.alt_integrator)
+            )
             variants.append(("kinematic", args.alt_integrator, raw_e, "default"))
         if n == largest:
             variants += [("kinematic", None, raw, v) for v in args.variants]
@@ -301,9 +355,24 @@ def main(argv: list[str] | None = None) -> int:
             tp = args.torch_profile if (n == largest and base and variant == "default") else None
             first_default = n == min(args.nworld) and base and variant == "default"
             ts = args.trace_syncs if (first_default or variant != "default") else 0
-            rec = {"device": name, "code_commit": commit, **bench_env(n, args.device, clips, mode, args.steps, args.warmup,
-                                               profile=(n == largest and variant == "default"), integrator=integ,
-                                               torch_profile=tp, trace_syncs=ts, variant=variant), **raw}
+            rec = {
+                "device": name,
+                "code_commit": commit,
+                **bench_env(
+                    n,
+                    args.device,
+                    clips,
+                    mode,
+                    args.steps,
+                    args.warmup,
+                    profile=(n == largest and variant == "default"),
+                    integrator=integ,
+                    torch_profile=tp,
+                    trace_syncs=ts,
+                    variant=variant,
+                ),
+                **raw,
+            }
             if raw:
                 rec["raw_policy_steps_per_s"] = raw["raw_physics_steps_per_s"] / rec["decimation"]
                 rec["ratio_to_raw"] = rec["policy_steps_per_s"] / rec["raw_policy_steps_per_s"]
@@ -313,18 +382,31 @@ def main(argv: list[str] | None = None) -> int:
                 args.out.parent.mkdir(parents=True, exist_ok=True)
                 args.out.write_text(json.dumps(records, indent=2) + "\n")
     print(f"\n{name}")
-    print(f"{'nworld':>7} {'variant':>16} {'refresh':>9} {'integ':>5} {'policy steps/s':>15} {'raw physics/s':>14} {'raw policy/s':>13} {'ratio':>6} {'resets/step':>11}")
+    print(
+        f"{'nworld':>7} {'variant':>16} {'refresh':>9} {'integ':>5} {'policy steps/s':>15} "
+        f"{'raw physics/s':>14} {'raw policy/s':>13} {'ratio':>6} {'resets/step':>11}"
+    )
     for r in records:
-        print(f"{r['nworld']:>7} {r['variant']:>16} {r['refresh']:>9} {r['integrator']:>5} {r['policy_steps_per_s']:>15,.0f} {r.get('raw_physics_steps_per_s', float('nan')):>14,.0f} "
-              f"{r.get('raw_policy_steps_per_s', float('nan')):>13,.0f} {r.get('ratio_to_raw', float('nan')):>6.2f} {r['resets_per_step']:>11.1f}")
+        print(
+            f"{r['nworld']:>7} {r['variant']:>16} {r['refresh']:>9} {r['integrator']:>5} "
+            f"{r['policy_steps_per_s']:>15,.0f} {r.get('raw_physics_steps_per_s', float('nan')):>14,.0f} "
+            f"{r.get('raw_policy_steps_per_s', float('nan')):>13,.0f} {r.get('ratio_to_raw', float('nan')):>6.2f} "
+            f"{r['resets_per_step']:>11.1f}"
+        )
     for r in records:
         if "profile" in r:
-            print(f"profile at {r['nworld']} envs, refresh={r['refresh']}: " + ", ".join(f"{k} {v:.2f}" for k, v in r["profile"].items()))
+            print(
+                f"profile at {r['nworld']} envs, refresh={r['refresh']}: "
+                + ", ".join(f"{k} {v:.2f}" for k, v in r["profile"].items())
+            )
         if "refresh_parts_ms" in r:
             print("  refresh parts (ms, eager): " + ", ".join(f"{k} {v:.2f}" for k, v in r["refresh_parts_ms"].items()))
         if r["max_nefc"] >= r["njmax"] or r["nacon"] >= r["naconmax"]:
-            print(f"WARNING: constraint/contact capacity reached at {r['nworld']} envs: nefc {r['max_nefc']}/{r['njmax']}, "
-                  f"nacon {r['nacon']}/{r['naconmax']}")
+            print(
+                f"WARNING: constraint/contact capacity reached at {r['nworld']} envs: "
+                f"nefc {r['max_nefc']}/{r['njmax']}, "
+                f"nacon {r['nacon']}/{r['naconmax']}"
+            )
     return 0
 
 

@@ -13,8 +13,16 @@ ROOT = Path(__file__).resolve().parents[1]
 def device_name(device: str) -> str:
     if device.startswith("cuda"):
         try:
-            out = subprocess.run(["nvidia-smi", "--query-gpu=name", "--format=csv,noheader"], capture_output=True,
-                                 text=True, check=True).stdout.strip().splitlines()
+            out = (
+                subprocess.run(
+                    ["nvidia-smi", "--query-gpu=name", "--format=csv,noheader"],
+                    capture_output=True,
+                    text=True,
+                    check=True,
+                )
+                .stdout.strip()
+                .splitlines()
+            )
             idx = int(device.split(":")[1]) if ":" in device else 0
             return out[idx].strip()
         except (OSError, subprocess.CalledProcessError, IndexError):
@@ -30,7 +38,8 @@ def code_commit() -> str | None:
     if os.environ.get("UNIEXO_COMMIT"):
         return os.environ["UNIEXO_COMMIT"]
     try:
-        return subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True, check=True,
-                              cwd=ROOT).stdout.strip()
+        return subprocess.run(
+            ["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True, check=True, cwd=ROOT
+        ).stdout.strip()
     except (OSError, subprocess.CalledProcessError):
         return None

@@ -48,7 +48,9 @@ def synthetic_clips() -> list:
         from uniexo.motion.synthetic.config import SyntheticConfig
     except ImportError:
         return []
-    return generate_clips(SyntheticConfig(clips_per_skill={"walk": 2, "turn": 2, "backward": 1, "run": 1, "stand": 1}), seed=0)
+    return generate_clips(
+        SyntheticConfig(clips_per_skill={"walk": 2, "turn": 2, "backward": 1, "run": 1, "stand": 1}), seed=0
+    )
 
 
 def _cpu_seconds() -> float:
@@ -68,9 +70,16 @@ def time_set(clips: list, workers: int, repeat: int) -> dict:
     if skipped:
         raise RuntimeError(f"clips failed: {skipped}")
     frames = sum(m.num_frames for m in motions)
-    return {"clips": len(jobs), "workers": workers, "frames": frames, "wall_s": wall, "cpu_s": cpu,
-            "frames_per_s": frames / wall, "frames_per_cpu_s": frames / cpu,
-            "feet_residual_mm_mean": float(quality["ik_residual_feet_mm_mean"].mean())}
+    return {
+        "clips": len(jobs),
+        "workers": workers,
+        "frames": frames,
+        "wall_s": wall,
+        "cpu_s": cpu,
+        "frames_per_s": frames / wall,
+        "frames_per_cpu_s": frames / cpu,
+        "feet_residual_mm_mean": float(quality["ik_residual_feet_mm_mean"].mean()),
+    }
 
 
 def main() -> None:
@@ -93,11 +102,15 @@ def main() -> None:
     mach = machine()
     mach["load_average_1min_at_start"] = os.getloadavg()[0]
     results: dict = {}
-    print(f"machine: {mach['cpu']} ({mach['cores']} cores), python {mach['python']}, "
-          f"load average {mach['load_average_1min_at_start']:.1f} at start")
+    print(
+        f"machine: {mach['cpu']} ({mach['cores']} cores), python {mach['python']}, "
+        f"load average {mach['load_average_1min_at_start']:.1f} at start"
+    )
     print(f"one-off model build + first clip: {warmup:.2f} s")
-    print(f"{'set':<10} {'clips':>5} {'workers':>7} {'frames':>7} {'wall f/s':>9} {'f/cpu-s':>8} {'feet mm':>8} "
-          f"{'81 min, wall':>13} {'81 min, 2 cores':>16}")
+    print(
+        f"{'set':<10} {'clips':>5} {'workers':>7} {'frames':>7} {'wall f/s':>9} {'f/cpu-s':>8} {'feet mm':>8} "
+        f"{'81 min, wall':>13} {'81 min, 2 cores':>16}"
+    )
     for name, clips in sets.items():
         for workers in (1, 2):
             r = time_set(clips, workers, args.repeat)
@@ -105,9 +118,12 @@ def main() -> None:
             # Clips are independent, so 2 dedicated cores do 2x the single-core CPU-time rate.
             r["projected_minutes_81min_mocap_2cores"] = TABLE1_FRAMES / (2.0 * r["frames_per_cpu_s"]) / 60.0
             results[f"{name}_w{workers}"] = r
-            print(f"{name:<10} {r['clips']:>5} {workers:>7} {r['frames']:>7} {r['frames_per_s']:>9.0f} "
-                  f"{r['frames_per_cpu_s']:>8.0f} {r['feet_residual_mm_mean']:>8.2f} "
-                  f"{r['projected_minutes_81min_mocap_wall']:>9.1f} min {r['projected_minutes_81min_mocap_2cores']:>12.1f} min")
+            print(
+                f"{name:<10} {r['clips']:>5} {workers:>7} {r['frames']:>7} {r['frames_per_s']:>9.0f} "
+                f"{r['frames_per_cpu_s']:>8.0f} {r['feet_residual_mm_mean']:>8.2f} "
+                f"{r['projected_minutes_81min_mocap_wall']:>9.1f} min "
+                f"{r['projected_minutes_81min_mocap_2cores']:>12.1f} min"
+            )
     mach["load_average_1min_at_end"] = os.getloadavg()[0]
     # Headline: 2 workers on the real clips when present, else synthetic. The projection uses CPU
     # time (2 cores x the per-core rate) because this machine is shared: with other jobs running
@@ -129,9 +145,12 @@ def main() -> None:
     }
     write_json(args.out, summary)
     proj = summary["projected_minutes_81min_mocap"]
-    print(f"projection for Table I's {TABLE1_MINUTES} min ({TABLE1_FRAMES:.0f} frames) on 2 cores: {proj:.1f} min "
-          f"({'meets' if proj < 10.0 else 'MISSES'} the 10 min target; wall-clock here "
-          f"{summary['projected_minutes_81min_mocap_wall']:.1f} min at load {mach['load_average_1min_at_end']:.1f}) -> {args.out}")
+    print(
+        f"projection for Table I's {TABLE1_MINUTES} min ({TABLE1_FRAMES:.0f} frames) on 2 cores: {proj:.1f} min "
+        f"({'meets' if proj < 10.0 else 'MISSES'} the 10 min target; wall-clock here "
+        f"{summary['projected_minutes_81min_mocap_wall']:.1f} min at load {mach['load_average_1min_at_end']:.1f}) "
+        f"-> {args.out}"
+    )
 
 
 if __name__ == "__main__":

@@ -92,16 +92,28 @@ def stage_profile(bundle_dir: Path, angle: np.ndarray, vel: np.ndarray, seconds:
                 ctl.lowpass.step_channel(j, ctl._tau_rl[j])
         a6 = ns()
         rec[k] = (a1 - a0, a2 - a1, a3 - a2, a4 - a3, a5 - a4, a6 - a5)
-    r = rec[ctl.window.n + 1:] / 1e3
-    return {name: {"p50_us": round(float(np.percentile(r[:, i], 50)), 1),
-                   "p99_us": round(float(np.percentile(r[:, i], 99)), 1)} for i, name in enumerate(STAGES)}
+    r = rec[ctl.window.n + 1 :] / 1e3
+    return {
+        name: {
+            "p50_us": round(float(np.percentile(r[:, i], 50)), 1),
+            "p99_us": round(float(np.percentile(r[:, i], 99)), 1),
+        }
+        for i, name in enumerate(STAGES)
+    }
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--motion", type=Path, default=None, help="retarget Parquet (default: artifacts/retarget/train.parquet if present)")
+    ap.add_argument(
+        "--motion",
+        type=Path,
+        default=None,
+        help="retarget Parquet (default: artifacts/retarget/train.parquet if present)",
+    )
     ap.add_argument("--seconds", type=float, default=60.0, help="walk + run, half each")
-    ap.add_argument("--rt-priority", type=int, default=80, help="SCHED_FIFO priority of the loop thread, as on the Pi (0: off)")
+    ap.add_argument(
+        "--rt-priority", type=int, default=80, help="SCHED_FIFO priority of the loop thread, as on the Pi (0: off)"
+    )
     ap.add_argument("--profile-seconds", type=float, default=10.0, help="per-stage profile length (0: skip)")
     ap.add_argument("--out", type=Path, default=ROOT / "benchmarks" / "results" / "runtime_loop.json")
     args = ap.parse_args()
@@ -124,11 +136,22 @@ def main() -> None:
         save_checkpoint(tmp / "exo.pt", model, meta={"stage": "benchmark"})
         export_bundle(tmp / "exo.pt", tmp / "bundle")
         print(f"replaying {len(angle) / 100:.0f} s of hip kinematics from {source} in real time ...", flush=True)
-        res = replay(tmp / "bundle", angle, vel, tmp / "session.parquet", realtime=True, tag="bench",
-                     device={"loop": {"realtime_priority": args.rt_priority}})
+        res = replay(
+            tmp / "bundle",
+            angle,
+            vel,
+            tmp / "session.parquet",
+            realtime=True,
+            tag="bench",
+            device={"loop": {"realtime_priority": args.rt_priority}},
+        )
         df = pq.read_table(res.log_path).to_pandas()
         ref = offline_command(tmp / "exo.pt", df)
-        stages = stage_profile(tmp / "bundle", angle, vel, args.profile_seconds, args.rt_priority) if args.profile_seconds > 0 else {}
+        stages = (
+            stage_profile(tmp / "bundle", angle, vel, args.profile_seconds, args.rt_priority)
+            if args.profile_seconds > 0
+            else {}
+        )
         full = df["gain"].to_numpy()[ref["index"]] == 1.0
         err = float(np.max(np.abs(df[["tau_cmd_l", "tau_cmd_r"]].to_numpy()[ref["index"]][full] - ref["tau"][full])))
 
@@ -160,15 +183,29 @@ def main() -> None:
         "target_p99_ms": 1.0,
         "stages_us": stages,
     }
-    rows = [("machine", result["machine"]), ("scheduling", res.scheduling), ("ticks", st.ticks),
-            ("compute/tick p50 | p99 | max (ms)", f"{result['tick_p50_ms']} | {result['tick_p99_ms']} | {result['tick_max_ms']}"),
-            ("sim IMU LpBus decode p50 | p99 (ms)", f"{result['imu_read_p50_ms']} | {result['imu_read_p99_ms']}"),
-            ("whole tick incl. IMU + CAN p50 | p99 (ms)", f"{result['tick_with_can_p50_ms']} | {result['tick_with_can_p99_ms']}"),
-            ("wake jitter p50 | p99 | max (ms)", f"{result['jitter_p50_ms']} | {result['jitter_p99_ms']} | {result['jitter_max_ms']}"),
-            ("missed deadlines", st.missed_deadlines), ("reply timeouts l | r", f"{st.reply_timeouts['l']} | {st.reply_timeouts['r']}"),
-            ("tau_cmd vs offline max |err| (N*m)", f"{err:.2e}"),
-            *((f"stage {k} p50 | p99 (us)", f"{v['p50_us']} | {v['p99_us']}") for k, v in stages.items()),
-            ("p99 compute < 1 ms", "PASS" if result["tick_p99_ms"] < 1.0 else "FAIL")]
+    rows = [
+        ("machine", result["machine"]),
+        ("scheduling", res.scheduling),
+        ("ticks", st.ticks),
+        (
+            "compute/tick p50 | p99 | max (ms)",
+            f"{result['tick_p50_ms']} | {result['tick_p99_ms']} | {result['tick_max_ms']}",
+        ),
+        ("sim IMU LpBus decode p50 | p99 (ms)", f"{result['imu_read_p50_ms']} | {result['imu_read_p99_ms']}"),
+        (
+            "whole tick incl. IMU + CAN p50 | p99 (ms)",
+            f"{result['tick_with_can_p50_ms']} | {result['tick_with_can_p99_ms']}",
+        ),
+        (
+            "wake jitter p50 | p99 | max (ms)",
+            f"{result['jitter_p50_ms']} | {result['jitter_p99_ms']} | {result['jitter_max_ms']}",
+        ),
+        ("missed deadlines", st.missed_deadlines),
+        ("reply timeouts l | r", f"{st.reply_timeouts['l']} | {st.reply_timeouts['r']}"),
+        ("tau_cmd vs offline max |err| (N*m)", f"{err:.2e}"),
+        *((f"stage {k} p50 | p99 (us)", f"{v['p50_us']} | {v['p99_us']}") for k, v in stages.items()),
+        ("p99 compute < 1 ms", "PASS" if result["tick_p99_ms"] < 1.0 else "FAIL"),
+    ]
     w = max(len(k) for k, _ in rows)
     print("\n".join(f"{k:<{w}}  {v}" for k, v in rows))
     args.out.parent.mkdir(parents=True, exist_ok=True)

@@ -38,8 +38,11 @@ def plot(records, path: Path, title: str) -> None:
 
     steps = [r["steps"] / 1e6 for r in records]
     fig, axes = plt.subplots(1, 3, figsize=(13, 3.6))
-    for ax, key, label in zip(axes, ("mean_episode_length", "mean_reward", "heldout_coverage"),
-                              ("mean episode length (steps)", "mean episode return", "held-out coverage")):
+    for ax, key, label in zip(
+        axes,
+        ("mean_episode_length", "mean_reward", "heldout_coverage"),
+        ("mean episode length (steps)", "mean episode return", "held-out coverage"),
+    ):
         pts = [(s, r[key]) for s, r in zip(steps, records) if r.get(key) is not None and r[key] == r[key]]
         ax.plot([p[0] for p in pts], [p[1] for p in pts], marker="o" if key == "heldout_coverage" else None)
         ax.set_xlabel("env steps (millions)")
@@ -77,15 +80,25 @@ def main() -> None:
     train, heldout = walk_clips(args.train), walk_clips(args.heldout)
     n = args.num_envs or cfg.env.num_envs
     longest = max(c.num_frames for c in train + heldout) / 100.0
-    print(f"[learn] {len(train)} training walks ({sum(c.num_frames for c in train) / 6000:.2f} min), "
-          f"{len(heldout)} held-out walks; {n} envs", flush=True)
+    print(
+        f"[learn] {len(train)} training walks ({sum(c.num_frames for c in train) / 6000:.2f} min), "
+        f"{len(heldout)} held-out walks; {n} envs",
+        flush=True,
+    )
     t = time.perf_counter()
     env = make_imitation_env(ImitationTaskConfig(num_envs=n, device=args.device, episode_length_s=longest), train)
-    eval_env = make_imitation_env(ImitationTaskConfig(num_envs=min(args.eval_envs, len(heldout) * args.eval_episodes),
-                                                      device=args.device, episode_length_s=longest), heldout)
+    eval_env = make_imitation_env(
+        ImitationTaskConfig(
+            num_envs=min(args.eval_envs, len(heldout) * args.eval_episodes),
+            device=args.device,
+            episode_length_s=longest,
+        ),
+        heldout,
+    )
     print(f"[learn] envs built in {time.perf_counter() - t:.0f} s", flush=True)
-    trainer = PpoTrainer(TrainingVecEnv(env, metrics_fn=tracking_metrics), cfg.train_expert, args.device,
-                         seed=cfg.seed, name="walk")
+    trainer = PpoTrainer(
+        TrainingVecEnv(env, metrics_fn=tracking_metrics), cfg.train_expert, args.device, seed=cfg.seed, name="walk"
+    )
     records = []
 
     def heldout_eval() -> dict:
@@ -96,29 +109,59 @@ def main() -> None:
         return res
 
     h0 = heldout_eval()
-    records.append({"iteration": 0, "steps": 0, "mean_episode_length": None, "mean_reward": None,
-                    "heldout_coverage": h0["coverage"], "heldout_termination_rate": h0["termination_rate"],
-                    "heldout_world_error_m": h0["world_error_m"]})
+    records.append(
+        {
+            "iteration": 0,
+            "steps": 0,
+            "mean_episode_length": None,
+            "mean_reward": None,
+            "heldout_coverage": h0["coverage"],
+            "heldout_termination_rate": h0["termination_rate"],
+            "heldout_world_error_m": h0["world_error_m"],
+        }
+    )
     t_start = time.perf_counter()
     while time.perf_counter() - t_start < args.minutes * 60:
         trainer.learn(trainer.iteration + args.eval_every)
         h = trainer.history
-        window = [x for x in h[-args.eval_every:] if x["mean_reward"] == x["mean_reward"]]
+        window = [x for x in h[-args.eval_every :] if x["mean_reward"] == x["mean_reward"]]
         ev = heldout_eval()
-        rec = {"iteration": trainer.iteration, "steps": trainer.total_steps,
-               "mean_episode_length": sum(x["mean_episode_length"] for x in window) / max(len(window), 1) if window else None,
-               "mean_reward": sum(x["mean_reward"] for x in window) / max(len(window), 1) if window else None,
-               "mean_step_reward": sum(sum(v for k, v in x.items() if k.startswith("reward/")) for x in h[-args.eval_every:])
-               / args.eval_every,
-               "tracking_error_m": h[-1].get("tracking_error_m"), "steps_per_s": h[-1]["steps_per_s"],
-               "heldout_coverage": ev["coverage"], "heldout_termination_rate": ev["termination_rate"],
-               "heldout_world_error_m": ev["world_error_m"], "elapsed_s": time.perf_counter() - t_start}
+        rec = {
+            "iteration": trainer.iteration,
+            "steps": trainer.total_steps,
+            "mean_episode_length": sum(x["mean_episode_length"] for x in window) / max(len(window), 1)
+            if window
+            else None,
+            "mean_reward": sum(x["mean_reward"] for x in window) / max(len(window), 1) if window else None,
+            "mean_step_reward": sum(
+                sum(v for k, v in x.items() if k.startswith("reward/")) for x in h[-args.eval_every :]
+            )
+            / args.eval_every,
+            "tracking_error_m": h[-1].get("tracking_error_m"),
+            "steps_per_s": h[-1]["steps_per_s"],
+            "heldout_coverage": ev["coverage"],
+            "heldout_termination_rate": ev["termination_rate"],
+            "heldout_world_error_m": ev["world_error_m"],
+            "elapsed_s": time.perf_counter() - t_start,
+        }
         records.append(rec)
-        print(f"[learn] it {rec['iteration']} steps {rec['steps']:,}: ep len {rec['mean_episode_length']}, "
-              f"held-out coverage {rec['heldout_coverage']:.3f}", flush=True)
-        meta = {"device": device_name(args.device), "code_commit": code_commit(), "profile": args.profile,
-                "num_envs": n, "train_clips": len(train), "heldout_clips": len(heldout)}
+        print(
+            f"[learn] it {rec['iteration']} steps {rec['steps']:,}: ep len {rec['mean_episode_length']}, "
+            f"held-out coverage {rec['heldout_coverage']:.3f}",
+            flush=True,
+        )
+        meta = {
+            "device": device_name(args.device),
+            "code_commit": code_commit(),
+            "profile": args.profile,
+            "num_envs": n,
+            "train_clips": len(train),
+            "heldout_clips": len(heldout),
+        }
         (out / "train_learning.json").write_text(json.dumps([{**meta, **r} for r in records], indent=2))
-        plot(records, out / "walk_expert_learning.png",  # after every check, so a cut-off run keeps its curve
-             f"walk expert, {meta['device']}, {n} envs, {trainer.total_steps / 1e6:.0f} M steps "
-             f"(paper: 2.9-4.9e9 per expert)")
+        plot(
+            records,
+            out / "walk_expert_learning.png",  # after every check, so a cut-off run keeps its curve
+            f"walk expert, {meta['device']}, {n} envs, {trainer.total_steps / 1e6:.0f} M steps "
+            f"(paper: 2.9-4.9e9 per expert)",
+        )

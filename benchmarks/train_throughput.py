@@ -122,7 +122,9 @@ def main() -> None:
     ap.add_argument("--device", default="cuda:0")
     ap.add_argument("--num-envs", type=int, nargs="+", default=[2048, 4096, 8192, 16384])
     ap.add_argument("--variants", nargs="+", default=["ours", "rsl_rl"], choices=["ours", "rsl_rl"])
-    ap.add_argument("--baseline-envs", type=int, nargs="*", default=None, help="env counts that also time rsl_rl (default: all)")
+    ap.add_argument(
+        "--baseline-envs", type=int, nargs="*", default=None, help="env counts that also time rsl_rl (default: all)"
+    )
     ap.add_argument("--warmup", type=int, default=1)
     ap.add_argument("--iterations", type=int, default=3)
     ap.add_argument("--motion", default=None, help="a retargeted motion table (default: synthetic walks)")
@@ -150,26 +152,41 @@ def main() -> None:
             rollout, update = run(venv, cfg, args.device, args.warmup, args.iterations)
             steps = n * cfg.num_steps_per_env
             torch_peak, device_used = peak_mem_gib(args.device)
-            rec = {"device": name, "code_commit": commit, "num_envs": n, "variant": variant,
-                   "precision": cfg.precision if variant == "ours" else "fp32",
-                   "steps_per_iteration": steps, "policy_steps_per_s": steps / (rollout + update),
-                   "rollout_s": rollout, "update_s": update, "peak_gpu_mem_gib": torch_peak,
-                   "device_mem_used_gib": device_used, "iterations_timed": args.iterations,
-                   "hidden_dims": list(cfg.actor.hidden_dims)}
+            rec = {
+                "device": name,
+                "code_commit": commit,
+                "num_envs": n,
+                "variant": variant,
+                "precision": cfg.precision if variant == "ours" else "fp32",
+                "steps_per_iteration": steps,
+                "policy_steps_per_s": steps / (rollout + update),
+                "rollout_s": rollout,
+                "update_s": update,
+                "peak_gpu_mem_gib": torch_peak,
+                "device_mem_used_gib": device_used,
+                "iterations_timed": args.iterations,
+                "hidden_dims": list(cfg.actor.hidden_dims),
+            }
             records.append(rec)
-            print(f"[bench] {n} envs {variant}: {rec['policy_steps_per_s']:,.0f} steps/s (rollout {rollout:.2f} s, "
-                  f"update {update:.2f} s, torch peak {torch_peak:.1f} GiB)", flush=True)
+            print(
+                f"[bench] {n} envs {variant}: {rec['policy_steps_per_s']:,.0f} steps/s (rollout {rollout:.2f} s, "
+                f"update {update:.2f} s, torch peak {torch_peak:.1f} GiB)",
+                flush=True,
+            )
         venv.close()
         del env, venv
     print(f"\n{name} (code {commit})")
     print(f"{'envs':>6} {'variant':>8} {'steps/s':>10} {'rollout s':>10} {'update s':>9} {'peak GiB':>9}")
     for r in records:
-        print(f"{r['num_envs']:>6} {r['variant']:>8} {r['policy_steps_per_s']:>10,.0f} {r['rollout_s']:>10.2f} "
-              f"{r['update_s']:>9.2f} {r['peak_gpu_mem_gib']:>9.1f}")
+        print(
+            f"{r['num_envs']:>6} {r['variant']:>8} {r['policy_steps_per_s']:>10,.0f} {r['rollout_s']:>10.2f} "
+            f"{r['update_s']:>9.2f} {r['peak_gpu_mem_gib']:>9.1f}"
+        )
     for n in args.num_envs:
         by = {r["variant"]: r for r in records if r["num_envs"] == n}
         if {"ours", "rsl_rl"} <= set(by):
-            print(f"{n} envs: ours / rsl_rl = {by['ours']['policy_steps_per_s'] / by['rsl_rl']['policy_steps_per_s']:.2f}x")
+            speedup = by["ours"]["policy_steps_per_s"] / by["rsl_rl"]["policy_steps_per_s"]
+            print(f"{n} envs: ours / rsl_rl = {speedup:.2f}x")
     if args.out:
         Path(args.out).write_text(json.dumps(records, indent=2))
 

@@ -22,7 +22,9 @@ def scratch_checkout(dest: Path) -> Path:
     import shutil
     import subprocess
 
-    files = subprocess.run(["git", "ls-files", "-co", "--exclude-standard", "-z"], cwd=REPO, check=True, capture_output=True).stdout.split(b"\0")
+    files = subprocess.run(
+        ["git", "ls-files", "-co", "--exclude-standard", "-z"], cwd=REPO, check=True, capture_output=True
+    ).stdout.split(b"\0")
     for rel in filter(None, (f.decode() for f in files)):
         src = REPO / rel
         if src.is_file():
@@ -58,7 +60,9 @@ def smoke_repro(tmp_path_factory) -> Path:
     import subprocess
 
     checkout = scratch_checkout(tmp_path_factory.mktemp("smoke_repro"))
-    result = subprocess.run(["dvc", "repro"], cwd=checkout, env=pipeline_env(checkout), capture_output=True, text=True, timeout=1500)
+    result = subprocess.run(
+        ["dvc", "repro"], cwd=checkout, env=pipeline_env(checkout), capture_output=True, text=True, timeout=1500
+    )
     (checkout / "repro.log").write_text(result.stdout + result.stderr)
     assert result.returncode == 0, f"dvc repro failed:\n{result.stdout[-4000:]}\n{result.stderr[-4000:]}"
     return checkout

@@ -2,11 +2,12 @@
 
 from __future__ import annotations
 
-from pathlib import Path
-
 import numpy as np
 
-def walking_motion(clip_id: str, skill: str = "walk", seconds: float = 2.0, speed: float = 1.2, heading: float = 0.0, start=(0.0, 0.0)):
+
+def walking_motion(
+    clip_id: str, skill: str = "walk", seconds: float = 2.0, speed: float = 1.2, heading: float = 0.0, start=(0.0, 0.0)
+):
     """A simple kinematic MotionClip: the pelvis moving along `heading` with swinging hips and knees."""
     from uniexo.model.myoleg import JOINT_NAMES
     from uniexo.motion.kinematics import complete_motion, rotation_to_wxyz, yaw_rotation

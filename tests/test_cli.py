@@ -11,7 +11,9 @@ HEAVY = ("mujoco", "torch", "mlflow", "mink", "mjlab", "warp", "pandas", "pyarro
 
 
 def uniexo(*args, cwd=None):
-    return subprocess.run([sys.executable, "-m", "uniexo.cli", *args], cwd=cwd or REPO, capture_output=True, text=True, timeout=600)
+    return subprocess.run(
+        [sys.executable, "-m", "uniexo.cli", *args], cwd=cwd or REPO, capture_output=True, text=True, timeout=600
+    )
 
 
 def test_help_lists_subcommands_without_heavy_imports():
@@ -26,10 +28,26 @@ def test_help_lists_subcommands_without_heavy_imports():
 
 
 def test_retarget_one_bvh_writes_motion_and_quality(tmp_path, shared_mocap):
-    r = uniexo("retarget", str(shared_mocap / "cmu30" / "16_35.bvh"), "--skill", "run", "--out", str(tmp_path), "--workers", "1")
+    r = uniexo(
+        "retarget",
+        str(shared_mocap / "cmu30" / "16_35.bvh"),
+        "--skill",
+        "run",
+        "--out",
+        str(tmp_path),
+        "--workers",
+        "1",
+    )
     assert r.returncode == 0, r.stderr
     quality = pd.read_parquet(tmp_path / "quality.parquet")
-    for col in ("clip", "frames", "ik_residual_feet_mm_mean", "ik_residual_pelvis_mm_mean", "knee_angle_error_deg_mean", "heading_change_deg"):
+    for col in (
+        "clip",
+        "frames",
+        "ik_residual_feet_mm_mean",
+        "ik_residual_pelvis_mm_mean",
+        "knee_angle_error_deg_mean",
+        "heading_change_deg",
+    ):
         assert col in quality.columns
     assert len(quality) == 1 and quality.frames[0] > 100  # 41 frames at 30 fps -> ~134 at 100 Hz
     motion = pd.read_parquet(tmp_path / "motion.parquet")
@@ -57,8 +75,10 @@ def test_unwritable_out_is_found_before_the_work(tmp_path, shared_mocap):
     """Issue 11: a bad --out used to surface as a traceback after the whole retargeting."""
     blocker = tmp_path / "not_a_folder"
     blocker.write_text("x")
-    for cmd in (["retarget", str(shared_mocap / "cmu30" / "16_35.bvh"), "--skill", "run", "--workers", "1"],
-                ["stitch", str(tmp_path / "missing.parquet")]):
+    for cmd in (
+        ["retarget", str(shared_mocap / "cmu30" / "16_35.bvh"), "--skill", "run", "--workers", "1"],
+        ["stitch", str(tmp_path / "missing.parquet")],
+    ):
         r = uniexo(*cmd, "--out", str(blocker / "out"))
         assert r.returncode == 2 and "Traceback" not in r.stderr, r.stderr
         assert "[--out]: cannot be created" in r.stderr and "not_a_folder" in r.stderr

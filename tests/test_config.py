@@ -106,8 +106,10 @@ def test_every_section_is_type_and_range_checked_at_load(tmp_path, text, key, pr
 
 
 def test_sections_are_typed_dataclasses_with_profile_values_resolved(tmp_path):
-    text = ("profile: paper\nenv:\n  num_envs: {smoke: 2, paper: 64}\n"
-            "retarget:\n  ik:\n    iterations: {smoke: 1, paper: 5}\n")
+    text = (
+        "profile: paper\nenv:\n  num_envs: {smoke: 2, paper: 64}\n"
+        "retarget:\n  ik:\n    iterations: {smoke: 1, paper: 5}\n"
+    )
     cfg = load_config(write(tmp_path, text))
     assert cfg.env.num_envs == 64 and cfg.retarget.ik.iterations == 5
     assert cfg.retarget.ik.foot_cost == RetargetConfig().foot_cost  # unset keys keep the library default

@@ -55,9 +55,11 @@ def test_sigkill_during_a_write_leaves_a_temp_that_the_next_write_removes(tmp_pa
 
     out = tmp_path / "m.json"
     started = tmp_path / "started"
-    code = ("import sys, time\nfrom pathlib import Path\nfrom uniexo.io import atomic_path\n"
-            "with atomic_path(sys.argv[1]) as tmp:\n"
-            "    tmp.write_text('half')\n    Path(sys.argv[2]).touch()\n    time.sleep(60)\n")
+    code = (
+        "import sys, time\nfrom pathlib import Path\nfrom uniexo.io import atomic_path\n"
+        "with atomic_path(sys.argv[1]) as tmp:\n"
+        "    tmp.write_text('half')\n    Path(sys.argv[2]).touch()\n    time.sleep(60)\n"
+    )
     child = subprocess.Popen([sys.executable, "-c", code, str(out), str(started)])
     try:
         deadline = time.monotonic() + 30

@@ -27,7 +27,9 @@ def test_second_repro_is_up_to_date(smoke_repro):
     assert "up to date" in status.stdout, status.stdout
     again = subprocess.run(["dvc", "repro"], cwd=smoke_repro, env=env, capture_output=True, text=True, check=True)
     assert "Running stage" not in again.stdout, again.stdout
-    shown = subprocess.run(["dvc", "metrics", "show", "--json"], cwd=smoke_repro, env=env, capture_output=True, text=True, check=True)
+    shown = subprocess.run(
+        ["dvc", "metrics", "show", "--json"], cwd=smoke_repro, env=env, capture_output=True, text=True, check=True
+    )
     assert "reports/stitch.json" in shown.stdout
 
 
@@ -66,7 +68,9 @@ def test_rerun_with_same_params_writes_identical_outputs(smoke_repro, tmp_path):
     copy = tmp_path / "again"
     shutil.copytree(smoke_repro, copy, symlinks=True)
     env = pipeline_env(copy, MLFLOW_TRACKING_URI=f"sqlite:///{tmp_path / 'again.db'}")
-    subprocess.run(["dvc", "repro", "--force"], cwd=copy, env=env, capture_output=True, text=True, check=True, timeout=1500)
+    subprocess.run(
+        ["dvc", "repro", "--force"], cwd=copy, env=env, capture_output=True, text=True, check=True, timeout=1500
+    )
 
     def outs(root):
         lock = yaml.safe_load((root / "dvc.lock").read_text())["stages"]
@@ -92,7 +96,9 @@ def test_dashboard_opens_on_runs_grouped_by_execution_with_inputs(smoke_repro, t
     assert stitch.data.tags["mlflow.parentRunId"] == parent.info.run_id
     with mlflow_server(uri, tmp_path / "artifacts") as url:
         runs_page = rendered_dom(f"{url}/#/experiments/{exp.experiment_id}/runs?workflowType=machine_learning")
-        run_page = rendered_dom(f"{url}/#/experiments/{exp.experiment_id}/runs/{stitch.info.run_id}?workflowType=machine_learning")
+        run_page = rendered_dom(
+            f"{url}/#/experiments/{exp.experiment_id}/runs/{stitch.info.run_id}?workflowType=machine_learning"
+        )
     assert "Send your first trace" not in runs_page and "Run Name" in runs_page
     assert parent.info.run_name in runs_page  # the execution is one row ...
     assert stitch.info.run_name not in runs_page  # ... its stage runs folded under it

@@ -51,8 +51,14 @@ def dead_uri() -> str:
 
 def run_py(cwd: Path, code: str, uri: str, *args: str) -> subprocess.CompletedProcess:
     env = dict(os.environ, MLFLOW_TRACKING_URI=uri, PYTHONPATH=str(REPO / "src"))
-    return subprocess.run([sys.executable, *(["-c", code] if code else []), *args], cwd=cwd, env=env,
-                          capture_output=True, text=True, timeout=180)
+    return subprocess.run(
+        [sys.executable, *(["-c", code] if code else []), *args],
+        cwd=cwd,
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=180,
+    )
 
 
 def sqlite_uri(tmp_path: Path) -> str:
@@ -209,7 +215,9 @@ def test_relog_killed_midway_is_resumed_without_duplicates(tmp_path, monkeypatch
     half = client.create_run(exp).info.run_id
     data = json.loads(journal.read_text())
     data["relog_attempts"] = [half]
-    dead_pid = subprocess.run([sys.executable, "-c", "import os; print(os.getpid())"], capture_output=True, text=True).stdout.strip()
+    dead_pid = subprocess.run(
+        [sys.executable, "-c", "import os; print(os.getpid())"], capture_output=True, text=True
+    ).stdout.strip()
     journal.with_suffix(f".relogging-{dead_pid}").write_text(json.dumps(data))
     journal.unlink()
     assert pending(tmp_path) == []
@@ -264,7 +272,10 @@ def test_stage_runs_of_one_execution_nest_under_one_parent(tmp_path, monkeypatch
         assert client.get_run(run.run_id).data.tags["mlflow.parentRunId"] == run.parent_run_id
     assert parents["repro-a"].info.status == "FINISHED"
     exp = client.get_experiment_by_name(tracking.experiment_name()).experiment_id
-    assert made[0].dashboard_url() == f"http://127.0.0.1:5000/#/experiments/{exp}/runs/{parents['repro-a'].info.run_id}?workflowType=machine_learning"
+    assert (
+        made[0].dashboard_url()
+        == f"http://127.0.0.1:5000/#/experiments/{exp}/runs/{parents['repro-a'].info.run_id}?workflowType=machine_learning"
+    )
 
 
 def test_stages_under_one_dvc_process_share_an_execution(tmp_path):
@@ -279,7 +290,9 @@ def test_stages_under_one_dvc_process_share_an_execution(tmp_path):
     out = subprocess.run([str(fake)], capture_output=True, text=True, env=env, timeout=60, check=True).stdout.split()
     pid, a, b = out
     assert a == b and a.startswith(f"dvc-{pid}-")
-    alone = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, env=env, timeout=60).stdout.strip()
+    alone = subprocess.run(
+        [sys.executable, "-c", probe], capture_output=True, text=True, env=env, timeout=60
+    ).stdout.strip()
     assert alone == "None"
 
 

@@ -90,8 +90,12 @@ def test_a_new_section_is_one_field():
     class WithTraining(Config):
         train_expert: Inner = field(default_factory=Inner)
 
-    cfg = build(WithTraining, {"profile": "paper", "train_expert": {"gain": {"smoke": 1.0, "paper": 4.0}}},
-                where="params.yaml", profile="paper")
+    cfg = build(
+        WithTraining,
+        {"profile": "paper", "train_expert": {"gain": {"smoke": 1.0, "paper": 4.0}}},
+        where="params.yaml",
+        profile="paper",
+    )
     assert cfg.train_expert.gain == 4.0
     with pytest.raises(InputError) as info:
         build(WithTraining, {"train_expert": {"gain": -1.0}}, where="params.yaml", profile="smoke")

@@ -13,13 +13,17 @@ import numpy as np
 
 from uniexo_pi.bundle import BUNDLE_FORMAT, bundle_hash, sha256_file, sums_text
 
-BUTTER_6HZ_100HZ_SOS = [[0.02785976611713602, 0.05571953223427204, 0.02785976611713602, 1.0, -1.475480443592646, 0.5869195080611902]]  # scipy butter(2, 6, fs=100)
+BUTTER_6HZ_100HZ_SOS = [
+    [0.02785976611713602, 0.05571953223427204, 0.02785976611713602, 1.0, -1.475480443592646, 0.5869195080611902]
+]  # scipy butter(2, 6, fs=100)
 
 
 def mlp_weights(seed: int = 0, dims=(122, 256, 128, 1), scale: float = 1.0):
     rng = np.random.default_rng(seed)
-    return [(rng.normal(0, scale / np.sqrt(a), (a, b)).astype(np.float32), rng.normal(0, 0.05, b).astype(np.float32))
-            for a, b in zip(dims[:-1], dims[1:])]
+    return [
+        (rng.normal(0, scale / np.sqrt(a), (a, b)).astype(np.float32), rng.normal(0, 0.05, b).astype(np.float32))
+        for a, b in zip(dims[:-1], dims[1:])
+    ]
 
 
 def mlp_numpy(weights, x):
@@ -39,21 +43,31 @@ def write_onnx(path: Path, weights) -> None:
     cur = "window"
     for i, (w, b) in enumerate(weights):
         inits += [numpy_helper.from_array(w, f"W{i}"), numpy_helper.from_array(b, f"b{i}")]
-        nodes += [helper.make_node("MatMul", [cur, f"W{i}"], [f"mm{i}"]), helper.make_node("Add", [f"mm{i}", f"b{i}"], [f"z{i}"])]
+        nodes += [
+            helper.make_node("MatMul", [cur, f"W{i}"], [f"mm{i}"]),
+            helper.make_node("Add", [f"mm{i}", f"b{i}"], [f"z{i}"]),
+        ]
         cur = f"z{i}"
         if i < len(weights) - 1:
             nodes += [helper.make_node("Sigmoid", [cur], [f"s{i}"]), helper.make_node("Mul", [cur, f"s{i}"], [f"h{i}"])]
             cur = f"h{i}"
     nodes.append(helper.make_node("Squeeze", [cur, "axes"], ["moment"]))
     inits.append(numpy_helper.from_array(np.array([1], dtype=np.int64), "axes"))
-    graph = helper.make_graph(nodes, "exo", [helper.make_tensor_value_info("window", TensorProto.FLOAT, ["batch", 122])],
-                              [helper.make_tensor_value_info("moment", TensorProto.FLOAT, ["batch"])], inits)
+    graph = helper.make_graph(
+        nodes,
+        "exo",
+        [helper.make_tensor_value_info("window", TensorProto.FLOAT, ["batch", 122])],
+        [helper.make_tensor_value_info("moment", TensorProto.FLOAT, ["batch"])],
+        inits,
+    )
     model = helper.make_model(graph, opset_imports=[helper.make_opsetid("", 17)])
     model.ir_version = 8
     onnx.save(model, path)
 
 
-def write_bundle(out: Path, weights, *, tau_max=15.0, mean=None, std=None, sos=BUTTER_6HZ_100HZ_SOS, parity_n=16) -> Path:
+def write_bundle(
+    out: Path, weights, *, tau_max=15.0, mean=None, std=None, sos=BUTTER_6HZ_100HZ_SOS, parity_n=16
+) -> Path:
     out.mkdir(parents=True, exist_ok=True)
     write_onnx(out / "policy.onnx", weights)
     mean = np.zeros(122) if mean is None else mean
@@ -94,8 +108,16 @@ _rig_count = [0]
 class Rig:
     """Simulated IMUs + simulated motors on fresh virtual CAN channels + a runtime on a SimClock."""
 
-    def __init__(self, bundle_dir, seconds: float = 5.0, cfg_overrides: dict | None = None, log_path=None,
-                 log_format="parquet", angle=None, vel=None):
+    def __init__(
+        self,
+        bundle_dir,
+        seconds: float = 5.0,
+        cfg_overrides: dict | None = None,
+        log_path=None,
+        log_format="parquet",
+        angle=None,
+        vel=None,
+    ):
         from uniexo_pi.bundle import load_bundle
         from uniexo_pi.config import config_from_dict
         from uniexo_pi.imu import SimulatedLpms
@@ -106,8 +128,15 @@ class Rig:
 
         _rig_count[0] += 1
         tag = f"rig{_rig_count[0]}_{id(self)}"
-        data = {"imu": {"backend": "sim"}, "motors": {"interface": "virtual", "reply_timeout_s": 0.05,
-                                                         "l": {"channel": f"{tag}_l"}, "r": {"channel": f"{tag}_r", "direction": -1}}}
+        data = {
+            "imu": {"backend": "sim"},
+            "motors": {
+                "interface": "virtual",
+                "reply_timeout_s": 0.05,
+                "l": {"channel": f"{tag}_l"},
+                "r": {"channel": f"{tag}_r", "direction": -1},
+            },
+        }
         for section, values in (cfg_overrides or {}).items():
             data.setdefault(section, {}).update(values)
         self.cfg = config_from_dict(data)
@@ -123,11 +152,16 @@ class Rig:
         self.links = {}
         for j, leg in enumerate(("l", "r")):
             lc = getattr(mc, leg)
-            self.sim_motors[leg] = SimulatedMotor(lc.channel, lc.motor_id,
-                                                  speed_fn=lambda t, j=j, d=lc.direction: 0.0)
-            self.links[leg] = MotorLink(open_bus("virtual", lc.channel), lc.motor_id, kt_nm_per_a=mc.kt_nm_per_a,
-                                        direction=lc.direction, iq_limit_a=mc.iq_limit_a, send_retries=mc.send_retries,
-                                        send_retry_s=mc.send_retry_s)
+            self.sim_motors[leg] = SimulatedMotor(lc.channel, lc.motor_id, speed_fn=lambda t, j=j, d=lc.direction: 0.0)
+            self.links[leg] = MotorLink(
+                open_bus("virtual", lc.channel),
+                lc.motor_id,
+                kt_nm_per_a=mc.kt_nm_per_a,
+                direction=lc.direction,
+                iq_limit_a=mc.iq_limit_a,
+                send_retries=mc.send_retries,
+                send_retry_s=mc.send_retry_s,
+            )
         self.bundle = load_bundle(bundle_dir)
         self.log = SessionLog(log_path, {"bundle_sha256": self.bundle.sha256}, fmt=log_format) if log_path else None
         self.runtime = Runtime(self.cfg, self.bundle, self.imus, self.links, self.log, clock=self.clock)

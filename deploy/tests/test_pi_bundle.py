@@ -52,7 +52,9 @@ def test_selftest_catches_a_graph_that_computes_differently(tmp_path, weights):
     np.save(d / "parity_moments.npy", np.load(d / "parity_moments.npy") + 1e-3)
     # re-sign so only the numbers are wrong, not the hashes
     from pi_testkit import write_bundle as _  # noqa: F401
+
     from uniexo_pi.bundle import bundle_hash, sha256_file, sums_text
+
     m = json.loads((d / "manifest.json").read_text())
     m["files"]["parity_moments.npy"] = sha256_file(d / "parity_moments.npy")
     m["bundle_sha256"] = bundle_hash(m["files"])

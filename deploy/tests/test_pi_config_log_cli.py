@@ -19,13 +19,16 @@ def test_example_config_loads_with_paper_device_values():
     assert cfg.motors.r.direction == -1 and cfg.imu.pelvis.sensor_id == 1
 
 
-@pytest.mark.parametrize("data, field", [
-    ({"safety": {"imu_max_age": 1}}, "safety"),
-    ({"motors": {"kt_nm_per_a": "strong"}}, "motors.kt_nm_per_a"),
-    ({"log": {"format": "xlsx"}}, "log.format"),
-    ({"imu": {"backend": "ble"}}, "imu.pelvis.address"),
-    ({"loop": {"assist": "yes"}}, "loop.assist"),
-])
+@pytest.mark.parametrize(
+    "data, field",
+    [
+        ({"safety": {"imu_max_age": 1}}, "safety"),
+        ({"motors": {"kt_nm_per_a": "strong"}}, "motors.kt_nm_per_a"),
+        ({"log": {"format": "xlsx"}}, "log.format"),
+        ({"imu": {"backend": "ble"}}, "imu.pelvis.address"),
+        ({"loop": {"assist": "yes"}}, "loop.assist"),
+    ],
+)
 def test_bad_config_names_the_field(data, field):
     with pytest.raises(DeployError, match=field.replace(".", r"\.")):
         config_from_dict({"imu": {"backend": "sim"}, **data} if "imu" not in data else data)
@@ -59,13 +62,21 @@ def test_session_log_roundtrip(tmp_path, fmt):
 
 
 def test_runtime_imports_nothing_from_training_side_nor_bleak(tmp_path):
-    code = ("import sys, importlib, pkgutil, uniexo_pi\n"
-            "for m in pkgutil.iter_modules(uniexo_pi.__path__): importlib.import_module('uniexo_pi.' + m.name)\n"
-            "bad = sorted(n for n in sys.modules if n.split('.')[0] in ('uniexo', 'torch', 'mujoco', 'scipy', 'bleak', 'mlflow'))\n"
-            "print(bad)")
+    code = (
+        "import sys, importlib, pkgutil, uniexo_pi\n"
+        "for m in pkgutil.iter_modules(uniexo_pi.__path__): importlib.import_module('uniexo_pi.' + m.name)\n"
+        "heavy = ('uniexo', 'torch', 'mujoco', 'scipy', 'bleak', 'mlflow')\n"
+        "bad = sorted(n for n in sys.modules if n.split('.')[0] in heavy)\n"
+        "print(bad)"
+    )
     src = Path(__file__).resolve().parents[1] / "src"
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env={"PYTHONPATH": str(src), "PATH": ""},
-                         cwd=tmp_path)
+    out = subprocess.run(
+        [sys.executable, "-c", code],
+        capture_output=True,
+        text=True,
+        env={"PYTHONPATH": str(src), "PATH": ""},
+        cwd=tmp_path,
+    )
     assert out.returncode == 0, out.stderr
     assert out.stdout.strip() == "[]"
 
@@ -99,9 +110,11 @@ def test_ble_source_parses_notifications_in_its_thread():
             return False
 
         async def start_notify(self, char, callback):
-            frame = encode_frame(2, GET_SENSOR_DATA, encode_sensor_data(500, np.array([0.1, 0.2, 0.3]), np.array([1.0, 0, 0, 0])))
+            frame = encode_frame(
+                2, GET_SENSOR_DATA, encode_sensor_data(500, np.array([0.1, 0.2, 0.3]), np.array([1.0, 0, 0, 0]))
+            )
             for i in range(0, len(frame), 20):
-                callback(None, bytearray(frame[i:i + 20]))
+                callback(None, bytearray(frame[i : i + 20]))
                 await asyncio.sleep(0)
 
         async def stop_notify(self, char):
@@ -114,6 +127,7 @@ def test_ble_source_parses_notifications_in_its_thread():
             if s is not None:
                 break
             import time
+
             time.sleep(0.01)
         assert s is not None and s.t_host == 42.0 and s.t_sensor == pytest.approx(1.0)
         np.testing.assert_allclose(s.gyro, [0.1, 0.2, 0.3], atol=1e-7)

@@ -55,6 +55,7 @@ def _live_torque(df, start, stop):
 
 # --- frozen sensors ---------------------------------------------------------------------------
 
+
 def test_unit_resending_one_packet_goes_stale(rig_factory):
     """Same counter, same values, still arriving: the host receive time alone called it fresh."""
     rig = rig_factory()
@@ -91,8 +92,9 @@ def test_decoder_counts_duplicates_and_follows_the_counter_across_its_wrap():
     dec = _LpmsDecoder(1, 0.002, False)
 
     def feed(counts, gyro, now):
-        dec.feed(encode_frame(1, GET_SENSOR_DATA, encode_sensor_data(counts, np.array(gyro), np.array([1.0, 0, 0, 0]))),
-                 now)
+        dec.feed(
+            encode_frame(1, GET_SENSOR_DATA, encode_sensor_data(counts, np.array(gyro), np.array([1.0, 0, 0, 0]))), now
+        )
         return dec.sample
 
     assert feed(0xFFFFFFFE, [0.1, 0, 0], 1.0).t_host == 1.0
@@ -105,33 +107,37 @@ def test_decoder_counts_duplicates_and_follows_the_counter_across_its_wrap():
 
 # --- config values that would disable safety ----------------------------------------------------
 
-@pytest.mark.parametrize("section, key, value", [
-    ("motors", "iq_limit_a", -8.0),  # the clamp would send full positive current for every command
-    ("motors", "iq_limit_a", math.nan),
-    ("motors", "iq_limit_a", 1000.0),  # beyond the 0xA1 frame's int16 range
-    ("motors", "kt_nm_per_a", math.inf),
-    ("motors", "reply_timeout_s", math.nan),
-    ("motors", "comm_timeout_ms", 0),  # switches the motor's own comm-loss stop off
-    ("motors", "send_retries", -1),
-    ("motors", "send_retry_s", 0.5),  # retries would eat many ticks
-    ("safety", "max_temp_c", math.nan),  # NaN comparisons are false: never trips
-    ("safety", "vel_limit_rad_s", math.nan),
-    ("safety", "vel_limit_rad_s", -1.0),
-    ("safety", "max_missed_replies", 0),
-    ("safety", "rate_limit_nm_per_s", math.inf),
-    ("safety", "imu_max_age_s", math.inf),
-    ("safety", "imu_max_age_s", math.nan),
-    ("safety", "soft_start_s", math.nan),
-    ("safety", "soft_stop_s", -1.0),
-    ("safety", "angle_min_rad", math.nan),
-    ("safety", "angle_max_rad", math.inf),
-    ("safety", "imu_max_identical", 1),
-    ("safety", "max_gap_s", 0.0),
-    ("safety", "max_gap_s", 1.0),  # longer than the motors' comm-loss timeout
-    ("loop", "rate_hz", math.nan),
-    ("imu", "timestamp_lsb_s", 0.0),
-    ("imu", "flexion_axis", [math.nan, 1.0, 0.0]),
-])
+
+@pytest.mark.parametrize(
+    "section, key, value",
+    [
+        ("motors", "iq_limit_a", -8.0),  # the clamp would send full positive current for every command
+        ("motors", "iq_limit_a", math.nan),
+        ("motors", "iq_limit_a", 1000.0),  # beyond the 0xA1 frame's int16 range
+        ("motors", "kt_nm_per_a", math.inf),
+        ("motors", "reply_timeout_s", math.nan),
+        ("motors", "comm_timeout_ms", 0),  # switches the motor's own comm-loss stop off
+        ("motors", "send_retries", -1),
+        ("motors", "send_retry_s", 0.5),  # retries would eat many ticks
+        ("safety", "max_temp_c", math.nan),  # NaN comparisons are false: never trips
+        ("safety", "vel_limit_rad_s", math.nan),
+        ("safety", "vel_limit_rad_s", -1.0),
+        ("safety", "max_missed_replies", 0),
+        ("safety", "rate_limit_nm_per_s", math.inf),
+        ("safety", "imu_max_age_s", math.inf),
+        ("safety", "imu_max_age_s", math.nan),
+        ("safety", "soft_start_s", math.nan),
+        ("safety", "soft_stop_s", -1.0),
+        ("safety", "angle_min_rad", math.nan),
+        ("safety", "angle_max_rad", math.inf),
+        ("safety", "imu_max_identical", 1),
+        ("safety", "max_gap_s", 0.0),
+        ("safety", "max_gap_s", 1.0),  # longer than the motors' comm-loss timeout
+        ("loop", "rate_hz", math.nan),
+        ("imu", "timestamp_lsb_s", 0.0),
+        ("imu", "flexion_axis", [math.nan, 1.0, 0.0]),
+    ],
+)
 def test_config_value_that_disables_safety_is_refused_naming_the_key(section, key, value):
     from uniexo_pi.config import config_from_dict
 
@@ -142,10 +148,13 @@ def test_config_value_that_disables_safety_is_refused_naming_the_key(section, ke
     assert err.value.field == f"{section}.{key}" and "dev.yaml" in str(err.value)
 
 
-@pytest.mark.parametrize("section, key, value, field", [
-    ("one_euro", "mincutoff", 0.0, "imu.one_euro.mincutoff"),
-    ("one_euro", "beta", math.nan, "imu.one_euro.beta"),
-])
+@pytest.mark.parametrize(
+    "section, key, value, field",
+    [
+        ("one_euro", "mincutoff", 0.0, "imu.one_euro.mincutoff"),
+        ("one_euro", "beta", math.nan, "imu.one_euro.beta"),
+    ],
+)
 def test_one_euro_params_are_checked_at_load(section, key, value, field):
     from uniexo_pi.config import config_from_dict
 
@@ -170,6 +179,7 @@ def test_yaml_nan_and_fractional_ints_are_refused(tmp_path):
 
 
 # --- the motor-side clamp ------------------------------------------------------------------------
+
 
 class _FakeBus:
     channel_info = "fake"
@@ -205,14 +215,14 @@ def test_nan_command_gives_zero_current_and_limits_hold():
     assert _iq(torque_frame(math.nan)) == 0.0 and _iq(torque_frame(1e12)) == pytest.approx(327.67)
 
 
-@pytest.mark.parametrize("kw", [{"iq_limit_a": -8.0}, {"iq_limit_a": math.nan}, {"kt_nm_per_a": 0.0},
-                                {"direction": 0}])
+@pytest.mark.parametrize("kw", [{"iq_limit_a": -8.0}, {"iq_limit_a": math.nan}, {"kt_nm_per_a": 0.0}, {"direction": 0}])
 def test_motor_link_refuses_limits_that_invert_or_disable_the_clamp(kw):
     with pytest.raises(ValueError):
         MotorLink(_FakeBus(), 1, **{"kt_nm_per_a": 3.13, **kw})
 
 
 # --- non-finite values at every stage of the chain -----------------------------------------------
+
 
 def test_nan_quaternions_from_a_unit_stop_the_torque(rig_factory):
     rig = rig_factory()
@@ -265,13 +275,16 @@ def test_controller_refuses_nonfinite_kinematics_and_filter_state(bundle_dir):
     assert np.all(np.isfinite(res.tau_cmd))  # the channel was reset, not left poisoned
 
 
-@pytest.mark.parametrize("section, key, value", [
-    ("output", "tau_max", math.inf),
-    ("filter", "sos", [[math.nan, 0.0, 0.0, 1.0, 0.0, 0.0]]),
-    ("filter", "sos", [[1.0, 0.0, 0.0, 1.0, -2.5, 1.2]]),  # poles outside the unit circle
-    ("window", "rate_hz", math.nan),
-    ("parity", "tolerance", math.nan),
-])
+@pytest.mark.parametrize(
+    "section, key, value",
+    [
+        ("output", "tau_max", math.inf),
+        ("filter", "sos", [[math.nan, 0.0, 0.0, 1.0, 0.0, 0.0]]),
+        ("filter", "sos", [[1.0, 0.0, 0.0, 1.0, -2.5, 1.2]]),  # poles outside the unit circle
+        ("window", "rate_hz", math.nan),
+        ("parity", "tolerance", math.nan),
+    ],
+)
 def test_sidecar_with_nonfinite_or_unstable_numbers_is_refused(bundle_dir, section, key, value):
     import json
 
@@ -285,6 +298,7 @@ def test_sidecar_with_nonfinite_or_unstable_numbers_is_refused(bundle_dir, secti
 
 
 # --- the torque limit on what is sent ------------------------------------------------------------
+
 
 def test_square_wave_output_never_exceeds_tau_max_after_the_lowpass(bundle_dir):
     """Clip before a Butterworth low-pass alone overshoots: 15.98 N*m against 15 N*m."""
@@ -341,6 +355,7 @@ def test_torque_on_the_bus_holds_the_limit(rig_factory):
 
 # --- stalls and clock jumps ----------------------------------------------------------------------
 
+
 class _JumpClock:
     """A SimClock whose time jumps by `jump` s once, while the loop sleeps towards `at`."""
 
@@ -361,8 +376,8 @@ def _check_reset_and_soft_start(df, k):
     assert _live_torque(df, k - 20, k) > 0.1 and df["gain"].iloc[k - 1] == 1.0
     assert df["flags"].iloc[k] & STALL
     assert df["tau_cmd_l"].iloc[k] == 0 and df["tau_cmd_r"].iloc[k] == 0 and df["gain"].iloc[k] == 0.0
-    assert (df["flags"].iloc[k + 1:k + 29] & WARMUP).all()  # the window refills after the gap
-    back = df.iloc[k + 30:k + 60]
+    assert (df["flags"].iloc[k + 1 : k + 29] & WARMUP).all()  # the window refills after the gap
+    back = df.iloc[k + 30 : k + 60]
     assert (back["flags"] & SOFT_START).all() and back["gain"].iloc[0] < 0.05  # from zero, not full gain
 
 
@@ -416,6 +431,7 @@ def test_backward_clock_step_counts_as_a_gap(rig_factory):
 
 
 # --- CAN errors ----------------------------------------------------------------------------------
+
 
 def _enobufs():
     import can
@@ -514,11 +530,14 @@ def test_can_receive_error_is_a_fault_not_an_exception(rig_factory):
 
 # --- exit codes and the restart policy -----------------------------------------------------------
 
+
 def _hardware_yaml(tmp_path) -> Path:
     p = tmp_path / "device.yaml"
-    p.write_text("imu:\n  backend: ble\n  characteristic: uuid\n  pelvis: {address: 'AA:01'}\n"
-                 "  thigh_l: {address: 'AA:02', sensor_id: 2}\n  thigh_r: {address: 'AA:03', sensor_id: 3}\n"
-                 f"log: {{dir: '{tmp_path / 'logs'}', format: csv}}\n")
+    p.write_text(
+        "imu:\n  backend: ble\n  characteristic: uuid\n  pelvis: {address: 'AA:01'}\n"
+        "  thigh_l: {address: 'AA:02', sensor_id: 2}\n  thigh_r: {address: 'AA:03', sensor_id: 3}\n"
+        f"log: {{dir: '{tmp_path / 'logs'}', format: csv}}\n"
+    )
     return p
 
 
@@ -530,8 +549,9 @@ def test_motor_errors_at_start_exit_with_the_no_restart_code(bundle_dir, tmp_pat
     try:
         rig.sim_motors["r"].error_bits = 0x0004
         monkeypatch.setattr(cli, "build_sources", lambda cfg: (rig.imus, rig.links))
-        code = cli.main(["run", "--bundle", str(bundle_dir), "--config", str(_hardware_yaml(tmp_path)),
-                         "--duration", "1"])
+        code = cli.main(
+            ["run", "--bundle", str(bundle_dir), "--config", str(_hardware_yaml(tmp_path)), "--duration", "1"]
+        )
     finally:
         rig.close()
     assert code == cli.EXIT_MOTOR_FAULT == 3  # was an uncaught RuntimeError: exit 1, restarted by systemd
@@ -558,11 +578,18 @@ def test_internal_error_in_the_session_is_not_restarted(bundle_dir, tmp_path, mo
     assert rig.sim_motors["l"].commands[-1] == CMD_OFF
 
 
-@pytest.mark.parametrize("yaml_text, field", [
-    ("imu: {backend: sim}\n", "imu.backend"),  # was accepted, then ignored (BLE with empty addresses)
-    ("imu: {backend: ble, characteristic: u, pelvis: {address: a}, thigh_l: {address: b}, thigh_r: {address: c}}\n"
-     "motors: {interface: virtual}\n", "motors.interface"),
-])
+@pytest.mark.parametrize(
+    "yaml_text, field",
+    [
+        ("imu: {backend: sim}\n", "imu.backend"),  # was accepted, then ignored (BLE with empty addresses)
+        (
+            "imu: {backend: ble, characteristic: u, pelvis: {address: a}, thigh_l: {address: b}, "
+            "thigh_r: {address: c}}\n"
+            "motors: {interface: virtual}\n",
+            "motors.interface",
+        ),
+    ],
+)
 def test_run_refuses_simulated_backends(bundle_dir, tmp_path, capsys, yaml_text, field):
     from uniexo_pi.cli import EXIT_BAD_INPUT, main
 

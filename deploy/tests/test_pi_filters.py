@@ -28,6 +28,7 @@ def test_sos_filter_dc_gain_one():
 
 def _one_euro_reference(xs, ts, mincutoff, beta, dcutoff):
     """Casiez et al. 2012, the published scalar pseudo-code, one channel at a time."""
+
     def alpha(fc, te):
         tau = 1.0 / (2 * math.pi * fc)
         return 1.0 / (1.0 + tau / te)

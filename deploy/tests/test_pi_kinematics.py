@@ -33,8 +33,9 @@ def test_through_lpbus_bytes_float32_precision():
     out = []
     for k in range(120):
         smp = [srcs[n].latest(k * 0.01) for n in ("pelvis", "thigh_l", "thigh_r")]
-        a, v = hip_kinematics(smp[0].quat, np.stack([smp[1].quat, smp[2].quat]), smp[0].gyro,
-                              np.stack([smp[1].gyro, smp[2].gyro]))
+        a, v = hip_kinematics(
+            smp[0].quat, np.stack([smp[1].quat, smp[2].quat]), smp[0].gyro, np.stack([smp[1].gyro, smp[2].gyro])
+        )
         out.append(np.concatenate([a, v]))
         assert smp[0].t_sensor == round(k * 0.01 / 0.002) * 0.002
     out = np.array(out)
@@ -68,7 +69,9 @@ def test_per_tick_float_version_equals_vectorised():
     s = synthesize_imu_streams(angle, vel, 0.01, yaw_rate=0.5, pelvis_pitch_amp=0.2)
     qp, wp = s["pelvis"]
     for k in range(0, 50, 7):
-        a, v = hip_kinematics_tick(qp[k], (s["thigh_l"][0][k], s["thigh_r"][0][k]), wp[k], (s["thigh_l"][1][k], s["thigh_r"][1][k]))
+        a, v = hip_kinematics_tick(
+            qp[k], (s["thigh_l"][0][k], s["thigh_r"][0][k]), wp[k], (s["thigh_l"][1][k], s["thigh_r"][1][k])
+        )
         for j, leg in enumerate("lr"):
             ea, ev = hip_kinematics(qp[k], s[f"thigh_{leg}"][0][k], wp[k], s[f"thigh_{leg}"][1][k])
             assert abs(a[j] - ea) < 1e-12 and abs(v[j] - ev) < 1e-12

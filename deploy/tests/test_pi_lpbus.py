@@ -1,14 +1,17 @@
 import numpy as np
 
-from uniexo_pi.lpbus import (GET_SENSOR_DATA, LpBusParser, checksum, decode_sensor_data, encode_frame,
-                             encode_sensor_data)
+from uniexo_pi.lpbus import GET_SENSOR_DATA, LpBusParser, checksum, decode_sensor_data, encode_frame, encode_sensor_data
 
 
 def test_frame_layout():
     f = encode_frame(0x0102, 0x0009, b"\x10\x20")
     assert f[0] == 0x3A and f[-2:] == b"\r\n"
     assert f[1:3] == b"\x02\x01" and f[3:5] == b"\x09\x00" and f[5:7] == b"\x02\x00"
-    assert int.from_bytes(f[9:11], "little") == (0x02 + 0x01 + 0x09 + 0x02 + 0x10 + 0x20) == checksum(0x0102, 9, b"\x10\x20")
+    assert (
+        int.from_bytes(f[9:11], "little")
+        == (0x02 + 0x01 + 0x09 + 0x02 + 0x10 + 0x20)
+        == checksum(0x0102, 9, b"\x10\x20")
+    )
 
 
 def test_stream_split_merged_garbage_and_corruption():
@@ -20,7 +23,7 @@ def test_stream_split_merged_garbage_and_corruption():
     p = LpBusParser()
     got = []
     for i in range(0, len(stream), 7):  # odd chunk size splits every frame
-        got += p.feed(stream[i:i + 7])
+        got += p.feed(stream[i : i + 7])
     stamps = [decode_sensor_data(f.data).timestamp_counts for f in got]
     assert stamps == [0, 1, 3, 4, 5]
     assert p.bad_checksum >= 1 and p.frames_ok == 5

@@ -38,7 +38,7 @@ def test_normal_session_soft_start_torque_reaches_motors_then_off(rig_factory):
         assert CMD_STATUS1 in sim.commands and sim.torque_commands >= 400
     g = df["gain"].to_numpy()
     assert g[40] < 0.2 and g[240] == 1.0 and np.all(np.diff(g[29:230]) >= 0)
-    assert (df["flags"].to_numpy()[35] & SOFT_START)
+    assert df["flags"].to_numpy()[35] & SOFT_START
     # measured torque = commanded torque quantised to 0.01 A, the right motor mirrored on the bus
     live = df.iloc[100:400]
     np.testing.assert_allclose(live["tau_meas_l"], live["tau_cmd_l"], atol=0.0157 + 1e-9)
@@ -56,7 +56,7 @@ def test_stale_imu_zeroes_torque_within_one_tick_and_restarts_softly(rig_factory
     first = int(np.argmax(age > 0.05))
     assert 300 < first < 310
     assert df["tau_cmd_l"].iloc[first - 1] != 0 and df["tau_cmd_r"].iloc[first - 1] != 0
-    stale = df.iloc[first:first + 20]
+    stale = df.iloc[first : first + 20]
     assert (stale["tau_cmd_l"] == 0).all() and (stale["tau_cmd_r"] == 0).all()
     assert (stale["flags"] & STALE_IMU).all()
     back = df.iloc[340:]
@@ -86,7 +86,9 @@ def test_nonfinite_network_output_gives_zero(rig_factory):
 def test_envelope_zeroes_only_the_leg_outside(rig_factory):
     angle, vel = gait(800)
     angle[:, 0] += np.where((np.arange(800) >= 300) & (np.arange(800) < 350), 2.0, 0.0)  # beyond flexion limit
-    rig = rig_factory(angle=angle, vel=vel, cfg_overrides={"imu": {"one_euro": {"mincutoff": 50.0, "beta": 0.0, "dcutoff": 1.0}}})
+    rig = rig_factory(
+        angle=angle, vel=vel, cfg_overrides={"imu": {"one_euro": {"mincutoff": 50.0, "beta": 0.0, "dcutoff": 1.0}}}
+    )
     rig.run(4.0)
     df = _log(rig)
     out = df[(df["flags"] & ENVELOPE_L) != 0]

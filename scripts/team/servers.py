@@ -155,8 +155,14 @@ def stop_proc(proc: Proc, timeout: float = 20.0) -> None:
 def _spawn(cmd: list[str], log: Path, *, env: dict[str, str] | None = None, user: str | None = None) -> int:
     with open(log, "ab") as out:
         popen = subprocess.Popen(  # noqa: S603 - fixed argument lists
-            cmd, stdout=out, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL, env=env,
-            start_new_session=True, user=user, group=pwd.getpwnam(user).pw_gid if user else None,
+            cmd,
+            stdout=out,
+            stderr=subprocess.STDOUT,
+            stdin=subprocess.DEVNULL,
+            env=env,
+            start_new_session=True,
+            user=user,
+            group=pwd.getpwnam(user).pw_gid if user else None,
         )
     return popen.pid
 
@@ -242,14 +248,34 @@ def start_postgres(state: State, *, durable: bool) -> Proc:
         if user:
             os.chown(pwfile, uid, gid)
         pwfile.chmod(0o600)
-        cmd = [str(bindir / "initdb"), "-D", str(data), "-U", "uniexo", f"--pwfile={pwfile}", "-E", "UTF8",
-               "--auth-local=trust", "--auth-host=scram-sha-256", "--no-instructions"]
+        cmd = [
+            str(bindir / "initdb"),
+            "-D",
+            str(data),
+            "-U",
+            "uniexo",
+            f"--pwfile={pwfile}",
+            "-E",
+            "UTF8",
+            "--auth-local=trust",
+            "--auth-host=scram-sha-256",
+            "--no-instructions",
+        ]
         res = subprocess.run(cmd, capture_output=True, text=True, user=user, group=gid if user else None)  # noqa: S603
         pwfile.unlink()
         if res.returncode != 0:
             raise ServerError(f"initdb failed ({' '.join(cmd)}):\n{res.stdout}\n{res.stderr}")
-    cmd = [str(bindir / "postgres"), "-D", str(data), "-p", str(state.pg_port), "-k", str(base),
-           "-c", f"listen_addresses={HOST}"]
+    cmd = [
+        str(bindir / "postgres"),
+        "-D",
+        str(data),
+        "-p",
+        str(state.pg_port),
+        "-k",
+        str(base),
+        "-c",
+        f"listen_addresses={HOST}",
+    ]
     if not durable:  # throw-away test cluster: no fsync, fewer seconds per commit
         cmd += ["-c", "fsync=off", "-c", "synchronous_commit=off", "-c", "full_page_writes=off"]
     # SIGINT is PostgreSQL's "fast" shutdown: it does not wait for clients to disconnect.
@@ -257,8 +283,14 @@ def start_postgres(state: State, *, durable: bool) -> Proc:
 
     def ready() -> bool:
         try:
-            psycopg2.connect(host=HOST, port=state.pg_port, user="uniexo", password=state.pg_password,
-                             dbname="postgres", connect_timeout=2).close()
+            psycopg2.connect(
+                host=HOST,
+                port=state.pg_port,
+                user="uniexo",
+                password=state.pg_password,
+                dbname="postgres",
+                connect_timeout=2,
+            ).close()
             return True
         except psycopg2.OperationalError:
             return False
@@ -296,24 +328,46 @@ def start_s3(state: State) -> Proc:
 def s3_client(state: State):
     import boto3
 
-    return boto3.client("s3", endpoint_url=state.s3_endpoint, aws_access_key_id=state.s3_key_id,
-                        aws_secret_access_key=state.s3_secret, region_name=REGION)
+    return boto3.client(
+        "s3",
+        endpoint_url=state.s3_endpoint,
+        aws_access_key_id=state.s3_key_id,
+        aws_secret_access_key=state.s3_secret,
+        region_name=REGION,
+    )
 
 
 # -- MLflow ---------------------------------------------------------------------------------------
 
 
-def start_mlflow(state: State, *, port: int | None = None, s3_endpoint: str | None = None, name: str = "mlflow") -> Proc:
+def start_mlflow(
+    state: State, *, port: int | None = None, s3_endpoint: str | None = None, name: str = "mlflow"
+) -> Proc:
     """MLflow on the PostgreSQL store, proxying artifacts to the bucket (another port/S3 for tests)."""
     port = port or state.mlflow_port
     log = Path(state.dir) / f"{name}.log"
     mlflow_bin = Path(sys.executable).parent / "mlflow"
-    cmd = [str(mlflow_bin if mlflow_bin.exists() else "mlflow"), "server",
-           "--backend-store-uri", state.postgres_uri,
-           "--artifacts-destination", f"s3://{state.bucket}/mlflow",
-           "--host", HOST, "--port", str(port), "--workers", "1"]
-    env = dict(os.environ, AWS_ACCESS_KEY_ID=state.s3_key_id, AWS_SECRET_ACCESS_KEY=state.s3_secret,
-               AWS_DEFAULT_REGION=REGION, MLFLOW_S3_ENDPOINT_URL=s3_endpoint or state.s3_endpoint)
+    cmd = [
+        str(mlflow_bin if mlflow_bin.exists() else "mlflow"),
+        "server",
+        "--backend-store-uri",
+        state.postgres_uri,
+        "--artifacts-destination",
+        f"s3://{state.bucket}/mlflow",
+        "--host",
+        HOST,
+        "--port",
+        str(port),
+        "--workers",
+        "1",
+    ]
+    env = dict(
+        os.environ,
+        AWS_ACCESS_KEY_ID=state.s3_key_id,
+        AWS_SECRET_ACCESS_KEY=state.s3_secret,
+        AWS_DEFAULT_REGION=REGION,
+        MLFLOW_S3_ENDPOINT_URL=s3_endpoint or state.s3_endpoint,
+    )
     env.pop("MLFLOW_TRACKING_URI", None)
     # MLflow 3's job runner (GenAI scoring, trace archival) is 9 more Python processes: not needed
     # for stage runs, and on a 2-core machine it costs seconds at start and stop.
@@ -327,14 +381,23 @@ def start_mlflow(state: State, *, port: int | None = None, s3_endpoint: str | No
 # -- whole setup ----------------------------------------------------------------------------------
 
 
-def start(directory: Path = DEFAULT_DIR, *, pg_port: int | None = None, s3_port: int | None = None,
-          mlflow_port: int | None = None, durable: bool = True, log=print) -> State:
+def start(
+    directory: Path = DEFAULT_DIR,
+    *,
+    pg_port: int | None = None,
+    s3_port: int | None = None,
+    mlflow_port: int | None = None,
+    durable: bool = True,
+    log=print,
+) -> State:
     """Start PostgreSQL, the S3 store and MLflow (in that order); on failure stop what started."""
     directory = Path(directory).resolve()
     if (directory / "state.json").exists():
         old = State.load(directory)
         if any(_alive(p) for p in old.procs):
-            raise ServerError(f"{directory}: team servers already running (pids {[p.pid for p in old.procs]}); stop them first")
+            raise ServerError(
+                f"{directory}: team servers already running (pids {[p.pid for p in old.procs]}); stop them first"
+            )
         password = old.pg_password  # the cluster on disk keeps its password
     else:
         password = secrets.token_hex(12)
@@ -342,8 +405,11 @@ def start(directory: Path = DEFAULT_DIR, *, pg_port: int | None = None, s3_port:
     directory.chmod(0o755)  # the postgres user must reach its data folder inside
     state = State(str(directory), pg_port or free_port(), s3_port or free_port(), mlflow_port or free_port(), password)
     try:
-        for name, starter in (("postgres", lambda: start_postgres(state, durable=durable)),
-                              ("s3", lambda: start_s3(state)), ("mlflow", lambda: start_mlflow(state))):
+        for name, starter in (
+            ("postgres", lambda: start_postgres(state, durable=durable)),
+            ("s3", lambda: start_s3(state)),
+            ("mlflow", lambda: start_mlflow(state)),
+        ):
             t0 = time.monotonic()
             state.procs.append(starter())
             state.save()
@@ -376,8 +442,13 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     try:
         if args.command == "start":
-            state = start(args.dir, pg_port=args.pg_port, s3_port=args.s3_port, mlflow_port=args.mlflow_port,
-                          log=lambda m: print(m, file=sys.stderr))
+            state = start(
+                args.dir,
+                pg_port=args.pg_port,
+                s3_port=args.s3_port,
+                mlflow_port=args.mlflow_port,
+                log=lambda m: print(m, file=sys.stderr),
+            )
             print(export_lines(state))
         elif args.command == "stop":
             stop(State.load(args.dir.resolve()))

@@ -155,10 +155,24 @@ def stage_metrics(stage: str) -> Path:
 def declared_paths(dagger_rounds: int = 4) -> set[str]:
     """Every concrete path above (foreach items expanded), as dvc.yaml spells them."""
     fixed = [
-        data_dir(), data_manifest(), data_positions(), data_angles(), data_skipped(),
-        retarget_dir(), retarget_train(), retarget_test(), retarget_quality(), gait_cycle_figure(),
-        stitch_dir(), stitch_sequences(), stitch_provenance(),
-        finetune_dir(), rollouts(), predictor_dir(), coadapt_dir(), export_bundle(),
+        data_dir(),
+        data_manifest(),
+        data_positions(),
+        data_angles(),
+        data_skipped(),
+        retarget_dir(),
+        retarget_train(),
+        retarget_test(),
+        retarget_quality(),
+        gait_cycle_figure(),
+        stitch_dir(),
+        stitch_sequences(),
+        stitch_provenance(),
+        finetune_dir(),
+        rollouts(),
+        predictor_dir(),
+        coadapt_dir(),
+        export_bundle(),
     ]
     per_skill = [f(s) for s in SKILLS for f in (expert_dir, expert_checkpoint, expert_metrics)]
     rounds = [dagger_round_dir(r) for r in range(dagger_rounds)]

@@ -42,7 +42,9 @@ def params_cmd(
 def retarget_cmd(
     files: list[Path] = typer.Argument(..., help="motion files: CMU BVH, SMPL joint-position .npz, MyoSkeleton .npz"),
     out: Path = typer.Option(..., "--out", help="output folder: motion.parquet + quality.parquet"),
-    skill: Optional[str] = typer.Option(None, help="skill label of every file (default: from a MANIFEST.tsv beside them)"),
+    skill: Optional[str] = typer.Option(
+        None, help="skill label of every file (default: from a MANIFEST.tsv beside them)"
+    ),
     on_bad_clip: str = typer.Option("error", "--on-bad-clip", help="error | skip"),
     workers: int = typer.Option(2, help="processes (one clip each at a time)"),
 ) -> None:
@@ -54,7 +56,9 @@ def retarget_cmd(
 
     try:
         check_writable(out)
-        motions, quality, skipped = retarget_files(files, skill, RetargetConfig(), on_bad_clip=on_bad_clip, workers=workers)
+        motions, quality, skipped = retarget_files(
+            files, skill, RetargetConfig(), on_bad_clip=on_bad_clip, workers=workers
+        )
     except InputError as exc:
         _fail(exc)
     for where, why in skipped:
@@ -63,12 +67,16 @@ def retarget_cmd(
         _fail(InputError(", ".join(map(str, files)), "no clip could be retargeted; nothing written"))
     written = write_retarget(out, motions, quality)
     typer.echo(quality[list(QUALITY_COLUMNS)].to_string(index=False, float_format=lambda v: f"{v:.2f}"))
-    typer.echo(f"{len(motions)} clips -> {', '.join(map(str, written))}" + (f"; {len(skipped)} skipped" if skipped else ""))
+    typer.echo(
+        f"{len(motions)} clips -> {', '.join(map(str, written))}" + (f"; {len(skipped)} skipped" if skipped else "")
+    )
 
 
 @app.command("stitch")
 def stitch_cmd(
-    motion: Path = typer.Argument(..., help="motion Parquet in the retarget schema (e.g. artifacts/retarget/train.parquet)"),
+    motion: Path = typer.Argument(
+        ..., help="motion Parquet in the retarget schema (e.g. artifacts/retarget/train.parquet)"
+    ),
     out: Path = typer.Option(..., "--out", help="output folder: sequences.parquet + provenance.parquet"),
     sequences: int = typer.Option(3, help="number of transition sequences"),
     seed: int = typer.Option(0),
@@ -133,7 +141,11 @@ def export_cmd(
     try:
         windows = windows_from_motion(motion) if motion else None
         manifest = export_bundle(checkpoint, out, windows=windows, source_run_ids=run_id)
-        info = {"bundle": str(out), "bundle_sha256": manifest["bundle_sha256"], "parity_max_abs_err": manifest["parity_max_abs_err"]}
+        info = {
+            "bundle": str(out),
+            "bundle_sha256": manifest["bundle_sha256"],
+            "parity_max_abs_err": manifest["parity_max_abs_err"],
+        }
         if register:  # an unreachable server: one warning line, the bundle stays written
             from uniexo.export.registry import register_or_warn
 

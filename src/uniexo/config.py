@@ -16,13 +16,22 @@ from pathlib import Path
 from typing import Any, Literal
 
 from uniexo.errors import InputError
-from uniexo.rl.config import TrainConfig
 from uniexo.motion.retarget.config import RetargetConfig
 from uniexo.motion.synthetic.config import SyntheticConfig
+from uniexo.rl.config import TrainConfig
 from uniexo.typed_config import PROFILES, bounds, build, check_ranges, resolve_profile, to_flat_dict
 
-__all__ = ["PROFILES", "Config", "DataConfig", "EnvConfig", "RetargetStageConfig", "StitchConfig", "load_config",
-           "resolve_profile", "to_flat_dict"]
+__all__ = [
+    "PROFILES",
+    "Config",
+    "DataConfig",
+    "EnvConfig",
+    "RetargetStageConfig",
+    "StitchConfig",
+    "load_config",
+    "resolve_profile",
+    "to_flat_dict",
+]
 
 Profile = Literal["smoke", "paper"]
 DEFAULT_PARAMS = Path("params.yaml")
@@ -71,11 +80,15 @@ class StitchConfig:
     def validate(self) -> None:
         """The rules `motion.stitch` enforces, checked at load instead of after retargeting."""
         if self.clips_min > self.clips_max:
-            raise InputError("stitch", f"clips_min {self.clips_min} exceeds clips_max {self.clips_max}",
-                             field="clips_min")
+            raise InputError(
+                "stitch", f"clips_min {self.clips_min} exceeds clips_max {self.clips_max}", field="clips_min"
+            )
         if 2 * self.blend_seconds > self.stand_seconds:
-            raise InputError("stitch", f"must be at most half of stand_seconds ({self.stand_seconds}), "
-                             f"got {self.blend_seconds}", field="blend_seconds")
+            raise InputError(
+                "stitch",
+                f"must be at most half of stand_seconds ({self.stand_seconds}), got {self.blend_seconds}",
+                field="blend_seconds",
+            )
 
 
 _DEVICE = re.compile(r"cpu|cuda(:\d+)?")
@@ -98,8 +111,11 @@ class EnvConfig:
         if self.episode_length_s is not None:
             return self.episode_length_s
         if not longest_motion_s > 0:
-            raise InputError("env", f"no motion to take the episode length from (longest {longest_motion_s} s)",
-                             field="episode_length_s")
+            raise InputError(
+                "env",
+                f"no motion to take the episode length from (longest {longest_motion_s} s)",
+                field="episode_length_s",
+            )
         return float(longest_motion_s)
 
 

@@ -10,8 +10,15 @@ import hashlib
 import json
 from pathlib import Path
 
-ARROW_TO_MLFLOW = {"double": "double", "float": "float", "int64": "long", "int32": "integer", "bool": "boolean",
-                   "string": "string", "large_string": "string"}
+ARROW_TO_MLFLOW = {
+    "double": "double",
+    "float": "float",
+    "int64": "long",
+    "int32": "integer",
+    "bool": "boolean",
+    "string": "string",
+    "large_string": "string",
+}
 
 
 def parquet_files(paths: list[str | Path]) -> list[Path]:
@@ -38,8 +45,10 @@ def describe(path: Path) -> dict[str, str]:
     import pyarrow.parquet as pq
 
     meta = pq.ParquetFile(path)
-    cols = [{"name": f.name, "type": ARROW_TO_MLFLOW.get(str(f.type), "binary" if "binary" in str(f.type) else str(f.type))}
-            for f in meta.schema_arrow]
+    cols = [
+        {"name": f.name, "type": ARROW_TO_MLFLOW.get(str(f.type), "binary" if "binary" in str(f.type) else str(f.type))}
+        for f in meta.schema_arrow
+    ]
     return {
         "name": path.as_posix(),
         "digest": md5(path),

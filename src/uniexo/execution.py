@@ -56,7 +56,9 @@ def _is_dvc(pid: int) -> bool:
 
 
 def _wall_time(start_ticks: str) -> float:
-    boot = next(float(line.split()[1]) for line in Path("/proc/stat").read_text().splitlines() if line.startswith("btime"))
+    boot = next(
+        float(line.split()[1]) for line in Path("/proc/stat").read_text().splitlines() if line.startswith("btime")
+    )
     return boot + int(start_ticks) / os.sysconf("SC_CLK_TCK")
 
 

@@ -111,8 +111,9 @@ def _process_start_time(pid: int) -> float | None:
     """Wall-clock start time of `pid` from /proc, or None where /proc is not available."""
     try:
         stat = Path(f"/proc/{pid}/stat").read_text()
-        btime = next(float(line.split()[1]) for line in Path("/proc/stat").read_text().splitlines()
-                     if line.startswith("btime "))
+        btime = next(
+            float(line.split()[1]) for line in Path("/proc/stat").read_text().splitlines() if line.startswith("btime ")
+        )
         ticks = float(stat.rsplit(")", 1)[1].split()[19])  # field 22 (starttime), after "pid (comm)"
         return btime + ticks / os.sysconf("SC_CLK_TCK")
     except (OSError, StopIteration, IndexError, ValueError):

@@ -41,9 +41,17 @@ def tracking_uri(root: Path | None = None) -> str:
 
 def git_commit(root: Path | None = None) -> str:
     try:
-        out = subprocess.run(["git", "rev-parse", "HEAD"], cwd=root or Path.cwd(), capture_output=True, text=True, timeout=10)
+        out = subprocess.run(
+            ["git", "rev-parse", "HEAD"], cwd=root or Path.cwd(), capture_output=True, text=True, timeout=10
+        )
         commit = out.stdout.strip() if out.returncode == 0 else "unknown"
-        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"], cwd=root or Path.cwd(), capture_output=True, text=True, timeout=10)
+        dirty = subprocess.run(
+            ["git", "status", "--porcelain", "--untracked-files=no"],
+            cwd=root or Path.cwd(),
+            capture_output=True,
+            text=True,
+            timeout=10,
+        )
         return commit + ("-dirty" if dirty.stdout.strip() else "")
     except (OSError, subprocess.SubprocessError):
         return "unknown"
@@ -116,8 +124,14 @@ class StageRun:
     ...     run.log_metrics({"frames": 1234})
     """
 
-    def __init__(self, stage: str, params: Any = None, profile: str = "smoke", tags: dict[str, str] | None = None,
-                 execution: Any = "auto"):
+    def __init__(
+        self,
+        stage: str,
+        params: Any = None,
+        profile: str = "smoke",
+        tags: dict[str, str] | None = None,
+        execution: Any = "auto",
+    ):
         from uniexo.config import to_flat_dict
         from uniexo.execution import current_execution, process_start
 
@@ -168,7 +182,9 @@ class StageRun:
         where = self.journal.tracking_uri
         try:
             self.pending_path = save_pending(self.journal)
-            saved = f"the run is saved in {_rel(self.pending_path)}; re-log it with `uniexo relog` once the server is back"
+            saved = (
+                f"the run is saved in {_rel(self.pending_path)}; re-log it with `uniexo relog` once the server is back"
+            )
         except Exception as err:  # noqa: BLE001 - e.g. a full disk: say so, still do not fail the stage
             saved = f"and saving it to {PENDING_DIR}/ failed too ({_describe(err)}): this run's tracking is lost"
         outcome = "the stage's outputs are intact" if exc_type is None else "the stage itself failed too"
@@ -197,7 +213,9 @@ class StageRun:
         if self.journal.execution:
             self.parent_run_id = _parent_run(self._client, exp_id, self.journal.execution, self.journal.start_ms)
             self.journal.tags["mlflow.parentRunId"] = self.parent_run_id
-        run = self._client.create_run(exp_id, start_time=self.journal.start_ms, tags=self.journal.tags, run_name=self.journal.run_name)
+        run = self._client.create_run(
+            exp_id, start_time=self.journal.start_ms, tags=self.journal.tags, run_name=self.journal.run_name
+        )
         self._run_id = run.info.run_id
         _log_params(self._client, self._run_id, self.journal.params)
 
@@ -261,13 +279,18 @@ def _process_tags(pid: int, start: str | None) -> dict[str, str]:
 def _parent_run(client, exp_id: str, execution: dict[str, Any], start_ms: int) -> str:
     """The execution's parent run (found by its tag), created by the execution's first stage."""
     key = execution["key"]
-    found = client.search_runs([exp_id], filter_string=f"tags.`uniexo.execution` = '{key}' and tags.`uniexo.kind` = 'execution'",
-                               max_results=1)
+    found = client.search_runs(
+        [exp_id], filter_string=f"tags.`uniexo.execution` = '{key}' and tags.`uniexo.kind` = 'execution'", max_results=1
+    )
     if found:
         client.update_run(found[0].info.run_id, status="RUNNING")
         return found[0].info.run_id
-    tags = {"uniexo.kind": "execution", "uniexo.execution": key, "mlflow.runName": execution["name"],
-            "mlflow.source.git.commit": git_commit()}
+    tags = {
+        "uniexo.kind": "execution",
+        "uniexo.execution": key,
+        "mlflow.runName": execution["name"],
+        "mlflow.source.git.commit": git_commit(),
+    }
     if execution.get("pid"):
         tags.update(_process_tags(execution["pid"], execution.get("pid_start")))
     if os.environ.get("DVC_EXP_NAME"):
@@ -283,13 +306,16 @@ def fail_dead_runs(client, exp_id: str) -> list[str]:
 
     host = socket.gethostname()
     stale = []
-    for run in client.search_runs([exp_id], filter_string=f"attributes.status = 'RUNNING' and tags.`uniexo.host` = '{host}'",
-                                  max_results=1000):
+    for run in client.search_runs(
+        [exp_id], filter_string=f"attributes.status = 'RUNNING' and tags.`uniexo.host` = '{host}'", max_results=1000
+    ):
         tags = run.data.tags
         pid = tags.get("uniexo.pid", "")
         start = tags.get("uniexo.pid_start")
         if pid.isdigit() and not process_alive(int(pid), None if start in (None, "None") else start):
-            client.set_tag(run.info.run_id, "uniexo.failed_reason", f"process {pid} ended without closing the run (killed?)")
+            client.set_tag(
+                run.info.run_id, "uniexo.failed_reason", f"process {pid} ended without closing the run (killed?)"
+            )
             client.set_terminated(run.info.run_id, "FAILED")
             stale.append(run.info.run_id)
     return stale
@@ -298,7 +324,9 @@ def fail_dead_runs(client, exp_id: str) -> list[str]:
 def _log_inputs(client, run_id: str, inputs: list[dict[str, str]]) -> None:
     from mlflow.entities import Dataset, DatasetInput, InputTag
 
-    client.log_inputs(run_id, [DatasetInput(Dataset(**d), tags=[InputTag("mlflow.data.context", "dvc dep")]) for d in inputs])
+    client.log_inputs(
+        run_id, [DatasetInput(Dataset(**d), tags=[InputTag("mlflow.data.context", "dvc dep")]) for d in inputs]
+    )
 
 
 def _log_params(client, run_id: str, params: dict[str, str]) -> None:
@@ -306,7 +334,7 @@ def _log_params(client, run_id: str, params: dict[str, str]) -> None:
 
     items = [Param(k, v[:6000]) for k, v in params.items()]
     for i in range(0, len(items), 100):
-        client.log_batch(run_id, params=items[i:i + 100])
+        client.log_batch(run_id, params=items[i : i + 100])
 
 
 def _log_metrics(client, run_id: str, rows: list[tuple[str, float, int, int]]) -> None:
@@ -314,7 +342,7 @@ def _log_metrics(client, run_id: str, rows: list[tuple[str, float, int, int]]) -
 
     items = [Metric(k, v, ts, step) for k, v, step, ts in rows]
     for i in range(0, len(items), 500):
-        client.log_batch(run_id, metrics=items[i:i + 500])
+        client.log_batch(run_id, metrics=items[i : i + 500])
 
 
 def _param_str(v: Any) -> str:
@@ -412,7 +440,11 @@ def _read_journal(path: Path) -> dict[str, Any]:
         data = json.loads(path.read_text())
     except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
         raise ValueError(f"not a readable JSON journal ({exc})") from exc
-    missing = [k for k in ("tags", "params", "metrics", "artifacts", "status", "start_ms", "run_name") if not isinstance(data, dict) or k not in data]
+    missing = [
+        k
+        for k in ("tags", "params", "metrics", "artifacts", "status", "start_ms", "run_name")
+        if not isinstance(data, dict) or k not in data
+    ]
     if missing:
         raise ValueError(f"not a uniexo journal (missing {', '.join(missing)})")
     return data

@@ -40,15 +40,20 @@ class Bounds:
 
     def problem(self, value: float) -> str | None:
         """Why `value` is out of range, or None. Written so NaN fails every bound."""
-        checks = [(self.ge, ">=", lambda v, b: v >= b), (self.gt, ">", lambda v, b: v > b),
-                  (self.le, "<=", lambda v, b: v <= b), (self.lt, "<", lambda v, b: v < b)]
+        checks = [
+            (self.ge, ">=", lambda v, b: v >= b),
+            (self.gt, ">", lambda v, b: v > b),
+            (self.le, "<=", lambda v, b: v <= b),
+            (self.lt, "<", lambda v, b: v < b),
+        ]
         if all(ok(value, b) for b, _, ok in checks if b is not None):
             return None
         return f"must be {' and '.join(f'{op} {b:g}' for b, op, _ in checks if b is not None)}, got {value!r}"
 
 
-def bounds(*, ge: float | None = None, gt: float | None = None, le: float | None = None,
-           lt: float | None = None) -> dict[str, Bounds]:
+def bounds(
+    *, ge: float | None = None, gt: float | None = None, le: float | None = None, lt: float | None = None
+) -> dict[str, Bounds]:
     """Field metadata declaring a numeric range: ``field(default=3, metadata=bounds(ge=1))``."""
     return {RANGE_KEY: Bounds(ge=ge, gt=gt, le=le, lt=lt)}
 
@@ -162,8 +167,12 @@ def _coerce(tp: Any, value: Any, *, where: str, key: str, profile: str | None) -
         if not isinstance(value, dict):
             raise InputError(where, f"expected a mapping, got {type(value).__name__} {value!r}", field=key)
         kt, vt = get_args(tp) or (Any, Any)
-        return {_coerce(kt, k, where=where, key=key, profile=profile):
-                _coerce(vt, v, where=where, key=f"{key}.{k}", profile=profile) for k, v in value.items()}
+        return {
+            _coerce(kt, k, where=where, key=key, profile=profile): _coerce(
+                vt, v, where=where, key=f"{key}.{k}", profile=profile
+            )
+            for k, v in value.items()
+        }
     return _coerce_scalar(tp, value, where=where, key=key)
 
 
@@ -193,8 +202,9 @@ def _coerce_sequence(tp: Any, value: Any, *, where: str, key: str, profile: str 
         types_ = list(args)
     else:
         types_ = [args[0] if args else Any] * len(value)
-    items = [_coerce(a, v, where=where, key=f"{key}[{i}]", profile=profile)
-             for i, (a, v) in enumerate(zip(types_, value))]
+    items = [
+        _coerce(a, v, where=where, key=f"{key}[{i}]", profile=profile) for i, (a, v) in enumerate(zip(types_, value))
+    ]
     return tuple(items) if origin is tuple else items
 
 

@@ -25,7 +25,9 @@ def test_remove_yaw_keeps_tilt_only():
     tilt = Rotation.from_euler("xy", [0.2, -0.1])
     q = _q(Rotation.from_euler("z", 1.3) * tilt)
     np.testing.assert_allclose(np.abs(frames.remove_yaw(q)[0].numpy()), np.abs(_q(tilt)[0].numpy()), atol=1e-9)
-    np.testing.assert_allclose(frames.remove_yaw(_q(Rotation.from_euler("z", 2.0)))[0].numpy(), [1, 0, 0, 0], atol=1e-12)
+    np.testing.assert_allclose(
+        frames.remove_yaw(_q(Rotation.from_euler("z", 2.0)))[0].numpy(), [1, 0, 0, 0], atol=1e-12
+    )
 
 
 def test_tilt_angles_of_a_pitch_about_the_heading_y_axis():
@@ -43,7 +45,9 @@ def test_quat_to_mat_rot6d_and_inverse_rotation_match_scipy():
     np.testing.assert_allclose(mat, rot.as_matrix(), atol=1e-12)
     np.testing.assert_allclose(frames.rot6d(frames.quat_to_mat(q))[0].numpy(), np.r_[mat[:, 0], mat[:, 1]], atol=1e-12)
     v = torch.tensor([[0.4, -1.0, 2.0]], dtype=torch.float64)
-    np.testing.assert_allclose(frames.quat_rotate_inverse(q, v)[0].numpy(), rot.inv().apply([0.4, -1.0, 2.0]), atol=1e-12)
+    np.testing.assert_allclose(
+        frames.quat_rotate_inverse(q, v)[0].numpy(), rot.inv().apply([0.4, -1.0, 2.0]), atol=1e-12
+    )
 
 
 def test_point_velocity_from_cvel():

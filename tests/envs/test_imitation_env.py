@@ -15,7 +15,10 @@ def env():
     from uniexo.envs.imitation_env_cfg import ImitationTaskConfig, make_imitation_env
     from uniexo.motion.synthetic.reference import synthetic_clip
 
-    clips = [synthetic_clip("walk_a", 2.0, speed=1.0, skill="walk"), synthetic_clip("run_b", 1.5, speed=2.0, skill="run")]
+    clips = [
+        synthetic_clip("walk_a", 2.0, speed=1.0, skill="walk"),
+        synthetic_clip("run_b", 1.5, speed=2.0, skill="run"),
+    ]
     e = make_imitation_env(ImitationTaskConfig(num_envs=2, device="cpu", seed=3), clips)
     e.reset()
     yield e
@@ -164,7 +167,7 @@ def test_one_policy_step_matches_three_c_engine_steps(env):
     """
     import mujoco
 
-    cmd = _reset_to_frames(env, [30, 40])
+    _reset_to_frames(env, [30, 40])
     env.sim.forward()
     d = env.sim.data
     act0 = torch.rand(2, d.act.shape[1], generator=torch.Generator().manual_seed(0)) * 0.3
@@ -203,7 +206,9 @@ def test_rsl_rl_wrapper_sees_the_three_groups(env):
     assert {k: obs[k].shape for k in obs.keys()} == {g: (2, n) for g, n in PAPER_SIZES.items()}
     groups = rsl_rl_obs_groups()
     assert groups == {"actor": ("proprio", "reference", "scan"), "critic": ("proprio", "reference", "scan")}
-    assert resolve_obs_groups(obs, {k: list(v) for k, v in groups.items()}, ["actor", "critic"])["actor"] == list(groups["actor"])
+    assert resolve_obs_groups(obs, {k: list(v) for k, v in groups.items()}, ["actor", "critic"])["actor"] == list(
+        groups["actor"]
+    )
     with pytest.raises(InputError, match="privileged"):
         rsl_rl_obs_groups(critic=("proprio", "privileged"))
     assert motion_command(env).skill_id.shape == (2,)
@@ -281,8 +286,10 @@ def test_sync_free_managers_match_mjlabs(env):
         dones = {k: torch.tensor([True, False]) for k in tm._term_dones}
         acts = [torch.rand(2, 80, generator=gen) for _ in range(3)]
         results = []
-        for reset in (lambda: (RewardManager.reset(rm, ids), TerminationManager.reset(tm, ids), ActionManager.reset(am, ids)),
-                      lambda: (rm.reset(ids), tm.reset(ids), am.reset(ids))):
+        for reset in (
+            lambda: (RewardManager.reset(rm, ids), TerminationManager.reset(tm, ids), ActionManager.reset(am, ids)),
+            lambda: (rm.reset(ids), tm.reset(ids), am.reset(ids)),
+        ):
             for k, v in sums.items():
                 rm._episode_sums[k][:] = v
             for k, v in dones.items():
@@ -292,7 +299,11 @@ def test_sync_free_managers_match_mjlabs(env):
             logs = {k: float(v) for part in reset() for k, v in part.items()}
             bufs = [t.clone() for t in (*rm._episode_sums.values(), am._action, am._prev_action, am._prev_prev_action)]
             # every tensor the three managers hold, so a buffer added upstream cannot be skipped silently
-            every = {f"{n}.{k}": v.clone() for n, m in (("rm", rm), ("tm", tm), ("am", am)) for k, v in _tensor_attrs(m).items()}
+            every = {
+                f"{n}.{k}": v.clone()
+                for n, m in (("rm", rm), ("tm", tm), ("am", am))
+                for k, v in _tensor_attrs(m).items()
+            }
             results.append((logs, bufs, every))
         (ref_logs, ref_bufs, ref_every), (logs, bufs, every) = results
         assert logs.keys() == ref_logs.keys() and logs == pytest.approx(ref_logs, rel=1e-6)

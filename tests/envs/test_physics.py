@@ -26,8 +26,17 @@ def test_kinematic_refresh_matches_full_forward():
         m = mjwarp.put_model(mjm)
         d = mjwarp.put_data(mjm, mjd, nworld=1, nconmax=32, njmax=192)
         kinematic_refresh(m, d)
-        fields = ("xpos", "xquat", "cvel", "subtree_com", "ten_length", "ten_velocity", "actuator_length",
-                  "actuator_velocity", "actuator_force")
+        fields = (
+            "xpos",
+            "xquat",
+            "cvel",
+            "subtree_com",
+            "ten_length",
+            "ten_velocity",
+            "actuator_length",
+            "actuator_velocity",
+            "actuator_force",
+        )
         light = {f: getattr(d, f).numpy().copy() for f in fields}
         mjwarp.forward(m, d)
         for f in fields:

@@ -42,4 +42,6 @@ def test_muscle_energy_uses_l1_plus_l2():
 
 
 def test_root_velocity_of_a_known_error():
-    assert math.isclose(float(rewards.root_velocity(torch.tensor([[0.3, -0.4]]), 5.0)), math.exp(-5 * 0.25), rel_tol=1e-6)
+    assert math.isclose(
+        float(rewards.root_velocity(torch.tensor([[0.3, -0.4]]), 5.0)), math.exp(-5 * 0.25), rel_tol=1e-6
+    )

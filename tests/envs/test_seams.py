@@ -15,8 +15,10 @@ def test_installed_versions_equal_the_pins_the_seams_were_tested_against():
     from uniexo.envs.seams import PINS
 
     wrong = {pkg: (version(pkg), pin) for pkg, pin in PINS.items() if version(pkg) != pin}
-    assert not wrong, (f"installed != pinned {wrong}: the private APIs listed in src/uniexo/envs/seams.py may have "
-                       "changed; run the test beside each seam there before trusting the env")
+    assert not wrong, (
+        f"installed != pinned {wrong}: the private APIs listed in src/uniexo/envs/seams.py may have "
+        "changed; run the test beside each seam there before trusting the env"
+    )
 
 
 def test_pins_match_pyproject():

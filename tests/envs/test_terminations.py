@@ -14,4 +14,3 @@ def test_mean_deviation_over_seven_bodies():
 
 def test_nan_counts_as_failure():
     assert T.exceeds(torch.tensor([float("nan"), 0.1]), 0.3).tolist() == [True, False]
-

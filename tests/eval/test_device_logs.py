@@ -6,8 +6,15 @@ import pandas as pd
 import pytest
 
 from uniexo.errors import InputError
-from uniexo.eval.device_logs import (REQUIRED_COLUMNS, Session, analyse_logs, analyse_session, positive_work_fraction,
-                                     read_device_log, segment_strides)
+from uniexo.eval.device_logs import (
+    REQUIRED_COLUMNS,
+    Session,
+    analyse_logs,
+    analyse_session,
+    positive_work_fraction,
+    read_device_log,
+    segment_strides,
+)
 
 DEPLOY_SRC = Path(__file__).resolve().parents[2] / "deploy" / "src"
 sys.path.insert(0, str(DEPLOY_SRC))
@@ -33,8 +40,17 @@ def _synthetic_session(f=1.0, seconds=10.0, A=10.0, B=2.0, phi=0.5):
     w = 2 * np.pi * f
     angle = 0.4 * np.sin(w * t)
     vel = 0.4 * w * np.cos(w * t)
-    df = pd.DataFrame({"t": t, "hip_angle_l": angle, "hip_angle_r": np.roll(angle, 50), "hip_vel_l": vel,
-                       "hip_vel_r": np.roll(vel, 50), "tau_cmd_l": A * np.cos(w * t - phi), "tau_cmd_r": np.roll(A * np.cos(w * t - phi), 50)})
+    df = pd.DataFrame(
+        {
+            "t": t,
+            "hip_angle_l": angle,
+            "hip_angle_r": np.roll(angle, 50),
+            "hip_vel_l": vel,
+            "hip_vel_r": np.roll(vel, 50),
+            "tau_cmd_l": A * np.cos(w * t - phi),
+            "tau_cmd_r": np.roll(A * np.cos(w * t - phi), 50),
+        }
+    )
     return Session(Path("synthetic.parquet"), df, {"speed_mps": "1.25", "condition": "assist", "rate_hz": "100"})
 
 
@@ -46,7 +62,9 @@ def test_strides_work_and_peaks_known_answer():
     # net work per stride: integral of A cos(wt - phi) * 0.4 w cos(wt) over one period = A * 0.4 w * cos(phi) / 2 * T
     expected = 10.0 * 0.4 * 2 * np.pi * np.cos(0.5) / 2 * 1.0
     assert m.net_work_j["l"] == pytest.approx(expected, rel=1e-2)
-    assert m.flexion_peak_nm["l"] == pytest.approx(10.0, rel=1e-3) and m.extension_peak_nm["l"] == pytest.approx(-10.0, rel=1e-3)
+    assert m.flexion_peak_nm["l"] == pytest.approx(10.0, rel=1e-3) and m.extension_peak_nm["l"] == pytest.approx(
+        -10.0, rel=1e-3
+    )
     assert m.stride_s["l"] == pytest.approx(1.0) and m.hip_rom_deg["l"] == pytest.approx(np.degrees(0.8), rel=1e-2)
     assert m.cycles["r"]["torque"].shape == (m.strides["r"], 101)
 
@@ -86,15 +104,23 @@ def test_analysis_of_hil_replay_logs(tmp_path):
     from uniexo.export.hil import replay
 
     logs = []
-    for i, (speed, f, assist) in enumerate(((0.76, 0.8, True), (1.25, 0.95, True), (2.25, 1.4, True), (1.25, 0.95, False))):
+    for i, (speed, f, assist) in enumerate(
+        ((0.76, 0.8, True), (1.25, 0.95, True), (2.25, 1.4, True), (1.25, 0.95, False))
+    ):
         t = np.arange(1000) * 0.01
         w = 2 * np.pi * f
         angle = np.stack([0.2 + 0.4 * np.sin(w * t), 0.2 + 0.4 * np.sin(w * t + np.pi)], 1)
         vel = np.stack([0.4 * w * np.cos(w * t), 0.4 * w * np.cos(w * t + np.pi)], 1)
         path = tmp_path / f"session{i}.{'csv' if i == 3 else 'parquet'}"
-        res = replay(tmp_path / "bundle", angle, vel, path, tag=f"devlog{i}",
-                     device={"loop": {"assist": assist}, "motors": {"reply_timeout_s": 0.05}},
-                     metadata={"speed_mps": str(speed), "condition": "assist" if assist else "zero"})
+        res = replay(
+            tmp_path / "bundle",
+            angle,
+            vel,
+            path,
+            tag=f"devlog{i}",
+            device={"loop": {"assist": assist}, "motors": {"reply_timeout_s": 0.05}},
+            metadata={"speed_mps": str(speed), "condition": "assist" if assist else "zero"},
+        )
         assert res.stats.fault is None
         logs.append(path)
     metrics = analyse_logs(logs, tmp_path / "reports")

@@ -15,7 +15,10 @@ def env():
     from uniexo.envs.imitation_env_cfg import ImitationTaskConfig, make_imitation_env
     from uniexo.motion.synthetic.reference import synthetic_clip
 
-    clips = [synthetic_clip("walk_a", 1.2, speed=1.0, skill="walk"), synthetic_clip("run_b", 0.8, speed=2.0, skill="run")]
+    clips = [
+        synthetic_clip("walk_a", 1.2, speed=1.0, skill="walk"),
+        synthetic_clip("run_b", 0.8, speed=2.0, skill="run"),
+    ]
     e = make_imitation_env(ImitationTaskConfig(num_envs=2, device="cpu", seed=1, episode_length_s=5.0), clips)
     e.reset()
     yield e

@@ -52,8 +52,13 @@ def device_yaml(tmp_path):
 
 def _target(home):
     # offline venv install on the fake Pi: no index, no deps (the real Pi installs them from PyPI)
-    return FlashTarget(host="exo-pi", user="pi", key="/keys/id_ed25519", unit_dir=str(home / "etc/systemd/system"),
-                       pip_args=["--no-index", "--no-deps"])
+    return FlashTarget(
+        host="exo-pi",
+        user="pi",
+        key="/keys/id_ed25519",
+        unit_dir=str(home / "etc/systemd/system"),
+        pip_args=["--no-index", "--no-deps"],
+    )
 
 
 @pytest.mark.slow
@@ -118,17 +123,20 @@ def test_local_bundle_is_verified_before_anything_is_sent(checkpoint, tmp_path, 
         FlashTarget.from_env()
 
 
-@pytest.mark.parametrize("kw, field", [
-    ({"host": "-oProxyCommand=touch /tmp/pwned"}, "host"),  # ssh would read it as an option
-    ({"host": "exo-pi;reboot"}, "host"),
-    ({"host": ""}, "host"),
-    ({"user": "-lroot"}, "user"),
-    ({"user": "pi@other-host"}, "user"),
-    ({"user": "pi user"}, "user"),
-    ({"port": 0}, "port"),
-    ({"key": "-oProxyCommand=x"}, "key"),
-    ({"service": "--now"}, "service"),
-])
+@pytest.mark.parametrize(
+    "kw, field",
+    [
+        ({"host": "-oProxyCommand=touch /tmp/pwned"}, "host"),  # ssh would read it as an option
+        ({"host": "exo-pi;reboot"}, "host"),
+        ({"host": ""}, "host"),
+        ({"user": "-lroot"}, "user"),
+        ({"user": "pi@other-host"}, "user"),
+        ({"user": "pi user"}, "user"),
+        ({"port": 0}, "port"),
+        ({"key": "-oProxyCommand=x"}, "key"),
+        ({"service": "--now"}, "service"),
+    ],
+)
 def test_flash_target_refuses_values_ssh_would_read_as_options(kw, field):
     with pytest.raises(InputError) as err:
         FlashTarget(**{"host": "exo-pi", "user": "pi", **kw})
@@ -148,13 +156,17 @@ def test_flash_target_from_env_is_validated_too(monkeypatch):
 
 
 @pytest.mark.parametrize("rsync", [False, True])
-def test_every_ssh_and_rsync_command_ends_options_before_the_destination(checkpoint, tmp_path, fake_pi, device_yaml,
-                                                                          monkeypatch, rsync):
+def test_every_ssh_and_rsync_command_ends_options_before_the_destination(
+    checkpoint, tmp_path, fake_pi, device_yaml, monkeypatch, rsync
+):
     import uniexo.export.flash as mod
 
     real_which = mod.shutil.which
-    monkeypatch.setattr(mod.shutil, "which", lambda name: "/usr/bin/rsync" if name == "rsync" and rsync else
-                        (None if name == "rsync" else real_which(name)))
+    monkeypatch.setattr(
+        mod.shutil,
+        "which",
+        lambda name: "/usr/bin/rsync" if name == "rsync" and rsync else (None if name == "rsync" else real_which(name)),
+    )
     export_bundle(checkpoint, tmp_path / "bundle")
     lines = []
     flash(tmp_path / "bundle", _target(fake_pi), device_config=device_yaml, dry_run=True, echo=lines.append)

@@ -22,8 +22,14 @@ def test_hil_replay_matches_offline_policy(checkpoint, bundle, tmp_path):
     write_motion(tmp_path / "train.parquet", synthetic_gait_clips(30.0, 30.0, seed=3))
     angle, vel, skill, source = replay_kinematics(tmp_path / "train.parquet")
     assert angle.shape == (6000, 2) and source.endswith("train.parquet") and set(skill) == {"walk", "run"}
-    res = replay(bundle, angle, vel, tmp_path / "session.parquet", device={"safety": {"rate_limit_nm_per_s": 2000.0}, "motors": {"reply_timeout_s": 0.05}},
-                 tag="hil_e2e")
+    res = replay(
+        bundle,
+        angle,
+        vel,
+        tmp_path / "session.parquet",
+        device={"safety": {"rate_limit_nm_per_s": 2000.0}, "motors": {"reply_timeout_s": 0.05}},
+        tag="hil_e2e",
+    )
     st = res.stats
     assert st.fault is None and st.missed_deadlines == 0 and st.stale_ticks == 0
     assert st.ticks >= 5990 and st.reply_timeouts == {"l": 0, "r": 0}
@@ -52,7 +58,9 @@ def test_hil_replay_matches_offline_policy(checkpoint, bundle, tmp_path):
         assert np.abs(dev).max() > 0.5  # a real command, not zeros
         np.testing.assert_allclose(dev, off, atol=2e-4)  # float32 network + filter rounding
     # measured torque at the motor within the 0.01 A current quantisation
-    np.testing.assert_allclose(df["tau_meas_l"].to_numpy()[idx][full], df["tau_cmd_l"].to_numpy()[idx][full], atol=0.0157)
+    np.testing.assert_allclose(
+        df["tau_meas_l"].to_numpy()[idx][full], df["tau_cmd_l"].to_numpy()[idx][full], atol=0.0157
+    )
 
 
 def test_replay_defaults_to_synthetic_when_no_motion_table(tmp_path, monkeypatch):

@@ -21,6 +21,7 @@ def tracking(tmp_path, monkeypatch):
 
 def test_each_export_is_a_new_version_and_resolves_back(checkpoint, tmp_path, tracking):
     from mlflow.tracking import MlflowClient
+
     from uniexo_pi.bundle import verify_bundle
 
     m1 = export_bundle(checkpoint, tmp_path / "b1")

@@ -60,7 +60,14 @@ def test_feet_land_on_the_floor_at_z0(exo):
 def test_human_only_model_is_stock_myoleg_but_for_world_and_options(human_model):
     stock, m = myoleg_model(), human_model
     assert (m.nq, m.nv, m.nu, m.nbody, m.ntendon, m.neq, m.njnt) == (
-        stock.nq, stock.nv, stock.nu, stock.nbody, stock.ntendon, stock.neq, stock.njnt)
+        stock.nq,
+        stock.nv,
+        stock.nu,
+        stock.nbody,
+        stock.ntendon,
+        stock.neq,
+        stock.njnt,
+    )
     np.testing.assert_allclose(m.body_mass, stock.body_mass)
     np.testing.assert_allclose(m.actuator_gainprm, stock.actuator_gainprm)
     np.testing.assert_allclose(m.jnt_range, stock.jnt_range)
@@ -109,13 +116,16 @@ def test_spec_is_fresh_and_editable():
     assert a.compile().ngeom == b.compile().ngeom + 1
 
 
-@pytest.mark.parametrize(("kwargs", "field"), [
-    ({"tau_max": 30.0}, "tau_max"),
-    ({"tau_max": 0.0}, "tau_max"),
-    ({"timestep": 0.05}, "timestep"),
-    ({"cuff_solref": (0.002, 1.0)}, "cuff_solref"),
-    ({"floor_friction": (-1.0, 0.0, 0.0)}, "floor_friction"),
-])
+@pytest.mark.parametrize(
+    ("kwargs", "field"),
+    [
+        ({"tau_max": 30.0}, "tau_max"),
+        ({"tau_max": 0.0}, "tau_max"),
+        ({"timestep": 0.05}, "timestep"),
+        ({"cuff_solref": (0.002, 1.0)}, "cuff_solref"),
+        ({"floor_friction": (-1.0, 0.0, 0.0)}, "floor_friction"),
+    ],
+)
 def test_bad_config_names_the_field(kwargs, field):
     with pytest.raises(InputError) as err:
         ModelConfig(**kwargs)
@@ -123,8 +133,11 @@ def test_bad_config_names_the_field(kwargs, field):
 
 
 def test_from_dict_round_trip_and_unknown_keys():
-    cfg = build(ModelConfig, {"exo_enabled": False, "tau_max": 12.0, "cuff_solref": [0.02, 1.0],
-                              "geometry": {"belt_pad_mass": 0.55}}, where="params.yaml:model")
+    cfg = build(
+        ModelConfig,
+        {"exo_enabled": False, "tau_max": 12.0, "cuff_solref": [0.02, 1.0], "geometry": {"belt_pad_mass": 0.55}},
+        where="params.yaml:model",
+    )
     assert cfg.tau_max == 12.0 and cfg.cuff_solref == (0.02, 1.0) and not cfg.exo_enabled
     with pytest.raises(InputError, match="params.yaml:model") as err:
         build(ModelConfig, {"tau_maxx": 1.0}, where="params.yaml:model")

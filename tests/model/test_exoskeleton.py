@@ -110,8 +110,18 @@ def _hold(m, steps, ctrl=None, qfrc=None, excitation=None):
     """Simulate `steps` physics steps from qpos0; return the trajectory of named coordinates."""
     d = mujoco.MjData(m)
     mujoco.mj_forward(m, d)
-    names = ["hip_flexion_r", "hip_adduction_r", "hip_rotation_r", "knee_angle_r", "ankle_angle_r",
-             "hip_flexion_l", "hip_adduction_l", "hip_rotation_l", "knee_angle_l", "ankle_angle_l"]
+    names = [
+        "hip_flexion_r",
+        "hip_adduction_r",
+        "hip_rotation_r",
+        "knee_angle_r",
+        "ankle_angle_r",
+        "hip_flexion_l",
+        "hip_adduction_l",
+        "hip_rotation_l",
+        "knee_angle_l",
+        "ankle_angle_l",
+    ]
     out = []
     for i in range(steps):
         if ctrl:
@@ -184,8 +194,12 @@ def test_batched_strap_points_match_the_per_env_helper(model):
     expected = exo.strap_points_in_pelvis(model, d, kin)["l"]
     p, f = model.body("pelvis").id, model.body("femur_l").id
     batch = exo.strap_in_pelvis_batched(
-        np.stack([d.xpos[p]] * 2), np.stack([d.xmat[p].reshape(3, 3)] * 2),
-        np.stack([d.xpos[f]] * 2), np.stack([d.xmat[f].reshape(3, 3)] * 2), kin["l"].femur_anchor)
+        np.stack([d.xpos[p]] * 2),
+        np.stack([d.xmat[p].reshape(3, 3)] * 2),
+        np.stack([d.xpos[f]] * 2),
+        np.stack([d.xmat[f].reshape(3, 3)] * 2),
+        kin["l"].femur_anchor,
+    )
     np.testing.assert_allclose(batch, np.stack([expected] * 2), atol=1e-12)
     flexion, _, _ = exo.solve_exo_joints(kin["l"], batch)
     np.testing.assert_allclose(flexion, 0.6, atol=1e-9)

@@ -12,15 +12,23 @@ import pytest
 REPO = Path(__file__).resolve().parents[2]
 
 
-@pytest.mark.skipif(ctypes.util.find_library("OSMesa") is None, reason="Debian libosmesa6 is not installed (.ci/run installs it)")
+@pytest.mark.skipif(
+    ctypes.util.find_library("OSMesa") is None, reason="Debian libosmesa6 is not installed (.ci/run installs it)"
+)
 def test_render_script_shows_the_exoskeleton(tmp_path):
     from PIL import Image
 
     env = {**os.environ, "MUJOCO_GL": "osmesa", "PYOPENGL_PLATFORM": "osmesa"}
     for flag in ([], ["--no-exo"]):
-        r = subprocess.run([sys.executable, str(REPO / "scripts/render_model.py"), "--out", str(tmp_path), "--size", "240", *flag],
-                           env=env, capture_output=True, text=True, timeout=300)
+        r = subprocess.run(
+            [sys.executable, str(REPO / "scripts/render_model.py"), "--out", str(tmp_path), "--size", "240", *flag],
+            env=env,
+            capture_output=True,
+            text=True,
+            timeout=300,
+        )
         assert r.returncode == 0, r.stderr
+
     # The motor housings are orange (MOTOR_RGBA): present with the device, absent without it.
     def orange_pixels(name):
         img = np.asarray(Image.open(tmp_path / name).convert("RGB")).astype(int)

@@ -15,7 +15,9 @@ from uniexo.config import Config
 
 # Modules that cannot change what a stage writes, left out of its deps so that editing them does not
 # re-run hours of training: the MLflow logging (it only reports what the stage computed).
-OUTPUT_NEUTRAL = {SRC / "uniexo" / f for f in ("tracking.py", "execution.py", "dataset_inputs.py", "pipeline/dvcfile.py")}
+OUTPUT_NEUTRAL = {
+    SRC / "uniexo" / f for f in ("tracking.py", "execution.py", "dataset_inputs.py", "pipeline/dvcfile.py")
+}
 SOURCE_PREFIXES = ("stages/", "src/")
 STAGES = stages()
 
@@ -35,7 +37,9 @@ def test_every_declared_output_and_input_is_an_artifacts_path():
         for p in paths(stage, "deps"):
             if p == "${data.source}":
                 continue  # the user's clip folder (or synthetic/), checked below
-            assert p.startswith(SOURCE_PREFIXES) or p in known, f"{name}: dep {p} is neither source code nor an artifact"
+            assert p.startswith(SOURCE_PREFIXES) or p in known, (
+                f"{name}: dep {p} is neither source code nor an artifact"
+            )
 
 
 def test_the_data_source_folder_is_a_dependency():
@@ -69,8 +73,12 @@ def test_deps_cover_the_import_closure_of_the_entry_point(name):
 
 def _body_module(entry: Path) -> Path:
     for node in ast.walk(ast.parse(entry.read_text())):
-        if isinstance(node, ast.ImportFrom) and node.module and node.module.startswith("uniexo.pipeline.") \
-                and node.module != "uniexo.pipeline.common":
+        if (
+            isinstance(node, ast.ImportFrom)
+            and node.module
+            and node.module.startswith("uniexo.pipeline.")
+            and node.module != "uniexo.pipeline.common"
+        ):
             return SRC.joinpath(*node.module.split(".")).with_suffix(".py")
     raise AssertionError(f"{entry} imports no stage body from uniexo.pipeline")
 
@@ -126,7 +134,9 @@ def params_read(module: Path, name: str) -> set[str]:
 def output_neutral_params(module: Path) -> set[str]:
     """The body module's `OUTPUT_NEUTRAL_PARAMS`: keys it reads only for speed (e.g. worker counts)."""
     for node in ast.parse(module.read_text()).body:
-        if isinstance(node, ast.Assign) and any(isinstance(t, ast.Name) and t.id == "OUTPUT_NEUTRAL_PARAMS" for t in node.targets):
+        if isinstance(node, ast.Assign) and any(
+            isinstance(t, ast.Name) and t.id == "OUTPUT_NEUTRAL_PARAMS" for t in node.targets
+        ):
             return set(ast.literal_eval(node.value))
     return set()
 
@@ -143,7 +153,9 @@ def test_params_are_exactly_the_keys_the_stage_reads(name):
     body = _body_module(_entry(stage))
     neutral = output_neutral_params(body)
     read = params_read(body, name.split("@")[0])
-    assert not neutral & set(declared), f"{name}: lists params it declares output-neutral: {sorted(neutral & set(declared))}"
+    assert not neutral & set(declared), (
+        f"{name}: lists params it declares output-neutral: {sorted(neutral & set(declared))}"
+    )
     read -= neutral
     assert read, f"{name}: its body reads no params through ctx (convention broken?)"
     unwatched = sorted(k for k in read if not any(_covers(d, k) for d in declared))

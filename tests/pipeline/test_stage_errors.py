@@ -9,8 +9,20 @@ REPO = Path(__file__).resolve().parents[2]
 
 def run_stage(tmp_path, stage, params_text):
     (tmp_path / "params.yaml").write_text(params_text)
-    env = {"PATH": f"{Path(sys.executable).parent}:/usr/bin:/bin", "PYTHONPATH": str(REPO / "src"), "MLFLOW_TRACKING_URI": f"sqlite:///{tmp_path}/mlflow.db", "HOME": str(tmp_path)}
-    return subprocess.run([sys.executable, str(REPO / "stages" / f"{stage}.py")], cwd=tmp_path, env=env, capture_output=True, text=True, timeout=300)
+    env = {
+        "PATH": f"{Path(sys.executable).parent}:/usr/bin:/bin",
+        "PYTHONPATH": str(REPO / "src"),
+        "MLFLOW_TRACKING_URI": f"sqlite:///{tmp_path}/mlflow.db",
+        "HOME": str(tmp_path),
+    }
+    return subprocess.run(
+        [sys.executable, str(REPO / "stages" / f"{stage}.py")],
+        cwd=tmp_path,
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
 
 
 def test_wrong_params_key_names_it(tmp_path):

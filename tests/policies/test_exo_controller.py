@@ -114,11 +114,14 @@ def test_bad_inputs():
         ExoControllerConfig(lowpass_hz=60.0).validate()
 
 
-@pytest.mark.parametrize(("config", "key"), [
-    ({"hidden_dims": ["wide"]}, "config.hidden_dims[0]"),  # was a bare ValueError from int("wide")
-    ({"tau_max": -1.0}, "config.tau_max"),
-    ({"lowpass_hz": 80.0}, "config.lowpass_hz"),
-])
+@pytest.mark.parametrize(
+    ("config", "key"),
+    [
+        ({"hidden_dims": ["wide"]}, "config.hidden_dims[0]"),  # was a bare ValueError from int("wide")
+        ({"tau_max": -1.0}, "config.tau_max"),
+        ({"lowpass_hz": 80.0}, "config.lowpass_hz"),
+    ],
+)
 def test_bad_checkpoint_config_names_the_dotted_key(tmp_path, config, key):
     torch.save({"state_dict": {}, "config": config}, tmp_path / "c.pt")
     with pytest.raises(InputError) as err:

@@ -19,7 +19,9 @@ def test_paper_sizes_layernorm_and_silu():
     from uniexo.policies.expert import ExpertModel
 
     groups = {"actor": ["proprio", "reference", "scan"]}
-    m = ExpertModel(_obs(), groups, "actor", 80, distribution_cfg={"class_name": "GaussianDistribution", "init_std": 0.3})
+    m = ExpertModel(
+        _obs(), groups, "actor", 80, distribution_cfg={"class_name": "GaussianDistribution", "init_std": 0.3}
+    )
     linears = [x for x in m.mlp if isinstance(x, nn.Linear)]
     assert [lin.out_features for lin in linears] == [2048, 1536, 1024, 1024, 512, 512, 80]
     assert linears[0].in_features == sum(SIZES.values())

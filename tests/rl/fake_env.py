@@ -35,8 +35,12 @@ class FakeVecEnv(VecEnv):
         return self.get_observations(), rew, dones, {"time_outs": dones.bool(), "step": {"metric": rew.mean()}}
 
     def state_dict(self) -> dict:
-        return {"gen": self.gen.get_state(), "target": self.target.clone(), "state": {k: v.clone() for k, v in self.state.items()},
-                "len": self.episode_length_buf.clone()}
+        return {
+            "gen": self.gen.get_state(),
+            "target": self.target.clone(),
+            "state": {k: v.clone() for k, v in self.state.items()},
+            "len": self.episode_length_buf.clone(),
+        }
 
     def load_state_dict(self, s: dict) -> None:
         self.gen.set_state(s["gen"])
@@ -49,6 +53,11 @@ class FakeVecEnv(VecEnv):
 def tiny_config(iterations: int = 4):
     from uniexo.rl.config import ModelConfig, PpoConfig, TrainConfig
 
-    return TrainConfig(num_steps_per_env=6, iterations=iterations, save_interval=2, actor=ModelConfig(hidden_dims=(16, 16)),
-                       critic=ModelConfig(hidden_dims=(16, 16)), ppo=PpoConfig(num_learning_epochs=2, num_mini_batches=2,
-                                                                               learning_rate=1e-3))
+    return TrainConfig(
+        num_steps_per_env=6,
+        iterations=iterations,
+        save_interval=2,
+        actor=ModelConfig(hidden_dims=(16, 16)),
+        critic=ModelConfig(hidden_dims=(16, 16)),
+        ppo=PpoConfig(num_learning_epochs=2, num_mini_batches=2, learning_rate=1e-3),
+    )

@@ -13,7 +13,7 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[2]
 
-WORKER = r'''
+WORKER = r"""
 import json, sys, torch
 sys.path[:0] = [{root!r}, {src!r}]
 from tests.rl.fake_env import FakeVecEnv, tiny_config
@@ -30,10 +30,12 @@ obs = t.env.get_observations()["proprio"]
 obs_all = [torch.zeros_like(obs) for _ in range(2)]
 dist.all_gather(obs_all, obs)
 if rank == 0:
-    print("RESULT " + json.dumps({{"world": t.dist.world_size, "same": bool(torch.equal(gathered[0], gathered[1])),
-        "moved": float((after[:before.numel()] - before).abs().max()), "data_differ": not torch.equal(obs_all[0], obs_all[1])}}))
+    res = {{"world": t.dist.world_size, "same": bool(torch.equal(gathered[0], gathered[1])),
+           "moved": float((after[:before.numel()] - before).abs().max()),
+           "data_differ": not torch.equal(obs_all[0], obs_all[1])}}
+    print("RESULT " + json.dumps(res))
 dist.destroy_process_group()
-'''
+"""
 
 
 @pytest.mark.slow
@@ -43,8 +45,13 @@ def test_two_gloo_ranks_end_an_update_with_identical_parameters(tmp_path):
         pytest.skip("torchrun not installed beside this python")
     script = tmp_path / "worker.py"
     script.write_text(WORKER.format(root=str(ROOT), src=str(ROOT / "src")))
-    out = subprocess.run([torchrun, "--nproc_per_node", "2", "--master_port", "29517", str(script)],
-                         capture_output=True, text=True, timeout=300, cwd=tmp_path)
+    out = subprocess.run(
+        [torchrun, "--nproc_per_node", "2", "--master_port", "29517", str(script)],
+        capture_output=True,
+        text=True,
+        timeout=300,
+        cwd=tmp_path,
+    )
     assert out.returncode == 0, out.stderr[-3000:]
     line = next(ln for ln in out.stdout.splitlines() if ln.startswith("RESULT "))
     res = json.loads(line.removeprefix("RESULT "))

@@ -11,7 +11,9 @@ from tests.rl.fake_env import FakeVecEnv, tiny_config
 
 
 def _params(trainer) -> torch.Tensor:
-    return torch.cat([p.detach().flatten() for p in (*trainer.alg.actor.parameters(), *trainer.alg.critic.parameters())])
+    return torch.cat(
+        [p.detach().flatten() for p in (*trainer.alg.actor.parameters(), *trainer.alg.critic.parameters())]
+    )
 
 
 def _buffers(trainer) -> torch.Tensor:
@@ -38,7 +40,9 @@ def test_resume_continues_bit_for_bit(tmp_path):
     assert torch.equal(_buffers(straight), _buffers(resumed))  # observation normaliser (mean, var, count)
     opt_a, opt_b = straight.alg.optimizer.state_dict()["state"], resumed.alg.optimizer.state_dict()["state"]
     assert all(torch.equal(opt_a[k]["exp_avg"], opt_b[k]["exp_avg"]) for k in opt_a)
-    assert [h["mean_reward"] for h in straight.history] == pytest.approx([h["mean_reward"] for h in resumed.history], nan_ok=True)
+    assert [h["mean_reward"] for h in straight.history] == pytest.approx(
+        [h["mean_reward"] for h in resumed.history], nan_ok=True
+    )
     # and training moved the weights at all (the comparison is not between two untouched nets)
     fresh = PpoTrainer(FakeVecEnv(seed=3), tiny_config(), "cpu", seed=7, echo=lambda m: None)
     assert not torch.equal(_params(fresh), _params(straight))
@@ -64,15 +68,31 @@ def test_progress_line_and_metrics_per_iteration(tmp_path):
     from uniexo.rl.trainer import PpoTrainer
 
     lines, logged = [], []
-    t = PpoTrainer(FakeVecEnv(), tiny_config(iterations=3), "cpu", seed=0, name="train_expert@walk", echo=lines.append,
-                   log_metrics=lambda m, it: logged.append((it, m)))
+    t = PpoTrainer(
+        FakeVecEnv(),
+        tiny_config(iterations=3),
+        "cpu",
+        seed=0,
+        name="train_expert@walk",
+        echo=lines.append,
+        log_metrics=lambda m, it: logged.append((it, m)),
+    )
     t.learn(checkpoint_dir=tmp_path)
     assert len(lines) == 3 and lines[-1].startswith("[train_expert@walk] it 3/3 |")
     assert all(k in lines[0] for k in ("steps/s", "reward", "ep len", "ETA"))
     assert [it for it, _ in logged] == [1, 2, 3]
     m = logged[-1][1]
-    for key in ("mean_reward", "mean_episode_length", "termination_rate", "loss/surrogate", "loss/value", "learning_rate",
-                "steps_per_s", "metric", "action_std"):
+    for key in (
+        "mean_reward",
+        "mean_episode_length",
+        "termination_rate",
+        "loss/surrogate",
+        "loss/value",
+        "learning_rate",
+        "steps_per_s",
+        "metric",
+        "action_std",
+    ):
         assert key in m and math.isfinite(m[key]), key
     assert m["mean_episode_length"] == 5.0 and m["termination_rate"] == 0.0  # fake env: time-outs every 5 steps
     assert (tmp_path / "last.pt").exists()  # written at the end (3 is not a multiple of save_interval 2)

@@ -70,8 +70,12 @@ def client_env(team, **extra: str) -> dict[str, str]:
     return env
 
 
-def run(cmd: list[str], cwd: Path, env: dict[str, str], timeout: float = 600, check: bool = True) -> subprocess.CompletedProcess:
+def run(
+    cmd: list[str], cwd: Path, env: dict[str, str], timeout: float = 600, check: bool = True
+) -> subprocess.CompletedProcess:
     res = subprocess.run(cmd, cwd=cwd, env=env, capture_output=True, text=True, timeout=timeout)
     if check and res.returncode != 0:
-        raise AssertionError(f"{' '.join(cmd)} (in {cwd}) exited {res.returncode}:\n{res.stdout[-3000:]}\n{res.stderr[-3000:]}")
+        raise AssertionError(
+            f"{' '.join(cmd)} (in {cwd}) exited {res.returncode}:\n{res.stdout[-3000:]}\n{res.stderr[-3000:]}"
+        )
     return res

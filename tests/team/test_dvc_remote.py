@@ -20,8 +20,12 @@ from tests.team.conftest import REPO, client_env, run
 
 pytestmark = pytest.mark.slow
 
-GIT_ID = {"GIT_AUTHOR_NAME": "team-test", "GIT_AUTHOR_EMAIL": "t@example.invalid",
-          "GIT_COMMITTER_NAME": "team-test", "GIT_COMMITTER_EMAIL": "t@example.invalid"}
+GIT_ID = {
+    "GIT_AUTHOR_NAME": "team-test",
+    "GIT_AUTHOR_EMAIL": "t@example.invalid",
+    "GIT_COMMITTER_NAME": "team-test",
+    "GIT_COMMITTER_EMAIL": "t@example.invalid",
+}
 
 
 def configure_remote(checkout: Path, team, endpoint: str | None = None) -> None:
@@ -38,8 +42,11 @@ def checkout_env(team, checkout: Path, **extra: str) -> dict[str, str]:
 def last_metrics_stage(dvcyaml: Path) -> tuple[str, list[str]]:
     """The last stage in dvc.yaml that writes metrics (the evaluation stage once it exists)."""
     stages = yaml.safe_load(dvcyaml.read_text())["stages"]
-    with_metrics = [(name, [next(iter(m)) if isinstance(m, dict) else m for m in s.get("metrics", [])])
-                    for name, s in stages.items() if s.get("metrics")]
+    with_metrics = [
+        (name, [next(iter(m)) if isinstance(m, dict) else m for m in s.get("metrics", [])])
+        for name, s in stages.items()
+        if s.get("metrics")
+    ]
     assert with_metrics, f"{dvcyaml}: no stage declares metrics"
     return with_metrics[-1]
 
@@ -139,8 +146,11 @@ def test_metrics_compare_across_checkouts_through_mlflow(team, team_checkouts):
     client = MlflowClient(tracking_uri=team.tracking_uri)
     exp = client.get_experiment_by_name("team-repro")
     found = client.search_runs([exp.experiment_id], filter_string=f"tags.`dvc.stage` = '{stage}'")
-    found = [r for r in found if r.data.tags["mlflow.source.git.commit"].startswith(run_commit)
-             and "uniexo.relogged_from" not in r.data.tags]
+    found = [
+        r
+        for r in found
+        if r.data.tags["mlflow.source.git.commit"].startswith(run_commit) and "uniexo.relogged_from" not in r.data.tags
+    ]
     assert len(found) == 1, [(r.info.run_id, r.data.tags) for r in found]
     logged = found[0].data.metrics
     common = sorted(set(logged) & set(local))
@@ -188,7 +198,12 @@ def test_stage_in_dvc_repro_survives_dead_tracking_server(team, team_checkouts):
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))
         dead = f"http://127.0.0.1:{s.getsockname()[1]}"
-    res = run(["dvc", "repro", "--force", "--single-item", first], a, checkout_env(team, a, MLFLOW_TRACKING_URI=dead), timeout=900)
+    res = run(
+        ["dvc", "repro", "--force", "--single-item", first],
+        a,
+        checkout_env(team, a, MLFLOW_TRACKING_URI=dead),
+        timeout=900,
+    )
     warnings = [ln for ln in (res.stdout + res.stderr).splitlines() if "MLflow tracking at" in ln]
     assert len(warnings) == 1 and dead in warnings[0] and "uniexo relog" in warnings[0], res.stderr[-3000:]
     assert json.loads(run(["dvc", "status", "--json"], a, checkout_env(team, a)).stdout) == {}
@@ -199,5 +214,7 @@ def test_stage_in_dvc_repro_survives_dead_tracking_server(team, team_checkouts):
     assert "re-logged 1 run(s)" in res.stdout
     client = MlflowClient(tracking_uri=team.tracking_uri)
     exp = client.get_experiment_by_name("team-repro")
-    relogged = client.search_runs([exp.experiment_id], filter_string=f"tags.`uniexo.relogged_from` = '{journals[0].name}'")
+    relogged = client.search_runs(
+        [exp.experiment_id], filter_string=f"tags.`uniexo.relogged_from` = '{journals[0].name}'"
+    )
     assert len(relogged) == 1 and relogged[0].data.tags["dvc.stage"] == first and relogged[0].data.metrics

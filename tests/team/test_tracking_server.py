@@ -32,7 +32,8 @@ WORKER = textwrap.dedent(
     Path("ready").write_text("1")
     while not go.exists():  # start both runs at the same moment
         time.sleep(0.01)
-    with StageRun("retarget", params={"retarget": {"workers": index}}, profile="smoke", tags={"test.worker": str(index)}) as run:
+    tags = {"test.worker": str(index)}
+    with StageRun("retarget", params={"retarget": {"workers": index}}, profile="smoke", tags=tags) as run:
         Path("out.txt").write_text(f"output of worker {index}\\n")
         for step in range(5):
             run.log_metrics({"loss": 1.0 / (index + step + 1), "worker": index}, step=step)
@@ -83,9 +84,13 @@ def bucket_keys(team, prefix: str) -> list[str]:
 def test_backend_store_is_postgresql(team):
     import psycopg2
 
-    conn = psycopg2.connect(host="127.0.0.1", port=team.pg_port, user="uniexo", password=team.pg_password, dbname="mlflow")
+    conn = psycopg2.connect(
+        host="127.0.0.1", port=team.pg_port, user="uniexo", password=team.pg_password, dbname="mlflow"
+    )
     with conn, conn.cursor() as cur:  # MLflow migrated its schema into PostgreSQL, not elsewhere
-        cur.execute("SELECT count(*) FROM information_schema.tables WHERE table_name IN ('runs', 'metrics', 'experiments')")
+        cur.execute(
+            "SELECT count(*) FROM information_schema.tables WHERE table_name IN ('runs', 'metrics', 'experiments')"
+        )
         assert cur.fetchone()[0] == 3
     conn.close()
 
@@ -98,8 +103,19 @@ def test_two_processes_log_two_runs_at_once(team, tmp_path):
     for i in (1, 2):
         cwd = tmp_path / f"worker{i}"
         cwd.mkdir()
-        procs.append((cwd, subprocess.Popen([sys.executable, "-c", WORKER, str(i), str(go)], cwd=cwd, env=env,
-                                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)))
+        procs.append(
+            (
+                cwd,
+                subprocess.Popen(
+                    [sys.executable, "-c", WORKER, str(i), str(go)],
+                    cwd=cwd,
+                    env=env,
+                    stdout=subprocess.PIPE,
+                    stderr=subprocess.PIPE,
+                    text=True,
+                ),
+            )
+        )
     deadline = time.monotonic() + 120
     while not all((cwd / "ready").exists() for cwd, _ in procs):
         assert time.monotonic() < deadline, "workers did not start"
@@ -134,7 +150,11 @@ def test_two_processes_log_two_runs_at_once(team, tmp_path):
 def test_server_down_one_message_then_relog_to_server(team, tmp_path):
     experiment = f"relog-{uuid.uuid4().hex[:8]}"
     dead = f"http://127.0.0.1:{dead_port()}"
-    res = run([sys.executable, "-c", STAGE], tmp_path, client_env(team, MLFLOW_TRACKING_URI=dead, MLFLOW_EXPERIMENT_NAME=experiment))
+    res = run(
+        [sys.executable, "-c", STAGE],
+        tmp_path,
+        client_env(team, MLFLOW_TRACKING_URI=dead, MLFLOW_EXPERIMENT_NAME=experiment),
+    )
     assert "stage done" in res.stdout and (tmp_path / "result.txt").read_text() == "the stage's work\n"
     lines = [ln for ln in res.stderr.splitlines() if ln.strip()]
     assert len(lines) == 1 and dead in lines[0] and "uniexo relog" in lines[0], res.stderr
@@ -146,7 +166,9 @@ def test_server_down_one_message_then_relog_to_server(team, tmp_path):
     assert len(found) == 1 and found[0].data.metrics == {"sequences": 3.0, "minutes": 0.5}
     rid = found[0].info.run_id
     assert Path(client.download_artifacts(rid, "result.txt", str(tmp_path / "dl"))).read_text() == "the stage's work\n"
-    assert bucket_keys(team, "mlflow/") and any(k.endswith(f"{rid}/artifacts/result.txt") for k in bucket_keys(team, "mlflow/"))
+    assert bucket_keys(team, "mlflow/") and any(
+        k.endswith(f"{rid}/artifacts/result.txt") for k in bucket_keys(team, "mlflow/")
+    )
     assert not list((tmp_path / ".mlflow-pending").glob("*.json"))
 
 
@@ -159,7 +181,9 @@ def test_artifact_store_unreachable_then_relog(team, tmp_path):
         uri = f"http://127.0.0.1:{port}"
         # The server answers 500 once its own S3 retries give up; on a loaded machine that can take
         # longer than the client's default 10 s, so this test waits long enough to see the answer.
-        env = client_env(team, MLFLOW_TRACKING_URI=uri, MLFLOW_EXPERIMENT_NAME=experiment, MLFLOW_HTTP_REQUEST_TIMEOUT="60")
+        env = client_env(
+            team, MLFLOW_TRACKING_URI=uri, MLFLOW_EXPERIMENT_NAME=experiment, MLFLOW_HTTP_REQUEST_TIMEOUT="60"
+        )
         t0 = time.monotonic()
         res = run([sys.executable, "-c", STAGE], tmp_path, env)
         elapsed = time.monotonic() - t0
@@ -167,14 +191,18 @@ def test_artifact_store_unreachable_then_relog(team, tmp_path):
         servers.stop_proc(broken)
     assert not servers._alive(broken)
     assert "stage done" in res.stdout and (tmp_path / "result.txt").read_text() == "the stage's work\n"
-    lines = [ln for ln in res.stderr.splitlines() if ln.strip() and "View run" not in ln and "View experiment" not in ln]
+    lines = [
+        ln for ln in res.stderr.splitlines() if ln.strip() and "View run" not in ln and "View experiment" not in ln
+    ]
     assert len(lines) == 1 and "uniexo relog" in lines[0] and "HTTP 500" in lines[0], res.stderr
     assert elapsed < 120, f"a dead artifact store cost {elapsed:.0f} s"
     journal = json.loads(next((tmp_path / ".mlflow-pending").glob("*.json")).read_text())
     half = journal["run_id"]
     assert half, "the run was created before the artifact upload failed"
 
-    run([sys.executable, "-m", "uniexo.cli", "relog"], tmp_path, client_env(team, MLFLOW_TRACKING_URI=team.tracking_uri))
+    run(
+        [sys.executable, "-m", "uniexo.cli", "relog"], tmp_path, client_env(team, MLFLOW_TRACKING_URI=team.tracking_uri)
+    )
     client, found = experiment_runs(team.tracking_uri, experiment)  # same PostgreSQL store, working S3
     assert len(found) == 1 and found[0].info.run_id != half
     assert found[0].data.metrics == {"sequences": 3.0, "minutes": 0.5}

@@ -56,7 +56,9 @@ def verify_bundle(bundle_dir: str | Path) -> dict[str, Any]:
     except json.JSONDecodeError as exc:
         raise BundleIntegrityError(mpath, f"not valid JSON ({exc})") from exc
     if manifest.get("format") != BUNDLE_FORMAT:
-        raise BundleIntegrityError(mpath, f"format {manifest.get('format')!r}; expected {BUNDLE_FORMAT!r}", field="format")
+        raise BundleIntegrityError(
+            mpath, f"format {manifest.get('format')!r}; expected {BUNDLE_FORMAT!r}", field="format"
+        )
     files = manifest.get("files")
     if not isinstance(files, dict) or not files:
         raise BundleIntegrityError(mpath, "expected a non-empty {name: sha256} mapping", field="files")
@@ -71,7 +73,9 @@ def verify_bundle(bundle_dir: str | Path) -> dict[str, Any]:
             raise BundleIntegrityError(p, f"sha256 {actual} differs from the manifest's {expected}")
     expected_hash = bundle_hash(files)
     if manifest.get("bundle_sha256") != expected_hash:
-        raise BundleIntegrityError(mpath, f"bundle_sha256 {manifest.get('bundle_sha256')} != {expected_hash}", field="bundle_sha256")
+        raise BundleIntegrityError(
+            mpath, f"bundle_sha256 {manifest.get('bundle_sha256')} != {expected_hash}", field="bundle_sha256"
+        )
     sums = bundle_dir / SUMS
     if sums.is_file() and sums.read_text() != sums_text(files):
         raise BundleIntegrityError(sums, "differs from the manifest's file hashes")
@@ -110,7 +114,9 @@ class Sidecar:
         n = int(get("window", "samples"))
         dim = int(get("window", "input_dim"))
         if dim != 4 * n + 2:
-            raise DeployError(where, f"input_dim {dim} does not match 4 * samples + 2 = {4 * n + 2}", field="window.input_dim")
+            raise DeployError(
+                where, f"input_dim {dim} does not match 4 * samples + 2 = {4 * n + 2}", field="window.input_dim"
+            )
         legs = tuple(get("window", "legs"))
         if legs != ("l", "r"):
             raise DeployError(where, f"legs {legs}; the runtime drives ('l', 'r')", field="window.legs")
@@ -118,16 +124,21 @@ class Sidecar:
         std = np.asarray(get("normalization", "std"), dtype=np.float32)
         for name, arr in (("mean", mean), ("std", std)):
             if arr.shape != (dim,) or not np.all(np.isfinite(arr)):
-                raise DeployError(where, f"shape {arr.shape} or non-finite; expected ({dim},) finite", field=f"normalization.{name}")
+                raise DeployError(
+                    where, f"shape {arr.shape} or non-finite; expected ({dim},) finite", field=f"normalization.{name}"
+                )
         if np.any(std <= 0):
             raise DeployError(where, "std must be > 0", field="normalization.std")
         sos = np.asarray(get("filter", "sos"), dtype=np.float64)
         if sos.ndim != 2 or sos.shape[1] != 6 or not np.allclose(sos[:, 3], 1.0):
-            raise DeployError(where, f"shape {sos.shape}; expected (n, 6) second-order sections with a0 = 1", field="filter.sos")
+            raise DeployError(
+                where, f"shape {sos.shape}; expected (n, 6) second-order sections with a0 = 1", field="filter.sos"
+            )
         # (NaN coefficients pass allclose on a0 alone; an unstable section would grow without bound)
         if not np.all(np.isfinite(sos)) or any(np.any(np.abs(np.roots(row[3:])) >= 1.0) for row in sos):
-            raise DeployError(where, "expected finite coefficients with every pole inside the unit circle",
-                              field="filter.sos")
+            raise DeployError(
+                where, "expected finite coefficients with every pole inside the unit circle", field="filter.sos"
+            )
         tau_max = float(get("output", "tau_max"))
         if not (math.isfinite(tau_max) and tau_max > 0):
             raise DeployError(where, f"{tau_max}; expected finite and > 0 N*m", field="output.tau_max")
@@ -139,10 +150,19 @@ class Sidecar:
         if not (math.isfinite(tolerance) and tolerance >= 0):
             raise DeployError(where, f"{tolerance}; expected finite and >= 0", field="parity.tolerance")
         return cls(
-            rate_hz=rate_hz, window_samples=n, input_dim=dim, legs=legs,
-            obs_mean=mean, obs_std=std, tau_max=tau_max, filter_sos=sos,
-            onnx_file=str(get("onnx", "file")), onnx_input=str(get("onnx", "input")), onnx_output=str(get("onnx", "output")),
-            parity_windows_file=parity.get("windows_file"), parity_moments_file=parity.get("moments_file"),
+            rate_hz=rate_hz,
+            window_samples=n,
+            input_dim=dim,
+            legs=legs,
+            obs_mean=mean,
+            obs_std=std,
+            tau_max=tau_max,
+            filter_sos=sos,
+            onnx_file=str(get("onnx", "file")),
+            onnx_input=str(get("onnx", "input")),
+            onnx_output=str(get("onnx", "output")),
+            parity_windows_file=parity.get("windows_file"),
+            parity_moments_file=parity.get("moments_file"),
             parity_tolerance=tolerance,
         )
 

@@ -51,11 +51,16 @@ def check_hardware_config(cfg, where: str) -> None:
     from uniexo_pi.errors import DeployError
 
     if cfg.imu.backend != "ble":
-        raise DeployError(where, f"{cfg.imu.backend!r}: `uniexo-pi run` reads real LPMS-B2 units; use ble "
-                                 "(sim is for the tests and the HIL replay)", field="imu.backend")
+        raise DeployError(
+            where,
+            f"{cfg.imu.backend!r}: `uniexo-pi run` reads real LPMS-B2 units; use ble "
+            "(sim is for the tests and the HIL replay)",
+            field="imu.backend",
+        )
     if cfg.motors.interface == "virtual":
-        raise DeployError(where, "'virtual' has no motors on it; use socketcan (virtual is for the tests)",
-                          field="motors.interface")
+        raise DeployError(
+            where, "'virtual' has no motors on it; use socketcan (virtual is for the tests)", field="motors.interface"
+        )
 
 
 def build_sources(cfg):
@@ -67,23 +72,43 @@ def build_sources(cfg):
     imus = {}
     for name in ("pelvis", "thigh_l", "thigh_r"):
         unit = getattr(cfg.imu, name)
-        imus[name] = BleLpms(name, unit.address, cfg.imu.characteristic, sensor_id=unit.sensor_id,
-                             timestamp_lsb_s=cfg.imu.timestamp_lsb_s, gyro_in_degrees=cfg.imu.gyro_in_degrees,
-                             clock=time.perf_counter)
+        imus[name] = BleLpms(
+            name,
+            unit.address,
+            cfg.imu.characteristic,
+            sensor_id=unit.sensor_id,
+            timestamp_lsb_s=cfg.imu.timestamp_lsb_s,
+            gyro_in_degrees=cfg.imu.gyro_in_degrees,
+            clock=time.perf_counter,
+        )
     mc = cfg.motors
-    motors = {leg: MotorLink(open_bus(mc.interface, getattr(mc, leg).channel, mc.bitrate), getattr(mc, leg).motor_id,
-                             kt_nm_per_a=mc.kt_nm_per_a, direction=getattr(mc, leg).direction, iq_limit_a=mc.iq_limit_a,
-                             send_retries=mc.send_retries, send_retry_s=mc.send_retry_s)
-              for leg in ("l", "r")}
+    motors = {
+        leg: MotorLink(
+            open_bus(mc.interface, getattr(mc, leg).channel, mc.bitrate),
+            getattr(mc, leg).motor_id,
+            kt_nm_per_a=mc.kt_nm_per_a,
+            direction=getattr(mc, leg).direction,
+            iq_limit_a=mc.iq_limit_a,
+            send_retries=mc.send_retries,
+            send_retry_s=mc.send_retry_s,
+        )
+        for leg in ("l", "r")
+    }
     return imus, motors
 
 
 def session_metadata(bundle, cfg, extra: dict[str, str]) -> dict[str, str]:
     from dataclasses import asdict
 
-    return {"bundle_sha256": bundle.sha256, "bundle_path": str(bundle.path), "session_id": uuid.uuid4().hex[:12],
-            "start_utc": datetime.now(timezone.utc).isoformat(timespec="seconds"), "rate_hz": str(cfg.loop.rate_hz),
-            "device_config": json.dumps(asdict(cfg), sort_keys=True), **extra}
+    return {
+        "bundle_sha256": bundle.sha256,
+        "bundle_path": str(bundle.path),
+        "session_id": uuid.uuid4().hex[:12],
+        "start_utc": datetime.now(timezone.utc).isoformat(timespec="seconds"),
+        "rate_hz": str(cfg.loop.rate_hz),
+        "device_config": json.dumps(asdict(cfg), sort_keys=True),
+        **extra,
+    }
 
 
 def _run(args) -> int:
@@ -145,11 +170,24 @@ def _run(args) -> int:
     stats = rt.stats
     if stats.fault and code == EXIT_OK:
         code = EXIT_MOTOR_FAULT
-    print(json.dumps({"scheduling": getattr(rt, "scheduling", ""), "ticks": stats.ticks,
-                      "missed_deadlines": stats.missed_deadlines, "stale_ticks": stats.stale_ticks,
-                      "frozen_ticks": stats.frozen_ticks, "stalls": stats.stalls, "send_retries": stats.send_retries,
-                      "reply_timeouts": stats.reply_timeouts, "fault": stats.fault, "log": str(path),
-                      "exit_code": code}), flush=True)
+    print(
+        json.dumps(
+            {
+                "scheduling": getattr(rt, "scheduling", ""),
+                "ticks": stats.ticks,
+                "missed_deadlines": stats.missed_deadlines,
+                "stale_ticks": stats.stale_ticks,
+                "frozen_ticks": stats.frozen_ticks,
+                "stalls": stats.stalls,
+                "send_retries": stats.send_retries,
+                "reply_timeouts": stats.reply_timeouts,
+                "fault": stats.fault,
+                "log": str(path),
+                "exit_code": code,
+            }
+        ),
+        flush=True,
+    )
     return code
 
 

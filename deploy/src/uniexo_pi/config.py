@@ -128,40 +128,66 @@ class DeviceConfig:
             (_in(lp.gil_switch_interval_s, 0, 0.1), "loop.gil_switch_interval_s", "finite, 0 .. 0.1 s"),
             (imu.backend in ("ble", "sim"), "imu.backend", "ble or sim"),
             (_in(imu.timestamp_lsb_s, 0, 1) and imu.timestamp_lsb_s > 0, "imu.timestamp_lsb_s", "finite, > 0 s"),
-            (len(axis) == 3 and all(math.isfinite(a) for a in axis) and abs(sum(a * a for a in axis) - 1) < 1e-6,
-             "imu.flexion_axis", "a unit 3-vector"),
-            (_in(imu.one_euro.mincutoff, 0, 1e3) and imu.one_euro.mincutoff > 0, "imu.one_euro.mincutoff",
-             "finite, > 0 Hz"),
+            (
+                len(axis) == 3 and all(math.isfinite(a) for a in axis) and abs(sum(a * a for a in axis) - 1) < 1e-6,
+                "imu.flexion_axis",
+                "a unit 3-vector",
+            ),
+            (
+                _in(imu.one_euro.mincutoff, 0, 1e3) and imu.one_euro.mincutoff > 0,
+                "imu.one_euro.mincutoff",
+                "finite, > 0 Hz",
+            ),
             (_in(imu.one_euro.beta, 0, 1e3), "imu.one_euro.beta", "finite, >= 0"),
             (_in(imu.one_euro.dcutoff, 0, 1e3) and imu.one_euro.dcutoff > 0, "imu.one_euro.dcutoff", "finite, > 0 Hz"),
-            *[(0 <= getattr(imu, u).sensor_id <= 0xFFFF, f"imu.{u}.sensor_id", "0 .. 65535")
-              for u in ("pelvis", "thigh_l", "thigh_r")],
+            *[
+                (0 <= getattr(imu, u).sensor_id <= 0xFFFF, f"imu.{u}.sensor_id", "0 .. 65535")
+                for u in ("pelvis", "thigh_l", "thigh_r")
+            ],
             (_in(mc.kt_nm_per_a, 0, 100) and mc.kt_nm_per_a > 0, "motors.kt_nm_per_a", "finite, > 0 N*m/A"),
-            (_in(mc.iq_limit_a, 0, 327.67) and mc.iq_limit_a > 0, "motors.iq_limit_a",
-             "finite, > 0 and <= 327.67 A (the 0xA1 frame's range)"),
+            (
+                _in(mc.iq_limit_a, 0, 327.67) and mc.iq_limit_a > 0,
+                "motors.iq_limit_a",
+                "finite, > 0 and <= 327.67 A (the 0xA1 frame's range)",
+            ),
             (_in(mc.reply_timeout_s, 0, 1) and mc.reply_timeout_s > 0, "motors.reply_timeout_s", "finite, in (0, 1] s"),
-            (_in(mc.comm_timeout_ms, 2000 * dt, 1000), "motors.comm_timeout_ms",
-             "at least two ticks and at most 1000 ms (0 would switch the motor's own comm-loss stop off)"),
+            (
+                _in(mc.comm_timeout_ms, 2000 * dt, 1000),
+                "motors.comm_timeout_ms",
+                "at least two ticks and at most 1000 ms (0 would switch the motor's own comm-loss stop off)",
+            ),
             (mc.status_every >= 1, "motors.status_every", ">= 1"),
             (0 <= mc.send_retries <= 10, "motors.send_retries", "0 .. 10"),
-            (_in(mc.send_retry_s, 0, dt / 8), "motors.send_retry_s",
-             "finite, 0 .. an eighth of a tick (a tick sends up to four frames)"),
+            (
+                _in(mc.send_retry_s, 0, dt / 8),
+                "motors.send_retry_s",
+                "finite, 0 .. an eighth of a tick (a tick sends up to four frames)",
+            ),
             *[(getattr(mc, leg).direction in (1, -1), f"motors.{leg}.direction", "+1 or -1") for leg in ("l", "r")],
             *[(1 <= getattr(mc, leg).motor_id <= 32, f"motors.{leg}.motor_id", "1 .. 32") for leg in ("l", "r")],
             (_in(s.imu_max_age_s, 0, 1) and s.imu_max_age_s > 0, "safety.imu_max_age_s", "finite, in (0, 1] s"),
-            (_in(s.rate_limit_nm_per_s, 0, 1e5) and s.rate_limit_nm_per_s > 0, "safety.rate_limit_nm_per_s",
-             "finite, > 0 N*m/s"),
+            (
+                _in(s.rate_limit_nm_per_s, 0, 1e5) and s.rate_limit_nm_per_s > 0,
+                "safety.rate_limit_nm_per_s",
+                "finite, > 0 N*m/s",
+            ),
             (_in(s.soft_start_s, 0, 60), "safety.soft_start_s", "finite, 0 .. 60 s"),
             (_in(s.soft_stop_s, 0, 60), "safety.soft_stop_s", "finite, 0 .. 60 s"),
             (_in(s.angle_min_rad, -math.pi, math.pi), "safety.angle_min_rad", "finite, within [-pi, pi]"),
-            (_in(s.angle_max_rad, -math.pi, math.pi) and s.angle_min_rad < s.angle_max_rad, "safety.angle_max_rad",
-             "finite, within [-pi, pi] and > angle_min_rad"),
+            (
+                _in(s.angle_max_rad, -math.pi, math.pi) and s.angle_min_rad < s.angle_max_rad,
+                "safety.angle_max_rad",
+                "finite, within [-pi, pi] and > angle_min_rad",
+            ),
             (_in(s.vel_limit_rad_s, 0, 100) and s.vel_limit_rad_s > 0, "safety.vel_limit_rad_s", "finite, > 0 rad/s"),
             (_in(s.max_temp_c, 0, 120) and s.max_temp_c > 0, "safety.max_temp_c", "finite, in (0, 120] C"),
             (1 <= s.max_missed_replies <= 100, "safety.max_missed_replies", "1 .. 100"),
             (2 <= s.imu_max_identical <= 1000, "safety.imu_max_identical", "2 .. 1000 samples"),
-            (_in(s.max_gap_s, dt, mc.comm_timeout_ms / 1000) and s.max_gap_s > dt, "safety.max_gap_s",
-             "finite, longer than one tick and at most motors.comm_timeout_ms"),
+            (
+                _in(s.max_gap_s, dt, mc.comm_timeout_ms / 1000) and s.max_gap_s > dt,
+                "safety.max_gap_s",
+                "finite, longer than one tick and at most motors.comm_timeout_ms",
+            ),
             (self.log.format in ("parquet", "csv"), "log.format", "parquet or csv"),
         ]
 
@@ -176,6 +202,7 @@ def _value_of(cfg: DeviceConfig, dotted: str):
     for part in dotted.split("."):
         obj = getattr(obj, part)
     return obj
+
 
 def _build(cls, data: Any, where: str, prefix: str):
     if data is None:

@@ -37,11 +37,23 @@ FROZEN_IMU = 1 << 11  # a unit's readings bit-identical for too many samples (co
 STALL = 1 << 12  # a loop stall or clock jump longer than safety.max_gap_s: state reset, soft start
 TAU_CLAMPED = 1 << 13  # the low-pass output reached +-tau_max and was held there
 SEND_RETRY = 1 << 14  # a transient CAN send error was cured by a retry
-FLAG_NAMES = {STALE_IMU: "stale_imu", NONFINITE: "nonfinite", ENVELOPE_L: "envelope_l", ENVELOPE_R: "envelope_r",
-              RATE_LIMITED: "rate_limited", SOFT_START: "soft_start", SOFT_STOP: "soft_stop",
-              MOTOR_FAULT: "motor_fault", REPLY_TIMEOUT: "reply_timeout", WARMUP: "warmup",
-              DEADLINE_MISSED: "deadline_missed", FROZEN_IMU: "frozen_imu", STALL: "stall",
-              TAU_CLAMPED: "tau_clamped", SEND_RETRY: "send_retry"}
+FLAG_NAMES = {
+    STALE_IMU: "stale_imu",
+    NONFINITE: "nonfinite",
+    ENVELOPE_L: "envelope_l",
+    ENVELOPE_R: "envelope_r",
+    RATE_LIMITED: "rate_limited",
+    SOFT_START: "soft_start",
+    SOFT_STOP: "soft_stop",
+    MOTOR_FAULT: "motor_fault",
+    REPLY_TIMEOUT: "reply_timeout",
+    WARMUP: "warmup",
+    DEADLINE_MISSED: "deadline_missed",
+    FROZEN_IMU: "frozen_imu",
+    STALL: "stall",
+    TAU_CLAMPED: "tau_clamped",
+    SEND_RETRY: "send_retry",
+}
 _ENVELOPE = (ENVELOPE_L, ENVELOPE_R)
 
 

@@ -75,7 +75,9 @@ class OneEuroFilter:
 
     def __init__(self, channels: int, mincutoff: float = 1.0, beta: float = 0.0, dcutoff: float = 1.0):
         if mincutoff <= 0 or dcutoff <= 0 or beta < 0:
-            raise ValueError(f"One Euro params need mincutoff > 0, dcutoff > 0, beta >= 0; got {mincutoff}, {dcutoff}, {beta}")
+            raise ValueError(
+                f"One Euro params need mincutoff > 0, dcutoff > 0, beta >= 0; got {mincutoff}, {dcutoff}, {beta}"
+            )
         self.mincutoff, self.beta, self.dcutoff = float(mincutoff), float(beta), float(dcutoff)
         self.channels = channels
         self._x = [0.0] * channels  # x_hat of the previous sample

@@ -94,9 +94,20 @@ class _LpmsDecoder:
 class SimulatedLpms:
     """An LPMS-B2 that plays back a trajectory sampled at `rate_hz` from t = 0 on the runtime clock."""
 
-    def __init__(self, name: str, quat: np.ndarray, gyro: np.ndarray, *, rate_hz: float = 100.0, sensor_id: int = 1,
-                 chunk_bytes: int = 20, timestamp_lsb_s: float = 0.002, latency_s: float = 0.0,
-                 noise_std: float = 0.0, seed: int = 0):
+    def __init__(
+        self,
+        name: str,
+        quat: np.ndarray,
+        gyro: np.ndarray,
+        *,
+        rate_hz: float = 100.0,
+        sensor_id: int = 1,
+        chunk_bytes: int = 20,
+        timestamp_lsb_s: float = 0.002,
+        latency_s: float = 0.0,
+        noise_std: float = 0.0,
+        seed: int = 0,
+    ):
         self.name = name
         self.quat, self.gyro = np.asarray(quat, dtype=np.float64), np.asarray(gyro, dtype=np.float64)
         self.rate_hz, self.sensor_id, self.chunk_bytes = rate_hz, sensor_id, chunk_bytes
@@ -128,8 +139,11 @@ class SimulatedLpms:
             g += self._rng.normal(0.0, self.noise_std, 3)
         if self.nan_from is not None and t >= self.nan_from:
             q[:] = np.nan
-        frame = bytearray(encode_frame(self.sensor_id, GET_SENSOR_DATA,
-                                       encode_sensor_data(round(t_stamp / self.timestamp_lsb_s), g, q)))
+        frame = bytearray(
+            encode_frame(
+                self.sensor_id, GET_SENSOR_DATA, encode_sensor_data(round(t_stamp / self.timestamp_lsb_s), g, q)
+            )
+        )
         if self.corrupt_every and k % self.corrupt_every == 0:
             frame[9] ^= 0xFF
         return bytes(frame)
@@ -154,7 +168,7 @@ class SimulatedLpms:
                 continue
             data = self._frame(k, t)
             for i in range(0, len(data), self.chunk_bytes):
-                self._decoder.feed(data[i:i + self.chunk_bytes], now + self.t0)
+                self._decoder.feed(data[i : i + self.chunk_bytes], now + self.t0)
         return self._decoder.sample
 
     def close(self) -> None:
@@ -164,9 +178,19 @@ class SimulatedLpms:
 class BleLpms:
     """An LPMS-B2 over BLE: notifications of `characteristic` are parsed in bleak's asyncio thread."""
 
-    def __init__(self, name: str, address: str, characteristic: str, *, sensor_id: int = 1,
-                 timestamp_lsb_s: float = 0.002, gyro_in_degrees: bool = False, clock=time.monotonic,
-                 connect_timeout_s: float = 20.0, client_factory=None):
+    def __init__(
+        self,
+        name: str,
+        address: str,
+        characteristic: str,
+        *,
+        sensor_id: int = 1,
+        timestamp_lsb_s: float = 0.002,
+        gyro_in_degrees: bool = False,
+        clock=time.monotonic,
+        connect_timeout_s: float = 20.0,
+        client_factory=None,
+    ):
         self.name, self.address, self.characteristic = name, address, characteristic
         self._decoder = _LpmsDecoder(sensor_id, timestamp_lsb_s, gyro_in_degrees)
         self._clock = clock
@@ -178,7 +202,9 @@ class BleLpms:
         self._thread = threading.Thread(target=self._run, name=f"ble-{name}", daemon=True)
         self._thread.start()
         if not self._connected.wait(connect_timeout_s) or self._error:
-            raise ConnectionError(f"IMU {name} ({address}): no BLE connection within {connect_timeout_s} s: {self._error}")
+            raise ConnectionError(
+                f"IMU {name} ({address}): no BLE connection within {connect_timeout_s} s: {self._error}"
+            )
 
     def _run(self) -> None:
         import asyncio

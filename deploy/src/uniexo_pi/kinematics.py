@@ -20,12 +20,15 @@ FLEXION_AXIS = np.array([0.0, -1.0, 0.0])
 def qmul(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     aw, ax, ay, az = np.moveaxis(a, -1, 0)
     bw, bx, by, bz = np.moveaxis(b, -1, 0)
-    return np.stack([
-        aw * bw - ax * bx - ay * by - az * bz,
-        aw * bx + ax * bw + ay * bz - az * by,
-        aw * by - ax * bz + ay * bw + az * bx,
-        aw * bz + ax * by - ay * bx + az * bw,
-    ], axis=-1)
+    return np.stack(
+        [
+            aw * bw - ax * bx - ay * by - az * bz,
+            aw * bx + ax * bw + ay * bz - az * by,
+            aw * by - ax * bz + ay * bw + az * bx,
+            aw * bz + ax * by - ay * bx + az * bw,
+        ],
+        axis=-1,
+    )
 
 
 def qconj(q: np.ndarray) -> np.ndarray:
@@ -46,8 +49,13 @@ def axis_angle(axis: np.ndarray, angle: np.ndarray) -> np.ndarray:
     return np.concatenate([np.cos(half), np.sin(half) * np.asarray(axis, dtype=np.float64)], axis=-1)
 
 
-def hip_kinematics(q_pelvis: np.ndarray, q_thigh: np.ndarray, w_pelvis: np.ndarray, w_thigh: np.ndarray,
-                   axis: np.ndarray = FLEXION_AXIS) -> tuple[np.ndarray, np.ndarray]:
+def hip_kinematics(
+    q_pelvis: np.ndarray,
+    q_thigh: np.ndarray,
+    w_pelvis: np.ndarray,
+    w_thigh: np.ndarray,
+    axis: np.ndarray = FLEXION_AXIS,
+) -> tuple[np.ndarray, np.ndarray]:
     """Flexion angle (rad) and velocity (rad/s) of each thigh (..., 4)/(..., 3) inputs, broadcast."""
     q_rel = qmul(qconj(q_pelvis), q_thigh)
     q_rel = q_rel / np.linalg.norm(q_rel, axis=-1, keepdims=True)
@@ -58,9 +66,16 @@ def hip_kinematics(q_pelvis: np.ndarray, q_thigh: np.ndarray, w_pelvis: np.ndarr
     return angle, w_rel @ axis
 
 
-def synthesize_imu_streams(hip_angle: np.ndarray, hip_vel: np.ndarray, dt: float, *, yaw_rate: float = 0.2,
-                           pelvis_pitch_amp: float = 0.05, pelvis_pitch_hz: float = 1.0,
-                           axis: np.ndarray = FLEXION_AXIS) -> dict[str, tuple[np.ndarray, np.ndarray]]:
+def synthesize_imu_streams(
+    hip_angle: np.ndarray,
+    hip_vel: np.ndarray,
+    dt: float,
+    *,
+    yaw_rate: float = 0.2,
+    pelvis_pitch_amp: float = 0.05,
+    pelvis_pitch_hz: float = 1.0,
+    axis: np.ndarray = FLEXION_AXIS,
+) -> dict[str, tuple[np.ndarray, np.ndarray]]:
     """Pelvis and thigh orientations and body-frame gyros that carry given hip kinematics.
 
     The pelvis turns at `yaw_rate` and pitches sinusoidally, so only the *relative* orientation
@@ -82,7 +97,7 @@ def synthesize_imu_streams(hip_angle: np.ndarray, hip_vel: np.ndarray, dt: float
     for j, leg in enumerate(("l", "r")):
         q_f = axis_angle(axis, hip_angle[:, j])
         q_t = qmul(q_p, q_f)
-        w_t = qrotate(qconj(q_f), w_p) + hip_vel[:, j:j + 1] * axis
+        w_t = qrotate(qconj(q_f), w_p) + hip_vel[:, j : j + 1] * axis
         out[f"thigh_{leg}"] = (q_t, w_t)
     return out
 

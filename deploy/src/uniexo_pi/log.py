@@ -17,12 +17,34 @@ from pathlib import Path
 import numpy as np
 
 COLUMNS = (
-    "t", "tick", "late_ms", "compute_ms", "tick_ms",
-    "imu_age_pelvis", "imu_age_thigh_l", "imu_age_thigh_r",
-    "hip_angle_l", "hip_angle_r", "hip_vel_l", "hip_vel_r",
-    "moment_l", "moment_r", "tau_target_l", "tau_target_r", "tau_cmd_l", "tau_cmd_r",
-    "tau_meas_l", "tau_meas_r", "motor_speed_l", "motor_speed_r", "motor_temp_l", "motor_temp_r",
-    "gain", "flags", "missed_replies_l", "missed_replies_r",
+    "t",
+    "tick",
+    "late_ms",
+    "compute_ms",
+    "tick_ms",
+    "imu_age_pelvis",
+    "imu_age_thigh_l",
+    "imu_age_thigh_r",
+    "hip_angle_l",
+    "hip_angle_r",
+    "hip_vel_l",
+    "hip_vel_r",
+    "moment_l",
+    "moment_r",
+    "tau_target_l",
+    "tau_target_r",
+    "tau_cmd_l",
+    "tau_cmd_r",
+    "tau_meas_l",
+    "tau_meas_r",
+    "motor_speed_l",
+    "motor_speed_r",
+    "motor_temp_l",
+    "motor_temp_r",
+    "gain",
+    "flags",
+    "missed_replies_l",
+    "missed_replies_r",
 )
 INDEX = {c: i for i, c in enumerate(COLUMNS)}
 INT_COLUMNS = ("tick", "flags", "missed_replies_l", "missed_replies_r")
@@ -74,8 +96,10 @@ class SessionLog:
                 import pyarrow as pa
                 import pyarrow.parquet as pq
 
-                schema = pa.schema([pa.field(c, pa.int64() if c in INT_COLUMNS else pa.float64()) for c in COLUMNS],
-                                   metadata={k.encode(): v.encode() for k, v in self.metadata.items()})
+                schema = pa.schema(
+                    [pa.field(c, pa.int64() if c in INT_COLUMNS else pa.float64()) for c in COLUMNS],
+                    metadata={k.encode(): v.encode() for k, v in self.metadata.items()},
+                )
                 writer = pq.ParquetWriter(self.path, schema, compression="zstd")
             else:
                 f = open(self.path, "w")
@@ -88,12 +112,17 @@ class SessionLog:
                 if block is None:
                     break
                 if self.fmt == "parquet":
-                    arrays = [pa.array(block[:, i].astype(np.int64) if c in INT_COLUMNS else block[:, i])
-                              for i, c in enumerate(COLUMNS)]
+                    arrays = [
+                        pa.array(block[:, i].astype(np.int64) if c in INT_COLUMNS else block[:, i])
+                        for i, c in enumerate(COLUMNS)
+                    ]
                     writer.write_table(pa.Table.from_arrays(arrays, schema=schema))
                 else:
                     for r in block:
-                        f.write(",".join(str(int(v)) if c in INT_COLUMNS else repr(float(v)) for c, v in zip(COLUMNS, r)) + "\n")
+                        f.write(
+                            ",".join(str(int(v)) if c in INT_COLUMNS else repr(float(v)) for c, v in zip(COLUMNS, r))
+                            + "\n"
+                        )
                     f.flush()
         except BaseException as exc:  # re-raised in close(): a lost log must not pass silently
             self._error = exc

@@ -36,8 +36,13 @@ def checksum(sensor_id: int, command: int, data: bytes) -> int:
 
 
 def encode_frame(sensor_id: int, command: int, data: bytes) -> bytes:
-    return (bytes([START]) + HEADER.pack(sensor_id, command, len(data)) + data
-            + struct.pack("<H", checksum(sensor_id, command, data)) + END)
+    return (
+        bytes([START])
+        + HEADER.pack(sensor_id, command, len(data))
+        + data
+        + struct.pack("<H", checksum(sensor_id, command, data))
+        + END
+    )
 
 
 @dataclass(frozen=True)
@@ -91,9 +96,9 @@ class LpBusParser:
             total = 7 + length + 4
             if len(buf) < total:
                 break
-            data = bytes(buf[7:7 + length])
+            data = bytes(buf[7 : 7 + length])
             (csum,) = struct.unpack_from("<H", buf, 7 + length)
-            if buf[total - 2:total] != END or csum != checksum(sensor_id, command, data):
+            if buf[total - 2 : total] != END or csum != checksum(sensor_id, command, data):
                 self.bad_checksum += 1
                 del buf[0]  # resynchronise on the next 0x3A
                 continue

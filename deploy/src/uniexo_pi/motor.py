@@ -33,9 +33,17 @@ CMD_OFF = 0x80
 CMD_COMM_TIMEOUT = 0xB3
 REQUEST_BASE, REPLY_BASE = 0x140, 0x240
 IQ_LSB_A = 0.01
-ERROR_BITS = {0x0002: "stall", 0x0004: "low voltage", 0x0008: "over voltage", 0x0010: "over current",
-              0x0040: "power overrun", 0x0080: "calibration write", 0x0100: "speeding",
-              0x1000: "over temperature", 0x2000: "encoder calibration"}
+ERROR_BITS = {
+    0x0002: "stall",
+    0x0004: "low voltage",
+    0x0008: "over voltage",
+    0x0010: "over current",
+    0x0040: "power overrun",
+    0x0080: "calibration write",
+    0x0100: "speeding",
+    0x1000: "over temperature",
+    0x2000: "encoder calibration",
+}
 
 
 def torque_frame(iq_a: float) -> bytes:
@@ -84,7 +92,11 @@ def decode_status1(data: bytes) -> MotorStatus1:
 
 def describe_errors(bits: int) -> str:
     names = [n for b, n in ERROR_BITS.items() if bits & b]
-    return ", ".join(names) + (f" (+unknown 0x{bits & ~sum(ERROR_BITS):04x})" if bits & ~sum(ERROR_BITS) else "") if bits else "none"
+    return (
+        ", ".join(names) + (f" (+unknown 0x{bits & ~sum(ERROR_BITS):04x})" if bits & ~sum(ERROR_BITS) else "")
+        if bits
+        else "none"
+    )
 
 
 _TRANSIENT_ERRNOS = frozenset({errno.ENOBUFS, errno.EAGAIN, errno.EWOULDBLOCK, errno.EINTR})
@@ -118,8 +130,17 @@ def open_bus(interface: str, channel: str, bitrate: int = 1_000_000):
 class MotorLink:
     """One motor on its own bus: send a request, collect the replies that belong to it."""
 
-    def __init__(self, bus, motor_id: int, *, kt_nm_per_a: float, direction: int = 1, iq_limit_a: float = 10.0,
-                 send_retries: int = 3, send_retry_s: float = 0.001):
+    def __init__(
+        self,
+        bus,
+        motor_id: int,
+        *,
+        kt_nm_per_a: float,
+        direction: int = 1,
+        iq_limit_a: float = 10.0,
+        send_retries: int = 3,
+        send_retry_s: float = 0.001,
+    ):
         import can
 
         # the config checks these with the key named; a link built by hand must not invert the clamp either
@@ -160,8 +181,9 @@ class MotorLink:
             except self._can_errors as exc:
                 err = exc
         kind = "transient error persisted" if is_transient_send_error(err) else "send failed"
-        raise MotorIOError(f"motor {self.motor_id} ({getattr(self.bus, 'channel_info', 'CAN')}): {kind}: "
-                           f"{type(err).__name__}: {err}") from err
+        raise MotorIOError(
+            f"motor {self.motor_id} ({getattr(self.bus, 'channel_info', 'CAN')}): {kind}: {type(err).__name__}: {err}"
+        ) from err
 
     def send_torque(self, tau_nm: float) -> int:
         """0xA1 for `tau_nm` at the output, current clamped to +-iq_limit; NaN gives zero current."""
@@ -237,8 +259,14 @@ class SimulatedMotor:
 
     def _state_reply(self, cmd: int) -> bytes:
         speed_dps = round(math.degrees(self.speed_fn(time.perf_counter() - self._t0)))
-        return struct.pack("<Bbhhh", cmd, round(self.temperature_c), round(self.iq_a / IQ_LSB_A),
-                           max(-32768, min(32767, speed_dps)), round(math.degrees(self.angle_rad)) % 32768)
+        return struct.pack(
+            "<Bbhhh",
+            cmd,
+            round(self.temperature_c),
+            round(self.iq_a / IQ_LSB_A),
+            max(-32768, min(32767, speed_dps)),
+            round(math.degrees(self.angle_rad)) % 32768,
+        )
 
     def _handle(self, data: bytes) -> bytes | None:
         cmd = data[0]
@@ -252,7 +280,9 @@ class SimulatedMotor:
         if cmd == CMD_STATUS2:
             return self._state_reply(cmd)
         if cmd == CMD_STATUS1:
-            return struct.pack("<BbBBHH", cmd, round(self.temperature_c), 0, 0, round(self.voltage_v * 10), self.error_bits)
+            return struct.pack(
+                "<BbBBHH", cmd, round(self.temperature_c), 0, 0, round(self.voltage_v * 10), self.error_bits
+            )
         if cmd == CMD_OFF:
             self.on, self.iq_a = False, 0.0
             return simple_frame(CMD_OFF)
@@ -266,8 +296,11 @@ class SimulatedMotor:
 
         while not self._stop.is_set():
             msg = self.bus.recv(timeout=0.01)
-            if (self.on and self.comm_timeout_ms
-                    and (time.perf_counter() - self._last_cmd) * 1000 > self.comm_timeout_ms):
+            if (
+                self.on
+                and self.comm_timeout_ms
+                and (time.perf_counter() - self._last_cmd) * 1000 > self.comm_timeout_ms
+            ):
                 self.on, self.iq_a = False, 0.0
             if msg is None or msg.arbitration_id != REQUEST_BASE + self.motor_id or len(msg.data) != 8:
                 continue

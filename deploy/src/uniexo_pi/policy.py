@@ -34,7 +34,7 @@ class WindowBuffer:
         self._i = 0
         self.count = 0
         self._x = np.empty((2, 4 * samples + 2))
-        self._x_blocks = self._x[:, :4 * samples].reshape(2, 4, samples)  # a view: (leg, signal, time)
+        self._x_blocks = self._x[:, : 4 * samples].reshape(2, 4, samples)  # a view: (leg, signal, time)
         self._abs = np.empty((2, samples))
         self._mav = np.empty(2)
 
@@ -60,7 +60,7 @@ class WindowBuffer:
 
     def windows(self) -> np.ndarray:
         n, i = self.n, self._i
-        w = self._ring[:, i:i + n]  # oldest first
+        w = self._ring[:, i : i + n]  # oldest first
         xb = self._x_blocks
         xb[0] = w[0:4]
         xb[1] = w[2:6]
@@ -91,7 +91,9 @@ class OnnxPolicy:
         opts.execution_mode = ort.ExecutionMode.ORT_SEQUENTIAL
         opts.graph_optimization_level = ort.GraphOptimizationLevel.ORT_ENABLE_ALL
         opts.add_session_config_entry("session.intra_op.allow_spinning", "0")  # never burn the loop's core
-        self._session = ort.InferenceSession(str(bundle.onnx_path), sess_options=opts, providers=["CPUExecutionProvider"])
+        self._session = ort.InferenceSession(
+            str(bundle.onnx_path), sess_options=opts, providers=["CPUExecutionProvider"]
+        )
         sc = bundle.sidecar
         self._input, self._output = sc.onnx_input, sc.onnx_output
         self._outputs = [self._output]

@@ -59,8 +59,24 @@ _NAN2 = (math.nan, math.nan)
 _ZERO2 = np.zeros(2)
 # log columns, looked up once (no string formatting or dict lookups by f-string inside a tick)
 _C = {k: INDEX[k] for k in ("t", "tick", "late_ms", "compute_ms", "tick_ms", "gain", "flags", "imu_age_pelvis")}
-_CL = [{k: INDEX[f"{k}_{leg}"] for k in ("imu_age_thigh", "hip_angle", "hip_vel", "moment", "tau_target", "tau_cmd",
-                                         "tau_meas", "motor_speed", "motor_temp", "missed_replies")} for leg in LEGS]
+_CL = [
+    {
+        k: INDEX[f"{k}_{leg}"]
+        for k in (
+            "imu_age_thigh",
+            "hip_angle",
+            "hip_vel",
+            "moment",
+            "tau_target",
+            "tau_cmd",
+            "tau_meas",
+            "motor_speed",
+            "motor_temp",
+            "missed_replies",
+        )
+    }
+    for leg in LEGS
+]
 
 
 class RealClock:
@@ -126,8 +142,15 @@ class Runtime:
     gc_every_ticks = 100  # young-generation collection once a second at 100 Hz
     gc_min_slack_s = 0.005  # ... only with this much time left before the next deadline
 
-    def __init__(self, cfg: DeviceConfig, bundle: Bundle, imus: dict[str, ImuSource], motors: dict[str, MotorLink],
-                 log: SessionLog | None = None, clock=None):
+    def __init__(
+        self,
+        cfg: DeviceConfig,
+        bundle: Bundle,
+        imus: dict[str, ImuSource],
+        motors: dict[str, MotorLink],
+        log: SessionLog | None = None,
+        clock=None,
+    ):
         missing = [n for n in IMU_NAMES if n not in imus] + [f"motor {leg}" for leg in LEGS if leg not in motors]
         if missing:
             raise ValueError(f"runtime needs {missing}")
@@ -205,7 +228,9 @@ class Runtime:
                     row[col["motor_speed"]] = link.speed_of(st)
                     row[col["motor_temp"]] = st.temperature_c
                     if st.temperature_c > s.max_temp_c:
-                        self.stats.fault = f"motor {leg} over temperature ({st.temperature_c:.0f} C > {s.max_temp_c:.0f} C)"
+                        self.stats.fault = (
+                            f"motor {leg} over temperature ({st.temperature_c:.0f} C > {s.max_temp_c:.0f} C)"
+                        )
                 elif reply[0] == CMD_STATUS1:
                     st1 = decode_status1(reply)
                     if st1.error_bits:

@@ -10,7 +10,6 @@ from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
 import torch
-
 from mjlab.managers.action_manager import ActionTerm, ActionTermCfg
 
 from uniexo.envs.buffers import fill_rows

@@ -40,7 +40,9 @@ class SyncFreeRewardManager(RewardManager):
 class SyncFreeTerminationManager(TerminationManager):
     def reset(self, env_ids: torch.Tensor | slice | None = None) -> dict[str, torch.Tensor]:
         rows = slice(None) if env_ids is None else env_ids
-        extras = {"Episode_Termination/" + key: torch.count_nonzero(done[rows]) for key, done in self._term_dones.items()}
+        extras = {
+            "Episode_Termination/" + key: torch.count_nonzero(done[rows]) for key, done in self._term_dones.items()
+        }
         for term_cfg in self._class_term_cfgs:
             term_cfg.func.reset(env_ids=env_ids)
         return extras

@@ -19,11 +19,10 @@ from typing import TYPE_CHECKING
 
 from uniexo.envs.layout import GROUPS, LAYOUT, check_layout
 from uniexo.errors import InputError
-from uniexo.motion.schema import FPS
 from uniexo.model.assembly import ModelConfig, build_model_spec, mjlab_mujoco_kwargs
+from uniexo.motion.schema import FPS
 
 if TYPE_CHECKING:
-    import mujoco
     from mjlab.envs import ManagerBasedRlEnv, ManagerBasedRlEnvCfg
 
     from uniexo.envs.imitation_env import ImitationEnv
@@ -77,9 +76,12 @@ class ImitationTaskConfig:
         if self.decimation < 1:
             raise InputError(where, f"decimation must be >= 1, got {self.decimation}", field="decimation")
         if abs(policy_dt(self) * FPS - 1.0) > 1e-6:
-            raise InputError(where, f"policy step {policy_dt(self):.5f} s (timestep x decimation) must equal the "
-                             f"reference frame period 1/{FPS:g} s: the motion command advances one frame per step",
-                             field="decimation")
+            raise InputError(
+                where,
+                f"policy step {policy_dt(self):.5f} s (timestep x decimation) must equal the "
+                f"reference frame period 1/{FPS:g} s: the motion command advances one frame per step",
+                field="decimation",
+            )
         if self.refresh not in ("kinematic", "full"):
             raise InputError(where, f"refresh must be 'kinematic' or 'full', got {self.refresh!r}", field="refresh")
         if self.termination_threshold_m <= 0:
@@ -93,7 +95,9 @@ def policy_dt(task: ImitationTaskConfig) -> float:
     return task.model.timestep * task.decimation
 
 
-def make_imitation_env_cfg(task: ImitationTaskConfig, clips: "Sequence[MotionClip] | None" = None) -> "ManagerBasedRlEnvCfg":
+def make_imitation_env_cfg(
+    task: ImitationTaskConfig, clips: "Sequence[MotionClip] | None" = None
+) -> "ManagerBasedRlEnvCfg":
     """The mjlab config of the imitation task; `clips` (already loaded) overrides `motion_files`."""
     from mjlab.entity import EntityCfg
     from mjlab.envs import ManagerBasedRlEnvCfg
@@ -104,7 +108,10 @@ def make_imitation_env_cfg(task: ImitationTaskConfig, clips: "Sequence[MotionCli
     from mjlab.scene import SceneCfg
     from mjlab.sim import MujocoCfg, SimulationCfg
 
-    from uniexo.envs import events, observations as obs, rewards as rw, terminations as term
+    from uniexo.envs import events
+    from uniexo.envs import observations as obs
+    from uniexo.envs import rewards as rw
+    from uniexo.envs import terminations as term
     from uniexo.envs.actions import MuscleExcitationActionCfg
     from uniexo.envs.motion_command import MotionCommandCfg
 
@@ -115,53 +122,80 @@ def make_imitation_env_cfg(task: ImitationTaskConfig, clips: "Sequence[MotionCli
     spec = build_model_spec(task.model)
 
     funcs = {
-        "foot_contacts": obs.foot_contacts, "root_height_tilt": obs.root_height_tilt, "body_state": obs.body_state,
-        "tendon_state": obs.tendon_state, "actuator_forces": obs.actuator_forces, "tracking_error": obs.tracking_error,
-        "reference_pose": obs.reference_pose, "future_frames": obs.future_frames, "phase": obs.phase,
-        "previous_action": obs.previous_action, "height_scan": obs.height_scan_flat,
+        "foot_contacts": obs.foot_contacts,
+        "root_height_tilt": obs.root_height_tilt,
+        "body_state": obs.body_state,
+        "tendon_state": obs.tendon_state,
+        "actuator_forces": obs.actuator_forces,
+        "tracking_error": obs.tracking_error,
+        "reference_pose": obs.reference_pose,
+        "future_frames": obs.future_frames,
+        "phase": obs.phase,
+        "previous_action": obs.previous_action,
+        "height_scan": obs.height_scan_flat,
     }
     groups = {
         group: ObservationGroupCfg(
             terms={t.name: ObservationTermCfg(func=funcs[t.name]) for t in LAYOUT if t.group == group},
-            concatenate_terms=True, enable_corruption=False,
+            concatenate_terms=True,
+            enable_corruption=False,
         )
         for group in GROUPS
     }
 
     r = task.rewards
     reward_terms = {
-        "body_position": (rw.body_position, r.body_position), "body_velocity": (rw.body_velocity, r.body_velocity),
-        "joint_angle": (rw.joint_angle, r.joint_angle), "joint_velocity": (rw.joint_velocity, r.joint_velocity),
-        "upright": (rw.upright_term, r.upright), "muscle_energy": (rw.muscle_energy_term, r.muscle_energy),
+        "body_position": (rw.body_position, r.body_position),
+        "body_velocity": (rw.body_velocity, r.body_velocity),
+        "joint_angle": (rw.joint_angle, r.joint_angle),
+        "joint_velocity": (rw.joint_velocity, r.joint_velocity),
+        "upright": (rw.upright_term, r.upright),
+        "muscle_energy": (rw.muscle_energy_term, r.muscle_energy),
     }
     if task.root_velocity_reward:
         reward_terms["root_velocity"] = (rw.root_velocity_term, r.root_velocity)
     rewards = {k: RewardTermCfg(func=f, weight=w, params={"alpha": a}) for k, (f, (w, a)) in reward_terms.items()}
 
     terminations = {
-        "tracking_failure": TerminationTermCfg(func=term.tracking_failure, params={"threshold": task.termination_threshold_m}),
+        "tracking_failure": TerminationTermCfg(
+            func=term.tracking_failure, params={"threshold": task.termination_threshold_m}
+        ),
         "time_out": TerminationTermCfg(func=term.time_out, time_out=True),
     }
     event_terms: dict = {}
     if task.push_impulse_ns > 0:
-        event_terms["push"] = EventTermCfg(func=events.PelvisPush, mode="step", params={
-            "impulse": task.push_impulse_ns, "period_s": task.push_period_s, "duration_s": task.push_duration_s,
-            "height_m": task.push_height_m, "entity_name": ROBOT,
-        })
+        event_terms["push"] = EventTermCfg(
+            func=events.PelvisPush,
+            mode="step",
+            params={
+                "impulse": task.push_impulse_ns,
+                "period_s": task.push_period_s,
+                "duration_s": task.push_duration_s,
+                "height_m": task.push_height_m,
+                "entity_name": ROBOT,
+            },
+        )
 
     return ManagerBasedRlEnvCfg(
         decimation=task.decimation,
         scene=SceneCfg(num_envs=task.num_envs, terrain=None, entities={ROBOT: EntityCfg(spec_fn=lambda: spec)}),
         observations=groups,
         actions={"muscles": MuscleExcitationActionCfg(entity_name=ROBOT)},
-        commands={"motion": MotionCommandCfg(motion_files=tuple(task.motion_files), skills=task.skills,
-                                             clips=list(clips) if clips is not None else None, entity_name=ROBOT)},
+        commands={
+            "motion": MotionCommandCfg(
+                motion_files=tuple(task.motion_files),
+                skills=task.skills,
+                clips=list(clips) if clips is not None else None,
+                entity_name=ROBOT,
+            )
+        },
         events=event_terms,
         rewards=rewards,
         terminations=terminations,
         seed=task.seed,
         sim=SimulationCfg(
-            njmax=task.njmax, nconmax=task.nconmax,
+            njmax=task.njmax,
+            nconmax=task.nconmax,
             mujoco=MujocoCfg(**mjlab_mujoco_kwargs(task.model)),
         ),
         episode_length_s=task.episode_length_s,

@@ -45,7 +45,14 @@ from uniexo.model.myoleg import JOINT_NAMES, TRACKED_BODIES
 # the reward reads them as a slice), then the rigid upper body's torso and head (their poses in the
 # heading frame carry the trunk lean) and the other 6 leg links.
 OBS_BODIES: tuple[str, ...] = TRACKED_BODIES + (
-    "torso", "head", "femur_r", "patella_r", "calcn_r", "femur_l", "patella_l", "calcn_l",
+    "torso",
+    "head",
+    "femur_r",
+    "patella_r",
+    "calcn_r",
+    "femur_l",
+    "patella_l",
+    "calcn_l",
 )
 FOOT_SENSORS: tuple[str, ...] = ("r_foot", "r_toes", "l_foot", "l_toes")
 NUM_MUSCLES = 80
@@ -69,7 +76,11 @@ class Term:
 LAYOUT: tuple[Term, ...] = (
     Term("proprio", "foot_contacts", len(FOOT_SENSORS)),
     Term("proprio", "root_height_tilt", 1 + 4),
-    Term("proprio", "body_state", 3 * (len(OBS_BODIES) - 1) + 6 * len(OBS_BODIES) + 3 * len(OBS_BODIES) + 3 * len(OBS_BODIES)),
+    Term(
+        "proprio",
+        "body_state",
+        3 * (len(OBS_BODIES) - 1) + 6 * len(OBS_BODIES) + 3 * len(OBS_BODIES) + 3 * len(OBS_BODIES),
+    ),
     Term("proprio", "tendon_state", 2 * NUM_MUSCLES),
     Term("proprio", "actuator_forces", NUM_MUSCLES),
     Term("reference", "tracking_error", _NB * (3 + 6 + 3)),
@@ -110,7 +121,7 @@ def group_slices() -> dict[str, slice]:
     return out
 
 
-def concat_groups(obs) -> "torch.Tensor":
+def concat_groups(obs):
     """proprio | reference | scan of an env observation dict (mjlab groups): the 1474-value vector."""
     import torch
 
@@ -130,6 +141,6 @@ def check_layout() -> None:
     assert group_size("proprio") + group_size("reference") == 1357
 
 
-assert OBS_BODIES[:len(TRACKED_BODIES)] == TRACKED_BODIES and len(set(OBS_BODIES)) == 15
+assert OBS_BODIES[: len(TRACKED_BODIES)] == TRACKED_BODIES and len(set(OBS_BODIES)) == 15
 check_layout()
 ACTOR_OBS_SIZE = sum(PAPER_SIZES.values())

@@ -32,19 +32,32 @@ def _velocities(m, d) -> None:
     import warp as wp
     from mujoco_warp._src import forward as fw
 
-    wp.launch(fw._actuator_velocity, dim=(d.nworld, m.nu),
-              inputs=[d.qvel, d.moment_rownnz, d.moment_rowadr, d.moment_colind, d.actuator_moment],
-              outputs=[d.actuator_velocity], block_dim=m.block_dim.actuator_velocity)
-    wp.launch(fw._tendon_velocity, dim=(d.nworld, m.ntendon),
-              inputs=[m.ten_J_rownnz, m.ten_J_rowadr, m.ten_J_colind, d.qvel, d.ten_J], outputs=[d.ten_velocity])
+    wp.launch(
+        fw._actuator_velocity,
+        dim=(d.nworld, m.nu),
+        inputs=[d.qvel, d.moment_rownnz, d.moment_rowadr, d.moment_colind, d.actuator_moment],
+        outputs=[d.actuator_velocity],
+        block_dim=m.block_dim.actuator_velocity,
+    )
+    wp.launch(
+        fw._tendon_velocity,
+        dim=(d.nworld, m.ntendon),
+        inputs=[m.ten_J_rownnz, m.ten_J_rowadr, m.ten_J_colind, d.qvel, d.ten_J],
+        outputs=[d.ten_velocity],
+    )
 
 
 def kinematic_refresh_stages() -> "list[tuple[str, Callable]]":
     """The stages of `kinematic_refresh` in order, named (the benchmark times each)."""
     import mujoco_warp as mjwarp
 
-    return [("fwd_kinematics", mjwarp.fwd_kinematics), ("transmission", mjwarp.transmission),
-            ("velocities", _velocities), ("com_vel", mjwarp.com_vel), ("fwd_actuation", mjwarp.fwd_actuation)]
+    return [
+        ("fwd_kinematics", mjwarp.fwd_kinematics),
+        ("transmission", mjwarp.transmission),
+        ("velocities", _velocities),
+        ("com_vel", mjwarp.com_vel),
+        ("fwd_actuation", mjwarp.fwd_actuation),
+    ]
 
 
 def kinematic_refresh(m, d) -> None:
@@ -58,9 +71,11 @@ def capture_refresh(sim: "Simulation", refresh) -> "Callable[[], None]":
     import warp as wp
 
     if not sim.use_cuda_graph:
+
         def run() -> None:
             with wp.ScopedDevice(sim.wp_device):
                 refresh(sim.wp_model, sim.wp_data)
+
         return run
     import gc
 
@@ -77,6 +92,7 @@ def capture_refresh(sim: "Simulation", refresh) -> "Callable[[], None]":
     def launch() -> None:
         with wp.ScopedDevice(sim.wp_device):
             wp.capture_launch(graph)
+
     return launch
 
 

@@ -42,6 +42,7 @@ def root_velocity(vel_err_xy: torch.Tensor, alpha: float = 5.0) -> torch.Tensor:
 
 # mjlab terms ----------------------------------------------------------------------------------
 
+
 def body_position(env: "ManagerBasedRlEnv", alpha: float) -> torch.Tensor:
     return exp_mean_sq(TrackingState.of(env).errors().pos, alpha)
 

@@ -21,10 +21,28 @@ if TYPE_CHECKING:
     from mjlab.envs import ManagerBasedRlEnv
 
 # MuJoCo Warp data fields one step reads (everything else is recomputed from them).
-SIM_FIELDS = ("qpos", "qvel", "act", "ctrl", "qacc_warmstart", "time", "xfrc_applied", "qfrc_applied",
-              "mocap_pos", "mocap_quat")
-MANAGERS = ("action_manager", "command_manager", "event_manager", "reward_manager", "termination_manager",
-            "observation_manager", "curriculum_manager", "metrics_manager")
+SIM_FIELDS = (
+    "qpos",
+    "qvel",
+    "act",
+    "ctrl",
+    "qacc_warmstart",
+    "time",
+    "xfrc_applied",
+    "qfrc_applied",
+    "mocap_pos",
+    "mocap_quat",
+)
+MANAGERS = (
+    "action_manager",
+    "command_manager",
+    "event_manager",
+    "reward_manager",
+    "termination_manager",
+    "observation_manager",
+    "curriculum_manager",
+    "metrics_manager",
+)
 SKIP = {"_env", "env", "cfg", "sim", "scene", "library"}  # back-references and constants (the motion library)
 
 
@@ -55,8 +73,9 @@ def _walk(obj: Any, prefix: str, out: dict[str, Any], seen: set[int], depth: int
 
 def _is_term(v: Any) -> bool:
     mod = type(v).__module__
-    return hasattr(v, "__dict__") and (mod.startswith("mjlab.managers") or mod.startswith("uniexo.envs")
-                                       or mod.startswith("mjlab.envs.mdp"))
+    return hasattr(v, "__dict__") and (
+        mod.startswith("mjlab.managers") or mod.startswith("uniexo.envs") or mod.startswith("mjlab.envs.mdp")
+    )
 
 
 def env_tensors(env: "ManagerBasedRlEnv") -> dict[str, torch.Tensor]:
@@ -114,8 +133,12 @@ def rng_state() -> dict[str, Any]:
 
     import numpy as np
 
-    return {"torch": torch.get_rng_state(), "cuda": torch.cuda.get_rng_state_all() if torch.cuda.is_available() else [],
-            "numpy": np.random.get_state(), "python": random.getstate()}
+    return {
+        "torch": torch.get_rng_state(),
+        "cuda": torch.cuda.get_rng_state_all() if torch.cuda.is_available() else [],
+        "numpy": np.random.get_state(),
+        "python": random.getstate(),
+    }
 
 
 def set_rng_state(state: dict[str, Any]) -> None:

@@ -17,9 +17,9 @@ import torch
 
 from uniexo.envs import frames
 from uniexo.envs.layout import FOOT_SENSORS, OBS_BODIES
-from uniexo.envs.motion_command import POS, QD, ROT, VEL, Q, MotionCommand
+from uniexo.envs.motion_command import POS, QD, ROT, VEL, MotionCommand, Q
 from uniexo.envs.physics import ensure_fresh
-from uniexo.model.myoleg import JOINT_NAMES, TRACKED_BODIES
+from uniexo.model.myoleg import TRACKED_BODIES
 
 if TYPE_CHECKING:
     from mjlab.envs import ManagerBasedRlEnv
@@ -61,8 +61,9 @@ class ReferenceErrors:
     pelvis_vel: torch.Tensor  # (N, 3) v_ref_1 - v_1
 
 
-def reference_errors(kin: BodyKinematics, ref_row: torch.Tensor, origin: torch.Tensor, q: torch.Tensor,
-                     qd: torch.Tensor) -> ReferenceErrors:
+def reference_errors(
+    kin: BodyKinematics, ref_row: torch.Tensor, origin: torch.Tensor, q: torch.Tensor, qd: torch.Tensor
+) -> ReferenceErrors:
     n = ref_row.shape[0]
     p = kin.pos[:, :NB]
     v = kin.linvel[:, :NB]
@@ -71,8 +72,12 @@ def reference_errors(kin: BodyKinematics, ref_row: torch.Tensor, origin: torch.T
     dp = p_ref - p
     dv = v_ref - v
     return ReferenceErrors(
-        pos=dp - dp[:, :1], vel=dv - dv[:, :1], q=ref_row[:, Q] - q, qd=ref_row[:, QD] - qd,
-        pelvis_pos=dp[:, 0], pelvis_vel=dv[:, 0],
+        pos=dp - dp[:, :1],
+        vel=dv - dv[:, :1],
+        q=ref_row[:, Q] - q,
+        qd=ref_row[:, QD] - qd,
+        pelvis_pos=dp[:, 0],
+        pelvis_vel=dv[:, 0],
     )
 
 
@@ -88,7 +93,9 @@ def tracking_error_obs(kin: BodyKinematics, err: ReferenceErrors, ref_row: torch
     return torch.cat([vecs[:, :NB].reshape(n, -1), rot_err, vecs[:, NB:].reshape(n, -1)], dim=1)
 
 
-def reference_window_obs(kin: BodyKinematics, window: torch.Tensor, origin: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+def reference_window_obs(
+    kin: BodyKinematics, window: torch.Tensor, origin: torch.Tensor
+) -> tuple[torch.Tensor, torch.Tensor]:
     """(reference pose 21, future frames 5x140) in the root frame (see layout.py)."""
     n, k, _ = window.shape
     pelvis = kin.pos[:, 0]
@@ -98,7 +105,7 @@ def reference_window_obs(kin: BodyKinematics, window: torch.Tensor, origin: torc
     vecs = frames.to_frame(torch.cat([pos, rot, vel], dim=2), kin.heading)  # (n, k, 4*NB, 3)
     ref_pose = vecs[:, 0, :NB].reshape(n, NB * 3)
     fut = vecs[:, 1:].reshape(n, k - 1, 4 * NB * 3)
-    future = torch.cat([fut, window[:, 1:, Q.start:QD.stop]], dim=2).reshape(n, -1)
+    future = torch.cat([fut, window[:, 1:, Q.start : QD.stop]], dim=2).reshape(n, -1)
     return ref_pose, future
 
 
@@ -174,8 +181,15 @@ class TrackingState:
             d = self.data
             ids = self.body_ids
             mat = d.xmat[:, self.mat_ids]
-            return body_kinematics(d.xpos[:, ids], mat[:, :-1], d.cvel[:, ids], d.subtree_com[:, self.root_tree],
-                                   mat[:, -1], d.xquat[:, self.root_body])
+            return body_kinematics(
+                d.xpos[:, ids],
+                mat[:, :-1],
+                d.cvel[:, ids],
+                d.subtree_com[:, self.root_tree],
+                mat[:, -1],
+                d.xquat[:, self.root_body],
+            )
+
         return self._get("kin", make)
 
     def window(self) -> torch.Tensor:
@@ -184,12 +198,20 @@ class TrackingState:
     def errors(self) -> ReferenceErrors:
         def make():
             d = self.data
-            return reference_errors(self.kinematics(), self.window()[:, 0], self.command.env_origins,
-                                    d.qpos[:, self.qpos_adr], d.qvel[:, self.qvel_adr])
+            return reference_errors(
+                self.kinematics(),
+                self.window()[:, 0],
+                self.command.env_origins,
+                d.qpos[:, self.qpos_adr],
+                d.qvel[:, self.qvel_adr],
+            )
+
         return self._get("err", make)
 
     def reference_obs(self) -> tuple[torch.Tensor, torch.Tensor]:
-        return self._get("refobs", lambda: reference_window_obs(self.kinematics(), self.window(), self.command.env_origins))
+        return self._get(
+            "refobs", lambda: reference_window_obs(self.kinematics(), self.window(), self.command.env_origins)
+        )
 
     def activations(self) -> torch.Tensor:
         return self._get("act", lambda: self.data.act[:, self.muscle_act_adr])

@@ -81,8 +81,9 @@ def positive_work_fraction(tau: np.ndarray, omega: np.ndarray, dt: float) -> flo
     return float(np.maximum(w, 0.0).sum() / total) if total > 0 else float("nan")
 
 
-def segment_strides(angle: np.ndarray, rate_hz: float, min_period_s: float = MIN_STRIDE_S,
-                    max_period_s: float = MAX_STRIDE_S) -> list[tuple[int, int]]:
+def segment_strides(
+    angle: np.ndarray, rate_hz: float, min_period_s: float = MIN_STRIDE_S, max_period_s: float = MAX_STRIDE_S
+) -> list[tuple[int, int]]:
     """Strides of one leg as (start, end) sample indices between successive hip-flexion peaks."""
     from scipy.signal import find_peaks
 
@@ -97,7 +98,7 @@ def segment_strides(angle: np.ndarray, rate_hz: float, min_period_s: float = MIN
     peaks, _ = find_peaks(a_f, distance=max(1, int(min_period_s * rate_hz)), prominence=0.3 * rom)
     out = []
     for s, e in zip(peaks[:-1], peaks[1:]):
-        if min_period_s * rate_hz <= e - s <= max_period_s * rate_hz and ok[s:e + 1].all():
+        if min_period_s * rate_hz <= e - s <= max_period_s * rate_hz and ok[s : e + 1].all():
             out.append((int(s), int(e)))
     return out
 
@@ -142,10 +143,23 @@ def analyse_session(s: Session) -> SessionMetrics:
         ext[leg] = float(np.mean([tau[a:b, j].min() for a, b in segs])) if segs else float("nan")
         period[leg] = float(np.mean([(b - a) * dt for a, b in segs])) if segs else float("nan")
         rom[leg] = float(np.degrees(np.mean([np.ptp(angle[a:b, j]) for a, b in segs]))) if segs else float("nan")
-        cycles[leg] = {name: np.array([_resample(x[a:b + 1]) for a, b in segs]).reshape(-1, CYCLE_POINTS)
-                       for name, x in (("torque", tau[:, j]), ("power", power), ("angle", angle[:, j]), ("velocity", omega[:, j]))}
-    return SessionMetrics(s.speed, s.condition, str(s.path), positive_work_fraction(tau, omega, dt), strides, work, flex, ext,
-                          period, rom, cycles)
+        cycles[leg] = {
+            name: np.array([_resample(x[a : b + 1]) for a, b in segs]).reshape(-1, CYCLE_POINTS)
+            for name, x in (("torque", tau[:, j]), ("power", power), ("angle", angle[:, j]), ("velocity", omega[:, j]))
+        }
+    return SessionMetrics(
+        s.speed,
+        s.condition,
+        str(s.path),
+        positive_work_fraction(tau, omega, dt),
+        strides,
+        work,
+        flex,
+        ext,
+        period,
+        rom,
+        cycles,
+    )
 
 
 def analyse_logs(paths: list[str | Path], out_dir: str | Path = "reports/device") -> dict[str, Any]:
@@ -157,7 +171,9 @@ def analyse_logs(paths: list[str | Path], out_dir: str | Path = "reports/device"
     out_dir = Path(out_dir)
     results = [analyse_session(read_device_log(p)) for p in paths]
     for r in results:
-        log.info("%s: speed %s, %s, eta+ %.3f, strides %s", Path(r.path).name, r.speed, r.condition, r.eta_plus, r.strides)
+        log.info(
+            "%s: speed %s, %s, eta+ %.3f, strides %s", Path(r.path).name, r.speed, r.condition, r.eta_plus, r.strides
+        )
     groups: dict[str, Any] = {}
     for r in results:
         key = f"{'unknown' if r.speed is None else f'{r.speed:g}'}_{r.condition}"
@@ -167,8 +183,12 @@ def analyse_logs(paths: list[str | Path], out_dir: str | Path = "reports/device"
         "sessions": len(results),
         "eta_plus_mean": float(np.nanmean([r.eta_plus for r in assisted])) if assisted else float("nan"),
         "eta_plus_std": float(np.nanstd([r.eta_plus for r in assisted])) if assisted else float("nan"),
-        "net_work_per_stride_j_range": [float(np.nanmin([np.nanmean(list(r.net_work_j.values())) for r in assisted])),
-                                        float(np.nanmax([np.nanmean(list(r.net_work_j.values())) for r in assisted]))] if assisted else None,
+        "net_work_per_stride_j_range": [
+            float(np.nanmin([np.nanmean(list(r.net_work_j.values())) for r in assisted])),
+            float(np.nanmax([np.nanmean(list(r.net_work_j.values())) for r in assisted])),
+        ]
+        if assisted
+        else None,
     }
     metrics = {"overall": overall, "groups": groups}
     out_dir.mkdir(parents=True, exist_ok=True)
@@ -230,8 +250,14 @@ def plot_phase_portraits(results: list[SessionMetrics], path: Path, leg: str = "
         for speed, rs in _by_speed(results, condition_zero=zero).items():
             a, v = _stack(rs, leg, "angle"), _stack(rs, leg, "velocity")
             if len(a):
-                ax.plot(np.degrees(a.mean(0)), np.degrees(v.mean(0)), style,
-                        label=f"{'zero' if zero else 'assist'} {speed:g} m/s" if speed is not None else ("zero" if zero else "assist"))
+                ax.plot(
+                    np.degrees(a.mean(0)),
+                    np.degrees(v.mean(0)),
+                    style,
+                    label=f"{'zero' if zero else 'assist'} {speed:g} m/s"
+                    if speed is not None
+                    else ("zero" if zero else "assist"),
+                )
     ax.set_xlabel("hip angle (deg)")
     ax.set_ylabel("hip velocity (deg/s)")
     ax.legend(fontsize=7)

@@ -55,8 +55,12 @@ def start_on_clips(env, clips: torch.Tensor) -> None:
 
 
 @torch.inference_mode()
-def evaluate_policy(env, policy: "Callable[[object], torch.Tensor]", episodes_per_clip: int = 1,
-                    coverage_threshold_m: float = COVERAGE_THRESHOLD_M) -> list[EpisodeResult]:
+def evaluate_policy(
+    env,
+    policy: "Callable[[object], torch.Tensor]",
+    episodes_per_clip: int = 1,
+    coverage_threshold_m: float = COVERAGE_THRESHOLD_M,
+) -> list[EpisodeResult]:
     """Roll `policy` (observation TensorDict -> actions) out on every clip of `env`'s motion library."""
     from tensordict import TensorDict
 
@@ -70,7 +74,7 @@ def evaluate_policy(env, policy: "Callable[[object], torch.Tensor]", episodes_pe
     jobs = [(c, e) for c in range(lib.num_clips) for e in range(episodes_per_clip)]
     results: list[EpisodeResult] = []
     for b in range(0, len(jobs), n):
-        batch = jobs[b:b + n]
+        batch = jobs[b : b + n]
         clips = torch.tensor([c for c, _ in batch] + [batch[0][0]] * (n - len(batch)), device=env.device)
         env.reset()
         start_on_clips(env, clips)
@@ -102,17 +106,28 @@ def evaluate_policy(env, policy: "Callable[[object], torch.Tensor]", episodes_pe
             alive &= ~done
             if not bool(alive.any()):
                 break
-        rows = torch.stack([steps.float(), covered.float(), terminated.float(), err_sum, world_sum, world_max,
-                            length.float()], 1).tolist()
+        rows = torch.stack(
+            [steps.float(), covered.float(), terminated.float(), err_sum, world_sum, world_max, length.float()], 1
+        ).tolist()
         for i, (c, e) in enumerate(batch):
             s, cov, t, es, ws, wm, frames = rows[i]
             counted = max(s - (1 if t else 0), 1)
             skill_id = int(lib.skill[lib.clip_start[c]])
-            results.append(EpisodeResult(
-                clip=lib.clip_names[c], skill=ALL_LABELS[skill_id], episode=e, frames=int(frames),
-                steps=int(s), terminated=bool(t), coverage=min(cov / max(frames - 1, 1), 1.0),
-                mean_tracking_error_m=es / counted, mean_world_error_m=ws / counted, max_world_error_m=wm,
-                track=(not t) and wm < TRACK_THRESHOLD_M))
+            results.append(
+                EpisodeResult(
+                    clip=lib.clip_names[c],
+                    skill=ALL_LABELS[skill_id],
+                    episode=e,
+                    frames=int(frames),
+                    steps=int(s),
+                    terminated=bool(t),
+                    coverage=min(cov / max(frames - 1, 1), 1.0),
+                    mean_tracking_error_m=es / counted,
+                    mean_world_error_m=ws / counted,
+                    max_world_error_m=wm,
+                    track=(not t) and wm < TRACK_THRESHOLD_M,
+                )
+            )
     return results
 
 
@@ -121,9 +136,11 @@ def summarize(results: list[EpisodeResult]) -> dict[str, float]:
     if not results:
         return {}
     k = len(results)
-    return {"episodes": k,
-            "coverage": sum(r.coverage for r in results) / k,
-            "track_rate": sum(r.track for r in results) / k,
-            "termination_rate": sum(r.terminated for r in results) / k,
-            "tracking_error_m": sum(r.mean_tracking_error_m for r in results) / k,
-            "world_error_m": sum(r.mean_world_error_m for r in results) / k}
+    return {
+        "episodes": k,
+        "coverage": sum(r.coverage for r in results) / k,
+        "track_rate": sum(r.track for r in results) / k,
+        "termination_rate": sum(r.terminated for r in results) / k,
+        "tracking_error_m": sum(r.mean_tracking_error_m for r in results) / k,
+        "world_error_m": sum(r.mean_world_error_m for r in results) / k,
+    }

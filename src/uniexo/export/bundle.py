@@ -23,7 +23,13 @@ import torch
 from uniexo.errors import InputError
 from uniexo.io import atomic_path
 from uniexo.policies.exo_controller import (
-    LEGS, WINDOW_LAYOUT, ExoController, build_windows, butter_lowpass_sos, load_checkpoint, predict_moment,
+    LEGS,
+    WINDOW_LAYOUT,
+    ExoController,
+    build_windows,
+    butter_lowpass_sos,
+    load_checkpoint,
+    predict_moment,
 )
 
 # The bundle format belongs to the runtime that reads it (deploy/): one definition of the
@@ -39,9 +45,18 @@ ONNX_INPUT, ONNX_OUTPUT, OPSET = "window", "moment", 17
 def git_state(repo: Path | None = None) -> dict[str, Any]:
     cwd = str(repo or Path(__file__).resolve().parents[3])
     try:
-        commit = subprocess.run(["git", "rev-parse", "HEAD"], cwd=cwd, capture_output=True, text=True, check=True).stdout.strip()
-        dirty = bool(subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"], cwd=cwd,
-                                    capture_output=True, text=True, check=True).stdout.strip())
+        commit = subprocess.run(
+            ["git", "rev-parse", "HEAD"], cwd=cwd, capture_output=True, text=True, check=True
+        ).stdout.strip()
+        dirty = bool(
+            subprocess.run(
+                ["git", "status", "--porcelain", "--untracked-files=no"],
+                cwd=cwd,
+                capture_output=True,
+                text=True,
+                check=True,
+            ).stdout.strip()
+        )
     except (OSError, subprocess.CalledProcessError):
         return {"git_commit": "unknown", "git_dirty": None}
     return {"git_commit": commit, "git_dirty": dirty}
@@ -70,9 +85,16 @@ def export_onnx(model: ExoController, path: Path) -> None:
     dummy = torch.zeros(2, model.cfg.input_dim)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        torch.onnx.export(mlp, (dummy,), str(path), input_names=[ONNX_INPUT], output_names=[ONNX_OUTPUT],
-                          dynamic_axes={ONNX_INPUT: {0: "batch"}, ONNX_OUTPUT: {0: "batch"}}, opset_version=OPSET,
-                          dynamo=False)
+        torch.onnx.export(
+            mlp,
+            (dummy,),
+            str(path),
+            input_names=[ONNX_INPUT],
+            output_names=[ONNX_OUTPUT],
+            dynamic_axes={ONNX_INPUT: {0: "batch"}, ONNX_OUTPUT: {0: "batch"}},
+            opset_version=OPSET,
+            dynamo=False,
+        )
 
 
 class _MlpOnly(torch.nn.Module):
@@ -98,18 +120,36 @@ def build_sidecar(model: ExoController) -> dict[str, Any]:
     return {
         "format": BUNDLE_FORMAT,
         "onnx": {"file": "policy.onnx", "input": ONNX_INPUT, "output": ONNX_OUTPUT, "opset": OPSET},
-        "window": {"rate_hz": cfg.rate_hz, "samples": cfg.window_samples, "input_dim": cfg.input_dim,
-                   "legs": list(LEGS), "layout": WINDOW_LAYOUT, "order": "oldest_first"},
+        "window": {
+            "rate_hz": cfg.rate_hz,
+            "samples": cfg.window_samples,
+            "input_dim": cfg.input_dim,
+            "legs": list(LEGS),
+            "layout": WINDOW_LAYOUT,
+            "order": "oldest_first",
+        },
         "normalization": {"mean": model.obs_mean.tolist(), "std": model.obs_std.tolist()},
         "output": {"tau_max": cfg.tau_max, "clip": 1.0, "mapping": "tau = tau_max * clip(M, -1, 1) -> lowpass"},
-        "filter": {"type": "butterworth", "order": cfg.lowpass_order, "cutoff_hz": cfg.lowpass_hz, "fs_hz": cfg.rate_hz,
-                   "causal": True, "sos": butter_lowpass_sos(cfg).tolist()},
+        "filter": {
+            "type": "butterworth",
+            "order": cfg.lowpass_order,
+            "cutoff_hz": cfg.lowpass_hz,
+            "fs_hz": cfg.rate_hz,
+            "causal": True,
+            "sos": butter_lowpass_sos(cfg).tolist(),
+        },
         "controller_config": asdict(cfg),
     }
 
 
-def export_bundle(checkpoint: str | Path, out: str | Path, *, windows: np.ndarray | None = None,
-                  source_run_ids: list[str] | None = None, tolerance: float = PARITY_TOLERANCE) -> dict[str, Any]:
+def export_bundle(
+    checkpoint: str | Path,
+    out: str | Path,
+    *,
+    windows: np.ndarray | None = None,
+    source_run_ids: list[str] | None = None,
+    tolerance: float = PARITY_TOLERANCE,
+) -> dict[str, Any]:
     """Write a bundle directory at `out` (atomically) and return its manifest.
 
     `windows` (N, 122): recorded network inputs for the parity check (e.g. from rollouts or the
@@ -122,7 +162,10 @@ def export_bundle(checkpoint: str | Path, out: str | Path, *, windows: np.ndarra
         windows = synthetic_parity_windows(model)
     windows = np.asarray(windows, dtype=np.float32).reshape(-1, model.cfg.input_dim)
     if not np.all(np.isfinite(windows)) or len(windows) == 0:
-        raise InputError("parity windows", f"{len(windows)} windows, finite={bool(np.all(np.isfinite(windows)))}; need some, all finite")
+        raise InputError(
+            "parity windows",
+            f"{len(windows)} windows, finite={bool(np.all(np.isfinite(windows)))}; need some, all finite",
+        )
     sidecar = build_sidecar(model)
     run_ids = sorted({*(source_run_ids or []), *([ck.meta["mlflow_run_id"]] if ck.meta.get("mlflow_run_id") else [])})
     with atomic_path(out) as tmp:
@@ -131,13 +174,25 @@ def export_bundle(checkpoint: str | Path, out: str | Path, *, windows: np.ndarra
         expected = predict_moment(model, windows)
         got = onnx_moments(tmp / "policy.onnx", windows, model.obs_mean.numpy(), model.obs_std.numpy())
         err = float(np.max(np.abs(got - expected)))
-        log.info("export parity: onnxruntime vs torch on %d windows, max abs err %.3g (tolerance %.1g)", len(windows), err, tolerance)
+        log.info(
+            "export parity: onnxruntime vs torch on %d windows, max abs err %.3g (tolerance %.1g)",
+            len(windows),
+            err,
+            tolerance,
+        )
         if not err <= tolerance:
-            raise InputError(checkpoint, f"ONNX parity failed: max abs error {err:.3g} > {tolerance:g} on {len(windows)} windows")
+            raise InputError(
+                checkpoint, f"ONNX parity failed: max abs error {err:.3g} > {tolerance:g} on {len(windows)} windows"
+            )
         np.save(tmp / "parity_windows.npy", windows)
         np.save(tmp / "parity_moments.npy", expected)
-        sidecar["parity"] = {"windows_file": "parity_windows.npy", "moments_file": "parity_moments.npy",
-                             "tolerance": tolerance, "n_windows": len(windows), "max_abs_err": err}
+        sidecar["parity"] = {
+            "windows_file": "parity_windows.npy",
+            "moments_file": "parity_moments.npy",
+            "tolerance": tolerance,
+            "n_windows": len(windows),
+            "max_abs_err": err,
+        }
         (tmp / "sidecar.json").write_text(json.dumps(sidecar, indent=2, sort_keys=True) + "\n")
         files = {p.name: sha256_file(p) for p in sorted(tmp.iterdir())}
         (tmp / "SHA256SUMS").write_text(sums_text(files))
@@ -146,8 +201,12 @@ def export_bundle(checkpoint: str | Path, out: str | Path, *, windows: np.ndarra
             "files": files,
             "bundle_sha256": bundle_hash(files),
             **git_state(),
-            "source": {"checkpoint": checkpoint.name, "checkpoint_sha256": sha256_file(checkpoint),
-                       "run_ids": run_ids, "meta": {k: v for k, v in ck.meta.items() if isinstance(v, (str, int, float, bool))}},
+            "source": {
+                "checkpoint": checkpoint.name,
+                "checkpoint_sha256": sha256_file(checkpoint),
+                "run_ids": run_ids,
+                "meta": {k: v for k, v in ck.meta.items() if isinstance(v, (str, int, float, bool))},
+            },
             "parity_max_abs_err": err,
         }
         (tmp / "manifest.json").write_text(json.dumps(manifest, indent=2, sort_keys=True) + "\n")

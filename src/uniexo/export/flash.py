@@ -71,7 +71,9 @@ class FlashTarget:
         host = host or os.environ.get("UNIEXO_PI_HOST")
         if not host:
             raise InputError("deploy", "no host: pass --host or set UNIEXO_PI_HOST", field="host")
-        return cls(host=host, user=user or os.environ.get("UNIEXO_PI_USER"), key=key or os.environ.get("UNIEXO_PI_KEY"), **kw)
+        return cls(
+            host=host, user=user or os.environ.get("UNIEXO_PI_USER"), key=key or os.environ.get("UNIEXO_PI_KEY"), **kw
+        )
 
     @property
     def dest(self) -> str:
@@ -115,7 +117,20 @@ class Runner:
 
 
 def build_wheel(out_dir: Path, run: Runner) -> Path:
-    run([sys.executable, "-m", "pip", "wheel", "--no-deps", "--no-build-isolation", "--quiet", "-w", str(out_dir), str(DEPLOY_DIR)])
+    run(
+        [
+            sys.executable,
+            "-m",
+            "pip",
+            "wheel",
+            "--no-deps",
+            "--no-build-isolation",
+            "--quiet",
+            "-w",
+            str(out_dir),
+            str(DEPLOY_DIR),
+        ]
+    )
     if run.dry_run:
         return out_dir / "uniexo_pi-0.1.0-py3-none-any.whl"
     wheels = sorted(out_dir.glob("uniexo_pi-*.whl"))
@@ -128,14 +143,24 @@ def render_unit(root: str, user: str, bundle_sha256: str) -> str:
     return UNIT_TEMPLATE.read_text().format(root=root, user=user, bundle_sha256_short=bundle_sha256[:12])
 
 
-def flash(bundle_ref: str | Path, target: FlashTarget, *, device_config: str | Path | None = None,
-          dry_run: bool = False, echo=print) -> dict[str, object]:
+def flash(
+    bundle_ref: str | Path,
+    target: FlashTarget,
+    *,
+    device_config: str | Path | None = None,
+    dry_run: bool = False,
+    echo=print,
+) -> dict[str, object]:
     from uniexo.export.registry import resolve_bundle
 
     run = Runner(dry_run, echo)
     work = Path(tempfile.mkdtemp(prefix="uniexo-flash-"))
     try:
-        bundle = resolve_bundle(bundle_ref, work / "registry") if not (dry_run and str(bundle_ref).startswith("models:/")) else None
+        bundle = (
+            resolve_bundle(bundle_ref, work / "registry")
+            if not (dry_run and str(bundle_ref).startswith("models:/"))
+            else None
+        )
         if bundle is not None:
             manifest = _verify_local(bundle)
             bhash = manifest["bundle_sha256"]
@@ -164,18 +189,40 @@ def flash(bundle_ref: str | Path, target: FlashTarget, *, device_config: str | P
         pip = f"{root}/venv/bin/pip"
         extra = " ".join(q(a) for a in target.pip_args)
         run(ssh + [f"test -x {q(root + '/venv/bin/python')} || {q(target.python)} -m venv {q(root + '/venv')}"])
-        run(ssh + [f"{q(pip)} install --quiet {extra} {q(root + '/wheels/' + wheel.name)} && "
-                   f"{q(pip)} install --quiet --no-deps --force-reinstall {extra} {q(root + '/wheels/' + wheel.name)}"])
+        run(
+            ssh
+            + [
+                f"{q(pip)} install --quiet {extra} {q(root + '/wheels/' + wheel.name)} && "
+                f"{q(pip)} install --quiet --no-deps --force-reinstall {extra} {q(root + '/wheels/' + wheel.name)}"
+            ]
+        )
         # the Pi checks the copied files against the manifest before anything is started
         out = run(ssh + [f"{q(root + '/venv/bin/uniexo-pi')} verify {q(bdir)}"], capture=True)
         if not dry_run and json.loads(out.strip().splitlines()[-1])["bundle_sha256"] != bhash:
             raise RuntimeError(f"the Pi verified a different bundle: {out}")
-        run(ssh + [f"test -f {q(root + '/device.yaml')} || {{ echo 'no {root}/device.yaml on the Pi: pass --device-config' >&2; exit 2; }}"])
+        run(
+            ssh
+            + [
+                f"test -f {q(root + '/device.yaml')} || "
+                f"{{ echo 'no {root}/device.yaml on the Pi: pass --device-config' >&2; exit 2; }}"
+            ]
+        )
         run(ssh + [f"ln -sfn {q(bdir)} {q(root + '/current')}"])
         unit = f"{target.unit_dir}/{target.service}.service"
-        run(ssh + [f"sudo install -m 0644 {q(root + '/' + unit_local.name)} {q(unit)} && sudo systemctl daemon-reload && "
-                   f"sudo systemctl enable {q(target.service)} && sudo systemctl restart {q(target.service)}"])
-        return {"host": target.host, "bundle_sha256": bhash, "remote_bundle": bdir, "unit": unit, "commands": run.commands}
+        run(
+            ssh
+            + [
+                f"sudo install -m 0644 {q(root + '/' + unit_local.name)} {q(unit)} && sudo systemctl daemon-reload && "
+                f"sudo systemctl enable {q(target.service)} && sudo systemctl restart {q(target.service)}"
+            ]
+        )
+        return {
+            "host": target.host,
+            "bundle_sha256": bhash,
+            "remote_bundle": bdir,
+            "unit": unit,
+            "commands": run.commands,
+        }
     finally:
         shutil.rmtree(work, ignore_errors=True)
 
@@ -208,5 +255,7 @@ def _copy_files(run: Runner, target: FlashTarget, files: list[Path], remote_dir:
         if shutil.which("rsync"):
             run(["rsync", "-az", "-e", _rsync_ssh(target), "--", str(f), f"{target.dest}:{dest}/"])
             continue
-        run(target.ssh() + [f"tar -C {shlex.quote(dest)} -xf -"],
-            stdin_from=["tar", "-C", str(f.parent), "-cf", "-", "--", f.name])
+        run(
+            target.ssh() + [f"tar -C {shlex.quote(dest)} -xf -"],
+            stdin_from=["tar", "-C", str(f.parent), "-cf", "-", "--", f.name],
+        )

@@ -62,14 +62,28 @@ def synthetic_gait_clips(walk_s: float = 30.0, run_s: float = 30.0, seed: int = 
             qd[:, k] = (amp * np.cos(ph + j * np.pi) + 0.16 * np.cos(2 * (ph + j * np.pi))) * w
         nb = len(TRACKED_BODIES)
         quat = np.tile([1.0, 0, 0, 0], (T, 1))
-        clips.append(MotionClip(f"synthetic_{skill}", np.full(T, skill, dtype=object), t, np.zeros((T, 3)), quat,
-                                np.zeros((T, 3)), np.zeros((T, 3)), q, qd, np.zeros((T, nb, 3)), np.zeros((T, nb, 3)),
-                                np.zeros((T, nb, 6))).check())
+        clips.append(
+            MotionClip(
+                f"synthetic_{skill}",
+                np.full(T, skill, dtype=object),
+                t,
+                np.zeros((T, 3)),
+                quat,
+                np.zeros((T, 3)),
+                np.zeros((T, 3)),
+                q,
+                qd,
+                np.zeros((T, nb, 3)),
+                np.zeros((T, nb, 3)),
+                np.zeros((T, nb, 6)),
+            ).check()
+        )
     return clips
 
 
-def replay_kinematics(motion: str | Path | None = None, *, walk_s: float = 30.0, run_s: float = 30.0
-                      ) -> tuple[np.ndarray, np.ndarray, np.ndarray, str]:
+def replay_kinematics(
+    motion: str | Path | None = None, *, walk_s: float = 30.0, run_s: float = 30.0
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, str]:
     """60 s (by default) of walking then running hip kinematics: angle, vel (T, 2), skill (T,), source.
 
     `motion` (a retarget Parquet; default artifacts/retarget/train.parquet when it exists):
@@ -95,7 +109,11 @@ def replay_kinematics(motion: str | Path | None = None, *, walk_s: float = 30.0,
                 take = min(len(a), need - got)
                 if take <= 0:
                     break
-                parts_a.append(a[:take]), parts_v.append(v[:take]), parts_s.append(np.full(take, want_skill, dtype=object))
+                (
+                    parts_a.append(a[:take]),
+                    parts_v.append(v[:take]),
+                    parts_s.append(np.full(take, want_skill, dtype=object)),
+                )
                 got += take
     return np.concatenate(parts_a), np.concatenate(parts_v), np.concatenate(parts_s), source
 
@@ -109,9 +127,18 @@ class ReplayResult:
     scheduling: str = ""
 
 
-def replay(bundle_dir: str | Path, angle: np.ndarray, vel: np.ndarray, log_path: str | Path, *, realtime: bool = False,
-           device: dict[str, Any] | None = None, metadata: dict[str, str] | None = None, tag: str = "hil",
-           on_tick=None) -> ReplayResult:
+def replay(
+    bundle_dir: str | Path,
+    angle: np.ndarray,
+    vel: np.ndarray,
+    log_path: str | Path,
+    *,
+    realtime: bool = False,
+    device: dict[str, Any] | None = None,
+    metadata: dict[str, str] | None = None,
+    tag: str = "hil",
+    on_tick=None,
+) -> ReplayResult:
     """Run the Pi runtime over the kinematics; torque goes to simulated motors, rows to `log_path`."""
     from uniexo_pi.bundle import load_bundle
     from uniexo_pi.config import config_from_dict
@@ -122,8 +149,10 @@ def replay(bundle_dir: str | Path, angle: np.ndarray, vel: np.ndarray, log_path:
     from uniexo_pi.runtime import RealClock, Runtime, SimClock
 
     angle, vel = np.asarray(angle, dtype=np.float64), np.asarray(vel, dtype=np.float64)
-    data: dict[str, Any] = {"imu": {"backend": "sim"},
-                            "motors": {"interface": "virtual", "l": {"channel": f"{tag}_l"}, "r": {"channel": f"{tag}_r", "direction": -1}}}
+    data: dict[str, Any] = {
+        "imu": {"backend": "sim"},
+        "motors": {"interface": "virtual", "l": {"channel": f"{tag}_l"}, "r": {"channel": f"{tag}_r", "direction": -1}},
+    }
     for section, values in (device or {}).items():
         data.setdefault(section, {}).update(values)
     cfg = config_from_dict(data, where="hil device config")
@@ -135,12 +164,17 @@ def replay(bundle_dir: str | Path, angle: np.ndarray, vel: np.ndarray, log_path:
     for j, leg in enumerate(("l", "r")):
         lc = getattr(cfg.motors, leg)
         # the motor reports the hip velocity of its leg (in its own direction; t from the motor's creation)
-        speed = (lambda t, j=j, d=lc.direction: d * float(vel[min(int(t * cfg.loop.rate_hz), len(vel) - 1), j]))
+        speed = lambda t, j=j, d=lc.direction: d * float(vel[min(int(t * cfg.loop.rate_hz), len(vel) - 1), j])
         sims[leg] = SimulatedMotor(lc.channel, lc.motor_id, speed_fn=speed if realtime else None)
-        links[leg] = MotorLink(open_bus("virtual", lc.channel), lc.motor_id, kt_nm_per_a=cfg.motors.kt_nm_per_a,
-                               direction=lc.direction, iq_limit_a=cfg.motors.iq_limit_a,
-                               send_retries=cfg.motors.send_retries,
-                               send_retry_s=cfg.motors.send_retry_s)
+        links[leg] = MotorLink(
+            open_bus("virtual", lc.channel),
+            lc.motor_id,
+            kt_nm_per_a=cfg.motors.kt_nm_per_a,
+            direction=lc.direction,
+            iq_limit_a=cfg.motors.iq_limit_a,
+            send_retries=cfg.motors.send_retries,
+            send_retry_s=cfg.motors.send_retry_s,
+        )
     meta = {"bundle_sha256": bundle.sha256, "source": "hil_replay", **(metadata or {})}
     slog = SessionLog(log_path, meta, fmt="csv" if str(log_path).endswith(".csv") else "parquet")
     rt = Runtime(cfg, bundle, imus, links, slog, clock=clock)
@@ -156,7 +190,9 @@ def replay(bundle_dir: str | Path, angle: np.ndarray, vel: np.ndarray, log_path:
         for link in links.values():
             link.close()
     log.info("HIL replay: %d ticks, %d missed deadlines, fault=%s", stats.ticks, stats.missed_deadlines, stats.fault)
-    return ReplayResult(stats, Path(log_path), bundle.sha256, meta.get("motion_source", ""), getattr(rt, "scheduling", ""))
+    return ReplayResult(
+        stats, Path(log_path), bundle.sha256, meta.get("motion_source", ""), getattr(rt, "scheduling", "")
+    )
 
 
 def offline_command(checkpoint: str | Path, log_df) -> dict[str, np.ndarray]:
@@ -183,6 +219,10 @@ def offline_command(checkpoint: str | Path, log_df) -> dict[str, np.ndarray]:
     n, s = best
     if n < ck.config.window_samples:
         raise InputError("device log", f"no run of {ck.config.window_samples} valid kinematics rows")
-    w = build_windows(a[s:s + n], v[s:s + n], ck.config)
+    w = build_windows(a[s : s + n], v[s : s + n], ck.config)
     m = predict_moment(ck.model, w)
-    return {"index": np.arange(s + ck.config.window_samples - 1, s + n), "moment": m, "tau": commanded_torque(m, ck.config)}
+    return {
+        "index": np.arange(s + ck.config.window_samples - 1, s + n),
+        "moment": m,
+        "tau": commanded_torque(m, ck.config),
+    }

@@ -24,8 +24,13 @@ REGISTERED_MODEL = "uniexo-exo-controller"
 ARTIFACT_PATH = "bundle"
 
 
-def register_bundle(bundle_dir: str | Path, *, name: str = REGISTERED_MODEL, experiment: str = "export",
-                    source_run_ids: list[str] | None = None) -> dict[str, Any]:
+def register_bundle(
+    bundle_dir: str | Path,
+    *,
+    name: str = REGISTERED_MODEL,
+    experiment: str = "export",
+    source_run_ids: list[str] | None = None,
+) -> dict[str, Any]:
     """Log the bundle and create a registry version; returns {name, version, run_id, uri, bundle_sha256}."""
     import mlflow
     from mlflow.exceptions import MlflowException
@@ -54,10 +59,14 @@ def register_bundle(bundle_dir: str | Path, *, name: str = REGISTERED_MODEL, exp
             if exc.error_code != "RESOURCE_DOES_NOT_EXIST":
                 raise
             client.create_registered_model(
-                name, description="UniExo per-leg hip exoskeleton controller bundles (ONNX + sidecar)")
-        tags = {"bundle_sha256": manifest["bundle_sha256"], "git_commit": str(manifest.get("git_commit")),
-                "source_run_ids": ",".join(run_ids),
-                "checkpoint_sha256": manifest.get("source", {}).get("checkpoint_sha256", "")}
+                name, description="UniExo per-leg hip exoskeleton controller bundles (ONNX + sidecar)"
+            )
+        tags = {
+            "bundle_sha256": manifest["bundle_sha256"],
+            "git_commit": str(manifest.get("git_commit")),
+            "source_run_ids": ",".join(run_ids),
+            "checkpoint_sha256": manifest.get("source", {}).get("checkpoint_sha256", ""),
+        }
         mv = client.create_model_version(name=name, source=f"{artifact_uri}/{ARTIFACT_PATH}", run_id=run_id, tags=tags)
         status = "FINISHED"
     finally:
@@ -67,14 +76,20 @@ def register_bundle(bundle_dir: str | Path, *, name: str = REGISTERED_MODEL, exp
             except Exception:  # noqa: BLE001 - the server went away mid-way: the first error is the one to report
                 if status == "FINISHED":
                     raise
-    info = {"name": name, "version": int(mv.version), "run_id": run_id, "uri": f"models:/{name}/{mv.version}",
-            "bundle_sha256": manifest["bundle_sha256"]}
+    info = {
+        "name": name,
+        "version": int(mv.version),
+        "run_id": run_id,
+        "uri": f"models:/{name}/{mv.version}",
+        "bundle_sha256": manifest["bundle_sha256"],
+    }
     log.info("registered %s (bundle %s)", info["uri"], manifest["bundle_sha256"][:12])
     return info
 
 
-def register_or_warn(bundle_dir: str | Path, *, source_run_ids: list[str] | None = None,
-                     warn=None) -> dict[str, Any] | None:
+def register_or_warn(
+    bundle_dir: str | Path, *, source_run_ids: list[str] | None = None, warn=None
+) -> dict[str, Any] | None:
     """`register_bundle`, but a tracking failure is one warning line and None: the bundle on disk is
     the export's output (written and verified before this), the registry entry is bookkeeping."""
     import sys
@@ -84,16 +99,18 @@ def register_or_warn(bundle_dir: str | Path, *, source_run_ids: list[str] | None
     try:
         return register_bundle(bundle_dir, source_run_ids=source_run_ids)
     except Exception as exc:  # noqa: BLE001 - any tracking failure (as in the stages' StageRun)
-        msg = (f"uniexo export: warning: registering the bundle in the MLflow registry at {tracking_uri()} failed "
-               f"({_describe(exc)}); the bundle at {bundle_dir} is written and verified; run the export again to "
-               "register it once the server is back.")
+        msg = (
+            f"uniexo export: warning: registering the bundle in the MLflow registry at {tracking_uri()} failed "
+            f"({_describe(exc)}); the bundle at {bundle_dir} is written and verified; run the export again to "
+            "register it once the server is back."
+        )
         (warn or (lambda m: print(m, file=sys.stderr, flush=True)))(msg)
         return None
 
 
 def parse_model_uri(ref: str) -> tuple[str, str]:
     """`models:/NAME/VERSION` -> (NAME, VERSION); only numeric versions name one exact bundle."""
-    parts = ref[len("models:/"):].split("/")
+    parts = ref[len("models:/") :].split("/")
     if not ref.startswith("models:/") or len(parts) != 2 or not parts[0] or not parts[1].isdigit():
         raise InputError(ref, "expected models:/NAME/VERSION with a numeric version")
     return parts[0], parts[1]
@@ -115,8 +132,9 @@ def registry_version(ref: str):
             raise InputError(ref, f"no such registry version at {client.tracking_uri}") from exc
         raise InputError(ref, f"the model registry at {client.tracking_uri} failed ({_describe(exc)})") from exc
     except Exception as exc:  # noqa: BLE001 - connection errors surface as requests/urllib3 exceptions
-        raise InputError(ref, f"the model registry at {client.tracking_uri} cannot be reached "
-                              f"({_describe(exc)})") from exc
+        raise InputError(
+            ref, f"the model registry at {client.tracking_uri} cannot be reached ({_describe(exc)})"
+        ) from exc
 
 
 def resolve_bundle(ref: str | Path, dst: str | Path | None = None) -> Path:

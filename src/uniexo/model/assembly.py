@@ -73,19 +73,26 @@ class ModelConfig:
     def __post_init__(self) -> None:
         where = "ModelConfig"
         if not 0.0 < self.tau_max <= self.tau_peak:
-            raise InputError(where, f"need 0 < tau_max <= tau_peak, got {self.tau_max} and {self.tau_peak}",
-                             field="tau_max")
+            raise InputError(
+                where, f"need 0 < tau_max <= tau_peak, got {self.tau_max} and {self.tau_peak}", field="tau_max"
+            )
         if not 0.0 < self.timestep <= 0.01:
             raise InputError(where, f"timestep must be in (0, 0.01] s, got {self.timestep}", field="timestep")
         if self.cuff_solref[0] < 2 * self.timestep:
-            raise InputError(where, f"cuff_solref[0]={self.cuff_solref[0]} s is below 2 timesteps "
-                             f"({2 * self.timestep:.4f} s): the constraint would be stiffer than MuJoCo allows",
-                             field="cuff_solref")
+            raise InputError(
+                where,
+                f"cuff_solref[0]={self.cuff_solref[0]} s is below 2 timesteps "
+                f"({2 * self.timestep:.4f} s): the constraint would be stiffer than MuJoCo allows",
+                field="cuff_solref",
+            )
         if self.iterations < 1 or self.ls_iterations < 1:
             raise InputError(where, "iterations and ls_iterations must be >= 1", field="iterations")
         if len(self.floor_friction) != 3 or min(self.floor_friction) < 0:
-            raise InputError(where, f"floor_friction must be 3 non-negative values, got {self.floor_friction}",
-                             field="floor_friction")
+            raise InputError(
+                where,
+                f"floor_friction must be 3 non-negative values, got {self.floor_friction}",
+                field="floor_friction",
+            )
 
 
 def _set_options(spec: "mujoco.MjSpec", cfg: ModelConfig) -> None:
@@ -93,11 +100,16 @@ def _set_options(spec: "mujoco.MjSpec", cfg: ModelConfig) -> None:
 
     opt = spec.option
     opt.timestep = cfg.timestep
-    opt.integrator = {"euler": mujoco.mjtIntegrator.mjINT_EULER,
-                      "implicitfast": mujoco.mjtIntegrator.mjINT_IMPLICITFAST}[cfg.integrator]
+    opt.integrator = {
+        "euler": mujoco.mjtIntegrator.mjINT_EULER,
+        "implicitfast": mujoco.mjtIntegrator.mjINT_IMPLICITFAST,
+    }[cfg.integrator]
     opt.solver = {"newton": mujoco.mjtSolver.mjSOL_NEWTON, "cg": mujoco.mjtSolver.mjSOL_CG}[cfg.solver]
-    opt.jacobian = {"sparse": mujoco.mjtJacobian.mjJAC_SPARSE, "dense": mujoco.mjtJacobian.mjJAC_DENSE,
-                    "auto": mujoco.mjtJacobian.mjJAC_AUTO}[cfg.jacobian]
+    opt.jacobian = {
+        "sparse": mujoco.mjtJacobian.mjJAC_SPARSE,
+        "dense": mujoco.mjtJacobian.mjJAC_DENSE,
+        "auto": mujoco.mjtJacobian.mjJAC_AUTO,
+    }[cfg.jacobian]
     opt.cone = {"pyramidal": mujoco.mjtCone.mjCONE_PYRAMIDAL, "elliptic": mujoco.mjtCone.mjCONE_ELLIPTIC}[cfg.cone]
     opt.iterations = cfg.iterations
     opt.ls_iterations = cfg.ls_iterations
@@ -132,9 +144,16 @@ def build_model_spec(cfg: ModelConfig = ModelConfig()) -> "mujoco.MjSpec":
     _set_world(spec, cfg)
     if cfg.exo_enabled:
         hips = exo.hip_frames(myoleg_model())
-        exo.add_exoskeleton(spec, hips, cfg.geometry, tau_max=cfg.tau_max, tau_peak=cfg.tau_peak,
-                            cuff_solref=cfg.cuff_solref, cuff_solimp=cfg.cuff_solimp,
-                            joint_damping=cfg.exo_joint_damping)
+        exo.add_exoskeleton(
+            spec,
+            hips,
+            cfg.geometry,
+            tau_max=cfg.tau_max,
+            tau_peak=cfg.tau_peak,
+            cuff_solref=cfg.cuff_solref,
+            cuff_solimp=cfg.cuff_solimp,
+            joint_damping=cfg.exo_joint_damping,
+        )
     return spec
 
 
@@ -148,9 +167,16 @@ def mjlab_mujoco_kwargs(cfg: ModelConfig) -> dict:
 
     mjlab overwrites `model.opt` with its MujocoCfg, so the env must pass these explicitly.
     """
-    return {"timestep": cfg.timestep, "integrator": cfg.integrator, "solver": cfg.solver,
-            "jacobian": cfg.jacobian, "cone": cfg.cone, "iterations": cfg.iterations,
-            "ls_iterations": cfg.ls_iterations, "tolerance": cfg.tolerance}
+    return {
+        "timestep": cfg.timestep,
+        "integrator": cfg.integrator,
+        "solver": cfg.solver,
+        "jacobian": cfg.jacobian,
+        "cone": cfg.cone,
+        "iterations": cfg.iterations,
+        "ls_iterations": cfg.ls_iterations,
+        "tolerance": cfg.tolerance,
+    }
 
 
 def exo_joint_names() -> tuple[str, ...]:

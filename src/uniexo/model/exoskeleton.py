@@ -191,29 +191,54 @@ def add_exoskeleton(
     hip_y = float(np.mean([h.centre[1] for h in hips.values()]))
     belt_y = hip_y + geo.belt_height
     sacrum_back = -0.16  # posterior extent of MyoLeg's sacrum/pelvis meshes in the pelvis frame
-    _geom(belt, "exo_belt_pad", box, geo.belt_pad_half,
-          (sacrum_back - geo.belt_pad_gap - geo.belt_pad_half[0], belt_y, 0.0), geo.belt_pad_mass, FRAME_RGBA)
-    _geom(belt, "exo_belt_front", box, geo.front_strap_half,
-          (0.07, belt_y - 0.02, 0.0), geo.front_strap_mass, STRAP_RGBA)
+    _geom(
+        belt,
+        "exo_belt_pad",
+        box,
+        geo.belt_pad_half,
+        (sacrum_back - geo.belt_pad_gap - geo.belt_pad_half[0], belt_y, 0.0),
+        geo.belt_pad_mass,
+        FRAME_RGBA,
+    )
+    _geom(
+        belt, "exo_belt_front", box, geo.front_strap_half, (0.07, belt_y - 0.02, 0.0), geo.front_strap_mass, STRAP_RGBA
+    )
 
     for s in SIDES:
         h = hips[s]
         # lateral = along the flexion axis, pointing away from the body midline
         lateral = h.axis * np.sign(h.axis[2] * h.centre[2])
         motor_pos = h.centre + geo.motor_lateral * lateral
-        hip_plate_pos = np.array([-0.06, belt_y - 0.035, 0.0]) + (
-            np.dot(motor_pos, lateral) - geo.motor_half_length - geo.hip_plate_half[2]) * lateral
+        hip_plate_pos = (
+            np.array([-0.06, belt_y - 0.035, 0.0])
+            + (np.dot(motor_pos, lateral) - geo.motor_half_length - geo.hip_plate_half[2]) * lateral
+        )
         _geom(belt, f"exo_hip_plate_{s}", box, geo.hip_plate_half, hip_plate_pos, geo.hip_plate_mass, FRAME_RGBA)
 
         # Motor housing on the exo flexion hinge, coaxial with the hip flexion axis.
         motor = belt.add_body()
         motor.name = f"exo_motor_{s}"
         motor.pos = motor_pos
-        _geom(motor, f"exo_motor_housing_{s}", cyl, (geo.motor_radius, geo.motor_half_length),
-              (0, 0, 0), geo.motor_mass - 0.10, MOTOR_RGBA, quat=_axis_quat(h.axis))
+        _geom(
+            motor,
+            f"exo_motor_housing_{s}",
+            cyl,
+            (geo.motor_radius, geo.motor_half_length),
+            (0, 0, 0),
+            geo.motor_mass - 0.10,
+            MOTOR_RGBA,
+            quat=_axis_quat(h.axis),
+        )
         gap = geo.abduction_drop - geo.motor_radius
-        _geom(motor, f"exo_motor_bracket_{s}", box, (0.02, 0.5 * gap + 0.01, 0.012),
-              -(geo.motor_radius + 0.5 * gap) * up, 0.10, FRAME_RGBA)
+        _geom(
+            motor,
+            f"exo_motor_bracket_{s}",
+            box,
+            (0.02, 0.5 * gap + 0.01, 0.012),
+            -(geo.motor_radius + 0.5 * gap) * up,
+            0.10,
+            FRAME_RGBA,
+        )
         _exo_joint(motor, f"exo_flexion_{s}", mujoco.mjtJoint.mjJNT_HINGE, h.axis, joint_damping)
 
         # Thigh link on the passive ab/adduction hinge just below the motor (axis anterior). It runs
@@ -227,10 +252,19 @@ def add_exoskeleton(
         link.pos = abd_pos - motor_pos
         _exo_joint(link, f"exo_abduction_{s}", mujoco.mjtJoint.mjJNT_HINGE, fwd, joint_damping)
         bar_len = float(np.linalg.norm(plate_pos - abd_pos))
-        _geom(link, f"exo_link_bar_{s}", cap, (geo.link_radius, 0.5 * bar_len), 0.5 * bar_len * link_dir,
-              geo.link_mass - 0.05, FRAME_RGBA, quat=_axis_quat(link_dir))
-        _geom(link, f"exo_abduction_knuckle_{s}", cyl, (0.016, 0.025), (0, 0, 0), 0.05, MOTOR_RGBA,
-              quat=_axis_quat(fwd))
+        _geom(
+            link,
+            f"exo_link_bar_{s}",
+            cap,
+            (geo.link_radius, 0.5 * bar_len),
+            0.5 * bar_len * link_dir,
+            geo.link_mass - 0.05,
+            FRAME_RGBA,
+            quat=_axis_quat(link_dir),
+        )
+        _geom(
+            link, f"exo_abduction_knuckle_{s}", cyl, (0.016, 0.025), (0, 0, 0), 0.05, MOTOR_RGBA, quat=_axis_quat(fwd)
+        )
 
         # Cuff on a slide along the link. Its origin is the strap centre on the thigh's long axis:
         # the strap wraps the thigh, so the cuff force acts through the femur shaft and puts no
@@ -239,10 +273,26 @@ def add_exoskeleton(
         cuff.name = f"exo_cuff_{s}"
         cuff.pos = strap_pos - abd_pos
         _exo_joint(cuff, f"exo_slide_{s}", mujoco.mjtJoint.mjJNT_SLIDE, link_dir, joint_damping)
-        _geom(cuff, f"exo_cuff_plate_{s}", box, geo.cuff_plate_half, plate_pos - strap_pos,
-              0.6 * geo.cuff_mass, FRAME_RGBA, quat=_axis_quat(lateral))
-        _geom(cuff, f"exo_cuff_strap_{s}", cyl, (geo.strap_radius, geo.strap_half_height), (0, 0, 0),
-              0.4 * geo.cuff_mass, STRAP_RGBA, quat=_axis_quat(up))
+        _geom(
+            cuff,
+            f"exo_cuff_plate_{s}",
+            box,
+            geo.cuff_plate_half,
+            plate_pos - strap_pos,
+            0.6 * geo.cuff_mass,
+            FRAME_RGBA,
+            quat=_axis_quat(lateral),
+        )
+        _geom(
+            cuff,
+            f"exo_cuff_strap_{s}",
+            cyl,
+            (geo.strap_radius, geo.strap_half_height),
+            (0, 0, 0),
+            0.4 * geo.cuff_mass,
+            STRAP_RGBA,
+            quat=_axis_quat(up),
+        )
 
         eq = spec.add_equality()
         eq.name = f"exo_cuff_{s}"
@@ -352,8 +402,9 @@ def solve_exo_joints(kin: ExoSideKinematics, strap_in_pelvis):
     return flexion, abduction, slide
 
 
-def strap_points_in_pelvis(model: "mujoco.MjModel", data: "mujoco.MjData",
-                           kin: dict[str, ExoSideKinematics]) -> dict[str, np.ndarray]:
+def strap_points_in_pelvis(
+    model: "mujoco.MjModel", data: "mujoco.MjData", kin: dict[str, ExoSideKinematics]
+) -> dict[str, np.ndarray]:
     """Where each femur carries its strap centre, in the pelvis frame (needs data's kinematics)."""
     pelvis = model.body("pelvis").id
     rot_p, pos_p = data.xmat[pelvis].reshape(3, 3), data.xpos[pelvis]

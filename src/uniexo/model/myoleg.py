@@ -110,9 +110,7 @@ def coupled_knee_values(knee_angle: np.ndarray, coeffs: np.ndarray) -> np.ndarra
 # ab/adduction or rotation (moment arms at qpos0 in docs/model.md). Left side first.
 _HIP_FLEXORS = ("iliacus", "psoas", "recfem", "sart", "tfl")
 _HIP_EXTENSORS = ("glmax1", "glmax2", "glmax3", "bflh", "semimem", "semiten")
-SAGITTAL_HIP_MUSCLES: tuple[str, ...] = tuple(
-    f"{m}_{s}" for s in ("l", "r") for m in _HIP_FLEXORS + _HIP_EXTENSORS
-)
+SAGITTAL_HIP_MUSCLES: tuple[str, ...] = tuple(f"{m}_{s}" for s in ("l", "r") for m in _HIP_FLEXORS + _HIP_EXTENSORS)
 HIP_FLEXOR_MUSCLES: tuple[str, ...] = tuple(f"{m}_{s}" for s in ("l", "r") for m in _HIP_FLEXORS)
 HIP_EXTENSOR_MUSCLES: tuple[str, ...] = tuple(f"{m}_{s}" for s in ("l", "r") for m in _HIP_EXTENSORS)
 NUM_MUSCLES = 80
@@ -123,9 +121,7 @@ def muscle_names(model: "mujoco.MjModel") -> tuple[str, ...]:
     import mujoco
 
     return tuple(
-        model.actuator(i).name
-        for i in range(model.nu)
-        if model.actuator_gaintype[i] == mujoco.mjtGain.mjGAIN_MUSCLE
+        model.actuator(i).name for i in range(model.nu) if model.actuator_gaintype[i] == mujoco.mjtGain.mjGAIN_MUSCLE
     )
 
 

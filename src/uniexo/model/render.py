@@ -58,8 +58,16 @@ def stride_pose(model: "mujoco.MjModel", data: "mujoco.MjData", height: float = 
     from uniexo.model.myoleg import coupled_knee_values, knee_coupling_polynomials
 
     mujoco.mj_resetData(model, data)
-    pose = {"hip_flexion_r": 0.45, "hip_flexion_l": -0.2, "hip_adduction_r": -0.05, "hip_adduction_l": -0.05,
-            "knee_angle_r": 0.5, "knee_angle_l": 0.15, "ankle_angle_r": 0.05, "ankle_angle_l": -0.1}
+    pose = {
+        "hip_flexion_r": 0.45,
+        "hip_flexion_l": -0.2,
+        "hip_adduction_r": -0.05,
+        "hip_adduction_l": -0.05,
+        "knee_angle_r": 0.5,
+        "knee_angle_l": 0.15,
+        "ankle_angle_r": 0.05,
+        "ankle_angle_l": -0.1,
+    }
     for name, value in pose.items():
         data.qpos[model.jnt_qposadr[model.joint(name).id]] = value
     for coupled, (driver, coeffs) in knee_coupling_polynomials(model).items():
@@ -73,8 +81,13 @@ def stride_pose(model: "mujoco.MjModel", data: "mujoco.MjData", height: float = 
     mujoco.mj_forward(model, data)
 
 
-def render_views(model: "mujoco.MjModel", data: "mujoco.MjData", views: tuple[View, ...] = DEFAULT_VIEWS,
-                 width: int = 960, height: int = 960) -> dict[str, np.ndarray]:
+def render_views(
+    model: "mujoco.MjModel",
+    data: "mujoco.MjData",
+    views: tuple[View, ...] = DEFAULT_VIEWS,
+    width: int = 960,
+    height: int = 960,
+) -> dict[str, np.ndarray]:
     """RGB images (height, width, 3) of `data` from each view, keyed by view name."""
     import mujoco
 

@@ -32,7 +32,10 @@ def stage_main(name: str, body: Callable[[StageContext], None], params: str | Pa
         print(f"uniexo {stage}: error: {exc}", file=sys.stderr)
         sys.exit(2)
     url = run.dashboard_url()
-    print(f"uniexo {stage}: done in {time.perf_counter() - t0:.1f} s" + (f"; runs of this execution: {url}" if url else ""))
+    print(
+        f"uniexo {stage}: done in {time.perf_counter() - t0:.1f} s"
+        + (f"; runs of this execution: {url}" if url else "")
+    )
 
 
 def check_writable(folder: Path, field: str = "--out") -> None:

@@ -47,8 +47,13 @@ def run_data(ctx: StageContext) -> None:
     if len(set(ids)) != len(ids):
         raise InputError(d.source, "clip ids are not unique", field="clip_id")
     manifest = pd.DataFrame([clip_summary(c) for c in clips])
-    manifest["split"] = split_clips(list(manifest.skill), list(manifest.heading_change_deg), list(manifest.duration_s),
-                                    d.test_fraction, ctx.cfg.seed)
+    manifest["split"] = split_clips(
+        list(manifest.skill),
+        list(manifest.heading_change_deg),
+        list(manifest.duration_s),
+        d.test_fraction,
+        ctx.cfg.seed,
+    )
     with atomic_path(artifacts.data_dir()) as tmp:
         tmp.mkdir()
         pq.write_table(pa.Table.from_pandas(manifest, preserve_index=False), tmp / artifacts.data_manifest().name)

@@ -13,8 +13,14 @@ from uniexo.pipeline.context import StageContext
 # Params the stage reads that cannot change its outputs (tests/motion checks 1 and 2 workers agree):
 # dvc.yaml leaves them out, so changing them does not re-run the stage.
 OUTPUT_NEUTRAL_PARAMS = ("retarget.workers",)
-QUALITY_COLUMNS = ("clip", "frames", "ik_residual_feet_mm_mean", "ik_residual_pelvis_mm_mean", "knee_angle_error_deg_mean",
-                   "heading_change_deg")
+QUALITY_COLUMNS = (
+    "clip",
+    "frames",
+    "ik_residual_feet_mm_mean",
+    "ik_residual_pelvis_mm_mean",
+    "knee_angle_error_deg_mean",
+    "heading_change_deg",
+)
 
 
 def write_retarget(out: Path, motions, quality, split_of: dict[str, str] | None = None) -> list[Path]:

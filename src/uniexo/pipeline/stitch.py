@@ -20,12 +20,16 @@ def stitch_and_write(clips, s, seed: int, out: Path, progress: Callable[[int, in
     from uniexo.motion.schema import to_table
     from uniexo.motion.stitch import provenance_table, stitch_sequences
 
-    seqs, provenance, worst = stitch_sequences(clips, s.num_sequences, s.clips_min, s.clips_max, s.stand_seconds,
-                                               s.blend_seconds, seed, progress)
+    seqs, provenance, worst = stitch_sequences(
+        clips, s.num_sequences, s.clips_min, s.clips_max, s.stand_seconds, s.blend_seconds, seed, progress
+    )
     if worst["max_junction_jump_m"] > s.max_junction_jump_m:
-        raise InputError("params.yaml", f"worst pelvis junction jump {worst['max_junction_jump_m'] * 100:.2f} cm in "
-                         f"{worst.get('worst_sequence')} exceeds {s.max_junction_jump_m * 100:.1f} cm",
-                         field="stitch.max_junction_jump_m")
+        raise InputError(
+            "params.yaml",
+            f"worst pelvis junction jump {worst['max_junction_jump_m'] * 100:.2f} cm in "
+            f"{worst.get('worst_sequence')} exceeds {s.max_junction_jump_m * 100:.1f} cm",
+            field="stitch.max_junction_jump_m",
+        )
     out = Path(out)
     write_parquet(out / artifacts.stitch_sequences().name, to_table(seqs))
     write_parquet(out / artifacts.stitch_provenance().name, provenance_table(provenance))
@@ -46,10 +50,16 @@ def run_stitch(ctx: StageContext) -> None:
         tmp.mkdir()
         seqs, worst = stitch_and_write(clips, ctx.section, ctx.cfg.seed, tmp, progress)
     minutes = sum(q.num_frames for q in seqs) / 100 / 60
-    metrics = {"sequences": len(seqs), "minutes": minutes, "max_junction_jump_cm": worst["max_junction_jump_m"] * 100,
-               "junctions": worst["junctions"]}
+    metrics = {
+        "sequences": len(seqs),
+        "minutes": minutes,
+        "max_junction_jump_cm": worst["max_junction_jump_m"] * 100,
+        "junctions": worst["junctions"],
+    }
     write_json(artifacts.stage_metrics("stitch"), metrics)
     ctx.run.log_metrics(metrics)
     ctx.run.set_tags({"worst_junction_sequence": worst.get("worst_sequence", "")})
-    ctx.log(f"{len(seqs)} sequences, {minutes:.2f} min, worst junction {metrics['max_junction_jump_cm']:.3f} cm in "
-            f"{worst.get('worst_sequence')}")
+    ctx.log(
+        f"{len(seqs)} sequences, {minutes:.2f} min, worst junction {metrics['max_junction_jump_cm']:.3f} cm in "
+        f"{worst.get('worst_sequence')}"
+    )

@@ -30,8 +30,12 @@ def build_env(ctx: StageContext, clips, num_envs: int | None = None):
 
     env_cfg = ctx.cfg.env
     longest = max(c.num_frames for c in clips) / 100.0
-    task = ImitationTaskConfig(num_envs=num_envs or env_cfg.num_envs, device=env_cfg.device,
-                               episode_length_s=env_cfg.episode_length(longest), seed=ctx.cfg.seed)
+    task = ImitationTaskConfig(
+        num_envs=num_envs or env_cfg.num_envs,
+        device=env_cfg.device,
+        episode_length_s=env_cfg.episode_length(longest),
+        seed=ctx.cfg.seed,
+    )
     return make_imitation_env(task, clips)
 
 
@@ -45,14 +49,25 @@ def run_train_expert(ctx: StageContext) -> None:
 
     skill = ctx.item
     if skill not in artifacts.SKILLS:
-        raise InputError("dvc.yaml", f"train_expert item must be one of {artifacts.SKILLS}, got {skill!r}", field="foreach")
+        raise InputError(
+            "dvc.yaml", f"train_expert item must be one of {artifacts.SKILLS}, got {skill!r}", field="foreach"
+        )
     sec = ctx.section
     train = skill_clips(artifacts.retarget_train(), skill, "training split")
-    ctx.log(f"{len(train)} {skill} training clips, {sum(c.num_frames for c in train) / 6000:.2f} min; "
-            f"{ctx.cfg.env.num_envs} envs on {ctx.cfg.env.device}")
+    ctx.log(
+        f"{len(train)} {skill} training clips, {sum(c.num_frames for c in train) / 6000:.2f} min; "
+        f"{ctx.cfg.env.num_envs} envs on {ctx.cfg.env.device}"
+    )
     venv = TrainingVecEnv(build_env(ctx, train), metrics_fn=tracking_metrics)
-    trainer = PpoTrainer(venv, sec, ctx.cfg.env.device, seed=ctx.cfg.seed, name=ctx.stage,
-                         log_metrics=lambda m, it: ctx.run.log_metrics(m, step=it), echo=lambda line: print(line, flush=True))
+    trainer = PpoTrainer(
+        venv,
+        sec,
+        ctx.cfg.env.device,
+        seed=ctx.cfg.seed,
+        name=ctx.stage,
+        log_metrics=lambda m, it: ctx.run.log_metrics(m, step=it),
+        echo=lambda line: print(line, flush=True),
+    )
     state_dir = artifacts.training_state_dir(ctx.stage)
     last = state_dir / "last.pt"
     if sec.resume and last.exists():
@@ -72,13 +87,21 @@ def run_train_expert(ctx: StageContext) -> None:
     eval_env.close()
     heldout = summarize(results)
     final = history[-1]
-    metrics = {"iterations": trainer.iteration, "total_steps": trainer.total_steps,
-               **{f"train/{k}": v for k, v in final.items() if k not in ("iteration", "total_steps")},
-               **{f"heldout/{k}": v for k, v in heldout.items()}}
-    write_json(artifacts.expert_metrics(skill), {"skill": skill, "profile": ctx.cfg.profile, **metrics,
-                                                 "heldout_episodes": [r.as_dict() for r in results]})
+    metrics = {
+        "iterations": trainer.iteration,
+        "total_steps": trainer.total_steps,
+        **{f"train/{k}": v for k, v in final.items() if k not in ("iteration", "total_steps")},
+        **{f"heldout/{k}": v for k, v in heldout.items()},
+    }
+    write_json(
+        artifacts.expert_metrics(skill),
+        {"skill": skill, "profile": ctx.cfg.profile, **metrics, "heldout_episodes": [r.as_dict() for r in results]},
+    )
     ctx.run.log_metrics({k: v for k, v in metrics.items() if isinstance(v, (int, float))})
     ctx.run.set_tags({"skill": skill})
     ctx.run.log_artifact(checkpoint, "checkpoint")
-    ctx.log(f"{trainer.iteration} iterations, {trainer.total_steps} steps; held-out coverage "
-            f"{heldout.get('coverage', float('nan')):.3f}, termination rate {heldout.get('termination_rate', float('nan')):.2f}")
+    ctx.log(
+        f"{trainer.iteration} iterations, {trainer.total_steps} steps; held-out coverage "
+        f"{heldout.get('coverage', float('nan')):.3f}, "
+        f"termination rate {heldout.get('termination_rate', float('nan')):.2f}"
+    )

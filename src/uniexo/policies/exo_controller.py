@@ -107,7 +107,7 @@ def build_windows(angle: np.ndarray, vel: np.ndarray, cfg: ExoControllerConfig =
     mav = np.abs(v).mean(-1)  # (K, 2)
     out = np.empty((a.shape[0], 2, cfg.input_dim))
     for j, o in ((0, 1), (1, 0)):
-        out[:, j] = np.concatenate([a[:, j], v[:, j], a[:, o], v[:, o], mav[:, j:j + 1], mav[:, o:o + 1]], axis=1)
+        out[:, j] = np.concatenate([a[:, j], v[:, j], a[:, o], v[:, o], mav[:, j : j + 1], mav[:, o : o + 1]], axis=1)
     return out
 
 

@@ -15,7 +15,13 @@ from rsl_rl.models import MLPModel
 from rsl_rl.utils import resolve_nn_activation
 from torch import nn
 
-ACTIVATIONS = {"silu": "swish", "swish": "swish", "elu": "elu", "relu": "relu", "tanh": "tanh"}  # rsl_rl calls SiLU swish
+ACTIVATIONS = {
+    "silu": "swish",
+    "swish": "swish",
+    "elu": "elu",
+    "relu": "relu",
+    "tanh": "tanh",
+}  # rsl_rl calls SiLU swish
 
 
 class Float32(nn.Module):
@@ -25,8 +31,9 @@ class Float32(nn.Module):
         return x.float()
 
 
-def layer_norm_mlp(input_dim: int, output_dim: int, hidden_dims: tuple[int, ...], activation: str = "silu",
-                   layer_norm: bool = True) -> nn.Sequential:
+def layer_norm_mlp(
+    input_dim: int, output_dim: int, hidden_dims: tuple[int, ...], activation: str = "silu", layer_norm: bool = True
+) -> nn.Sequential:
     """Linear -> [LayerNorm] -> activation per hidden layer, a linear output layer, then a float32 cast.
 
     The output layer is `[-2]`, where rsl_rl's distributions expect it (`init_mlp_weights`).
@@ -48,11 +55,28 @@ def layer_norm_mlp(input_dim: int, output_dim: int, hidden_dims: tuple[int, ...]
 class ExpertModel(MLPModel):
     """rsl_rl `MLPModel` whose MLP is `layer_norm_mlp` (actor: with a Gaussian head; critic: without)."""
 
-    def __init__(self, obs, obs_groups, obs_set, output_dim, hidden_dims=(2048, 1536, 1024, 1024, 512, 512),
-                 activation: str = "silu", obs_normalization: bool = True, distribution_cfg: dict | None = None,
-                 layer_norm: bool = True) -> None:
-        super().__init__(obs, obs_groups, obs_set, output_dim, hidden_dims=hidden_dims, activation="elu",
-                         obs_normalization=obs_normalization, distribution_cfg=distribution_cfg)
+    def __init__(
+        self,
+        obs,
+        obs_groups,
+        obs_set,
+        output_dim,
+        hidden_dims=(2048, 1536, 1024, 1024, 512, 512),
+        activation: str = "silu",
+        obs_normalization: bool = True,
+        distribution_cfg: dict | None = None,
+        layer_norm: bool = True,
+    ) -> None:
+        super().__init__(
+            obs,
+            obs_groups,
+            obs_set,
+            output_dim,
+            hidden_dims=hidden_dims,
+            activation="elu",
+            obs_normalization=obs_normalization,
+            distribution_cfg=distribution_cfg,
+        )
         out = self.distribution.input_dim if self.distribution is not None else output_dim
         self.mlp = layer_norm_mlp(self._get_latent_dim(), out, tuple(hidden_dims), activation, layer_norm)
         if self.distribution is not None:

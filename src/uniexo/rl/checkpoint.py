@@ -22,11 +22,18 @@ def save_policy(trainer, path: str | Path, **extra: Any) -> Path:
     from uniexo.io import atomic_path
 
     alg = trainer.alg
-    state = {"format": POLICY_FORMAT, "config": asdict(trainer.cfg), "iteration": trainer.iteration,
-             "total_steps": trainer.total_steps, "obs_groups": trainer.train_cfg["obs_groups"],
-             "obs_dims": {k: int(v.shape[-1]) for k, v in trainer.obs.items()},
-             "num_actions": int(trainer.env.num_actions),
-             "actor_state_dict": alg.get_policy().state_dict(), "critic_state_dict": alg.critic.state_dict(), **extra}
+    state = {
+        "format": POLICY_FORMAT,
+        "config": asdict(trainer.cfg),
+        "iteration": trainer.iteration,
+        "total_steps": trainer.total_steps,
+        "obs_groups": trainer.train_cfg["obs_groups"],
+        "obs_dims": {k: int(v.shape[-1]) for k, v in trainer.obs.items()},
+        "num_actions": int(trainer.env.num_actions),
+        "actor_state_dict": alg.get_policy().state_dict(),
+        "critic_state_dict": alg.critic.state_dict(),
+        **extra,
+    }
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     with atomic_path(path) as tmp:
@@ -46,11 +53,21 @@ def load_actor(path: str | Path, device: str = "cpu"):
         raise InputError(path, f"not a uniexo policy checkpoint (expected format {POLICY_FORMAT})", field="format")
     cfg = state["config"]["actor"]
     dummy = TensorDict({k: torch.zeros(1, n, device=device) for k, n in state["obs_dims"].items()}, batch_size=[1])
-    actor = ExpertModel(dummy, state["obs_groups"], "actor", state["num_actions"], hidden_dims=tuple(cfg["hidden_dims"]),
-                        activation=cfg["activation"], obs_normalization=cfg["obs_normalization"],
-                        layer_norm=cfg["layer_norm"],
-                        distribution_cfg={"class_name": "GaussianDistribution", "init_std": state["config"]["init_std"],
-                                          "std_type": "scalar"}).to(device)
+    actor = ExpertModel(
+        dummy,
+        state["obs_groups"],
+        "actor",
+        state["num_actions"],
+        hidden_dims=tuple(cfg["hidden_dims"]),
+        activation=cfg["activation"],
+        obs_normalization=cfg["obs_normalization"],
+        layer_norm=cfg["layer_norm"],
+        distribution_cfg={
+            "class_name": "GaussianDistribution",
+            "init_std": state["config"]["init_std"],
+            "std_type": "scalar",
+        },
+    ).to(device)
     actor.load_state_dict(state["actor_state_dict"])
     actor.eval()
     return actor, state

@@ -68,10 +68,15 @@ class TrainConfig:
         for name, model in (("actor", self.actor), ("critic", self.critic)):
             unknown = sorted(set(model.obs_groups) - set(GROUPS))
             if unknown or not model.obs_groups:
-                raise InputError(where, f"observation groups {list(model.obs_groups)}: expected a non-empty subset of "
-                                 f"{list(GROUPS)}", field=f"{name}.obs_groups")
+                raise InputError(
+                    where,
+                    f"observation groups {list(model.obs_groups)}: expected a non-empty subset of {list(GROUPS)}",
+                    field=f"{name}.obs_groups",
+                )
             if not model.hidden_dims or min(model.hidden_dims) < 1:
-                raise InputError(where, f"hidden_dims must be positive, got {model.hidden_dims}", field=f"{name}.hidden_dims")
+                raise InputError(
+                    where, f"hidden_dims must be positive, got {model.hidden_dims}", field=f"{name}.hidden_dims"
+                )
         if self.ppo.num_mini_batches < 1 or self.ppo.num_learning_epochs < 1:
             raise InputError(where, "num_mini_batches and num_learning_epochs must be >= 1", field="ppo")
         return self
@@ -85,8 +90,13 @@ def rsl_rl_train_cfg(cfg: TrainConfig, seed: int) -> dict:
     from dataclasses import asdict
 
     def model(m: ModelConfig, distribution: dict | None) -> dict:
-        d = {"class_name": MODEL_CLASS, "hidden_dims": tuple(m.hidden_dims), "activation": m.activation,
-             "obs_normalization": m.obs_normalization, "layer_norm": m.layer_norm}
+        d = {
+            "class_name": MODEL_CLASS,
+            "hidden_dims": tuple(m.hidden_dims),
+            "activation": m.activation,
+            "obs_normalization": m.obs_normalization,
+            "layer_norm": m.layer_norm,
+        }
         if distribution is not None:
             d["distribution_cfg"] = distribution
         return d
@@ -96,7 +106,9 @@ def rsl_rl_train_cfg(cfg: TrainConfig, seed: int) -> dict:
         "num_steps_per_env": cfg.num_steps_per_env,
         "save_interval": cfg.save_interval,
         "obs_groups": {"actor": list(cfg.actor.obs_groups), "critic": list(cfg.critic.obs_groups)},
-        "actor": model(cfg.actor, {"class_name": "GaussianDistribution", "init_std": cfg.init_std, "std_type": "scalar"}),
+        "actor": model(
+            cfg.actor, {"class_name": "GaussianDistribution", "init_std": cfg.init_std, "std_type": "scalar"}
+        ),
         "critic": model(cfg.critic, None),
         "algorithm": {"class_name": "PPO", "rnd_cfg": None, "symmetry_cfg": None, **asdict(cfg.ppo)},
         "multi_gpu": None,

@@ -69,13 +69,19 @@ class EpisodeStats:
     def summary(self) -> dict[str, float]:
         """One device read: means over the episodes that ended (NaN if none did) and per-step means."""
         keys = list(self.step_sums)
-        values = torch.cat([self.sums, torch.stack([self.step_sums[k] for k in keys]) / max(self.steps, 1)
-                            if keys else self.sums.new_zeros(0)]).tolist()
+        values = torch.cat(
+            [
+                self.sums,
+                torch.stack([self.step_sums[k] for k in keys]) / max(self.steps, 1) if keys else self.sums.new_zeros(0),
+            ]
+        ).tolist()
         ret, length, episodes, terms = values[:4]
-        out = {"episodes": episodes,
-               "mean_reward": ret / episodes if episodes else math.nan,
-               "mean_episode_length": length / episodes if episodes else math.nan,
-               "termination_rate": terms / episodes if episodes else math.nan}
+        out = {
+            "episodes": episodes,
+            "mean_reward": ret / episodes if episodes else math.nan,
+            "mean_episode_length": length / episodes if episodes else math.nan,
+            "termination_rate": terms / episodes if episodes else math.nan,
+        }
         out.update(zip(keys, values[4:]))
         return out
 
@@ -90,8 +96,16 @@ class EpisodeStats:
 class PpoTrainer:
     """Trains an rsl_rl actor-critic with PPO on `env`; see the module docstring."""
 
-    def __init__(self, env, cfg: TrainConfig, device: str, seed: int = 0, name: str = "train",
-                 log_metrics: "Callable[[dict[str, float], int], None] | None" = None, echo: Callable[[str], None] = print):
+    def __init__(
+        self,
+        env,
+        cfg: TrainConfig,
+        device: str,
+        seed: int = 0,
+        name: str = "train",
+        log_metrics: "Callable[[dict[str, float], int], None] | None" = None,
+        echo: Callable[[str], None] = print,
+    ):
         from rsl_rl.algorithms import PPO
 
         cfg.validate()
@@ -152,19 +166,32 @@ class PpoTrainer:
             self.total_steps += batch
             m = self.stats.summary()
             m.update({f"loss/{k}": v for k, v in losses.items()})
-            m.update({"learning_rate": self.alg.learning_rate, "action_std": float(self.alg.get_policy().output_std.mean().detach()),
-                      "steps_per_s": batch / (t2 - t0), "rollout_s": t1 - t0, "update_s": t2 - t1,
-                      "total_steps": self.total_steps, "iteration": self.iteration})
+            m.update(
+                {
+                    "learning_rate": self.alg.learning_rate,
+                    "action_std": float(self.alg.get_policy().output_std.mean().detach()),
+                    "steps_per_s": batch / (t2 - t0),
+                    "rollout_s": t1 - t0,
+                    "update_s": t2 - t1,
+                    "total_steps": self.total_steps,
+                    "iteration": self.iteration,
+                }
+            )
             self.history.append(m)
             done = self.iteration - start_it
             eta = (time.perf_counter() - t_start) / done * (total - self.iteration)
-            self.echo(f"[{self.name}] it {self.iteration}/{total} | {m['steps_per_s']:,.0f} steps/s "
-                      f"(rollout {m['rollout_s']:.2f} s, update {m['update_s']:.2f} s) | reward {m['mean_reward']:.3f} "
-                      f"| ep len {m['mean_episode_length']:.1f} | term {m['termination_rate']:.2f} | ETA {_hms(eta)}")
+            self.echo(
+                f"[{self.name}] it {self.iteration}/{total} | {m['steps_per_s']:,.0f} steps/s "
+                f"(rollout {m['rollout_s']:.2f} s, update {m['update_s']:.2f} s) | reward {m['mean_reward']:.3f} "
+                f"| ep len {m['mean_episode_length']:.1f} | term {m['termination_rate']:.2f} | ETA {_hms(eta)}"
+            )
             if self.log_metrics is not None and self.dist.is_main:
                 self.log_metrics(m, self.iteration)
-            if checkpoint_dir is not None and self.dist.is_main and (
-                    self.iteration % self.cfg.save_interval == 0 or self.iteration == total):
+            if (
+                checkpoint_dir is not None
+                and self.dist.is_main
+                and (self.iteration % self.cfg.save_interval == 0 or self.iteration == total)
+            ):
                 self.save(Path(checkpoint_dir) / "last.pt")
         return self.history
 
@@ -173,11 +200,20 @@ class PpoTrainer:
     def state_dict(self) -> dict[str, Any]:
         from uniexo.envs.snapshot import rng_state
 
-        state = {"format": CHECKPOINT_FORMAT, "iteration": self.iteration, "total_steps": self.total_steps,
-                 "alg": self.alg.save(), "learning_rate": self.alg.learning_rate, "rng": rng_state(),
-                 "obs": {k: v.clone() for k, v in self.obs.items()}, "stats": self.stats.state_dict(),
-                 "history": list(self.history), "config": asdict(self.cfg), "seed": self.seed,
-                 "obs_groups": self.train_cfg["obs_groups"]}
+        state = {
+            "format": CHECKPOINT_FORMAT,
+            "iteration": self.iteration,
+            "total_steps": self.total_steps,
+            "alg": self.alg.save(),
+            "learning_rate": self.alg.learning_rate,
+            "rng": rng_state(),
+            "obs": {k: v.clone() for k, v in self.obs.items()},
+            "stats": self.stats.state_dict(),
+            "history": list(self.history),
+            "config": asdict(self.cfg),
+            "seed": self.seed,
+            "obs_groups": self.train_cfg["obs_groups"],
+        }
         if hasattr(self.env, "state_dict"):
             state["env"] = self.env.state_dict()
         return state

@@ -16,8 +16,12 @@ from mjlab.rl import RslRlVecEnvWrapper
 
 
 class TrainingVecEnv(RslRlVecEnvWrapper):
-    def __init__(self, env, metrics_fn: "Callable[[object], dict[str, torch.Tensor]] | None" = None,
-                 clip_actions: float | None = None):
+    def __init__(
+        self,
+        env,
+        metrics_fn: "Callable[[object], dict[str, torch.Tensor]] | None" = None,
+        clip_actions: float | None = None,
+    ):
         super().__init__(env, clip_actions=clip_actions)
         self.metrics_fn = metrics_fn
         self._reward_names = list(self.unwrapped.reward_manager.active_terms)

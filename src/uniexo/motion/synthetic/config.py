@@ -27,11 +27,15 @@ class SyntheticConfig:
     results: its 53 / 45 / 51 % stance is the unified policy's outcome, an evaluation reference.
     """
 
-    clips_per_skill: dict[str, int] = field(default_factory=lambda: {"walk": 6, "turn": 4, "backward": 3, "run": 3, "stand": 2})
+    clips_per_skill: dict[str, int] = field(
+        default_factory=lambda: {"walk": 6, "turn": 4, "backward": 3, "run": 3, "stand": 2}
+    )
     clip_seconds: tuple[float, float] = (4.0, 6.0)  # walk, backward and run clips
     turn_clip_seconds: tuple[float, float] = (5.5, 8.0)  # lengthened where the turn needs it
     stand_clip_seconds: tuple[float, float] = (3.0, 5.0)
-    clip_seconds_by_skill: dict[str, tuple[float, float]] = field(default_factory=dict)  # overrides the three above per skill
+    clip_seconds_by_skill: dict[str, tuple[float, float]] = field(
+        default_factory=dict
+    )  # overrides the three above per skill
     fps: float = 100.0
     walk_speed: tuple[float, float] = (0.8, 1.8)  # slow to fast about the free 1.37 m/s (Perry & Burnfield 2010)
     backward_speed: tuple[float, float] = (0.5, 1.0)  # self-selected ~0.75 m/s (Laufer 2005)
@@ -65,7 +69,20 @@ class SyntheticConfig:
                 _fail("clips_per_skill", f"unknown skill {skill!r}; expected some of {ALL_LABELS}")
             if not isinstance(count, int) or count < 0:
                 _fail(f"clips_per_skill.{skill}", f"must be a non-negative integer, got {count!r}")
-        for name in ("clip_seconds", "turn_clip_seconds", "stand_clip_seconds", "walk_speed", "backward_speed", "run_speed", "turn_speed", "turn_radius", "height", "leg_scale", "step_width", "stance_width"):
+        for name in (
+            "clip_seconds",
+            "turn_clip_seconds",
+            "stand_clip_seconds",
+            "walk_speed",
+            "backward_speed",
+            "run_speed",
+            "turn_speed",
+            "turn_radius",
+            "height",
+            "leg_scale",
+            "step_width",
+            "stance_width",
+        ):
             lo, hi = getattr(self, name)
             if not (0 < lo <= hi):
                 _fail(name, f"must be a range 0 < low <= high, got {(lo, hi)}")
@@ -83,7 +100,10 @@ class SyntheticConfig:
             if lo < 1.0:
                 _fail("clip_seconds", f"{skill} clips must be at least 1 s long, got {lo}")
         if self.seconds_range("turn")[0] < 3.0:
-            _fail("turn_clip_seconds", f"turn clips need at least 3 s (straight lead-in, arc, lead-out), got {self.seconds_range('turn')}")
+            _fail(
+                "turn_clip_seconds",
+                f"turn clips need at least 3 s (straight lead-in, arc, lead-out), got {self.seconds_range('turn')}",
+            )
         if not 10 <= self.fps <= 1000:
             _fail("fps", f"must be within 10..1000 Hz, got {self.fps}")
         for skill in ("walk", "turn", "backward", "run"):
