@@ -33,7 +33,7 @@ ROBOT = "robot"
 
 @dataclass
 class RewardConfig:
-    """Weights w and alphas of Eq. (1)-(3); `root_velocity` is used in fine-tuning only."""
+    """Weights w and alphas of Eq. (1)-(4), summed in Eq. (5); `root_velocity` (Eq. 4) is used in fine-tuning only."""
 
     body_position: tuple[float, float] = (0.5, 200.0)
     body_velocity: tuple[float, float] = (0.05, 5.0)

@@ -91,7 +91,7 @@ LAYOUT: tuple[Term, ...] = (
     Term("scan", "height_scan", SCAN_SHAPE[0] * SCAN_SHAPE[1]),
 )
 GROUPS: tuple[str, ...] = ("proprio", "reference", "scan")
-# Paper totals (Sec. II-C and Eq. 5).
+# Paper totals (Sec. II-C; o_ref, o_prop and o_scan of Eq. 6).
 PAPER_SIZES = {"proprio": 471, "reference": 886, "scan": 117}
 
 

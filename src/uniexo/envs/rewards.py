@@ -1,4 +1,4 @@
-"""Reward terms of the imitation task: Eq. (1)-(4) of the paper (Sec. II-C).
+"""Reward terms of the imitation task: Eq. (1)-(4) of the paper (Sec. II-C), weighted and summed as in Eq. (5).
 
 Each term is a pure function of error tensors (unit-testable) plus a thin mjlab wrapper that reads
 the shared `TrackingState`. Weights and alphas live in `ImitationTaskConfig`.
