@@ -1,0 +1,76 @@
+"""The dependency direction of GUIDE.md: thin stage entry points -> stage bodies -> evaluation, training
+and environments -> model/motion primitives. Nothing imports a module of a higher layer, and no
+modules import each other in a cycle (imports inside functions count: they are imports too)."""
+
+from __future__ import annotations
+
+import ast
+from pathlib import Path
+
+SRC = Path(__file__).resolve().parents[1] / "src" / "uniexo"
+
+# Lower numbers are lower layers; a module may import its own layer or below.
+LAYERS = {
+    "errors": 0, "typed_config": 0, "io": 0, "artifacts": 0,
+    "model": 1, "motion": 1,
+    "envs": 2, "policies": 2,
+    "rl": 3,
+    "config": 4,
+    "tracking": 5, "execution": 5, "dataset_inputs": 5, "eval": 5, "export": 5,
+    "pipeline": 6,
+    "cli": 7,
+}  # fmt: skip
+
+
+def import_graph() -> dict[str, set[str]]:
+    graph: dict[str, set[str]] = {}
+    for path in SRC.rglob("*.py"):
+        parts = ("uniexo",) + path.relative_to(SRC).with_suffix("").parts
+        name = ".".join(parts[:-1] if parts[-1] == "__init__" else parts)
+        deps = set()
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, ast.ImportFrom) and node.level == 0 and (node.module or "").startswith("uniexo."):
+                deps.add(node.module)
+            elif isinstance(node, ast.Import):
+                deps |= {a.name for a in node.names if a.name.startswith("uniexo.")}
+        graph[name] = deps
+    return graph
+
+
+def _package(module: str) -> str:
+    return module.split(".")[1]
+
+
+def test_every_package_has_a_layer():
+    assert {_package(m) for m in import_graph() if m != "uniexo"} <= set(LAYERS)
+
+
+def test_no_module_imports_a_higher_layer():
+    upward = sorted((m, d) for m, deps in import_graph().items() if m != "uniexo" for d in deps
+                    if LAYERS[_package(d)] > LAYERS[_package(m)])  # fmt: skip
+    assert not upward, f"imports against the layer order: {upward}"
+
+
+def test_no_import_cycles_between_modules():
+    graph = import_graph()
+    resolved = {m: {d if d in graph else d.rsplit(".", 1)[0] for d in deps} & set(graph) for m, deps in graph.items()}
+    state: dict[str, int] = {}
+    cycle: list[str] = []
+
+    def visit(m: str, stack: list[str]) -> bool:
+        state[m] = 1
+        for d in sorted(resolved[m]):
+            if d.startswith(m + ".") or m.startswith(d + "."):
+                continue  # a package and its own submodules
+            if state.get(d) == 1:
+                cycle.extend(stack[stack.index(d) :] + [d] if d in stack else [m, d])
+                return True
+            if state.get(d) is None and visit(d, stack + [d]):
+                return True
+        state[m] = 2
+        return False
+
+    for m in sorted(resolved):
+        if state.get(m) is None and visit(m, [m]):
+            break
+    assert not cycle, f"import cycle: {' -> '.join(cycle)}"
