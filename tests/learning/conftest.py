@@ -1,0 +1,14 @@
+"""Tiny networks: one torch thread (on a shared 2-core machine, thread contention made them 10x slower)."""
+
+from __future__ import annotations
+
+import pytest
+import torch
+
+
+@pytest.fixture(autouse=True)
+def _one_torch_thread():
+    n = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(n)
