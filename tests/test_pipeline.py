@@ -11,7 +11,10 @@ from tests.conftest import pipeline_env
 
 
 def test_repro_writes_every_declared_output(smoke_repro):
-    stages = yaml.safe_load((smoke_repro / "dvc.yaml").read_text())["stages"]
+    from uniexo.pipeline.dvcfile import stages as dvc_stages
+
+    stages = dvc_stages(smoke_repro)  # foreach stages expanded, so train_expert@walk's outputs are checked too
+    assert "train_expert@run" in stages
     for name, stage in stages.items():
         for out in stage.get("outs", []):
             path = out if isinstance(out, str) else next(iter(out))
@@ -39,7 +42,9 @@ def test_one_mlflow_run_per_stage_with_params_and_metrics(smoke_repro):
     client = MlflowClient(tracking_uri=f"sqlite:///{smoke_repro / 'mlflow.db'}")
     exp = client.get_experiment_by_name("uniexo")
     runs = client.search_runs([exp.experiment_id])
-    stages = yaml.safe_load((smoke_repro / "dvc.yaml").read_text())["stages"]
+    from uniexo.pipeline.dvcfile import stages as dvc_stages
+
+    stages = dvc_stages(smoke_repro)  # foreach stages as DVC shows them: train_expert@walk, ...
     by_stage = {}
     for r in runs:
         if r.data.tags.get("uniexo.kind") != "execution":  # the one parent run of this `dvc repro`
@@ -103,3 +108,24 @@ def test_dashboard_opens_on_runs_grouped_by_execution_with_inputs(smoke_repro, t
     assert parent.info.run_name in runs_page  # the execution is one row ...
     assert stitch.info.run_name not in runs_page  # ... its stage runs folded under it
     assert "artifacts/retarget/train.parquet" in run_page  # the stage's dataset input
+
+
+def test_experts_are_trained_evaluated_and_logged_per_iteration(smoke_repro):
+    from mlflow.tracking import MlflowClient
+
+    from uniexo.rl.checkpoint import load_actor
+
+    for skill in ("walk", "turn", "backward", "run"):
+        report = json.loads((smoke_repro / f"reports/experts/{skill}.json").read_text())
+        assert report["skill"] == skill and report["iterations"] == 3 and report["total_steps"] == 3 * 8 * 2
+        assert report["heldout/episodes"] >= 1 and 0.0 <= report["heldout/coverage"] <= 1.0
+        assert {e["skill"] for e in report["heldout_episodes"]} == {skill}
+        actor, state = load_actor(smoke_repro / f"artifacts/experts/{skill}/model.pt")
+        assert state["skill"] == skill and state["obs_dims"] == {"proprio": 471, "reference": 886, "scan": 117}
+    client = MlflowClient(tracking_uri=f"sqlite:///{smoke_repro / 'mlflow.db'}")
+    exp = client.get_experiment_by_name("uniexo")
+    (run,) = client.search_runs([exp.experiment_id], "tags.`dvc.stage` = 'train_expert@walk'")
+    assert run.data.tags["skill"] == "walk"
+    history = client.get_metric_history(run.info.run_id, "steps_per_s")
+    assert [m.step for m in history] == [1, 2, 3]  # one point per iteration: learning curves in the chart view
+    assert client.list_artifacts(run.info.run_id, "checkpoint")

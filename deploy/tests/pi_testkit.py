@@ -179,3 +179,10 @@ class Rig:
             m.close()
         for link in self.links.values():
             link.close()
+
+
+def read_log(rig):
+    """The rig's device log as a DataFrame."""
+    import pyarrow.parquet as pq
+
+    return pq.read_table(rig.log.path).to_pandas()

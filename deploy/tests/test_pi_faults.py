@@ -8,9 +8,8 @@ import math
 from pathlib import Path
 
 import numpy as np
-import pyarrow.parquet as pq
 import pytest
-from pi_testkit import Rig
+from pi_testkit import Rig, read_log
 
 from uniexo_pi.controller import (
     FROZEN_IMU,
@@ -29,24 +28,6 @@ from uniexo_pi.motor import CMD_OFF, IQ_LSB_A, MotorLink, torque_frame
 UNIT = Path(__file__).resolve().parents[1] / "systemd" / "uniexo-exo.service.in"
 
 
-@pytest.fixture
-def rig_factory(bundle_dir, tmp_path):
-    rigs = []
-
-    def make(**kw):
-        rig = Rig(bundle_dir, log_path=tmp_path / f"log{len(rigs)}.parquet", **kw)
-        rigs.append(rig)
-        return rig
-
-    yield make
-    for r in rigs:
-        r.close()
-
-
-def _log(rig):
-    return pq.read_table(rig.log.path).to_pandas()
-
-
 def _live_torque(df, start, stop):
     """Torque on both legs over rows [start, stop): the session is assisting there."""
     part = df.iloc[start:stop]
@@ -61,7 +42,7 @@ def test_unit_resending_one_packet_goes_stale(rig_factory):
     rig = rig_factory()
     rig.imus["thigh_r"].freeze_from = 3.0
     stats = rig.run(4.5)
-    df = _log(rig)
+    df = read_log(rig)
     assert _live_torque(df, 280, 300) > 0.1
     # stale once the last *new* sample is older than imu_max_age_s (50 ms): within 6 ticks
     after = df.iloc[306:420]
@@ -75,7 +56,7 @@ def test_unit_with_ticking_counter_but_frozen_readings_goes_stale(rig_factory):
     rig = rig_factory(cfg_overrides={"safety": {"imu_max_identical": 5}})
     rig.imus["pelvis"].freeze_values_from = 3.0
     stats = rig.run(4.5)
-    df = _log(rig)
+    df = read_log(rig)
     flags = df["flags"].to_numpy()
     first = int(np.argmax(flags & FROZEN_IMU))
     assert 300 < first <= 306  # the 5th identical sample in a row
@@ -228,7 +209,7 @@ def test_nan_quaternions_from_a_unit_stop_the_torque(rig_factory):
     rig = rig_factory()
     rig.imus["thigh_l"].nan_from = 3.0
     rig.run(4.0)
-    df = _log(rig)
+    df = read_log(rig)
     assert _live_torque(df, 280, 300) > 0.1
     after = df.iloc[306:390]
     assert (after["tau_cmd_l"] == 0).all() and (after["tau_cmd_r"] == 0).all() and (after["flags"] & STALE_IMU).all()
@@ -248,7 +229,7 @@ def test_nonfinite_filtered_kinematics_zero_the_torque_and_reset_the_filter(rig_
 
     oe.filter_floats = poisoned
     stats = rig.run(4.0)
-    df = _log(rig)
+    df = read_log(rig)
     bad = df.iloc[250:253]
     assert (bad["flags"] & NONFINITE).all() and (bad["tau_cmd_l"] == 0).all() and (bad["tau_cmd_r"] == 0).all()
     assert (df["flags"].iloc[253:282] & WARMUP).all()  # the window starts over, no NaN kept in it
@@ -350,7 +331,7 @@ def test_torque_on_the_bus_holds_the_limit(rig_factory):
         tau = np.abs(sent[leg]) * kt
         assert tau.max() <= tau_max + 0.5 * IQ_LSB_A * kt  # the 0.01 A quantisation only
         assert tau.max() > 0.95 * tau_max
-    assert (_log(rig)["flags"] & TAU_CLAMPED).any()
+    assert (read_log(rig)["flags"] & TAU_CLAMPED).any()
 
 
 # --- stalls and clock jumps ----------------------------------------------------------------------
@@ -386,7 +367,7 @@ def test_forward_clock_jump_resets_and_soft_starts(rig_factory, jump):
     rig = rig_factory(seconds=12.0)
     rig.runtime.clock = _JumpClock(at=3.0, jump=jump)
     stats = rig.run(3.0 + jump + 1.5)
-    df = _log(rig)
+    df = read_log(rig)
     k = int(np.argmax(df["flags"].to_numpy() & STALL))
     assert k == 300 and df["t"].iloc[k + 1] - df["t"].iloc[k] >= jump
     _check_reset_and_soft_start(df, k)
@@ -402,7 +383,7 @@ def test_stall_inside_a_tick_sends_zero_then_soft_starts(rig_factory):
 
     rig.runtime.on_tick = stall
     stats = rig.run(4.0)
-    df = _log(rig)
+    df = read_log(rig)
     _check_reset_and_soft_start(df, 250)
     assert stats.stalls == 1  # one event, not again at the next wake
 
@@ -424,7 +405,7 @@ def test_backward_clock_step_counts_as_a_gap(rig_factory):
 
     rig.runtime.on_tick = once
     rig.run(4.0)
-    df = _log(rig)
+    df = read_log(rig)
     assert (df["flags"] & STALL).any()
     k = int(np.argmax(df["flags"].to_numpy() & STALL))
     assert df["tau_cmd_l"].iloc[k] == 0 and df["gain"].iloc[k] == 0.0
@@ -461,7 +442,7 @@ def test_transient_can_send_error_is_retried_and_the_session_goes_on(rig_factory
     # the first attempt of each frame in those ticks fails, its retry goes through
     state = _inject_send_errors(rig.links["l"], _enobufs, lambda s: armed["on"] and s["calls"] % 2 == 1)
     stats = rig.run(3.0)
-    df = _log(rig)
+    df = read_log(rig)
     assert stats.fault is None and stats.send_retries >= 2 and state["failed"] >= 2
     assert df["flags"].iloc[150] & SEND_RETRY and len(df) > 290
 
@@ -477,7 +458,7 @@ def test_persistent_transient_error_is_a_fault_within_the_retry_budget(rig_facto
     stats = rig.run(3.0)
     assert time.perf_counter() - t0 < 30
     assert stats.fault and "transient error persisted" in stats.fault and state["failed"] >= 2  # retried
-    assert len(_log(rig)) == 151
+    assert len(read_log(rig)) == 151
     assert CMD_OFF in rig.sim_motors["l"].commands and not rig.sim_motors["l"].on
 
 
@@ -525,7 +506,7 @@ def test_can_receive_error_is_a_fault_not_an_exception(rig_factory):
 
     link.bus.recv = recv
     stats = rig.run(3.0)
-    assert stats.fault and "receive failed" in stats.fault and len(_log(rig)) == 121
+    assert stats.fault and "receive failed" in stats.fault and len(read_log(rig)) == 121
 
 
 # --- exit codes and the restart policy -----------------------------------------------------------

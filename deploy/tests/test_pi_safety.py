@@ -3,34 +3,16 @@
 import numpy as np
 import pyarrow.parquet as pq
 import pytest
-from pi_testkit import Rig, gait
+from pi_testkit import gait, read_log
 
 from uniexo_pi.controller import ENVELOPE_L, MOTOR_FAULT, NONFINITE, RATE_LIMITED, REPLY_TIMEOUT, SOFT_START, STALE_IMU
 from uniexo_pi.motor import CMD_COMM_TIMEOUT, CMD_OFF, CMD_STATUS1, CMD_TORQUE
 
 
-@pytest.fixture
-def rig_factory(bundle_dir, tmp_path):
-    rigs = []
-
-    def make(**kw):
-        rig = Rig(bundle_dir, log_path=tmp_path / f"log{len(rigs)}.parquet", **kw)
-        rigs.append(rig)
-        return rig
-
-    yield make
-    for r in rigs:
-        r.close()
-
-
-def _log(rig):
-    return pq.read_table(rig.log.path).to_pandas()
-
-
 def test_normal_session_soft_start_torque_reaches_motors_then_off(rig_factory):
     rig = rig_factory()
     stats = rig.run(4.0)
-    df = _log(rig)
+    df = read_log(rig)
     assert stats.fault is None and stats.missed_deadlines == 0 and stats.stale_ticks == 0
     for leg, sim in rig.sim_motors.items():
         assert sim.commands[0] == CMD_COMM_TIMEOUT and sim.comm_timeout_ms == 100
@@ -51,7 +33,7 @@ def test_stale_imu_zeroes_torque_within_one_tick_and_restarts_softly(rig_factory
     rig = rig_factory()
     rig.imus["thigh_l"].dropouts.append((3.0, 3.3))
     rig.run(4.5)
-    df = _log(rig)
+    df = read_log(rig)
     age = df["imu_age_thigh_l"].to_numpy()
     first = int(np.argmax(age > 0.05))
     assert 300 < first < 310
@@ -76,7 +58,7 @@ def test_nonfinite_network_output_gives_zero(rig_factory):
 
     ctrl.policy.moments = flaky
     rig.run(3.5)
-    df = _log(rig)
+    df = read_log(rig)
     bad = df[(df["flags"] & NONFINITE) != 0]
     assert len(bad) == 5
     assert (bad["tau_cmd_l"] == 0).all() and (bad["tau_cmd_r"] == 0).all()
@@ -90,7 +72,7 @@ def test_envelope_zeroes_only_the_leg_outside(rig_factory):
         angle=angle, vel=vel, cfg_overrides={"imu": {"one_euro": {"mincutoff": 50.0, "beta": 0.0, "dcutoff": 1.0}}}
     )
     rig.run(4.0)
-    df = _log(rig)
+    df = read_log(rig)
     out = df[(df["flags"] & ENVELOPE_L) != 0]
     assert len(out) > 30
     assert (out["tau_cmd_l"] == 0).all() and (out["tau_cmd_r"].abs() > 0).any()
@@ -99,7 +81,7 @@ def test_envelope_zeroes_only_the_leg_outside(rig_factory):
 def test_rate_limit_bounds_the_command_slew(rig_factory):
     rig = rig_factory(cfg_overrides={"safety": {"rate_limit_nm_per_s": 20.0, "soft_start_s": 0.0}})
     rig.run(3.0)
-    df = _log(rig)
+    df = read_log(rig)
     assert ((df["flags"] & RATE_LIMITED) != 0).sum() > 10
     slew = np.abs(np.diff(df["tau_cmd_l"].to_numpy()[30:300]))  # before the soft stop
     # a filter's output slew is bounded by its input slew times the L1 norm of its impulse response
@@ -130,7 +112,7 @@ def test_motor_error_or_over_temperature_switches_both_motors_off(rig_factory, f
         assert CMD_OFF in sim.commands and not sim.on
         last_off = len(sim.commands) - 1 - sim.commands[::-1].index(CMD_OFF)
         assert CMD_TORQUE not in sim.commands[last_off:]
-    df = _log(rig)
+    df = read_log(rig)
     assert (df["flags"].iloc[-1] & MOTOR_FAULT) and df["tau_cmd_l"].iloc[-1] == 0
     assert len(df) < 170  # the session ended at the fault
 
@@ -143,7 +125,7 @@ def test_reply_timeouts_are_counted_and_acted_on(rig_factory):
 
     rig.runtime.on_tick = inject
     stats = rig.run(5.0)
-    df = _log(rig)
+    df = read_log(rig)
     assert ((df["flags"] & REPLY_TIMEOUT) != 0).iloc[100:103].sum() >= 2  # short drop: counted, no fault
     assert stats.fault and "consecutive replies missing" in stats.fault
     assert stats.reply_timeouts["l"] >= 7 and stats.reply_timeouts["r"] == 0
@@ -163,7 +145,7 @@ def test_soft_stop_and_abort_and_exceptions_all_end_with_motors_off(rig_factory)
     rig = rig_factory(cfg_overrides={"safety": {"soft_stop_s": 0.5}})
     rig.runtime.on_tick = lambda tick, t: rig.runtime.stop_event.set() if tick == 300 else None
     rig.run(None)
-    df = _log(rig)
+    df = read_log(rig)
     assert 345 <= len(df) <= 355 and df["gain"].iloc[-1] == 0.0
     assert np.all(np.diff(df["gain"].to_numpy()[300:]) <= 0)
     assert rig.sim_motors["l"].commands[-1] == CMD_OFF
@@ -182,7 +164,7 @@ def test_soft_stop_and_abort_and_exceptions_all_end_with_motors_off(rig_factory)
     rig3 = rig_factory()
     rig3.runtime.on_tick = lambda tick, t: rig3.runtime.abort_event.set() if tick == 80 else None
     rig3.run(None)
-    assert rig3.sim_motors["r"].commands[-1] == CMD_OFF and len(_log(rig3)) == 81
+    assert rig3.sim_motors["r"].commands[-1] == CMD_OFF and len(read_log(rig3)) == 81
 
 
 def test_motor_switches_itself_off_when_commands_stop():
