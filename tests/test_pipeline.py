@@ -120,6 +120,7 @@ def test_experts_are_trained_evaluated_and_logged_per_iteration(smoke_repro):
         assert report["skill"] == skill and report["iterations"] == 3 and report["total_steps"] == 3 * 8 * 2
         assert report["heldout/episodes"] >= 1 and 0.0 <= report["heldout/coverage"] <= 1.0
         assert {e["skill"] for e in report["heldout_episodes"]} == {skill}
+        assert "train/steps_per_s" not in report  # wall-clock: MLflow only, so a re-run writes the same file
         actor, state = load_actor(smoke_repro / f"artifacts/experts/{skill}/model.pt")
         assert state["skill"] == skill and state["obs_dims"] == {"proprio": 471, "reference": 886, "scan": 117}
     client = MlflowClient(tracking_uri=f"sqlite:///{smoke_repro / 'mlflow.db'}")

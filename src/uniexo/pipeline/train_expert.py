@@ -13,6 +13,8 @@ from uniexo import artifacts
 from uniexo.errors import InputError
 from uniexo.pipeline.context import StageContext
 
+TIMING_KEYS = ("steps_per_s", "rollout_s", "update_s")  # per-iteration wall-clock metrics of the trainer
+
 
 def skill_clips(path, skill: str, where: str):
     """The clips of `path` whose every frame carries `skill` (an expert sees its own skill only)."""
@@ -93,9 +95,16 @@ def run_train_expert(ctx: StageContext) -> None:
         **{f"train/{k}": v for k, v in final.items() if k not in ("iteration", "total_steps")},
         **{f"heldout/{k}": v for k, v in heldout.items()},
     }
+    # Wall-clock numbers go to MLflow only: the DVC metrics file must be the same on a re-run (same seed).
+    reproducible = {k: v for k, v in metrics.items() if k.removeprefix("train/") not in TIMING_KEYS}
     write_json(
         artifacts.expert_metrics(skill),
-        {"skill": skill, "profile": ctx.cfg.profile, **metrics, "heldout_episodes": [r.as_dict() for r in results]},
+        {
+            "skill": skill,
+            "profile": ctx.cfg.profile,
+            **reproducible,
+            "heldout_episodes": [r.as_dict() for r in results],
+        },
     )
     ctx.run.log_metrics({k: v for k, v in metrics.items() if isinstance(v, (int, float))})
     ctx.run.set_tags({"skill": skill})
