@@ -14,6 +14,8 @@ stages:
       - src/uniexo/typed_config.py
       - src/uniexo/rl/__init__.py
       - src/uniexo/rl/config.py
+      - src/uniexo/learning/__init__.py
+      - src/uniexo/learning/config.py
       - src/uniexo/errors.py
       - src/uniexo/io.py
       - src/uniexo/pipeline/__init__.py
@@ -47,6 +49,8 @@ stages:
       - src/uniexo/typed_config.py
       - src/uniexo/rl/__init__.py
       - src/uniexo/rl/config.py
+      - src/uniexo/learning/__init__.py
+      - src/uniexo/learning/config.py
       - src/uniexo/errors.py
       - src/uniexo/io.py
       - src/uniexo/pipeline/__init__.py
@@ -82,6 +86,8 @@ stages:
       - src/uniexo/typed_config.py
       - src/uniexo/rl/__init__.py
       - src/uniexo/rl/config.py
+      - src/uniexo/learning/__init__.py
+      - src/uniexo/learning/config.py
       - src/uniexo/errors.py
       - src/uniexo/io.py
       - src/uniexo/pipeline/__init__.py
@@ -124,6 +130,8 @@ stages:
         - src/uniexo/pipeline/context.py
         - src/uniexo/pipeline/train_expert.py
         - src/uniexo/rl
+        - src/uniexo/learning/__init__.py
+        - src/uniexo/learning/config.py
         - src/uniexo/policies/__init__.py
         - src/uniexo/policies/expert.py
         - src/uniexo/envs
@@ -142,4 +150,52 @@ stages:
         - artifacts/experts/${item}
       metrics:
         - reports/experts/${item}.json:
+            cache: false
+
+  dagger:
+    foreach:  # each round reads the set and student of the round before (round 0: the experts only)
+      - {round: 0, previous: artifacts/experts/walk}
+      - {round: 1, previous: artifacts/dagger/round_0}
+      - {round: 2, previous: artifacts/dagger/round_1}
+      - {round: 3, previous: artifacts/dagger/round_2}
+    do:
+      cmd: sh stages/python.sh stages/dagger.py ${item.round}
+      deps:
+        - stages/dagger.py
+        - src/uniexo/__init__.py
+        - src/uniexo/artifacts.py
+        - src/uniexo/config.py
+        - src/uniexo/typed_config.py
+        - src/uniexo/errors.py
+        - src/uniexo/io.py
+        - src/uniexo/pipeline/__init__.py
+        - src/uniexo/pipeline/common.py
+        - src/uniexo/pipeline/context.py
+        - src/uniexo/pipeline/dagger.py
+        - src/uniexo/pipeline/train_expert.py
+        - src/uniexo/learning
+        - src/uniexo/rl
+        - src/uniexo/policies/__init__.py
+        - src/uniexo/policies/expert.py
+        - src/uniexo/policies/unified.py
+        - src/uniexo/envs
+        - src/uniexo/model
+        - src/uniexo/motion
+        - src/uniexo/eval/__init__.py
+        - src/uniexo/eval/rollout.py
+        - artifacts/retarget/train.parquet
+        - artifacts/experts/walk
+        - artifacts/experts/turn
+        - artifacts/experts/backward
+        - artifacts/experts/run
+        - ${item.previous}
+      params:
+        - profile
+        - seed
+        - env
+        - dagger
+      outs:
+        - artifacts/dagger/round_${item.round}
+      metrics:
+        - reports/dagger/round_${item.round}.json:
             cache: false

@@ -112,3 +112,23 @@ train_expert:                # uniexo.config.TrainExpertConfig; paper Sec. III-A
     max_grad_norm: 1.0                           # open: rsl_rl's default
     use_clipped_value_loss: true                 # open: rsl_rl's default
     normalize_advantage_per_mini_batch: false    # open: rsl_rl's default (whole-batch normalisation)
+
+dagger:                      # uniexo.config.DaggerStageConfig; paper Sec. III-B, Eq. 7 (stages dagger@0..3)
+  rounds: 4                                      # paper: rounds 0-3 (round 0 experts act, beta = 1; then the student)
+  sequence_length: {smoke: 10, paper: 30}        # paper: 30-step sequences, one per env and round
+  envs_per_skill: {smoke: 2, paper: 8192}        # paper: 4 skills x 8192 envs x 30 steps = 983,040 pairs per round
+  lambda_kl: 0.001                               # paper Eq. 7
+  latent_rho: 0.95                               # paper Eq. 7 prior N(0.95 z_{t-1}, (1 - 0.95^2) I)
+  latent_dim: 32                                 # paper
+  encoder_hidden_dims: {smoke: [32], paper: [1024, 512]}                        # paper
+  decoder_hidden_dims: {smoke: [64, 64], paper: [2048, 1536, 1024, 1024, 512, 512]}   # paper: the expert's sizes
+  optimizer: adam                                # open: the usual choice for cloning large MLPs
+  learning_rate: 1.0e-4                          # open: 2x the experts' PPO rate; a supervised fit
+  epochs_per_round: {smoke: 2, paper: 5}         # open: a few passes; later rounds see more data
+  batch_size: {smoke: 4, paper: 256}             # open: sequences per update (7,680 pairs at paper sizes)
+  max_grad_norm: 1.0                             # open: rsl_rl's PPO default
+  sample_latent: true                            # open: reparameterised z in training, the mean when acting
+  keep_optimizer: true                           # open: Adam's moments carry over from round to round
+  obs_dtype: float16                             # open: halves the set; observations are O(1) values
+  shard_sequences: {smoke: 4, paper: 1024}       # sequences per shard file (~90 MB at paper sizes)
+  selection_action_noise: 0.1                    # open: excitation noise std used to pick the fine-tuning round

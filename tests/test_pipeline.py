@@ -130,3 +130,20 @@ def test_experts_are_trained_evaluated_and_logged_per_iteration(smoke_repro):
     history = client.get_metric_history(run.info.run_id, "steps_per_s")
     assert [m.step for m in history] == [1, 2, 3]  # one point per iteration: learning curves in the chart view
     assert client.list_artifacts(run.info.run_id, "checkpoint")
+
+
+def test_dagger_rounds_grow_the_aggregate_and_retrain_the_student(smoke_repro):
+    from uniexo.learning.aggregate import AggregateSet
+    from uniexo.rl.checkpoint import load_actor
+
+    reports = [json.loads((smoke_repro / f"reports/dagger/round_{r}.json").read_text()) for r in range(4)]
+    assert [m["beta"] for m in reports] == [1.0, 0.0, 0.0, 0.0]
+    assert reports[0]["acting_action_mse"] == 0.0  # the experts act in round 0: their own labels
+    assert all(m["acting_action_mse"] > 0 for m in reports[1:])  # then the student acts
+    totals = [m["pairs_total"] for m in reports]
+    assert totals == [reports[0]["pairs_this_round"] * (r + 1) for r in range(4)]
+    for r, m in enumerate(reports):
+        agg = AggregateSet(smoke_repro / f"artifacts/dagger/round_{r}/aggregate")
+        assert agg.num_pairs == m["pairs_total"] and sorted(agg.rounds) == list(range(r + 1))
+    student, state = load_actor(smoke_repro / "artifacts/dagger/round_3/student.pt")
+    assert state["round"] == 3 and type(student).__name__ == "UnifiedModel"

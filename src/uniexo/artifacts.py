@@ -122,6 +122,11 @@ def dagger_round_dir(r: int | str) -> Path:
     return ARTIFACTS / "dagger" / f"round_{int(r)}"
 
 
+def dagger_metrics(r: int | str) -> Path:
+    """Stage `dagger@<r>`: the round's action errors, set size and final losses."""
+    return REPORTS / "dagger" / f"round_{int(r)}.json"
+
+
 def finetune_dir() -> Path:
     return ARTIFACTS / "finetune"
 
@@ -175,6 +180,6 @@ def declared_paths(dagger_rounds: int = 4) -> set[str]:
         export_bundle(),
     ]
     per_skill = [f(s) for s in SKILLS for f in (expert_dir, expert_checkpoint, expert_metrics)]
-    rounds = [dagger_round_dir(r) for r in range(dagger_rounds)]
+    rounds = [f(r) for r in range(dagger_rounds) for f in (dagger_round_dir, dagger_metrics)]
     reports = [stage_metrics(s) for s in ("data", "retarget", "stitch", "finetune", "predictor", "coadapt", "evaluate")]
     return {p.as_posix() for p in (*fixed, *per_skill, *rounds, *reports)}

@@ -16,6 +16,7 @@ from pathlib import Path
 from typing import Any, Literal
 
 from uniexo.errors import InputError
+from uniexo.learning.config import DaggerConfig
 from uniexo.motion.retarget.config import RetargetConfig
 from uniexo.motion.synthetic.config import SyntheticConfig
 from uniexo.rl.config import TrainConfig
@@ -127,6 +128,16 @@ class TrainExpertConfig(TrainConfig):
 
 
 @dataclass
+class DaggerStageConfig(DaggerConfig):
+    """Stages `dagger@<r>`: DAgger rounds distilling the four experts into the unified policy (Sec. III-B)."""
+
+    envs_per_skill: int = field(default=8192, metadata=bounds(ge=1))  # paper: 4 skills x 8192 envs x 30 steps
+    latent_dim: int = field(default=32, metadata=bounds(ge=1))  # paper: z in R^32
+    encoder_hidden_dims: tuple[int, ...] = (1024, 512)  # paper
+    decoder_hidden_dims: tuple[int, ...] = (2048, 1536, 1024, 1024, 512, 512)  # paper: the expert's sizes
+
+
+@dataclass
 class Config:
     """The whole of params.yaml: one field per section (a new stage adds one line here)."""
 
@@ -137,6 +148,7 @@ class Config:
     stitch: StitchConfig = field(default_factory=StitchConfig)
     env: EnvConfig = field(default_factory=EnvConfig)
     train_expert: TrainExpertConfig = field(default_factory=TrainExpertConfig)
+    dagger: DaggerStageConfig = field(default_factory=DaggerStageConfig)
 
 
 # ---------------------------------------------------------------------------------------------

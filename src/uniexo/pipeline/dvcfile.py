@@ -15,9 +15,14 @@ def stages(root: str | Path = ".") -> dict[str, dict]:
             out[name] = stage
             continue
         items = stage["foreach"]
-        for item in items if isinstance(items, list) else list(items):
-            text = yaml.safe_dump(stage["do"]).replace("${item}", str(item))
-            out[f"{name}@{item}"] = yaml.safe_load(text)
+        for index, item in enumerate(items if isinstance(items, list) else list(items)):
+            text = yaml.safe_dump(stage["do"])
+            if isinstance(item, dict):  # a list of mappings: DVC names the stages by index, `${item.<key>}`
+                for key, value in item.items():
+                    text = text.replace("${item.%s}" % key, str(value))
+                out[f"{name}@{index}"] = yaml.safe_load(text)
+            else:
+                out[f"{name}@{item}"] = yaml.safe_load(text.replace("${item}", str(item)))
     return out
 
 

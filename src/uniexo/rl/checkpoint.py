@@ -1,9 +1,10 @@
-"""Policy checkpoints: what later stages load (DAgger teachers, evaluation, export).
+"""Policy checkpoints: what later stages load (DAgger teachers and students, evaluation, export).
 
 A training checkpoint (`PpoTrainer.save`) holds everything needed to resume, env state included.
-The policy checkpoint written at the end of a stage holds only the models (with their observation
-normalisers), the config that built them, the observation-group sizes and the training counters,
-so a stage can rebuild the actor without an env (`load_actor`).
+A policy checkpoint holds one actor (with its observation normaliser), the class and keyword
+arguments that rebuild it, the observation-group sizes, and metadata (training counters, skill,
+...), so a stage can rebuild the actor without an env (`load_actor`): the experts' `ExpertModel`
+and the unified policy's `UnifiedModel` alike.
 """
 
 from __future__ import annotations
@@ -14,26 +15,26 @@ from typing import Any
 
 import torch
 
-POLICY_FORMAT = "uniexo-policy-1"
+POLICY_FORMAT = "uniexo-policy-2"
+EXPERT_CLASS = "uniexo.policies.expert:ExpertModel"
 
 
-def save_policy(trainer, path: str | Path, **extra: Any) -> Path:
-    """Atomically write the trainer's actor-critic as a policy checkpoint (plus `extra` metadata)."""
+def expert_model_kwargs(cfg) -> dict[str, Any]:
+    """Constructor arguments of the expert actor of a `TrainConfig` (what `rsl_rl_train_cfg` passes)."""
+    a = cfg.actor
+    gaussian = {"class_name": "GaussianDistribution", "init_std": cfg.init_std, "std_type": "scalar"}
+    return {"hidden_dims": tuple(a.hidden_dims), "activation": a.activation, "layer_norm": a.layer_norm,
+            "obs_normalization": a.obs_normalization, "distribution_cfg": gaussian}  # fmt: skip
+
+
+def save_actor(path: str | Path, actor, *, model_class: str, model_kwargs: dict, obs_groups: dict,
+               obs_dims: dict[str, int], num_actions: int, **extra: Any) -> Path:  # fmt: skip
+    """Atomically write one actor as a policy checkpoint."""
     from uniexo.io import atomic_path
 
-    alg = trainer.alg
-    state = {
-        "format": POLICY_FORMAT,
-        "config": asdict(trainer.cfg),
-        "iteration": trainer.iteration,
-        "total_steps": trainer.total_steps,
-        "obs_groups": trainer.train_cfg["obs_groups"],
-        "obs_dims": {k: int(v.shape[-1]) for k, v in trainer.obs.items()},
-        "num_actions": int(trainer.env.num_actions),
-        "actor_state_dict": alg.get_policy().state_dict(),
-        "critic_state_dict": alg.critic.state_dict(),
-        **extra,
-    }
+    state = {"format": POLICY_FORMAT, "model_class": model_class, "model_kwargs": model_kwargs,
+             "obs_groups": obs_groups, "obs_dims": obs_dims, "num_actions": int(num_actions),
+             "actor_state_dict": actor.state_dict(), **extra}  # fmt: skip
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     with atomic_path(path) as tmp:
@@ -41,33 +42,37 @@ def save_policy(trainer, path: str | Path, **extra: Any) -> Path:
     return path
 
 
-def load_actor(path: str | Path, device: str = "cpu"):
-    """The actor of a policy checkpoint, in eval mode: `actor(obs_tensordict)` gives deterministic actions."""
+def save_policy(trainer, path: str | Path, **extra: Any) -> Path:
+    """The trainer's expert actor (and its critic, for reference) as a policy checkpoint."""
+    return save_actor(
+        path, trainer.alg.get_policy(), model_class=EXPERT_CLASS, model_kwargs=expert_model_kwargs(trainer.cfg),
+        obs_groups=trainer.train_cfg["obs_groups"], obs_dims={k: int(v.shape[-1]) for k, v in trainer.obs.items()},
+        num_actions=trainer.env.num_actions, config=asdict(trainer.cfg), iteration=trainer.iteration,
+        total_steps=trainer.total_steps, critic_state_dict=trainer.alg.critic.state_dict(), **extra,
+    )  # fmt: skip
+
+
+def build_actor(state: dict, device: str = "cpu"):
+    """A fresh actor of the class and sizes a policy checkpoint names (weights not loaded)."""
+    from rsl_rl.utils import resolve_callable
     from tensordict import TensorDict
 
+    dummy = TensorDict({k: torch.zeros(1, n, device=device) for k, n in state["obs_dims"].items()}, batch_size=[1])
+    kwargs = dict(state["model_kwargs"])
+    if "distribution_cfg" in kwargs:
+        kwargs["distribution_cfg"] = dict(kwargs["distribution_cfg"])  # rsl_rl pops its class name
+    cls = resolve_callable(state["model_class"])
+    return cls(dummy, state["obs_groups"], "actor", state["num_actions"], **kwargs).to(device)
+
+
+def load_actor(path: str | Path, device: str = "cpu"):
+    """The actor of a policy checkpoint, in eval mode: `actor(obs_tensordict)` gives deterministic actions."""
     from uniexo.errors import InputError
-    from uniexo.policies.expert import ExpertModel
 
     state = torch.load(path, map_location=device, weights_only=False)
     if not isinstance(state, dict) or state.get("format") != POLICY_FORMAT:
         raise InputError(path, f"not a uniexo policy checkpoint (expected format {POLICY_FORMAT})", field="format")
-    cfg = state["config"]["actor"]
-    dummy = TensorDict({k: torch.zeros(1, n, device=device) for k, n in state["obs_dims"].items()}, batch_size=[1])
-    actor = ExpertModel(
-        dummy,
-        state["obs_groups"],
-        "actor",
-        state["num_actions"],
-        hidden_dims=tuple(cfg["hidden_dims"]),
-        activation=cfg["activation"],
-        obs_normalization=cfg["obs_normalization"],
-        layer_norm=cfg["layer_norm"],
-        distribution_cfg={
-            "class_name": "GaussianDistribution",
-            "init_std": state["config"]["init_std"],
-            "std_type": "scalar",
-        },
-    ).to(device)
+    actor = build_actor(state, device)
     actor.load_state_dict(state["actor_state_dict"])
     actor.eval()
     return actor, state
