@@ -40,14 +40,9 @@ def test_retarget_one_bvh_writes_motion_and_quality(tmp_path, shared_mocap):
     )
     assert r.returncode == 0, r.stderr
     quality = pd.read_parquet(tmp_path / "quality.parquet")
-    for col in (
-        "clip",
-        "frames",
-        "ik_residual_feet_mm_mean",
-        "ik_residual_pelvis_mm_mean",
-        "knee_angle_error_deg_mean",
-        "heading_change_deg",
-    ):
+    from uniexo.pipeline.retarget import QUALITY_COLUMNS
+
+    for col in QUALITY_COLUMNS:
         assert col in quality.columns
     assert len(quality) == 1 and quality.frames[0] > 100  # 41 frames at 30 fps -> ~134 at 100 Hz
     motion = pd.read_parquet(tmp_path / "motion.parquet")

@@ -36,16 +36,9 @@ def test_heading_change_cancels_stride_oscillation():
 
 
 def test_columns_cover_the_cli_contract():
-    for c in (
-        "clip",
-        "frames",
-        "ik_residual_feet_mm_mean",
-        "ik_residual_pelvis_mm_mean",
-        "knee_angle_error_deg_mean",
-        "heading_change_deg",
-        "foot_penetration_mm_max",
-        "stance_foot_sliding_mm",
-    ):
+    from uniexo.pipeline.retarget import QUALITY_COLUMNS  # what the stage and the CLI report
+
+    for c in (*QUALITY_COLUMNS, "foot_penetration_mm_max", "stance_foot_sliding_mm"):
         assert c in COLUMNS
 
 
