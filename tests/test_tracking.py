@@ -251,6 +251,73 @@ def test_experiment_opens_on_runs_when_created_and_when_it_existed(tmp_path, mon
     assert client.get_experiment_by_name("fresh").tags["mlflow.experimentKind"] == "custom_model_development"
 
 
+def _saved_view(client, exp_id: str) -> dict:
+    """The uniexo view as MLflow 3.18's UI reads it: an envelope with a string `state` holding JSON."""
+    envelope = json.loads(client.get_experiment(exp_id).tags[tracking.RUNS_VIEW_TAG_PREFIX + tracking.RUNS_VIEW_ID])
+    assert isinstance(envelope["name"], str) and isinstance(envelope["createdAt"], int)
+    return dict(envelope, state=json.loads(envelope["state"]))
+
+
+def test_runs_view_is_saved_on_new_and_existing_experiments_once(tmp_path, monkeypatch):
+    from mlflow.tracking import MlflowClient
+
+    monkeypatch.chdir(tmp_path)
+    uri = sqlite_uri(tmp_path)
+    monkeypatch.setenv("MLFLOW_TRACKING_URI", uri)
+    client = MlflowClient(tracking_uri=uri)
+    old = client.create_experiment("older")  # made before this code: no view
+    monkeypatch.setenv("MLFLOW_EXPERIMENT_NAME", "older")
+    with StageRun("data", profile="smoke", execution=None) as run:
+        pass
+    view = _saved_view(client, old)
+    assert view["name"] == "uniexo training" and view["createdBy"] == "uniexo"
+    columns = [
+        "tags.`dvc.stage`",
+        "params.`profile`",
+        "metrics.`train/mean_reward`",
+        "metrics.`train/mean_episode_length`",
+        "metrics.`heldout/coverage`",
+        "metrics.`heldout/termination_rate`",
+        "metrics.`steps_per_s`",
+        "metrics.`stage_seconds`",
+    ]
+    assert view["state"]["selectedColumns"] == columns
+    assert view["state"]["columnOrder"][3:-1] == columns and set(view["state"]["columnWidths"]) == set(columns)
+    assert run.runs_view_url() == (
+        f"http://127.0.0.1:5000/#/experiments/{old}/runs?workflowType=machine_learning"
+        "&viewStateShareKey=uniexo-training"
+    )
+    with StageRun("retarget", profile="smoke", execution=None):
+        pass
+    assert _saved_view(client, old) == view  # idempotent: not rewritten (its updatedAt stays)
+    monkeypatch.setenv("MLFLOW_EXPERIMENT_NAME", "fresh")
+    with StageRun("data", profile="smoke", execution=None):
+        pass
+    assert _saved_view(client, client.get_experiment_by_name("fresh").experiment_id)["state"] == view["state"]
+
+
+def test_runs_view_of_an_older_uniexo_is_refreshed_a_labs_own_is_kept(tmp_path, monkeypatch):
+    from mlflow.tracking import MlflowClient
+
+    monkeypatch.chdir(tmp_path)
+    uri = sqlite_uri(tmp_path)
+    monkeypatch.setenv("MLFLOW_TRACKING_URI", uri)
+    client = MlflowClient(tracking_uri=uri)
+    key = tracking.RUNS_VIEW_TAG_PREFIX + tracking.RUNS_VIEW_ID
+    stale = {"name": "uniexo training", "createdAt": 1, "updatedAt": 1, "state": '{"selectedColumns":[]}'}
+    ours, theirs = client.create_experiment("ours"), client.create_experiment("theirs")
+    client.set_experiment_tag(ours, key, json.dumps(dict(stale, createdBy="uniexo")))
+    client.set_experiment_tag(theirs, key, json.dumps(stale))  # the UI's "Overwrite view" writes no createdBy
+    for name in ("ours", "theirs"):
+        monkeypatch.setenv("MLFLOW_EXPERIMENT_NAME", name)
+        with StageRun("data", profile="smoke", execution=None):
+            pass
+    refreshed = _saved_view(client, ours)
+    assert refreshed["state"] == tracking.runs_view_state() and refreshed["createdAt"] == 1
+    assert refreshed["updatedAt"] > 1
+    assert json.loads(client.get_experiment(theirs).tags[key]) == stale
+
+
 def test_stage_runs_of_one_execution_nest_under_one_parent(tmp_path, monkeypatch):
     from uniexo.execution import Execution
 
