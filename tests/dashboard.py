@@ -99,9 +99,17 @@ def _browse(url: str, *args: str, budget_ms: int = 25000, size: str = "1600,1000
         return subprocess.run(cmd, capture_output=True, text=True, timeout=180)
 
 
-def rendered_dom(url: str, budget_ms: int = 25000) -> str:
-    """The page's DOM after its scripts ran (`--dump-dom`)."""
-    return _browse(url, "--dump-dom", budget_ms=budget_ms).stdout
+def rendered_dom(url: str, budget_ms: int = 25000, size: str = "1600,1000") -> str:
+    """The page's DOM after its scripts ran (`--dump-dom`); the runs table renders only the columns in the window."""
+    return _browse(url, "--dump-dom", budget_ms=budget_ms, size=size).stdout
+
+
+def table_column_ids(dom: str) -> set[str]:
+    """The ids of the runs table's rendered columns (ag-grid's `col-id`, e.g. metrics.`train/mean_reward`)."""
+    import html
+    import re
+
+    return {html.unescape(c) for c in re.findall(r'col-id="([^"]+)"', dom)}
 
 
 def screenshot(url: str, out: Path, budget_ms: int = 25000, size: str = "1600,1000") -> Path:
