@@ -45,7 +45,7 @@ metrics: $(STAMP)
 ui: $(STAMP)
 	@case "$${MLFLOW_TRACKING_URI:-}" in \
 	  http://*|https://*) echo "MLFLOW_TRACKING_URI points at a tracking server: open $$MLFLOW_TRACKING_URI in a browser";; \
-	  *) echo "runs: http://127.0.0.1:5000/#/experiments/1/runs?workflowType=machine_learning"; \
+	  *) echo "runs: http://127.0.0.1:5000/#/experiments/1/runs?workflowType=machine_learning&viewStateShareKey=uniexo-training"; \
 	     $(BIN)/mlflow ui --backend-store-uri "$${MLFLOW_TRACKING_URI:-sqlite:///$(CURDIR)/mlflow.db}" --host 127.0.0.1 --port 5000 --workers 1;; \
 	esac
 

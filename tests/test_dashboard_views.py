@@ -69,3 +69,11 @@ def test_runs_page_opens_on_the_view_with_its_columns(tmp_path, monkeypatch):
 def _training_run(stage: str) -> tracking.StageRun:
     """The StageRun a training stage makes (its params include the profile), outside any pipeline execution."""
     return tracking.StageRun(stage, params={"profile": "smoke", "seed": 0}, profile="smoke", execution=None)
+
+
+def test_make_ui_prints_the_view_url():
+    from pathlib import Path
+
+    makefile = (Path(__file__).resolve().parents[1] / "Makefile").read_text()
+    local = tracking.runs_view_url("sqlite:///mlflow.db", "1")  # the uniexo experiment of a local store
+    assert f'echo "runs: {local}"' in makefile
