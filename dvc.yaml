@@ -199,3 +199,49 @@ stages:
       metrics:
         - reports/dagger/round_${item.round}.json:
             cache: false
+
+  finetune:
+    cmd: sh stages/python.sh stages/finetune.py
+    deps:
+      - stages/finetune.py
+      - src/uniexo/__init__.py
+      - src/uniexo/artifacts.py
+      - src/uniexo/config.py
+      - src/uniexo/typed_config.py
+      - src/uniexo/errors.py
+      - src/uniexo/io.py
+      - src/uniexo/pipeline/__init__.py
+      - src/uniexo/pipeline/common.py
+      - src/uniexo/pipeline/context.py
+      - src/uniexo/pipeline/finetune.py
+      - src/uniexo/pipeline/train_expert.py
+      - src/uniexo/learning/__init__.py
+      - src/uniexo/learning/config.py
+      - src/uniexo/rl
+      - src/uniexo/policies/__init__.py
+      - src/uniexo/policies/expert.py
+      - src/uniexo/policies/unified.py
+      - src/uniexo/envs
+      - src/uniexo/model
+      - src/uniexo/motion
+      - src/uniexo/eval/__init__.py
+      - src/uniexo/eval/rollout.py
+      - artifacts/retarget/train.parquet
+      - artifacts/retarget/test.parquet
+      - artifacts/stitch/sequences.parquet
+      - artifacts/dagger/round_0
+      - artifacts/dagger/round_1
+      - artifacts/dagger/round_2
+      - artifacts/dagger/round_3
+    params:
+      - profile
+      - seed
+      - env
+      - finetune
+      - dagger.rounds
+      - dagger.selection_action_noise
+    outs:
+      - artifacts/finetune
+    metrics:
+      - reports/finetune.json:
+          cache: false

@@ -132,3 +132,33 @@ dagger:                      # uniexo.config.DaggerStageConfig; paper Sec. III-B
   obs_dtype: float16                             # open: halves the set; observations are O(1) values
   shard_sequences: {smoke: 4, paper: 1024}       # sequences per shard file (~90 MB at paper sizes)
   selection_action_noise: 0.1                    # open: excitation noise std used to pick the fine-tuning round
+
+finetune:                    # uniexo.config.FinetuneConfig; paper Sec. III-C: PPO with the expert hyper-parameters
+  num_steps_per_env: {smoke: 8, paper: 50}        # paper: the experts' 8192 x 50
+  iterations: {smoke: 2, paper: 8000}            # paper: 8000 iterations (26.7 h)
+  save_interval: {smoke: 1, paper: 100}
+  resume: false
+  critic_warmup_iterations: {smoke: 1, paper: 50}  # open: a fresh critic first learns the student's values, actor frozen
+  init_std: 0.3                                  # unused: the action std comes with the student
+  precision: {smoke: fp32, paper: bf16}
+  fused_optimizer: {smoke: false, paper: true}
+  critic:                                        # open: a fresh critic of the experts' size, same inputs
+    hidden_dims: {smoke: [64, 64], paper: [2048, 1536, 1024, 1024, 512, 512]}
+    activation: silu
+    layer_norm: true
+    obs_normalization: true
+    obs_groups: [proprio, reference, scan]
+  ppo:
+    num_learning_epochs: {smoke: 2, paper: 10}   # paper: the experts' PPO
+    num_mini_batches: {smoke: 2, paper: 4}
+    learning_rate: 5.0e-5
+    schedule: adaptive
+    desired_kl: 0.01
+    gamma: 0.99
+    lam: 0.95
+    clip_param: 0.2
+    entropy_coef: 0.0
+    value_loss_coef: 1.0
+    max_grad_norm: 1.0
+    use_clipped_value_loss: true
+    normalize_advantage_per_mini_batch: false

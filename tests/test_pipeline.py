@@ -147,3 +147,17 @@ def test_dagger_rounds_grow_the_aggregate_and_retrain_the_student(smoke_repro):
         assert agg.num_pairs == m["pairs_total"] and sorted(agg.rounds) == list(range(r + 1))
     student, state = load_actor(smoke_repro / "artifacts/dagger/round_3/student.pt")
     assert state["round"] == 3 and type(student).__name__ == "UnifiedModel"
+
+
+def test_finetune_selects_a_round_and_continues_the_student(smoke_repro):
+    from uniexo.rl.checkpoint import load_actor
+
+    report = json.loads((smoke_repro / "reports/finetune.json").read_text())
+    rounds = [row["round"] for row in report["selection"]]
+    assert rounds == [0, 1, 2, 3] and report["start_round"] in rounds
+    best = max(report["selection"], key=lambda row: (row["track_rate"], row["coverage"], row["round"]))
+    assert report["start_round"] == best["round"]
+    assert report["set/clips/items"] >= 4 and report["set/sequences/items"] >= 1
+    assert report["iterations"] == 2 and "train/steps_per_s" not in report
+    policy, state = load_actor(smoke_repro / "artifacts/finetune/model.pt")
+    assert type(policy).__name__ == "UnifiedModel" and state["start_round"] == report["start_round"]

@@ -131,6 +131,16 @@ def finetune_dir() -> Path:
     return ARTIFACTS / "finetune"
 
 
+def finetune_checkpoint() -> Path:
+    """Stage `finetune`: the unified policy (encoder, latent, decoder) after PPO fine-tuning."""
+    return finetune_dir() / "model.pt"
+
+
+def finetune_selection() -> Path:
+    """Stage `finetune`: every DAgger round's tracking success under action noise (the start is the best)."""
+    return finetune_dir() / "selection.json"
+
+
 def rollouts() -> Path:
     """Recorded hip kinematics and moments of the fine-tuned policy (predictor training data)."""
     return ARTIFACTS / "rollouts"

@@ -138,6 +138,14 @@ class DaggerStageConfig(DaggerConfig):
 
 
 @dataclass
+class FinetuneConfig(TrainConfig):
+    """Stage `finetune`: PPO on the unified set from the selected DAgger student (Sec. III-C). The actor is the
+    student (its sizes come from `dagger`); `actor.*` here is unused, `critic.*` builds the fresh critic."""
+
+    critic_warmup_iterations: int = field(default=0, metadata=bounds(ge=0))  # open: see params.yaml
+
+
+@dataclass
 class Config:
     """The whole of params.yaml: one field per section (a new stage adds one line here)."""
 
@@ -149,6 +157,7 @@ class Config:
     env: EnvConfig = field(default_factory=EnvConfig)
     train_expert: TrainExpertConfig = field(default_factory=TrainExpertConfig)
     dagger: DaggerStageConfig = field(default_factory=DaggerStageConfig)
+    finetune: FinetuneConfig = field(default_factory=FinetuneConfig)
 
 
 # ---------------------------------------------------------------------------------------------

@@ -121,3 +121,27 @@ def test_bf16_precision_keeps_distribution_float32():
     assert a.dtype == torch.float32 and t.alg.transition.actions_log_prob.dtype == torch.float32
     t.learn(1)
     assert math.isfinite(t.history[-1]["loss/surrogate"])
+
+
+def test_actor_from_a_policy_checkpoint_and_critic_warmup(tmp_path):
+    """Fine-tuning starts from a saved actor; during the warm-up only the critic learns, and the adaptive
+    learning rate holds still (a frozen actor's KL is 0)."""
+    from uniexo.rl.checkpoint import save_policy
+    from uniexo.rl.trainer import PpoTrainer
+
+    teacher = PpoTrainer(FakeVecEnv(seed=1), tiny_config(iterations=1), "cpu", seed=0, echo=lambda m: None)
+    teacher.learn(1)
+    state = torch.load(save_policy(teacher, tmp_path / "start.pt"), weights_only=False)
+    t = PpoTrainer(FakeVecEnv(seed=2), tiny_config(iterations=3), "cpu", seed=4, echo=lambda m: None, actor=state,
+                   critic_warmup_iterations=2)  # fmt: skip
+    start_actor = torch.cat([p.detach().flatten().clone() for p in t.alg.actor.parameters()])
+    assert torch.equal(start_actor, torch.cat([p.detach().flatten() for p in teacher.alg.actor.parameters()]))
+    critic0 = torch.cat([p.detach().flatten().clone() for p in t.alg.critic.parameters()])
+    lr0 = t.alg.learning_rate
+    t.learn(2)
+    assert torch.equal(torch.cat([p.detach().flatten() for p in t.alg.actor.parameters()]), start_actor)
+    assert not torch.equal(torch.cat([p.detach().flatten() for p in t.alg.critic.parameters()]), critic0)
+    assert t.alg.learning_rate == lr0 and t.alg.schedule == "adaptive"
+    assert all(p.requires_grad for p in t.alg.actor.parameters())
+    t.learn(3)  # after the warm-up the actor learns too
+    assert not torch.equal(torch.cat([p.detach().flatten() for p in t.alg.actor.parameters()]), start_actor)

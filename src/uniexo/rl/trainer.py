@@ -105,7 +105,13 @@ class PpoTrainer:
         name: str = "train",
         log_metrics: "Callable[[dict[str, float], int], None] | None" = None,
         echo: Callable[[str], None] = print,
+        actor: dict | None = None,
+        critic_warmup_iterations: int = 0,
     ):
+        """`actor`: a policy checkpoint (`rl.checkpoint`) to start the actor from (its class, sizes, observation
+        groups and weights; e.g. the distilled student for fine-tuning) instead of a fresh `cfg.actor`.
+        `critic_warmup_iterations`: the first iterations update the critic only (actor frozen, learning rate fixed),
+        so a fresh critic does not push a pretrained actor around with random advantages."""
         from rsl_rl.algorithms import PPO
 
         cfg.validate()
@@ -117,8 +123,16 @@ class PpoTrainer:
         _set_precision(cfg.precision)
         self.train_cfg = rsl_rl_train_cfg(cfg, seed)
         self.train_cfg["multi_gpu"] = self.dist.multi_gpu_cfg()
+        if actor is not None:
+            kwargs = dict(actor["model_kwargs"])
+            kwargs["distribution_cfg"] = dict(kwargs["distribution_cfg"])
+            self.train_cfg["actor"] = {"class_name": actor["model_class"], **kwargs}
+            self.train_cfg["obs_groups"]["actor"] = list(actor["obs_groups"]["actor"])
+        self.critic_warmup_iterations = critic_warmup_iterations
         obs = env.get_observations().to(device)
         self.alg = PPO.construct_algorithm(obs, env, self.train_cfg, device)
+        if actor is not None:
+            self.alg.actor.load_state_dict(actor["actor_state_dict"])
         if cfg.fused_optimizer and str(device).startswith("cuda"):
             params = [p for g in self.alg.optimizer.param_groups for p in g["params"]]
             self.alg.optimizer = torch.optim.Adam(params, lr=self.alg.learning_rate, fused=True)
@@ -158,7 +172,7 @@ class PpoTrainer:
             self.obs = obs
             _sync(self.device)
             t1 = time.perf_counter()
-            with self.autocast():
+            with self.autocast(), self._critic_only(self.iteration < self.critic_warmup_iterations):
                 losses = self.alg.update()
             _sync(self.device)
             t2 = time.perf_counter()
@@ -195,6 +209,23 @@ class PpoTrainer:
                 self.save(Path(checkpoint_dir) / "last.pt")
         return self.history
 
+    @contextlib.contextmanager
+    def _critic_only(self, active: bool):
+        """Freeze the actor and the adaptive learning rate (the KL of a frozen actor is 0) for one update."""
+        if not active:
+            yield
+            return
+        params = list(self.alg.actor.parameters())
+        schedule, self.alg.schedule = self.alg.schedule, "fixed"
+        for p in params:
+            p.requires_grad_(False)
+        try:
+            yield
+        finally:
+            self.alg.schedule = schedule
+            for p in params:
+                p.requires_grad_(True)
+
     # -- checkpoints ------------------------------------------------------------------------------
 
     def state_dict(self) -> dict[str, Any]:
@@ -213,6 +244,7 @@ class PpoTrainer:
             "config": asdict(self.cfg),
             "seed": self.seed,
             "obs_groups": self.train_cfg["obs_groups"],
+            "actor_hidden": self.alg.actor.get_hidden_state(),  # a recurrent actor's carried state (e.g. z_{t-1})
         }
         if hasattr(self.env, "state_dict"):
             state["env"] = self.env.state_dict()
@@ -242,6 +274,9 @@ class PpoTrainer:
             self.env.load_state_dict(state["env"])
         self.obs = TensorDict({k: v.to(self.device) for k, v in state["obs"].items()}, batch_size=[self.env.num_envs])
         self.stats.load_state_dict(state["stats"])
+        hidden = state.get("actor_hidden")
+        if hidden is not None:
+            self.alg.actor.reset(hidden_state=hidden.to(self.device).clone())
         set_rng_state(state["rng"])
 
 

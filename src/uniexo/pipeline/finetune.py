@@ -1,0 +1,117 @@
+"""Stage `finetune`: the unified policy fine-tuned with PPO on single-skill clips and transitions (Sec. III-C).
+
+1. Round selection: every DAgger round's student is rolled out on the test clips of the four skills
+   from frame 0 with Gaussian noise of std `dagger.selection_action_noise` on its excitations; the
+   round with the highest tracking success (Track., `eval.rollout`) starts the fine-tuning (the
+   paper picks round 3 this way). The table is a metric and an MLflow artifact.
+2. The unified training set: every training clip of the four skills plus the stitched transition
+   sequences (paper: 827 + 600 = 1427 items, 202.6 min), reported per source.
+3. PPO with the expert hyper-parameters, the root-velocity reward (Eq. 4) switched on and the 0.3 m
+   termination, from the selected student (its encoder, latent and decoder as rsl_rl's actor) with a
+   fresh critic; the first `critic_warmup_iterations` update the critic only. Checkpoints, resume,
+   progress and MLflow as in `train_expert`.
+"""
+
+from __future__ import annotations
+
+from uniexo import artifacts
+from uniexo.pipeline.context import StageContext
+from uniexo.pipeline.train_expert import TIMING_KEYS
+
+SOURCES = {"clips": "training clips", "sequences": "transition sequences"}
+
+
+def noisy(policy, std: float):
+    """The policy with Gaussian excitation noise (a seeded torch generator is the caller's business)."""
+    import torch
+
+    return lambda obs: (a := policy(obs)) + std * torch.randn_like(a)
+
+
+def select_round(ctx: StageContext, device: str) -> tuple[int, list[dict]]:
+    """Score every round's student under action noise on the test clips; the best round and the table."""
+    import torch
+
+    from uniexo.eval.rollout import evaluate_policy, summarize
+    from uniexo.motion.schema import read_motion
+    from uniexo.pipeline.train_expert import build_env
+    from uniexo.rl.checkpoint import load_actor
+
+    test = [c for c in read_motion(artifacts.retarget_test()) if set(c.skill.tolist()) <= set(artifacts.SKILLS)]
+    table = []
+    for r in range(ctx.cfg.dagger.rounds):
+        student, _ = load_actor(artifacts.dagger_round_dir(r) / "student.pt", device)
+        env = build_env(ctx, test, num_envs=len(test))
+        torch.manual_seed(ctx.cfg.seed)
+        student.reset()
+        res = evaluate_policy(env, noisy(student, ctx.cfg.dagger.selection_action_noise))
+        env.close()
+        table.append({"round": r, **summarize(res)})
+        ctx.log(f"round {r} student under noise {ctx.cfg.dagger.selection_action_noise}: track "
+                f"{table[-1]['track_rate']:.3f}, coverage {table[-1]['coverage']:.3f}")  # fmt: skip
+    best = max(table, key=lambda row: (row["track_rate"], row["coverage"], row["round"]))["round"]
+    return best, table
+
+
+def unified_set(ctx: StageContext):
+    """Training clips of the four skills + transition sequences, and a per-source summary."""
+    from uniexo.motion.schema import read_motion
+
+    clips = [c for c in read_motion(artifacts.retarget_train()) if set(c.skill.tolist()) <= set(artifacts.SKILLS)]
+    sequences = read_motion(artifacts.stitch_sequences())
+    summary = {f"set/{k}/items": len(v) for k, v in (("clips", clips), ("sequences", sequences))}
+    summary.update({f"set/{k}/minutes": sum(c.num_frames for c in v) / 6000 for k, v in
+                    (("clips", clips), ("sequences", sequences))})  # fmt: skip
+    return clips + sequences, summary
+
+
+def run_finetune(ctx: StageContext) -> None:
+    import torch
+
+    from uniexo.envs.imitation_env_cfg import ImitationTaskConfig, make_imitation_env
+    from uniexo.envs.metrics import tracking_metrics
+    from uniexo.io import atomic_path, write_json
+    from uniexo.rl.checkpoint import save_actor
+    from uniexo.rl.trainer import PpoTrainer
+    from uniexo.rl.vecenv import TrainingVecEnv
+
+    sec, env_cfg = ctx.section, ctx.cfg.env
+    best, table = select_round(ctx, env_cfg.device)
+    ctx.log(f"fine-tuning starts from the round-{best} student")
+    start = torch.load(artifacts.dagger_round_dir(best) / "student.pt", map_location=env_cfg.device, weights_only=False)
+    motions, summary = unified_set(ctx)
+    ctx.log(f"unified set: {summary['set/clips/items']} clips ({summary['set/clips/minutes']:.2f} min) + "
+            f"{summary['set/sequences/items']} sequences ({summary['set/sequences/minutes']:.2f} min)")  # fmt: skip
+    longest = max(c.num_frames for c in motions) / 100.0
+    task = ImitationTaskConfig(num_envs=env_cfg.num_envs, device=env_cfg.device, seed=ctx.cfg.seed,
+                               episode_length_s=env_cfg.episode_length(longest), root_velocity_reward=True,
+                               termination_threshold_m=0.3)  # fmt: skip
+    venv = TrainingVecEnv(make_imitation_env(task, motions), metrics_fn=tracking_metrics)
+    trainer = PpoTrainer(venv, sec, env_cfg.device, seed=ctx.cfg.seed, name=ctx.stage, actor=start,
+                         critic_warmup_iterations=sec.critic_warmup_iterations,
+                         log_metrics=lambda m, it: ctx.run.log_metrics(m, step=it),
+                         echo=lambda line: print(line, flush=True))  # fmt: skip
+    state_dir = artifacts.training_state_dir(ctx.stage)
+    last = state_dir / "last.pt"
+    if sec.resume and last.exists():
+        trainer.load(last)
+        ctx.log(f"resumed from {last} at iteration {trainer.iteration}")
+    elif last.exists():
+        last.unlink()
+    history = trainer.learn(checkpoint_dir=state_dir)
+    venv.close()
+    with atomic_path(artifacts.finetune_dir()) as tmp:  # the policy and the selection table, or nothing
+        save_actor(tmp / "model.pt", trainer.alg.get_policy(), model_class=start["model_class"],
+                   model_kwargs=start["model_kwargs"], obs_groups=start["obs_groups"], obs_dims=start["obs_dims"],
+                   num_actions=start["num_actions"], start_round=best, iteration=trainer.iteration,
+                   total_steps=trainer.total_steps, critic_state_dict=trainer.alg.critic.state_dict())  # fmt: skip
+        write_json(tmp / "selection.json", table)
+    final = {f"train/{k}": v for k, v in history[-1].items() if k not in ("iteration", "total_steps", *TIMING_KEYS)}
+    metrics = {"start_round": best, "iterations": trainer.iteration, "total_steps": trainer.total_steps,
+               **summary, **final}  # fmt: skip
+    write_json(artifacts.stage_metrics("finetune"), {**metrics, "selection": table})
+    ctx.run.log_metrics({k: v for k, v in metrics.items() if isinstance(v, (int, float))})
+    ctx.run.log_metrics({f"selection/round_{row['round']}/track_rate": row["track_rate"] for row in table})
+    ctx.run.log_artifact(artifacts.finetune_selection(), "selection")
+    ctx.run.log_artifact(artifacts.finetune_checkpoint(), "checkpoint")
+    ctx.log(f"{trainer.iteration} iterations, {trainer.total_steps} steps from the round-{best} student")
