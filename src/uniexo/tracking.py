@@ -31,7 +31,8 @@ UI_URL = "http://127.0.0.1:5000"  # `make ui` for a local store
 UI_RUNS_VIEW = "?workflowType=machine_learning"  # MLflow 3.18's UI keeps its GenAI/training switch in the URL
 # MLflow 3.18 keeps the runs table's saved views (its "Views" menu) as experiment tags
 # `mlflow.sharedViewState.<id>` = {"name", "createdAt", "updatedAt", "state": the table layout as JSON}, and the runs
-# page opens one with `viewStateShareKey=<id>` in its URL (what the menu's "Copy link" gives). There is no other API.
+# page opens one with `viewStateShareKey=<id>` in its URL (what the menu's "Copy link" gives). No view endpoint or
+# client method exists: set_experiment_tag it is, as mlflow/demo/generators/saved_views.py does for trace views.
 RUNS_VIEW_TAG_PREFIX = "mlflow.sharedViewState."
 RUNS_VIEW_ID = "uniexo-training"
 RUNS_VIEW_NAME = "uniexo training"
