@@ -7,9 +7,9 @@
 2. The unified training set: every training clip of the four skills plus the stitched transition
    sequences (paper: 827 + 600 = 1427 items, 202.6 min), reported per source.
 3. PPO with the expert hyper-parameters, the root-velocity reward (Eq. 4) switched on and the 0.3 m
-   termination, from the selected student (its encoder, latent and decoder as rsl_rl's actor) with a
-   fresh critic; the first `critic_warmup_iterations` update the critic only. Checkpoints, resume,
-   progress and MLflow as in `train_expert`.
+   termination, from the selected student (its encoder, latent and decoder as rsl_rl's actor, acting
+   on the latent's mean) with a fresh critic; the first `critic_warmup_iterations` update the critic
+   only. Checkpoints, resume, progress and MLflow as in `train_expert`.
 """
 
 from __future__ import annotations
@@ -79,6 +79,10 @@ def run_finetune(ctx: StageContext) -> None:
     best, table = select_round(ctx, env_cfg.device)
     ctx.log(f"fine-tuning starts from the round-{best} student")
     start = torch.load(artifacts.dagger_round_dir(best) / "student.pt", map_location=env_cfg.device, weights_only=False)
+    # PPO replays stored rollouts to recompute log-probabilities: with a sampled latent every replay draws new z
+    # and the importance ratios turn to noise; with the mean latent the replay is exact (tests/policies), and
+    # exploration comes from the action distribution, as for the experts.
+    start["model_kwargs"] = {**start["model_kwargs"], "sample_latent": False}
     motions, summary = unified_set(ctx)
     ctx.log(f"unified set: {summary['set/clips/items']} clips ({summary['set/clips/minutes']:.2f} min) + "
             f"{summary['set/sequences/items']} sequences ({summary['set/sequences/minutes']:.2f} min)")  # fmt: skip
