@@ -471,7 +471,8 @@ def test_send_retries_are_bounded_and_only_for_transient_errors():
         link.send_torque(1.0)
     assert bus.attempts == 1  # not transient: no retry
     bus = _FakeBus(fail=lambda n: _enobufs())
-    link = MotorLink(bus, 1, kt_nm_per_a=3.13, send_retries=3, send_retry_s=0.05)
+    # budgets with room for a loaded machine's late wake-ups: the counts are what is checked here
+    link = MotorLink(bus, 1, kt_nm_per_a=3.13, send_retries=3, send_retry_s=1.0)
     with pytest.raises(MotorFault, match="transient error persisted"):
         link.send_torque(1.0)
     assert bus.attempts == 4  # one try and three retries, no more
@@ -481,7 +482,7 @@ def test_send_retries_are_bounded_and_only_for_transient_errors():
         link.send_torque(1.0)
     assert bus.attempts == 1  # no time budget, no retry
     bus = _FakeBus(fail=lambda n: _enobufs() if n <= 2 else None)
-    link = MotorLink(bus, 1, kt_nm_per_a=3.13, send_retries=3, send_retry_s=0.002)
+    link = MotorLink(bus, 1, kt_nm_per_a=3.13, send_retries=3, send_retry_s=0.5)
     assert link.send_torque(1.0) == 2 and len(bus.sent) == 1 and link.retried_sends == 2
     buffer_full = can.CanOperationError("Transmit buffer full")  # socketcan's own wording, no errno
     from uniexo_pi.motor import is_transient_send_error
