@@ -1,5 +1,6 @@
 #!/usr/bin/env bash
-# Issue-10 GPU runs on the device machine, after the bundle is staged (../shared/gpu/README.md):
+# Issue-10 GPU runs on the device machine, after the bundle is staged (../shared/gpu/README.md) and the walks
+# are prepared here (python benchmarks/gpu/prepare_walks.py, carried as artifacts/gpu):
 #   bash /tmp/devpkg/stage.sh && LEARN_MINUTES=3 bash benchmarks/gpu/train.sh
 # 1. training throughput, ours vs rsl_rl's OnPolicyRunner (train_throughput.json);
 # 2. the walk-expert learning run on the carried CMU + synthetic walks (train_learning.json + PNG).
