@@ -16,7 +16,7 @@ from __future__ import annotations
 
 from uniexo import artifacts
 from uniexo.pipeline.context import StageContext
-from uniexo.pipeline.train_expert import TIMING_KEYS
+from uniexo.pipeline.train_expert import TIMING_KEYS, resume_or_start
 
 SOURCES = {"clips": "training clips", "sequences": "transition sequences"}
 
@@ -95,14 +95,7 @@ def run_finetune(ctx: StageContext) -> None:
                          critic_warmup_iterations=sec.critic_warmup_iterations,
                          log_metrics=lambda m, it: ctx.run.log_metrics(m, step=it),
                          echo=lambda line: print(line, flush=True))  # fmt: skip
-    state_dir = artifacts.training_state_dir(ctx.stage)
-    last = state_dir / "last.pt"
-    if sec.resume and last.exists():
-        trainer.load(last)
-        ctx.log(f"resumed from {last} at iteration {trainer.iteration}")
-    elif last.exists():
-        last.unlink()
-    history = trainer.learn(checkpoint_dir=state_dir)
+    history = trainer.learn(checkpoint_dir=resume_or_start(ctx, trainer))
     venv.close()
     with atomic_path(artifacts.finetune_dir()) as tmp:  # the policy and the selection table, or nothing
         save_actor(tmp / "model.pt", trainer.alg.get_policy(), model_class=start["model_class"],

@@ -9,11 +9,26 @@ run can continue with `train_expert.resume: true`.
 
 from __future__ import annotations
 
+from pathlib import Path
+
 from uniexo import artifacts
 from uniexo.errors import InputError
 from uniexo.pipeline.context import StageContext
 
 TIMING_KEYS = ("steps_per_s", "rollout_s", "update_s")  # per-iteration wall-clock metrics of the trainer
+
+
+def resume_or_start(ctx: StageContext, trainer) -> Path:
+    """The stage's training-state folder, after resuming from its last checkpoint when `resume` asks for it;
+    a fresh run deletes an old state, so that a later `resume: true` cannot pick it up."""
+    state_dir = artifacts.training_state_dir(ctx.stage)
+    last = state_dir / "last.pt"
+    if ctx.section.resume and last.exists():
+        trainer.load(last)
+        ctx.log(f"resumed from {last} at iteration {trainer.iteration}")
+    elif last.exists():
+        last.unlink()
+    return state_dir
 
 
 def skill_clips(path, skill: str, where: str):
@@ -70,14 +85,7 @@ def run_train_expert(ctx: StageContext) -> None:
         log_metrics=lambda m, it: ctx.run.log_metrics(m, step=it),
         echo=lambda line: print(line, flush=True),
     )
-    state_dir = artifacts.training_state_dir(ctx.stage)
-    last = state_dir / "last.pt"
-    if sec.resume and last.exists():
-        trainer.load(last)
-        ctx.log(f"resumed from {last} at iteration {trainer.iteration}")
-    elif last.exists():
-        last.unlink()  # a fresh run: an old state must not be resumed by a later `resume: true`
-    history = trainer.learn(checkpoint_dir=state_dir)
+    history = trainer.learn(checkpoint_dir=resume_or_start(ctx, trainer))
     checkpoint = save_policy(trainer, artifacts.expert_checkpoint(skill), skill=skill, profile=ctx.cfg.profile)
     venv.close()
 
