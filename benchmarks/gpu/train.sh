@@ -23,4 +23,7 @@ if [ "${LEARN_MINUTES:-0}" != 0 ]; then
     --heldout $DATA/cmu/test.parquet $DATA/syn/test.parquet \
     --eval-every ${EVAL_EVERY:-10} --out "$OUT" 2>&1 | grep -v "^\[INFO\]\|Model: \|^  (\|^    (\|^)" | tee "$OUT/train_learning.log"
 fi
+if [ -f "$OUT/walk_actor.pt.part00" ]; then  # kept on the warm machine for dagger.sh
+  mkdir -p /tmp/uniexo_gpu && cp "$OUT"/walk_actor.pt.* /tmp/uniexo_gpu/ && python3 benchmarks/gpu/parts.py join /tmp/uniexo_gpu/walk_actor.pt
+fi
 ls -la "$OUT"
