@@ -90,8 +90,11 @@ def main() -> None:
     longest = max(c.num_frames for c in train + heldout) / 100.0
     expert, expert_state = load_actor(args.expert, dev)
     experts = {SKILL_ID[args.skill]: expert}
-    print(f"[dagger] expert {args.expert} ({expert_state.get('total_steps', '?')} training steps); "
-          f"{len(train)} training / {len(heldout)} held-out {args.skill} clips; {args.envs} envs", flush=True)  # fmt: skip
+    print(
+        f"[dagger] expert {args.expert} ({expert_state.get('total_steps', '?')} training steps); "
+        f"{len(train)} training / {len(heldout)} held-out {args.skill} clips; {args.envs} envs",
+        flush=True,
+    )
     t = time.perf_counter()
     env = make_imitation_env(ImitationTaskConfig(num_envs=args.envs, device=dev, episode_length_s=longest), train)
     eval_env = make_imitation_env(
@@ -99,8 +102,13 @@ def main() -> None:
     )
     print(f"[dagger] envs built in {time.perf_counter() - t:.0f} s", flush=True)
     kwargs = student_kwargs(sec, expert_state["model_kwargs"]["distribution_cfg"]["init_std"])
-    state = {"model_class": CLASS, "model_kwargs": kwargs, "obs_dims": expert_state["obs_dims"],
-             "obs_groups": {"actor": ["reference", "proprio", "scan"]}, "num_actions": expert_state["num_actions"]}  # fmt: skip
+    state = {
+        "model_class": CLASS,
+        "model_kwargs": kwargs,
+        "obs_dims": expert_state["obs_dims"],
+        "obs_groups": {"actor": ["reference", "proprio", "scan"]},
+        "num_actions": expert_state["num_actions"],
+    }
     torch.manual_seed(cfg.seed)
     student = build_actor(state, dev)
     optimizer = make_optimizer(sec.optimizer, student.parameters(), sec.learning_rate)
@@ -111,18 +119,36 @@ def main() -> None:
         res = summarize(evaluate_policy(eval_env, student, episodes_per_clip=args.eval_episodes))
         return res
 
-    meta = {"device": device_name(dev), "code_commit": code_commit(), "profile": "smoke" if args.smoke else args.profile,
-            "skill": args.skill, "envs": args.envs, "sequence_length": sec.sequence_length, "epochs_per_round": epochs,
-            "batch_size": sec.batch_size, "expert_total_steps": expert_state.get("total_steps")}  # fmt: skip
+    meta = {
+        "device": device_name(dev),
+        "code_commit": code_commit(),
+        "profile": "smoke" if args.smoke else args.profile,
+        "skill": args.skill,
+        "envs": args.envs,
+        "sequence_length": sec.sequence_length,
+        "epochs_per_round": epochs,
+        "batch_size": sec.batch_size,
+        "expert_total_steps": expert_state.get("total_steps"),
+    }
     student.eval()
     _, mse0 = collect(env, experts, student, 0.0, sec.sequence_length)
     ev0 = tracking_success()
-    records = [{"round": -1, "note": "untrained student", "action_mse": mse0, "tracking_success": ev0["track_rate"],
-                "coverage": ev0["coverage"]}]  # fmt: skip
+    records = [
+        {
+            "round": -1,
+            "note": "untrained student",
+            "action_mse": mse0,
+            "tracking_success": ev0["track_rate"],
+            "coverage": ev0["coverage"],
+        }
+    ]
     _, mse_e = collect(env, experts, None, 1.0, sec.sequence_length)
     expert_ev = summarize(evaluate_policy(eval_env, expert, episodes_per_clip=args.eval_episodes))
-    print(f"[dagger] expert on held-out: track {expert_ev['track_rate']:.3f}, coverage {expert_ev['coverage']:.3f}; "
-          f"untrained student: action MSE {mse0:.4f}, track {ev0['track_rate']:.3f}", flush=True)  # fmt: skip
+    print(
+        f"[dagger] expert on held-out: track {expert_ev['track_rate']:.3f}, coverage {expert_ev['coverage']:.3f}; "
+        f"untrained student: action MSE {mse0:.4f}, track {ev0['track_rate']:.3f}",
+        flush=True,
+    )
     timing = []
     with tempfile.TemporaryDirectory() as tmp:
         previous = None
@@ -136,43 +162,93 @@ def main() -> None:
             pairs = int(seqs["teacher_actions"].shape[0]) * sec.sequence_length
             t0 = time.perf_counter()
             agg_dir = Path(tmp) / f"round{r}"
-            manifest = append_round(agg_dir, r, seqs, previous=previous, shard_sequences=sec.shard_sequences,
-                                    obs_dtype=sec.obs_dtype, seed=cfg.seed + r)  # fmt: skip
+            manifest = append_round(
+                agg_dir,
+                r,
+                seqs,
+                previous=previous,
+                shard_sequences=sec.shard_sequences,
+                obs_dtype=sec.obs_dtype,
+                seed=cfg.seed + r,
+            )
             append_s = time.perf_counter() - t0
             previous = agg_dir
-            history = train_student(student, AggregateSet(agg_dir), epochs, sec.batch_size, sec.learning_rate,
-                                    optimizer, lambda_kl=sec.lambda_kl, rho=sec.latent_rho,
-                                    max_grad_norm=sec.max_grad_norm, seed=cfg.seed + r, device=dev)  # fmt: skip
+            history = train_student(
+                student,
+                AggregateSet(agg_dir),
+                epochs,
+                sec.batch_size,
+                sec.learning_rate,
+                optimizer,
+                lambda_kl=sec.lambda_kl,
+                rho=sec.latent_rho,
+                max_grad_norm=sec.max_grad_norm,
+                seed=cfg.seed + r,
+                device=dev,
+            )
             train_s = sum(h["seconds"] for h in history)
             student.eval()
             _, on_policy = collect(env, experts, student, 0.0, sec.sequence_length)
             ev = tracking_success()
-            rec = {"round": r, "beta": p, "action_mse": on_policy, "tracking_success": ev["track_rate"],
-                   "coverage": ev["coverage"], "acting_action_mse": acting, "pairs_this_round": pairs,
-                   "pairs_total": int(manifest["total_sequences"]) * sec.sequence_length,
-                   "final_loss": history[-1]["loss"], "final_kl": history[-1]["kl"],
-                   "train_action_mse": history[-1]["action_mse"]}  # fmt: skip
+            rec = {
+                "round": r,
+                "beta": p,
+                "action_mse": on_policy,
+                "tracking_success": ev["track_rate"],
+                "coverage": ev["coverage"],
+                "acting_action_mse": acting,
+                "pairs_this_round": pairs,
+                "pairs_total": int(manifest["total_sequences"]) * sec.sequence_length,
+                "final_loss": history[-1]["loss"],
+                "final_kl": history[-1]["kl"],
+                "train_action_mse": history[-1]["action_mse"],
+            }
             records.append(rec)
             updates = sum(h["batches"] for h in history)
-            timing.append({"round": r, "collect_s": collect_s, "labelled_pairs_per_s": pairs / collect_s,
-                           "append_s": append_s, "train_s": train_s, "student_updates": updates,
-                           "student_updates_per_s": updates / train_s,
-                           "trained_pairs_per_s": sum(h["pairs"] for h in history) / train_s})  # fmt: skip
-            print(f"[dagger] round {r}: {pairs:,} pairs in {collect_s:.1f} s ({pairs / collect_s:,.0f}/s), "
-                  f"{updates} updates in {train_s:.1f} s ({updates / train_s:.1f}/s); on-policy action MSE "
-                  f"{on_policy:.4f}, held-out track {ev['track_rate']:.3f}, coverage {ev['coverage']:.3f}", flush=True)  # fmt: skip
+            timing.append(
+                {
+                    "round": r,
+                    "collect_s": collect_s,
+                    "labelled_pairs_per_s": pairs / collect_s,
+                    "append_s": append_s,
+                    "train_s": train_s,
+                    "student_updates": updates,
+                    "student_updates_per_s": updates / train_s,
+                    "trained_pairs_per_s": sum(h["pairs"] for h in history) / train_s,
+                }
+            )
+            print(
+                f"[dagger] round {r}: {pairs:,} pairs in {collect_s:.1f} s ({pairs / collect_s:,.0f}/s), "
+                f"{updates} updates in {train_s:.1f} s ({updates / train_s:.1f}/s); on-policy action MSE "
+                f"{on_policy:.4f}, held-out track {ev['track_rate']:.3f}, coverage {ev['coverage']:.3f}",
+                flush=True,
+            )
             (out / "dagger_rounds.json").write_text(json.dumps([{**meta, **x} for x in records], indent=2))
     env.close()
     eval_env.close()
-    summary = {**meta, "expert_heldout_track_rate": expert_ev["track_rate"], "expert_heldout_coverage":
-               expert_ev["coverage"], "expert_acting_action_mse": mse_e, "rounds": timing}  # fmt: skip
+    summary = {
+        **meta,
+        "expert_heldout_track_rate": expert_ev["track_rate"],
+        "expert_heldout_coverage": expert_ev["coverage"],
+        "expert_acting_action_mse": mse_e,
+        "rounds": timing,
+    }
     n_ft = cfg.env.num_envs if args.finetune_envs is None else args.finetune_envs
     if n_ft:
         ft = cfg.finetune
-        start = {**state, "actor_state_dict": student.state_dict(),
-                 "model_kwargs": {**state["model_kwargs"], "sample_latent": False}}  # fmt: skip
-        task = ImitationTaskConfig(num_envs=n_ft, device=dev, seed=cfg.seed, episode_length_s=longest,
-                                   root_velocity_reward=True, termination_threshold_m=0.3)  # fmt: skip
+        start = {
+            **state,
+            "actor_state_dict": student.state_dict(),
+            "model_kwargs": {**state["model_kwargs"], "sample_latent": False},
+        }
+        task = ImitationTaskConfig(
+            num_envs=n_ft,
+            device=dev,
+            seed=cfg.seed,
+            episode_length_s=longest,
+            root_velocity_reward=True,
+            termination_threshold_m=0.3,
+        )
         venv = TrainingVecEnv(make_imitation_env(task, train), metrics_fn=tracking_metrics)
         trainer = PpoTrainer(venv, ft, dev, seed=cfg.seed, name="finetune", actor=start, critic_warmup_iterations=0)
         if dev.startswith("cuda"):
@@ -180,13 +256,20 @@ def main() -> None:
         hist = trainer.learn(2)  # one warm-up iteration (graph capture, allocator), one timed
         last = hist[-1]
         summary["finetune_iteration"] = {
-            "num_envs": n_ft, "num_steps_per_env": ft.num_steps_per_env, "rollout_s": last["rollout_s"],
-            "update_s": last["update_s"], "iteration_s": last["rollout_s"] + last["update_s"],
-            "policy_steps_per_s": last["steps_per_s"], "precision": ft.precision,
+            "num_envs": n_ft,
+            "num_steps_per_env": ft.num_steps_per_env,
+            "rollout_s": last["rollout_s"],
+            "update_s": last["update_s"],
+            "iteration_s": last["rollout_s"] + last["update_s"],
+            "policy_steps_per_s": last["steps_per_s"],
+            "precision": ft.precision,
             "peak_gpu_mem_gib": torch.cuda.max_memory_allocated() / 2**30 if dev.startswith("cuda") else None,
-        }  # fmt: skip
-        print(f"[dagger] fine-tuning iteration at {n_ft} x {ft.num_steps_per_env}: rollout {last['rollout_s']:.2f} s, "
-              f"update {last['update_s']:.2f} s ({last['steps_per_s']:,.0f} steps/s)", flush=True)  # fmt: skip
+        }
+        print(
+            f"[dagger] fine-tuning iteration at {n_ft} x {ft.num_steps_per_env}: rollout {last['rollout_s']:.2f} s, "
+            f"update {last['update_s']:.2f} s ({last['steps_per_s']:,.0f} steps/s)",
+            flush=True,
+        )
         venv.close()
     (out / "dagger_throughput.json").write_text(json.dumps(summary, indent=2))
     print(f"[dagger] wrote {out / 'dagger_rounds.json'} and {out / 'dagger_throughput.json'}", flush=True)

@@ -171,6 +171,7 @@ def main() -> None:
 
         sys.path.insert(0, str(ROOT / "benchmarks" / "gpu"))
         from parts import split
+
         from uniexo.rl.checkpoint import EXPERT_CLASS, expert_model_kwargs, save_actor
 
         with tempfile.TemporaryDirectory() as tmp:
