@@ -139,6 +139,7 @@ stages:
         - src/uniexo/motion
         - src/uniexo/eval/__init__.py
         - src/uniexo/eval/rollout.py
+        - src/uniexo/eval/metrics.py
         - artifacts/retarget/train.parquet
         - artifacts/retarget/test.parquet
       params:
@@ -183,6 +184,7 @@ stages:
         - src/uniexo/motion
         - src/uniexo/eval/__init__.py
         - src/uniexo/eval/rollout.py
+        - src/uniexo/eval/metrics.py
         - artifacts/retarget/train.parquet
         - artifacts/experts/walk
         - artifacts/experts/turn
@@ -226,6 +228,7 @@ stages:
       - src/uniexo/motion
       - src/uniexo/eval/__init__.py
       - src/uniexo/eval/rollout.py
+      - src/uniexo/eval/metrics.py
       - artifacts/retarget/train.parquet
       - artifacts/retarget/test.parquet
       - artifacts/stitch/sequences.parquet

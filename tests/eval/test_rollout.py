@@ -39,13 +39,32 @@ def test_oracle_covers_every_clip_and_a_limp_body_does_not(env):
     for r in res:
         assert r.coverage == 1.0 and not r.terminated and r.track and r.steps in (r.frames - 1, r.frames)
         assert r.mean_world_error_m < 0.05 and r.mean_tracking_error_m < 0.05
+        assert r.upright and r.mpjpe_mm == 1000 * r.mean_tracking_error_m and r.min_pelvis_height_m > 0.8
 
     limp = evaluate_policy(env, lambda obs: torch.zeros(env.num_envs, 80), episodes_per_clip=2)
     assert len(limp) == 4 and [r.episode for r in limp] == [0, 1, 0, 1]
     walk = [r for r in limp if r.clip == "walk_a"]
-    assert all(r.terminated and r.coverage < 1.0 and not r.track for r in walk)
+    assert all(r.terminated and r.coverage < 1.0 and not r.track and not r.upright for r in walk)
     s = summarize(limp)
     assert s["episodes"] == 4 and s["coverage"] < 1.0 and s["termination_rate"] >= 0.5
+
+
+def test_chosen_clips_and_recorded_traces_cover_the_observed_frames(env):
+    from uniexo.envs.state import TrackingState
+    from uniexo.eval.rollout import evaluate_policy
+
+    cmd = env.command_manager.get_term("motion")
+
+    def oracle(obs):
+        cmd.write_reference_state(torch.arange(env.num_envs))
+        return torch.zeros(env.num_envs, 80)
+
+    record = {"frame": lambda e: cmd.frame.clone(), "pelvis": lambda e: TrackingState.of(e).kinematics().pos[:, 0]}
+    (res,) = evaluate_policy(env, oracle, clips=[1], record=record)
+    assert res.clip == "run_b" and res.clip_index == 1
+    # frame 0, then one row per surviving step: every frame of the clip (its end is detected one step later)
+    assert res.traces["frame"].tolist() == list(range(res.frames))
+    assert res.traces["pelvis"].shape == (res.frames, 3) and res.coverage == 1.0 and res.steps == res.frames
 
 
 @torch.inference_mode()  # as in training (and after the evaluation above, whose resets made inference tensors)

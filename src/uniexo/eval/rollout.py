@@ -1,24 +1,28 @@
 """Deterministic policy evaluation on a split's clips, each episode started at the clip's frame 0.
 
-Used by every training stage (experts now; distilled and unified policies later). Each env is put
-on one (clip, episode) pair at frame 0 by reference state initialisation, the policy acts without
-noise, and the env is followed until its first done: a tracking-failure termination (the 0.3 m
-pelvis-referenced deviation of Sec. II-C) or the clip's end. Per episode it returns the
-pelvis-referenced and world-frame tracked-body errors, whether it terminated, and the coverage:
-the fraction of the clip completed before the world-frame error first exceeds `coverage_threshold_m`
-(the paper's Cov., 0.3 m) or the episode terminated. The full metric set of Tables II-III
-(`uniexo.eval.metrics`) comes with the evaluation stage; these records carry what it needs.
+Used by every training stage and by `evaluate`. Each env is put on one (clip, episode) pair at frame 0
+by reference state initialisation, the policy acts without noise (a recurrent policy's state reset at
+the start), and the env is followed until its first done: a tracking-failure termination (the 0.3 m
+pelvis-referenced deviation of Sec. II-C) or the clip's end. The tracked-body errors and the pelvis
+height are read at frame 0 and after every step the episode survives; their episode metrics (Track.,
+Upright, Cov., MPJPE, ...) are `uniexo.eval.metrics`'s, the one definition of Tables II-III.
+
+The state of the step that ends an episode is never read: mjlab resets a done env inside that step.
+The clip's end is detected one step after its last frame is reached, so an episode that runs a clip of
+F frames to its end is observed on all F (tests/eval). `record` reads extra per-frame signals (joint
+angles, activations, a policy's latent) at the same frames, returned per episode in
+`EpisodeResult.traces`.
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable
-from dataclasses import asdict, dataclass
+from collections.abc import Callable, Sequence
+from dataclasses import asdict, dataclass, field
 
+import numpy as np
 import torch
 
-COVERAGE_THRESHOLD_M = 0.3  # paper, Table II note (Cov.)
-TRACK_THRESHOLD_M = 0.5  # paper, Table II note (Track.)
+from uniexo.eval.metrics import episode_metrics_from_errors, frame_errors
 
 
 @dataclass
@@ -27,16 +31,21 @@ class EpisodeResult:
     skill: str
     episode: int
     frames: int  # frames of the clip
-    steps: int  # policy steps survived
+    steps: int  # policy steps taken (the one that ended the episode included)
     terminated: bool
     coverage: float
-    mean_tracking_error_m: float  # pelvis-referenced, mean over the 7 tracked bodies and the steps
+    mean_tracking_error_m: float  # pelvis-aligned, mean over the 7 tracked bodies and the observed frames
     mean_world_error_m: float
     max_world_error_m: float
-    track: bool  # world error stayed below TRACK_THRESHOLD_M throughout, and no termination
+    track: bool  # world error stayed below 0.5 m throughout, and no termination
+    upright: bool = False  # no termination and the pelvis above 0.80 m throughout
+    mpjpe_mm: float = float("nan")  # 1000 x mean_tracking_error_m
+    min_pelvis_height_m: float = float("nan")
+    clip_index: int = -1  # the clip's index in the env's motion library
+    traces: dict[str, np.ndarray] = field(default_factory=dict, repr=False)  # `record` signals, (observed, ...)
 
     def as_dict(self) -> dict:
-        return asdict(self)
+        return {k: v for k, v in asdict(self).items() if k != "traces"}
 
 
 def start_on_clips(env, clips: torch.Tensor) -> None:
@@ -54,85 +63,99 @@ def start_on_clips(env, clips: torch.Tensor) -> None:
     env.sim.forward()
 
 
+def _frame_signals(env) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+    """(world error, pelvis-aligned error, pelvis height) of every env's current frame."""
+    from uniexo.envs.state import TrackingState
+
+    state = TrackingState.of(env)
+    errors = state.errors()
+    world, aligned = frame_errors(errors.pos + errors.pelvis_pos[:, None, :])  # offsets p_ref - p
+    height = state.kinematics().pos[:, 0, 2] - state.command.env_origins[:, 2]
+    return world, aligned, height
+
+
 @torch.inference_mode()
 def evaluate_policy(
     env,
     policy: "Callable[[object], torch.Tensor]",
     episodes_per_clip: int = 1,
-    coverage_threshold_m: float = COVERAGE_THRESHOLD_M,
+    clips: Sequence[int] | None = None,
+    record: "dict[str, Callable[[object], torch.Tensor]] | None" = None,
 ) -> list[EpisodeResult]:
-    """Roll `policy` (observation TensorDict -> actions) out on every clip of `env`'s motion library."""
+    """Roll `policy` (observation TensorDict -> actions) out on `clips` (indices into `env`'s motion
+    library; default all), `episodes_per_clip` episodes each, `env.num_envs` at a time."""
     from tensordict import TensorDict
 
-    from uniexo.envs.state import TrackingState
-    from uniexo.envs.terminations import mean_body_deviation
     from uniexo.motion.skills import ALL_LABELS
 
     cmd = env.command_manager.get_term("motion")
     lib = cmd.library
     n = env.num_envs
-    jobs = [(c, e) for c in range(lib.num_clips) for e in range(episodes_per_clip)]
+    record = record or {}
+    chosen = range(lib.num_clips) if clips is None else [int(c) for c in clips]
+    jobs = [(c, e) for c in chosen for e in range(episodes_per_clip)]
     results: list[EpisodeResult] = []
+    reset = getattr(policy, "reset", None)
     for b in range(0, len(jobs), n):
         batch = jobs[b : b + n]
-        clips = torch.tensor([c for c, _ in batch] + [batch[0][0]] * (n - len(batch)), device=env.device)
+        clip_ids = torch.tensor([c for c, _ in batch] + [batch[0][0]] * (n - len(batch)), device=env.device)
         env.reset()
-        start_on_clips(env, clips)
+        start_on_clips(env, clip_ids)
+        if callable(reset):
+            reset()
         obs = TensorDict(env.observation_manager.compute(), batch_size=[n])
-        length = lib.clip_length[clips]
+        length = lib.clip_length[clip_ids]
         alive = torch.ones(n, dtype=torch.bool, device=env.device)
+        observed = torch.ones(n, dtype=torch.long, device=env.device)  # frame 0
         steps = torch.zeros(n, dtype=torch.long, device=env.device)
-        covered = torch.zeros(n, dtype=torch.long, device=env.device)
-        covering = torch.ones(n, dtype=torch.bool, device=env.device)
         terminated = torch.zeros(n, dtype=torch.bool, device=env.device)
-        err_sum = torch.zeros(n, device=env.device)
-        world_sum = torch.zeros(n, device=env.device)
-        world_max = torch.zeros(n, device=env.device)
+        series = [_frame_signals(env)]
+        traces = {k: [fn(env)] for k, fn in record.items()}
         for _ in range(int(length.max())):
             obs_dict, _, term, trunc, _ = env.step(policy(obs))
             obs = TensorDict(obs_dict, batch_size=[n])
-            errors = TrackingState.of(env).errors()
-            dev = mean_body_deviation(errors.pos)
-            world = torch.linalg.vector_norm(errors.pos + errors.pelvis_pos[:, None, :], dim=-1).mean(-1)
             done = term | trunc
             live = alive & ~done  # the state read after a done belongs to the next episode
-            err_sum += torch.where(live, dev, 0.0)
-            world_sum += torch.where(live, world, 0.0)
-            world_max = torch.where(live, torch.maximum(world_max, world), world_max)
+            series.append(_frame_signals(env))
+            for k, fn in record.items():
+                traces[k].append(fn(env))
+            observed += live.long()
             steps += alive.long()
-            covering &= ~(term & alive) & ~(live & (world > coverage_threshold_m))
-            covered += (covering & alive).long()
             terminated |= term & alive
             alive &= ~done
             if not bool(alive.any()):
                 break
-        rows = torch.stack(
-            [steps.float(), covered.float(), terminated.float(), err_sum, world_sum, world_max, length.float()], 1
-        ).tolist()
+        world, aligned, height = (torch.stack(s).cpu().numpy() for s in zip(*series))  # (frames, n) each
+        stacked = {k: torch.stack(v).cpu().numpy() for k, v in traces.items()}
+        counts = torch.stack([observed, steps, terminated.long(), length]).cpu().tolist()
         for i, (c, e) in enumerate(batch):
-            s, cov, t, es, ws, wm, frames = rows[i]
-            counted = max(s - (1 if t else 0), 1)
-            skill_id = int(lib.skill[lib.clip_start[c]])
+            k, s, t, frames = (row[i] for row in counts)
+            m = episode_metrics_from_errors(world[:k, i], aligned[:k, i], height[:k, i], bool(t), frames)
             results.append(
                 EpisodeResult(
                     clip=lib.clip_names[c],
-                    skill=ALL_LABELS[skill_id],
+                    skill=ALL_LABELS[int(lib.skill[lib.clip_start[c]])],
                     episode=e,
                     frames=int(frames),
                     steps=int(s),
                     terminated=bool(t),
-                    coverage=min(cov / max(frames - 1, 1), 1.0),
-                    mean_tracking_error_m=es / counted,
-                    mean_world_error_m=ws / counted,
-                    max_world_error_m=wm,
-                    track=(not t) and wm < TRACK_THRESHOLD_M,
+                    coverage=m["coverage"],
+                    mean_tracking_error_m=m["mpjpe_mm"] / 1000.0,
+                    mean_world_error_m=m["world_mpjpe_mm"] / 1000.0,
+                    max_world_error_m=m["max_world_error_m"],
+                    track=m["track"],
+                    upright=m["upright"],
+                    mpjpe_mm=m["mpjpe_mm"],
+                    min_pelvis_height_m=m["min_pelvis_height_m"],
+                    clip_index=c,
+                    traces={name: v[:k, i] for name, v in stacked.items()},
                 )
             )
     return results
 
 
 def summarize(results: list[EpisodeResult]) -> dict[str, float]:
-    """Means over episodes: coverage, track rate, termination rate, errors (m)."""
+    """Means over episodes: coverage, track and upright rates, termination rate, errors (m) and MPJPE (mm)."""
     if not results:
         return {}
     k = len(results)
@@ -140,7 +163,9 @@ def summarize(results: list[EpisodeResult]) -> dict[str, float]:
         "episodes": k,
         "coverage": sum(r.coverage for r in results) / k,
         "track_rate": sum(r.track for r in results) / k,
+        "upright_rate": sum(r.upright for r in results) / k,
         "termination_rate": sum(r.terminated for r in results) / k,
         "tracking_error_m": sum(r.mean_tracking_error_m for r in results) / k,
         "world_error_m": sum(r.mean_world_error_m for r in results) / k,
+        "mpjpe_mm": sum(r.mpjpe_mm for r in results) / k,
     }
