@@ -9,7 +9,7 @@ OUT=${OUT:-results}
 DATA=${DATA:-artifacts/gpu}
 EXPERT=${EXPERT:-/tmp/uniexo_gpu/walk_actor.pt}
 mkdir -p "$OUT" "$(dirname "$EXPERT")"
-export PYTHONPATH=/tmp/devpkg/site:$PWD/src MUJOCO_GL=disable PYTHONUNBUFFERED=1
+export PYTHONPATH=/tmp/devpkg/site:$PWD/src:$PWD/${DATA:-artifacts/gpu}/pylib MUJOCO_GL=disable PYTHONUNBUFFERED=1
 if [ ! -f "$EXPERT" ]; then
   cp "$DATA"/walk_actor.pt.* "$(dirname "$EXPERT")"/ && python3 benchmarks/gpu/parts.py join "$EXPERT" || exit 1
 fi

@@ -9,7 +9,7 @@ set -uo pipefail
 OUT=${OUT:-results}
 DATA=${DATA:-artifacts/gpu}  # retargeted walks: cmu/{train,test}.parquet and syn/{train,test}.parquet
 mkdir -p "$OUT"
-export PYTHONPATH=/tmp/devpkg/site:$PWD/src MUJOCO_GL=disable PYTHONUNBUFFERED=1
+export PYTHONPATH=/tmp/devpkg/site:$PWD/src:$PWD/${DATA:-artifacts/gpu}/pylib MUJOCO_GL=disable PYTHONUNBUFFERED=1
 nvidia-smi --query-gpu=name,driver_version,memory.total --format=csv,noheader | tee "$OUT/gpu.txt"
 if [ "${SKIP_THROUGHPUT:-0}" != 1 ]; then
   timeout "${THROUGHPUT_TIMEOUT:-330}" python3 benchmarks/train_throughput.py --device cuda:0 \
