@@ -66,21 +66,32 @@ def test_stitched_sequences_are_continuous(smoke_repro):
     assert report["max_junction_jump_cm"] < 1.0
 
 
+# One stage of each kind is re-run for the determinism check (the whole pipeline twice was ~10 min of CI):
+# the data generator, the stitcher, PPO from scratch, a DAgger round with the student acting, and the later
+# training stages where they exist.
+RERUN = ("data", "stitch", "train_expert@backward", "dagger@1", "train_predictor", "coadapt")
+
+
 def test_rerun_with_same_params_writes_identical_outputs(smoke_repro, tmp_path):
     """GUIDE.md: a stage run twice with the same params and seed writes the same outputs on CPU."""
     import shutil
 
+    from uniexo.pipeline.dvcfile import stages as dvc_stages
+
     copy = tmp_path / "again"
     shutil.copytree(smoke_repro, copy, symlinks=True)
     env = pipeline_env(copy, MLFLOW_TRACKING_URI=f"sqlite:///{tmp_path / 'again.db'}")
+    stages = [s for s in RERUN if s in dvc_stages(copy)]
     subprocess.run(
-        ["dvc", "repro", "--force"], cwd=copy, env=env, capture_output=True, text=True, check=True, timeout=1500
-    )
+        ["dvc", "repro", "--force", "--single-item", *stages],
+        cwd=copy, env=env, capture_output=True, text=True, check=True, timeout=1500,
+    )  # fmt: skip
 
     def outs(root):
         lock = yaml.safe_load((root / "dvc.lock").read_text())["stages"]
-        return {name: [(o["path"], o["md5"]) for o in stage.get("outs", [])] for name, stage in lock.items()}
+        return {name: [(o["path"], o["md5"]) for o in lock[name].get("outs", [])] for name in stages}
 
+    assert len(stages) >= 4
     assert outs(copy) == outs(smoke_repro)
 
 

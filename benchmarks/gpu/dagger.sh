@@ -9,6 +9,8 @@ OUT=${OUT:-results}
 DATA=${DATA:-artifacts/gpu}
 EXPERT=${EXPERT:-/tmp/uniexo_gpu/walk_actor.pt}
 mkdir -p "$OUT" "$(dirname "$EXPERT")"
+# the bundle has no daqp for the device's python; params validation needs an installed QP solver (no retargeting runs here)
+python3 -c "import daqp" 2>/dev/null || sed -i 's/solver: daqp/solver: osqp/' params.yaml
 export PYTHONPATH=/tmp/devpkg/site:$PWD/src:$PWD/${DATA:-artifacts/gpu}/pylib MUJOCO_GL=disable PYTHONUNBUFFERED=1
 if [ ! -f "$EXPERT" ]; then
   cp "$DATA"/walk_actor.pt.* "$(dirname "$EXPERT")"/ && python3 benchmarks/gpu/parts.py join "$EXPERT" || exit 1

@@ -9,6 +9,8 @@ set -uo pipefail
 OUT=${OUT:-results}
 DATA=${DATA:-artifacts/gpu}  # retargeted walks: cmu/{train,test}.parquet and syn/{train,test}.parquet
 mkdir -p "$OUT"
+# the bundle has no daqp for the device's python; params validation needs an installed QP solver (no retargeting runs here)
+python3 -c "import daqp" 2>/dev/null || sed -i 's/solver: daqp/solver: osqp/' params.yaml
 export PYTHONPATH=/tmp/devpkg/site:$PWD/src:$PWD/${DATA:-artifacts/gpu}/pylib MUJOCO_GL=disable PYTHONUNBUFFERED=1
 nvidia-smi --query-gpu=name,driver_version,memory.total --format=csv,noheader | tee "$OUT/gpu.txt"
 if [ "${SKIP_THROUGHPUT:-0}" != 1 ]; then
