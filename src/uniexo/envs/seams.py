@@ -55,6 +55,11 @@ SEAMS: tuple[tuple[str, str, str], ...] = (
         "tests/envs/test_imitation_env.py::test_sync_free_managers_match_mjlabs",
     ),
     (
+        "ManagerBasedRlEnv._reset_idx extended (the exo pose after the motion command's reference reset)",
+        "envs/exo/env_cfg.py:ExoImitationEnv",
+        "tests/envs/test_exo_env.py::test_every_reset_solves_the_exo_pose",
+    ),
+    (
         "CommandTerm.command_counter reset without the base class",
         "envs/motion_command.py:MotionCommand.reset",
         "tests/envs/test_imitation_env.py::test_motion_command_reset_zeroes_its_counter_and_resamples",

@@ -116,7 +116,12 @@ def load_env_state_dict(env: "ManagerBasedRlEnv", state: dict[str, Any]) -> None
     command = env.command_manager.get_term("motion") if "motion" in getattr(env.command_manager, "_terms", {}) else None
     if command is not None and hasattr(command, "version"):
         command.version += 1  # invalidates TrackingState's per-version cache
-    env.sim.forward()  # derived quantities (deferred where the refresh is installed)
+    env.sim.forward()  # derived quantities (deferred where the refresh is installed) ...
+    from uniexo.envs.physics import ensure_fresh
+
+    # ... now: MuJoCo Warp's connect constraints (the exo's cuffs) read the com velocities of the previous forward
+    # pass, so a restored state steps exactly only after one (tests/envs/test_exo_env.py, snapshot test)
+    ensure_fresh(env.sim)
     set_rng_state(state["rng"])
 
 

@@ -1,0 +1,61 @@
+"""What the exo-on task takes: tau_max, the omega scale, Eq. 9's weights and the hip muscles it averages.
+
+Paper values are the defaults (Sec. "Stage 2", Eq. 8-9); the choices the paper leaves open carry a
+reason here and in params.yaml.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Literal
+
+from uniexo.errors import InputError
+from uniexo.model.myoleg import SAGITTAL_HIP_MUSCLES
+from uniexo.typed_config import bounds
+
+NUM_HIP_MUSCLES = 22  # paper: "the mean activation of the 22 sagittal hip muscles"
+
+
+@dataclass
+class ExoRewardConfig:
+    """Eq. 9: r_exo = power (gain tau omega - regularizer tau^2, summed over legs) + offload exp(-alpha |tau_muscle|)
+    + muscle_saving exp(-alpha a_hip) + smoothness ||tau_t - tau_{t-1}||^2 (its weight is negative: a penalty)."""
+
+    power: float = 1.0  # paper Eq. 9
+    power_gain: float = field(default=0.3, metadata=bounds(ge=0))  # paper: 0.3 tau omega
+    power_regularizer: float = field(default=0.15, metadata=bounds(ge=0))  # paper: 0.15 tau^2
+    offload: float = 3.0  # paper
+    offload_alpha: float = field(default=0.025, metadata=bounds(ge=0))  # paper: 1 / (N m)
+    muscle_saving: float = 1.0  # paper
+    muscle_saving_alpha: float = field(default=4.0, metadata=bounds(ge=0))  # paper
+    smoothness: float = field(default=-4.0, metadata=bounds(le=0))  # paper: - 4.0 ||tau_t - tau_{t-1}||^2
+
+
+@dataclass
+class ExoTaskConfig:
+    """The exo-on task on top of the imitation task (`ImitationTaskConfig`)."""
+
+    tau_max: float = field(default=15.0, metadata=bounds(gt=0))  # N m, paper: tau_max in training
+    # omega_bar = clip(omega / omega_scale, -1, 1). Open: 8 rad/s is about the peak hip flexion velocity of
+    # running (walking peaks near 3 rad/s), so only the fastest swings saturate; the stage logs the clipped share.
+    omega_scale: float = field(default=8.0, metadata=bounds(gt=0))
+    rewards: ExoRewardConfig = field(default_factory=ExoRewardConfig)
+    hip_muscles: tuple[str, ...] = SAGITTAL_HIP_MUSCLES  # the 22 of the muscle-saving term (model.myoleg)
+    # Which torque the smoothness term differences. Open: "delivered" (the filtered torque on the joint; the
+    # paper: "penalizes rapid changes in the delivered torque") or "command" (tau_exo before the filter).
+    smoothness_torque: Literal["delivered", "command"] = "delivered"
+
+    def validate(self, where: str = "coadapt.exo") -> "ExoTaskConfig":
+        if len(self.hip_muscles) != NUM_HIP_MUSCLES or len(set(self.hip_muscles)) != NUM_HIP_MUSCLES:
+            raise InputError(
+                where, f"expected {NUM_HIP_MUSCLES} distinct muscles (paper Eq. 9), got {len(set(self.hip_muscles))}",
+                field="hip_muscles",
+            )  # fmt: skip
+        return self
+
+    def check_muscles(self, muscles: tuple[str, ...], where: str = "coadapt.exo") -> None:
+        """Every hip muscle must be a muscle of the model (`muscles`: its muscle names)."""
+        self.validate(where)
+        unknown = sorted(set(self.hip_muscles) - set(muscles))
+        if unknown:
+            raise InputError(where, f"not muscles of the model: {unknown}", field="hip_muscles")

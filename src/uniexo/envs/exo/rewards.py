@@ -1,0 +1,124 @@
+"""The exoskeleton reward of Eq. 9, added to the human reward of Eq. 4 (paper Sec. "Stage 2").
+
+    r_exo = 1.0 sum_j (0.3 tau_j omega_j - 0.15 tau_j^2) + 3.0 exp(-0.025 |tau_muscle|)
+            + 1.0 exp(-4 a_hip) - 4.0 ||tau_t - tau_{t-1}||^2
+
+tau_j = torque / tau_max of leg j, omega_j = clip(omega / omega_scale, -1, 1) (`ExoTaskConfig`),
+tau_muscle = tau_net - tau_exo, the muscle's share of the sagittal hip moment, averaged over the legs
+as mean_j |tau_muscle_j| (the legs' moments have opposite signs through most of the cycle, so a
+signed mean would cancel), a_hip the mean activation of the 22 sagittal hip muscles.
+
+Which torque: Eq. 9 writes tau_exo; in the loop the joint receives the 6 Hz-filtered command clamped
+by the motor (`ExoTorqueAction.delivered`), and the paper calls the power term "the mechanical power the
+exoskeleton delivers to the joint". So power and offload use the delivered torque (then tau_net -
+tau_exo is exactly the muscles' and passive structures' moment), smoothness the one
+`smoothness_torque` names. Weights are the reward terms' weights (mjlab), so each term is logged
+on its own. Pure functions first (unit-tested on hand-made states), then the mjlab terms.
+"""
+
+from __future__ import annotations
+
+from functools import lru_cache
+from typing import TYPE_CHECKING
+
+import torch
+
+from uniexo.envs.exo.actions import exo_action
+from uniexo.envs.state import TrackingState
+
+if TYPE_CHECKING:
+    from mjlab.envs import ManagerBasedRlEnv
+
+TERMS = ("exo_power", "exo_offload", "exo_muscle_saving", "exo_smoothness")  # the reward names of Eq. 9's terms
+
+
+def scaled_velocity(omega: torch.Tensor, scale: float) -> torch.Tensor:
+    """omega_bar = clip(omega / scale, -1, 1)."""
+    return (omega / scale).clamp(-1.0, 1.0)
+
+
+def assistance_power(tau: torch.Tensor, omega: torch.Tensor, gain: float = 0.3, regularizer: float = 0.15):
+    """sum_j (gain tau_j omega_j - regularizer tau_j^2) over the legs (last dim), normalised tau and omega."""
+    return (gain * tau * omega - regularizer * tau * tau).sum(-1)
+
+
+def net_moment_offload(tau_muscle: torch.Tensor, alpha: float = 0.025) -> torch.Tensor:
+    """exp(-alpha mean_j |tau_muscle_j|), tau_muscle (N m) per leg (last dim)."""
+    return torch.exp(-alpha * tau_muscle.abs().mean(-1))
+
+
+def muscle_saving(activation: torch.Tensor, alpha: float = 4.0) -> torch.Tensor:
+    """exp(-alpha mean a) over the hip muscles (last dim)."""
+    return torch.exp(-alpha * activation.mean(-1))
+
+
+def smoothness(tau: torch.Tensor, tau_prev: torch.Tensor) -> torch.Tensor:
+    """||tau_t - tau_{t-1}||^2 over the legs (its weight in Eq. 9 is -4.0)."""
+    d = tau - tau_prev
+    return (d * d).sum(-1)
+
+
+def work(tau: torch.Tensor, omega: torch.Tensor, dt: float) -> torch.Tensor:
+    """W_t = sum over legs of tau omega dt (J), Eq. 10's per-step work."""
+    return (tau * omega).sum(-1) * dt
+
+
+def positive_work_fraction(positive: float, absolute: float) -> float:
+    """eta+ = sum max(W, 0) / sum |W| (Eq. 10) from the two sums; NaN when no work was done."""
+    return positive / absolute if absolute > 0 else float("nan")
+
+
+# mjlab terms ----------------------------------------------------------------------------------
+
+
+def exo_power(env: "ManagerBasedRlEnv", omega_scale: float, gain: float, regularizer: float) -> torch.Tensor:
+    """Also records the step's exo work, velocity and torque on the action term for `exo_metrics`: here, before the
+    resets of the step clear the torques (the training metrics are read after the step)."""
+    term = exo_action(env)
+    omega = term.hip.angle_velocity()[1]
+    term.step_work.copy_(work(term.delivered, omega, env.step_dt))
+    term.step_omega.copy_(omega)
+    term.step_torque.copy_(term.delivered)
+    return assistance_power(term.delivered / term.cfg.tau_max, scaled_velocity(omega, omega_scale), gain, regularizer)
+
+
+def exo_offload(env: "ManagerBasedRlEnv", alpha: float) -> torch.Tensor:
+    term = exo_action(env)
+    term.step_tau_muscle.copy_(term.hip.human_moment())  # recorded for `exo_metrics`, as in `exo_power`
+    return net_moment_offload(term.step_tau_muscle, alpha)
+
+
+def exo_muscle_saving(env: "ManagerBasedRlEnv", columns: tuple[int, ...], alpha: float) -> torch.Tensor:
+    """`columns`: the hip muscles' places among the model's muscles (`TrackingState.activations` order)."""
+    act = TrackingState.of(env).activations()
+    return muscle_saving(act[:, _index(columns, str(act.device))], alpha)
+
+
+@lru_cache(maxsize=8)
+def _index(columns: tuple[int, ...], device: str) -> torch.Tensor:
+    return torch.tensor(columns, device=device)  # once: a per-step host-to-device copy would wait on the GPU
+
+
+def exo_smoothness(env: "ManagerBasedRlEnv", torque: str) -> torch.Tensor:
+    term = exo_action(env)
+    if torque == "command":
+        now, prev = term.command, term.prev_command
+    else:
+        now, prev = term.delivered, term.prev_delivered
+    s = 1.0 / term.cfg.tau_max
+    return smoothness(now * s, prev * s)
+
+
+def exo_metrics(env: "ManagerBasedRlEnv", omega_scale: float) -> dict[str, torch.Tensor]:
+    """Per-step means over envs (device scalars) of what the reward terms recorded this step: positive and
+    absolute exo work (J; their sums give eta+, Eq. 10), |tau_muscle| (N m), the delivered |torque| (N m) and
+    the share of hip velocities beyond `omega_scale` (clipped in omega_bar)."""
+    term = exo_action(env)
+    w = term.step_work
+    return {
+        "exo/positive_work_j": w.clamp(min=0.0).mean(),
+        "exo/absolute_work_j": w.abs().mean(),
+        "exo/tau_muscle_nm": term.step_tau_muscle.abs().mean(),
+        "exo/delivered_torque_nm": term.step_torque.abs().mean(),
+        "exo/omega_clipped_fraction": (term.step_omega.abs() > omega_scale).float().mean(),
+    }
