@@ -16,6 +16,8 @@ stages:
       - src/uniexo/rl/config.py
       - src/uniexo/learning/__init__.py
       - src/uniexo/learning/config.py
+      - src/uniexo/predictor/__init__.py
+      - src/uniexo/predictor/config.py
       - src/uniexo/errors.py
       - src/uniexo/io.py
       - src/uniexo/pipeline/__init__.py
@@ -51,6 +53,8 @@ stages:
       - src/uniexo/rl/config.py
       - src/uniexo/learning/__init__.py
       - src/uniexo/learning/config.py
+      - src/uniexo/predictor/__init__.py
+      - src/uniexo/predictor/config.py
       - src/uniexo/errors.py
       - src/uniexo/io.py
       - src/uniexo/pipeline/__init__.py
@@ -88,6 +92,8 @@ stages:
       - src/uniexo/rl/config.py
       - src/uniexo/learning/__init__.py
       - src/uniexo/learning/config.py
+      - src/uniexo/predictor/__init__.py
+      - src/uniexo/predictor/config.py
       - src/uniexo/errors.py
       - src/uniexo/io.py
       - src/uniexo/pipeline/__init__.py
@@ -132,6 +138,8 @@ stages:
         - src/uniexo/rl
         - src/uniexo/learning/__init__.py
         - src/uniexo/learning/config.py
+        - src/uniexo/predictor/__init__.py
+        - src/uniexo/predictor/config.py
         - src/uniexo/policies/__init__.py
         - src/uniexo/policies/expert.py
         - src/uniexo/envs
@@ -175,6 +183,8 @@ stages:
         - src/uniexo/pipeline/dagger.py
         - src/uniexo/pipeline/train_expert.py
         - src/uniexo/learning
+        - src/uniexo/predictor/__init__.py
+        - src/uniexo/predictor/config.py
         - src/uniexo/rl
         - src/uniexo/policies/__init__.py
         - src/uniexo/policies/expert.py
@@ -219,6 +229,8 @@ stages:
       - src/uniexo/pipeline/train_expert.py
       - src/uniexo/learning/__init__.py
       - src/uniexo/learning/config.py
+      - src/uniexo/predictor/__init__.py
+      - src/uniexo/predictor/config.py
       - src/uniexo/rl
       - src/uniexo/policies/__init__.py
       - src/uniexo/policies/expert.py
@@ -247,4 +259,87 @@ stages:
       - artifacts/finetune
     metrics:
       - reports/finetune.json:
+          cache: false
+
+  record_rollouts:  # the fine-tuned unified policy on every clip and sequence, exo off: hip kinematics and moments
+    cmd: sh stages/python.sh stages/record_rollouts.py
+    deps:
+      - stages/record_rollouts.py
+      - src/uniexo/__init__.py
+      - src/uniexo/artifacts.py
+      - src/uniexo/config.py
+      - src/uniexo/typed_config.py
+      - src/uniexo/errors.py
+      - src/uniexo/io.py
+      - src/uniexo/pipeline/__init__.py
+      - src/uniexo/pipeline/common.py
+      - src/uniexo/pipeline/context.py
+      - src/uniexo/pipeline/record_rollouts.py
+      - src/uniexo/learning/__init__.py
+      - src/uniexo/learning/config.py
+      - src/uniexo/predictor/__init__.py
+      - src/uniexo/predictor/config.py
+      - src/uniexo/predictor/rollouts.py
+      - src/uniexo/predictor/targets.py
+      - src/uniexo/rl
+      - src/uniexo/policies/__init__.py
+      - src/uniexo/policies/expert.py
+      - src/uniexo/policies/unified.py
+      - src/uniexo/envs
+      - src/uniexo/model
+      - src/uniexo/motion
+      - src/uniexo/eval/__init__.py
+      - src/uniexo/eval/rollout.py
+      - src/uniexo/eval/metrics.py
+      - artifacts/retarget/train.parquet
+      - artifacts/retarget/test.parquet
+      - artifacts/stitch/sequences.parquet
+      - artifacts/finetune
+    params:
+      - profile
+      - seed
+      - env
+      - record_rollouts
+    outs:
+      - artifacts/rollouts
+    metrics:
+      - reports/record_rollouts.json:
+          cache: false
+
+  train_predictor:  # Stage 1 of the exo controller: hip moment from hip kinematics, with input randomization
+    cmd: sh stages/python.sh stages/train_predictor.py
+    deps:
+      - stages/train_predictor.py
+      - src/uniexo/__init__.py
+      - src/uniexo/artifacts.py
+      - src/uniexo/config.py
+      - src/uniexo/typed_config.py
+      - src/uniexo/errors.py
+      - src/uniexo/io.py
+      - src/uniexo/pipeline/__init__.py
+      - src/uniexo/pipeline/common.py
+      - src/uniexo/pipeline/context.py
+      - src/uniexo/pipeline/train_predictor.py
+      - src/uniexo/learning/__init__.py
+      - src/uniexo/learning/config.py
+      - src/uniexo/predictor
+      - src/uniexo/policies/__init__.py
+      - src/uniexo/policies/exo_controller.py
+      - src/uniexo/rl/__init__.py
+      - src/uniexo/rl/config.py
+      - src/uniexo/model/__init__.py
+      - src/uniexo/model/myoleg.py
+      - src/uniexo/motion
+      - artifacts/rollouts
+    params:
+      - profile
+      - seed
+      - predictor
+    outs:
+      - artifacts/predictor
+    metrics:
+      - reports/predictor.json:
+          cache: false
+    plots:
+      - reports/figures/predictor_moments.png:
           cache: false

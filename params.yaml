@@ -162,3 +162,33 @@ finetune:                    # uniexo.config.FinetuneConfig; paper Sec. III-C: P
     max_grad_norm: 1.0
     use_clipped_value_loss: true
     normalize_advantage_per_mini_batch: false
+
+record_rollouts:             # uniexo.config.RecordRolloutsConfig; paper Sec. II-E: the unified policy on the four skills
+  num_envs: {smoke: 24, paper: 1024}             # open: envs per batch (smoke: every item at once; CPU cost is per step)
+  max_seconds: {smoke: 1.5, paper: null}         # open: null rolls every clip and sequence to its end; smoke caps it
+  min_swing_s: 0.1                               # open: a touchdown follows >= 100 ms off the ground (chatter is shorter)
+  inverse_dynamics_rollouts: {smoke: 4, paper: 64}   # open: rollouts checked against mj_inverse (CPU, ~0.1 ms a frame)
+
+predictor:                   # uniexo.predictor.config.PredictorConfig; paper Sec. "Stage 1" (stage train_predictor)
+  domain_randomization: true                     # paper: with DR; false is the paper's "without DR" predictor (ablation)
+  target_lowpass_hz: 6.0                         # paper: 6 Hz Butterworth
+  target_filter_order: 2                         # open: run forwards and backwards: the usual zero-lag 4th order
+  stand_normaliser: walk                         # open: standing takes walking's peak, not its own near-zero one
+  randomization:             # uniexo.predictor.config.RandomizationConfig: input kinematics only, target unchanged
+    time_warp: 0.3                               # paper: ~30 % (the local time rate moves within +-30 %)
+    time_warp_hz: [1.0, 2.0]                     # open: rate oscillation; the input stays within 95 ms of the target time
+    angle_scale: 0.1                             # open: +-10 % range of motion (users, cuff placement)
+    angle_offset_std: 0.035                      # open: 2 deg, IMU mounting / calibration offset
+    other_leg_shift_std_s: 0.015                 # paper: 15 ms
+    bump_std: 0.35                               # paper: 0.35 rad/s
+    bump_width: 0.5                              # open: Hann pulse over the middle half of each stance phase
+    bump_stance_s: [0.15, 1.5]                   # open: stance phases this long get a bump (quiet standing does not)
+    angle_noise_std: 0.01                        # open: 0.6 deg, fused-orientation jitter of a thigh/pelvis IMU pair
+    velocity_noise_std: 0.05                     # open: gyro noise left after the One Euro filter
+  epochs: {smoke: 4, paper: 60}                  # open: every epoch draws fresh randomized variants
+  batch_size: {smoke: 256, paper: 1024}          # open: windows per step, both legs mixed
+  learning_rate: 1.0e-3                          # open: Adam's usual rate for a small MLP
+  weight_decay: 0.0                              # open: the randomization is the regulariser
+  eval_seed_offset: 1000                         # open: the held-out randomized inputs are drawn from seed + this
+  device: {smoke: cpu, paper: "cuda:0"}          # where the MLP trains
+  figure_seconds: 3.0                            # open: a few gait cycles per skill in the figure

@@ -14,7 +14,7 @@ LAYERS = {
     "errors": 0, "typed_config": 0, "io": 0, "artifacts": 0,
     "model": 1, "motion": 1,
     "envs": 2, "policies": 2,
-    "rl": 3, "learning": 3, "coadapt": 3,
+    "rl": 3, "learning": 3, "predictor": 3, "coadapt": 3,
     "config": 4,
     "tracking": 5, "execution": 5, "dataset_inputs": 5, "eval": 5, "export": 5,
     "pipeline": 6,

@@ -146,8 +146,32 @@ def rollouts() -> Path:
     return ARTIFACTS / "rollouts"
 
 
+def rollout_metrics() -> Path:
+    """Stage `record_rollouts`: row counts, per-skill peak moments, the mj_inverse comparison."""
+    return stage_metrics("record_rollouts")
+
+
 def predictor_dir() -> Path:
     return ARTIFACTS / "predictor"
+
+
+def predictor_checkpoint() -> Path:
+    """Stage `train_predictor`: the Stage-1 exo controller (`policies.exo_controller` checkpoint format)."""
+    return predictor_dir() / "model.pt"
+
+
+def predictor_normalisation() -> Path:
+    """Stage `train_predictor`: input mean/std and the per-skill peak moments the targets were divided by."""
+    return predictor_dir() / "normalisation.json"
+
+
+def predictor_metrics() -> Path:
+    """Stage `train_predictor`: held-out MSE / R^2 per skill and smoothness, clean and randomized inputs."""
+    return stage_metrics("predictor")
+
+
+def predictor_figure() -> Path:
+    return FIGURES / "predictor_moments.png"
 
 
 def coadapt_dir() -> Path:
@@ -186,10 +210,16 @@ def declared_paths(dagger_rounds: int = 4) -> set[str]:
         finetune_dir(),
         rollouts(),
         predictor_dir(),
+        predictor_checkpoint(),
+        predictor_normalisation(),
+        predictor_figure(),
         coadapt_dir(),
         export_bundle(),
     ]
     per_skill = [f(s) for s in SKILLS for f in (expert_dir, expert_checkpoint, expert_metrics)]
     rounds = [f(r) for r in range(dagger_rounds) for f in (dagger_round_dir, dagger_metrics)]
-    reports = [stage_metrics(s) for s in ("data", "retarget", "stitch", "finetune", "predictor", "coadapt", "evaluate")]
+    reports = [
+        stage_metrics(s)
+        for s in ("data", "retarget", "stitch", "finetune", "record_rollouts", "predictor", "coadapt", "evaluate")
+    ]
     return {p.as_posix() for p in (*fixed, *per_skill, *rounds, *reports)}

@@ -19,6 +19,7 @@ from uniexo.errors import InputError
 from uniexo.learning.config import DaggerConfig
 from uniexo.motion.retarget.config import RetargetConfig
 from uniexo.motion.synthetic.config import SyntheticConfig
+from uniexo.predictor.config import PredictorConfig
 from uniexo.rl.config import TrainConfig
 from uniexo.typed_config import PROFILES, bounds, build, check_ranges, resolve_profile, to_flat_dict
 
@@ -146,6 +147,16 @@ class FinetuneConfig(TrainConfig):
 
 
 @dataclass
+class RecordRolloutsConfig:
+    """Stage `record_rollouts`: the fine-tuned unified policy rolled out on every clip and transition sequence."""
+
+    num_envs: int = field(default=1024, metadata=bounds(ge=1))  # envs per batch (more items run in later batches)
+    max_seconds: float | None = field(default=None, metadata=bounds(gt=0))  # None: every item to its end
+    min_swing_s: float = field(default=0.1, metadata=bounds(gt=0))  # a touchdown needs this long off the ground
+    inverse_dynamics_rollouts: int = field(default=64, metadata=bounds(ge=0))  # rollouts compared with mj_inverse
+
+
+@dataclass
 class Config:
     """The whole of params.yaml: one field per section (a new stage adds one line here)."""
 
@@ -158,6 +169,8 @@ class Config:
     train_expert: TrainExpertConfig = field(default_factory=TrainExpertConfig)
     dagger: DaggerStageConfig = field(default_factory=DaggerStageConfig)
     finetune: FinetuneConfig = field(default_factory=FinetuneConfig)
+    record_rollouts: RecordRolloutsConfig = field(default_factory=RecordRolloutsConfig)
+    predictor: PredictorConfig = field(default_factory=PredictorConfig)
 
 
 # ---------------------------------------------------------------------------------------------

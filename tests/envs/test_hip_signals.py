@@ -177,3 +177,36 @@ def test_touchdowns_skip_chatter_and_gait_phase_spans_complete_strides():
     torch.testing.assert_close(phase[9:14], torch.arange(5, dtype=torch.float64) / 5)
     both = gait_phase(torch.stack([c, torch.roll(c, 3)], dim=1), 2)  # trailing batch dims
     torch.testing.assert_close(both[:, 0], phase, equal_nan=True)
+
+
+def test_inverse_dynamics_on_states_recorded_at_the_physics_rate_matches_with_discrete_accelerations():
+    """Recorded every 300 Hz Euler step, (v_next - v) / h with mjENBL_INVDISCRETE is the step's exact acceleration:
+    mj_inverse then gives the forward moment back on a falling, kicking body (contacts made and broken)."""
+    import mujoco
+
+    from uniexo.envs.hip_signals import HipIndex, hip_net_moment, inverse_dynamics_hip_moment
+    from uniexo.model.assembly import ModelConfig, build_model
+
+    model = build_model(ModelConfig(exo_enabled=False, integrator="euler"))
+    data = mujoco.MjData(model)
+    data.qpos[:] = _legal_pose(model, model.qpos0.copy(), hips=(0.2, -0.1), knees=(0.2, 0.1))
+    data.qpos[2] = 0.93
+    rng = np.random.default_rng(1)
+    index = HipIndex.from_model(model)
+    qpos, qvel, ours = [], [], []
+    for k in range(40):
+        data.ctrl[:] = rng.uniform(0, 0.4, model.nu) if k % 10 == 0 else data.ctrl
+        mujoco.mj_forward(model, data)
+        qpos.append(data.qpos.copy())
+        qvel.append(data.qvel.copy())
+        ours.append(hip_net_moment(torch.from_numpy(data.qfrc_actuator), torch.from_numpy(data.qfrc_passive), index))
+        mujoco.mj_step(model, data)
+    qpos, qvel, ours = np.array(qpos), np.array(qvel), torch.stack(ours).numpy()
+    qacc = np.diff(qvel, axis=0) / model.opt.timestep
+    inv = inverse_dynamics_hip_moment(model, qpos[:-1], qvel[:-1], qacc, index, discrete=True)
+    # to the forward constraint solver's tolerance (10 Newton iterations; mj_inverse's contact forces are exact)
+    np.testing.assert_allclose(inv, ours[:-1], atol=1e-3 * np.abs(ours).max())
+    continuous = inverse_dynamics_hip_moment(model, qpos[:-1], qvel[:-1], qacc, index)
+    worst = np.abs(inv - ours[:-1]).max()
+    assert np.abs(continuous - ours[:-1]).max() > 10 * worst  # the Euler step's implicit damping is what differs
+    assert not model.opt.enableflags & mujoco.mjtEnableBit.mjENBL_INVDISCRETE  # the caller's model is untouched

@@ -22,13 +22,17 @@ this plus tau_exo. Sign: positive flexes the hip (MyoLeg's hip_flexion axis), N*
 Inverse dynamics. `mj_inverse` with the simulator's own accelerations returns qfrc_inverse =
 qfrc_actuator exactly (MuJoCo's inverse is the exact inverse of its forward dynamics with soft
 constraints), so `inverse_dynamics_hip_moment` (qfrc_inverse + qfrc_passive) equals tau_net to
-round-off on a state whose accelerations are known (tests/envs/test_hip_signals.py). On recorded
-100 Hz states the accelerations must be finite-differenced from qvel; the contact forces mj_inverse
-then infers from those accelerations (soft contacts, stiff at heel strike) carry the differencing
-error into the hip through the leg's Jacobian. `record_rollouts` reports the difference on the
-recorded rollouts (`inverse_dynamics/*` in reports/record_rollouts.json): it is largest at foot
-contact events, which is why the recorder reads the forward-simulation forces instead of
-differentiating states.
+round-off where the accelerations are known: the forward pass's qacc, or the Euler step's own
+(v_{k+1} - v_k) / h at the 300 Hz physics rate with `discrete=True` (mjENBL_INVDISCRETE: the Euler step
+treats joint damping implicitly). tests/envs/test_hip_signals.py checks both (1e-6; 1e-3 of the peak
+where the forward constraint solver stops at its iteration limit). On states recorded
+at 100 Hz, accelerations must be differenced over three physics steps, and mj_inverse turns their error
+into contact forces through the soft (stiff) contact model, which reach the hip through the leg's
+Jacobian: on 0.6 s of MyoLeg started on a walking clip under random excitations (plain MuJoCo), central
+differences at 100 Hz left an RMS difference of 215 N*m against an RMS moment of 22 N*m (median 11 N*m;
+the RMS is carried by contact events), 138 N*m at 300 Hz. `record_rollouts` reports the same comparison
+on its rollouts (`inverse_dynamics/*` in reports/record_rollouts.json, raw and both low-passed at 6 Hz).
+That is why the recorder reads the forward simulation's forces rather than differentiating its states.
 
 Freshness. After `env.step` the task's post-step refresh (`envs/physics.py`) recomputes actuator
 forces (qfrc_actuator) at the new state but not the passive forces, so `read_hip_signals` runs
@@ -180,12 +184,23 @@ def central_difference(x: np.ndarray, dt: float) -> np.ndarray:
 
 
 def inverse_dynamics_hip_moment(
-    model: "mujoco.MjModel", qpos: np.ndarray, qvel: np.ndarray, qacc: np.ndarray, index: HipIndex
+    model: "mujoco.MjModel",
+    qpos: np.ndarray,
+    qvel: np.ndarray,
+    qacc: np.ndarray,
+    index: HipIndex,
+    discrete: bool = False,
 ) -> np.ndarray:
     """(T, nq), (T, nv), (T, nv) -> (T, 2): qfrc_inverse + qfrc_passive at the hip flexion dofs, i.e. what the
-    muscles and passive structures must produce for these accelerations given MuJoCo's (soft) contacts."""
+    muscles and passive structures must produce for these accelerations given MuJoCo's (soft) contacts.
+    `discrete`: `qacc` are one integrator step's (v_next - v) / timestep (mjENBL_INVDISCRETE)."""
+    import copy
+
     import mujoco
 
+    if discrete:
+        model = copy.copy(model)
+        model.opt.enableflags |= mujoco.mjtEnableBit.mjENBL_INVDISCRETE
     data = mujoco.MjData(model)
     dof = index.dof_adr.cpu().numpy()
     out = np.empty((len(qpos), 2))
