@@ -343,3 +343,89 @@ stages:
     plots:
       - reports/figures/predictor_moments.png:
           cache: false
+
+  evaluate:  # Tables II-III and the figures of the paper's Results; reports/index.html
+    cmd: sh stages/python.sh stages/evaluate.py
+    deps:
+      - stages/evaluate.py
+      - src/uniexo/__init__.py
+      - src/uniexo/artifacts.py
+      - src/uniexo/config.py
+      - src/uniexo/typed_config.py
+      - src/uniexo/errors.py
+      - src/uniexo/io.py
+      - src/uniexo/pipeline/__init__.py
+      - src/uniexo/pipeline/common.py
+      - src/uniexo/pipeline/context.py
+      - src/uniexo/pipeline/evaluate.py
+      - src/uniexo/learning/__init__.py
+      - src/uniexo/learning/config.py
+      - src/uniexo/predictor/__init__.py
+      - src/uniexo/predictor/config.py
+      - src/uniexo/coadapt/__init__.py
+      - src/uniexo/coadapt/config.py
+      - src/uniexo/rl
+      - src/uniexo/policies/__init__.py
+      - src/uniexo/policies/expert.py
+      - src/uniexo/policies/unified.py
+      - src/uniexo/policies/exo_controller.py
+      - src/uniexo/envs
+      - src/uniexo/model
+      - src/uniexo/motion
+      - src/uniexo/eval
+      - artifacts/retarget/test.parquet
+      - artifacts/stitch/sequences.parquet
+      - artifacts/experts/walk
+      - artifacts/experts/turn
+      - artifacts/experts/backward
+      - artifacts/experts/run
+      - artifacts/dagger/round_0
+      - artifacts/dagger/round_1
+      - artifacts/dagger/round_2
+      - artifacts/dagger/round_3
+      - artifacts/finetune
+    params:
+      - profile
+      - seed
+      - env
+      - evaluate
+    outs:
+      - reports/plots:
+          cache: false
+      - reports/index.html:
+          cache: false
+    metrics:
+      - reports/metrics/human.json:
+          cache: false
+      - reports/metrics/robustness.json:
+          cache: false
+      - reports/metrics/gait.json:
+          cache: false
+      - reports/metrics/latent.json:
+          cache: false
+    plots:
+      - reports/figures/evaluate:
+          cache: false
+
+plots:  # the evaluation's curves for `dvc plots show` / `dvc plots diff` (data: reports/plots, stage evaluate)
+  - push robustness (upright %):
+      template: linear
+      x: impulse_ns
+      y:
+        reports/plots/push_robustness.csv: [experts, distilled, unified]
+  - walk gait cycle (deg):
+      x: phase_pct
+      y:
+        reports/plots/gait_cycle_walk.csv: [hip_flexion_r_policy_deg, hip_flexion_r_reference_deg, knee_angle_r_policy_deg, knee_angle_r_reference_deg, ankle_angle_r_policy_deg, ankle_angle_r_reference_deg]
+  - run gait cycle (deg):
+      x: phase_pct
+      y:
+        reports/plots/gait_cycle_run.csv: [hip_flexion_r_policy_deg, hip_flexion_r_reference_deg, knee_angle_r_policy_deg, knee_angle_r_reference_deg, ankle_angle_r_policy_deg, ankle_angle_r_reference_deg]
+  - backward gait cycle (deg):
+      x: phase_pct
+      y:
+        reports/plots/gait_cycle_backward.csv: [hip_flexion_r_policy_deg, hip_flexion_r_reference_deg, knee_angle_r_policy_deg, knee_angle_r_reference_deg, ankle_angle_r_policy_deg, ankle_angle_r_reference_deg]
+  - muscle activation over the walking cycle (normalised):
+      x: phase_pct
+      y:
+        reports/plots/muscle_activation_walk.csv: [GMax, Ilio, RF, VL, BFlh, MGas, Sol, TA]

@@ -192,3 +192,13 @@ predictor:                   # uniexo.predictor.config.PredictorConfig; paper Se
   eval_seed_offset: 1000                         # open: the held-out randomized inputs are drawn from seed + this
   device: {smoke: cpu, paper: "cuda:0"}          # where the MLP trains
   figure_seconds: 3.0                            # open: a few gait cycles per skill in the figure
+
+evaluate:                    # uniexo.config.EvaluateConfig; paper "Results", Tables II-III (stage evaluate)
+  num_envs: {smoke: 32, paper: 8192}             # open: every stage, push level and clip side by side (CPU cost is per env-step)
+  episodes_per_clip: 1                           # open: deterministic policy from frame 0, so repeats are identical
+  push_episodes_per_clip: {smoke: 1, paper: 5}   # open: pushes come at random phases and directions, so repeats differ
+  push_impulses_ns: {smoke: [0.0, 60.0], paper: [0.0, 10.0, 20.0, 30.0, 40.0, 50.0, 60.0]}   # paper: 0-60 N s in 10 N s steps
+  keyframes_per_clip: 4                          # open: rendered poses of one clip per skill
+  render_size: {smoke: 160, paper: 320}          # open: pixels per view (offscreen, CPU OSMesa or GPU EGL)
+  animation_seconds: {smoke: 0.5, paper: 4.0}    # open: the walk clip as GIF (and MP4 where ffmpeg exists)
+  lda_directions: 3                              # paper: the three LDA directions that best separate the four skills

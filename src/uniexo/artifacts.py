@@ -183,6 +183,43 @@ def export_bundle() -> Path:
     return ARTIFACTS / "export" / "bundle"
 
 
+def export_metrics() -> Path:
+    """Stage `export`: which controller went into the bundle, its hash, parity error and registry version."""
+    return stage_metrics("export")
+
+
+def deploy_report() -> Path:
+    """Stage `deploy`: the flash plan and the pre-flash checks (and, with a host, what was flashed)."""
+    return REPORTS / "deploy.json"
+
+
+# -- evaluate --------------------------------------------------------------------------------
+
+EVAL_METRICS = ("human", "robustness", "gait", "latent", "exo")  # reports/metrics/<name>.json
+
+
+def eval_metrics(name: str) -> Path:
+    """Stage `evaluate`: one DVC metrics file per table or figure group (Table II, pushes, gait, latent, Table III)."""
+    if name not in EVAL_METRICS:
+        raise ValueError(f"evaluation metrics are {EVAL_METRICS}, got {name!r}")
+    return REPORTS / "metrics" / f"{name}.json"
+
+
+def eval_plots_dir() -> Path:
+    """Stage `evaluate`: the data behind every figure as CSV (the curves `dvc plots show` draws)."""
+    return REPORTS / "plots"
+
+
+def eval_figures_dir() -> Path:
+    """Stage `evaluate`: the figures (PNG), rendered key frames and the animation."""
+    return FIGURES / "evaluate"
+
+
+def report_html() -> Path:
+    """Stage `evaluate`: the self-contained pipeline report (Tables II-III, figures, params, commit)."""
+    return REPORTS / "index.html"
+
+
 # -- reports ---------------------------------------------------------------------------------
 
 
@@ -222,4 +259,6 @@ def declared_paths(dagger_rounds: int = 4) -> set[str]:
         stage_metrics(s)
         for s in ("data", "retarget", "stitch", "finetune", "record_rollouts", "predictor", "coadapt", "evaluate")
     ]
-    return {p.as_posix() for p in (*fixed, *per_skill, *rounds, *reports)}
+    evaluation = [*(eval_metrics(m) for m in EVAL_METRICS), eval_plots_dir(), eval_figures_dir(), report_html(),
+                  export_metrics(), deploy_report()]  # fmt: skip
+    return {p.as_posix() for p in (*fixed, *per_skill, *rounds, *reports, *evaluation)}

@@ -157,6 +157,25 @@ class RecordRolloutsConfig:
 
 
 @dataclass
+class EvaluateConfig:
+    """Stage `evaluate`: Tables II-III and the figures of the paper's Results from the pipeline's checkpoints."""
+
+    num_envs: int = field(default=8192, metadata=bounds(ge=1))  # episodes run side by side (stages, pushes, clips)
+    episodes_per_clip: int = field(default=1, metadata=bounds(ge=1))  # Table II: push-free, from frame 0
+    push_episodes_per_clip: int = field(default=5, metadata=bounds(ge=1))  # per impulse: pushes come at random phases
+    push_impulses_ns: tuple[float, ...] = (0.0, 10.0, 20.0, 30.0, 40.0, 50.0, 60.0)  # paper: 0-60 N s, 10 N s steps
+    keyframes_per_clip: int = field(default=4, metadata=bounds(ge=1))  # rendered poses per skill
+    render_size: int = field(default=320, metadata=bounds(ge=32))  # pixels per rendered view
+    animation_seconds: float = field(default=4.0, metadata=bounds(ge=0))  # of the walk clip; 0: no animation
+    lda_directions: int = field(default=3, metadata=bounds(ge=1))  # paper: three directions
+
+    def validate(self) -> None:
+        if not self.push_impulses_ns or any(p < 0 for p in self.push_impulses_ns):
+            raise InputError("evaluate", f"non-negative impulses expected, got {self.push_impulses_ns}",
+                             field="push_impulses_ns")  # fmt: skip
+
+
+@dataclass
 class Config:
     """The whole of params.yaml: one field per section (a new stage adds one line here)."""
 
@@ -171,6 +190,7 @@ class Config:
     finetune: FinetuneConfig = field(default_factory=FinetuneConfig)
     record_rollouts: RecordRolloutsConfig = field(default_factory=RecordRolloutsConfig)
     predictor: PredictorConfig = field(default_factory=PredictorConfig)
+    evaluate: EvaluateConfig = field(default_factory=EvaluateConfig)
 
 
 # ---------------------------------------------------------------------------------------------

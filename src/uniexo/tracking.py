@@ -341,6 +341,29 @@ class StageRun:
         if self._run_id:
             self._try(lambda: self._client.log_artifact(self._run_id, str(path), artifact_path))
 
+    def link_runs(self, stages: list[str], prefix: str = "uniexo.evaluated.") -> dict[str, str]:
+        """Tag this run with the latest finished run of each DVC stage in `stages` (`<prefix><stage>` = run id, `@`
+        written `:` as MLflow keys allow), the runs whose outputs it read: the dashboard leads from an
+        evaluation to what it evaluated."""
+        found: dict[str, str] = {}
+
+        def look() -> None:
+            for stage in stages:
+                runs = self._client.search_runs(
+                    [self._experiment_id],
+                    filter_string=f"tags.`dvc.stage` = '{stage}' and attributes.status = 'FINISHED'",
+                    order_by=["attributes.start_time DESC"],
+                    max_results=1,
+                )
+                if runs:
+                    found[stage] = runs[0].info.run_id
+
+        if self._run_id:
+            self._try(look)
+        if found:
+            self.set_tags({f"{prefix}{stage.replace('@', ':')}": run_id for stage, run_id in found.items()})
+        return found
+
 
 def ui_base(uri: str) -> str:
     """Where a browser finds the runs: the tracking server itself, or `make ui` for a local store."""

@@ -16,6 +16,7 @@ angles, activations, a policy's latent) at the same frames, returned per episode
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass, field
 
@@ -23,6 +24,8 @@ import numpy as np
 import torch
 
 from uniexo.eval.metrics import episode_metrics_from_errors, frame_errors
+
+PROGRESS_STEPS = 500  # a progress line this often inside a batch (a paper-size clip is ~3600 steps)
 
 
 @dataclass
@@ -81,9 +84,21 @@ def evaluate_policy(
     episodes_per_clip: int = 1,
     clips: Sequence[int] | None = None,
     record: "dict[str, Callable[[object], torch.Tensor]] | None" = None,
+    jobs: Sequence[tuple[int, int]] | None = None,
+    traced: Sequence[bool] | None = None,
+    on_batch: "Callable[[range], None] | None" = None,
+    log: "Callable[[str], None] | None" = None,
 ) -> list[EpisodeResult]:
     """Roll `policy` (observation TensorDict -> actions) out on `clips` (indices into `env`'s motion
-    library; default all), `episodes_per_clip` episodes each, `env.num_envs` at a time."""
+    library; default all), `episodes_per_clip` episodes each, `env.num_envs` at a time.
+
+    `jobs` lists the (clip, episode) pairs instead; `traced[j]` says whether job j keeps the `record`
+    signals (default all: at paper sizes keep few); `on_batch(range of job indices)` runs after the envs
+    are placed on a batch's clips, before its first step (env i holds job range[i]: per-env pushes, routes).
+    `log` gets a progress line every `PROGRESS_STEPS` steps and at the end of each batch, with an ETA.
+    """
+    import time
+
     from tensordict import TensorDict
 
     from uniexo.motion.skills import ALL_LABELS
@@ -92,15 +107,23 @@ def evaluate_policy(
     lib = cmd.library
     n = env.num_envs
     record = record or {}
-    chosen = range(lib.num_clips) if clips is None else [int(c) for c in clips]
-    jobs = [(c, e) for c in chosen for e in range(episodes_per_clip)]
+    if jobs is None:
+        chosen = range(lib.num_clips) if clips is None else [int(c) for c in clips]
+        jobs = [(c, e) for c in chosen for e in range(episodes_per_clip)]
+    traced = [True] * len(jobs) if traced is None else list(traced)
     results: list[EpisodeResult] = []
     reset = getattr(policy, "reset", None)
+    batches, t0 = math.ceil(len(jobs) / n), time.perf_counter()
     for b in range(0, len(jobs), n):
         batch = jobs[b : b + n]
         clip_ids = torch.tensor([c for c, _ in batch] + [batch[0][0]] * (n - len(batch)), device=env.device)
+        keep = [i for i in range(len(batch)) if traced[b + i]]
+        rows = torch.tensor(keep, dtype=torch.long, device=env.device)
+        slot = {i: j for j, i in enumerate(keep)}  # env row -> its column in the traces
         env.reset()
         start_on_clips(env, clip_ids)
+        if on_batch is not None:
+            on_batch(range(b, b + len(batch)))
         if callable(reset):
             reset()
         obs = TensorDict(env.observation_manager.compute(), batch_size=[n])
@@ -110,15 +133,17 @@ def evaluate_policy(
         steps = torch.zeros(n, dtype=torch.long, device=env.device)
         terminated = torch.zeros(n, dtype=torch.bool, device=env.device)
         series = [_frame_signals(env)]
-        traces = {k: [fn(env)] for k, fn in record.items()}
-        for _ in range(int(length.max())):
+        traces = {k: [fn(env)[rows]] for k, fn in record.items()} if keep else {}
+        for step in range(int(length.max())):
+            if log is not None and step and step % PROGRESS_STEPS == 0:
+                log(f"batch {b // n + 1}/{batches}: step {step}/{int(length.max())}, {int(alive.sum())} envs running")
             obs_dict, _, term, trunc, _ = env.step(policy(obs))
             obs = TensorDict(obs_dict, batch_size=[n])
             done = term | trunc
             live = alive & ~done  # the state read after a done belongs to the next episode
             series.append(_frame_signals(env))
-            for k, fn in record.items():
-                traces[k].append(fn(env))
+            for k in traces:
+                traces[k].append(record[k](env)[rows])
             observed += live.long()
             steps += alive.long()
             terminated |= term & alive
@@ -148,9 +173,13 @@ def evaluate_policy(
                     mpjpe_mm=m["mpjpe_mm"],
                     min_pelvis_height_m=m["min_pelvis_height_m"],
                     clip_index=c,
-                    traces={name: v[:k, i] for name, v in stacked.items()},
+                    traces={name: v[:k, slot[i]] for name, v in stacked.items()} if i in slot else {},
                 )
             )
+        if log is not None:
+            done, elapsed = b // n + 1, time.perf_counter() - t0
+            log(f"batch {done}/{batches}: {len(results)}/{len(jobs)} episodes, {elapsed:.1f} s, "
+                f"ETA {elapsed / done * (batches - done):.0f} s")  # fmt: skip
     return results
 
 

@@ -1,0 +1,73 @@
+"""reports/index.html: Tables II/III beside the paper's, every figure embedded, and rendered by headless Chromium."""
+
+from __future__ import annotations
+
+import re
+
+import numpy as np
+import pytest
+
+from tests.dashboard import chromium, rendered_dom, screenshot
+from uniexo.config import load_config
+from uniexo.eval import figures, paper
+from uniexo.eval.report import build_report, write_report
+
+
+def _metrics(with_exo: bool) -> dict:
+    row = {"track_rate": 0.5, "upright_rate": 0.75, "coverage": 0.9, "mpjpe_mm": 31.25, "world_error_mm": 101.0}
+    human = {s: {k: dict(row) for k in ("walk", "turn", "backward", "run", "mean")} for s in paper.TABLE_II}
+    metrics = {
+        "human": {**human, "distilled_round": 3},
+        "robustness": {"push_upright_rate": {"unified": {"0": 1.0, "60": 0.25}},
+                       "stitched": {"no_fall_rate": 0.9, "track_rate": 0.5, "coverage": 0.8, "episodes": 10}},
+        "gait": {"walk": {"cycles_policy": 3, "cycles_reference": 4, "stance_policy": 0.55, "stance_reference": 0.6}},
+    }  # fmt: skip
+    if with_exo:
+        m = {"p_plus_w": 6.0, "p_minus_w": 0.4, "eta_plus": 0.944, "steps": 100}
+        metrics["exo"] = {"stage1": {"walk": m}, "stage2": {"walk": m}}
+    return metrics
+
+
+@pytest.fixture()
+def figure_dir(tmp_path):
+    out = tmp_path / "figures"
+    figures.plot_push({"unified": {"0": 1.0, "60": 0.25}}, paper.PUSH_UPRIGHT, out / "push_robustness.png")
+    points = np.random.default_rng(0).normal(size=(20, 3))
+    figures.plot_latent(points, ["walk", "run"] * 10, None, out / "latent_lda.png")
+    from PIL import Image
+
+    frames = [Image.fromarray(np.full((32, 48, 3), 40 * i, np.uint8)) for i in range(3)]
+    frames[0].save(out / "motion_walk.gif", save_all=True, append_images=frames[1:], duration=40, loop=0)
+    frames[0].save(out / "keyframes_walk.png")
+    return out
+
+
+def test_tables_show_ours_beside_the_papers(figure_dir):
+    cfg = load_config()
+    page = build_report(cfg, _metrics(with_exo=True), figure_dir, "osmesa", commit="abc123")
+    assert "Walk (ours)" in page and "Walk (paper)" in page and "Mean (paper)" in page
+    assert "<td>50.0</td><td>75.0</td><td>90.0</td><td>31.2</td>" in page  # ours, in % and mm
+    assert "<td>95.8</td><td>93.8</td><td>97.8</td><td>28.9</td>" in page  # the paper's expert walk row
+    assert "6.0/0.4" in page and "94.4" in page and "walk (paper)" in page  # Table III, ours and the paper's
+    assert "abc123" in page and f"profile <b>{cfg.profile}</b>" in page and "&quot;evaluate&quot;" in page
+    assert page.count("data:image/") == 4 and "keyframes_walk.png" in page and "motion_walk.gif" in page
+    without = build_report(cfg, _metrics(with_exo=False), figure_dir)
+    assert "Not in this run" in without and "walk (ours)" not in without
+    assert build_report(cfg, _metrics(True), figure_dir, commit="x") == build_report(cfg, _metrics(True), figure_dir,
+                                                                                      commit="x")  # fmt: skip
+
+
+@pytest.mark.skipif(chromium() is None, reason="Debian's chromium is not installed (.ci/run installs it)")
+def test_chromium_loads_every_figure(figure_dir, tmp_path):
+    html = write_report(tmp_path / "index.html", load_config(), _metrics(with_exo=True), figure_dir, "osmesa")
+    # a copy with a probe that marks each image once the browser decoded it (the report itself has no script)
+    probe = html.read_text().replace("</body>", "<script>window.addEventListener('load',()=>{for(const i of "
+                                     "document.images){i.setAttribute('data-ok',String(i.complete&&i.naturalWidth>0))"
+                                     "}})</script></body>")  # fmt: skip
+    probed = tmp_path / "probe.html"
+    probed.write_text(probe)
+    dom = rendered_dom(probed.as_uri(), budget_ms=5000)
+    oks = re.findall(r'data-ok="(true|false)"', dom)
+    assert len(oks) == 4 and set(oks) == {"true"}, oks
+    shot = screenshot(html.as_uri(), tmp_path / "report.png", budget_ms=5000, size="1300,2000")
+    assert shot.stat().st_size > 20_000
