@@ -172,3 +172,22 @@ def test_finetune_selects_a_round_and_continues_the_student(smoke_repro):
     assert report["iterations"] == 2 and "train/steps_per_s" not in report
     policy, state = load_actor(smoke_repro / "artifacts/finetune/model.pt")
     assert type(policy).__name__ == "UnifiedModel" and state["start_round"] == report["start_round"]
+
+
+def test_rollouts_are_recorded_and_the_predictor_is_trained_on_them(smoke_repro):
+    from uniexo.policies.exo_controller import load_checkpoint
+    from uniexo.predictor.rollouts import read_rollouts
+
+    recorded = json.loads((smoke_repro / "reports/record_rollouts.json").read_text())
+    rollouts = read_rollouts(smoke_repro / "artifacts/rollouts")
+    assert len(rollouts) == recorded["rollouts"] and sum(r.steps for r in rollouts) == recorded["rows"]
+    assert {r.split for r in rollouts} == {"train", "test"} and recorded["rollouts/sequence"] >= 1
+    assert all(recorded[f"peak_moment_nm/{s}"] > 0 for s in ("walk", "turn", "backward", "run"))
+    assert recorded["inverse_dynamics/frames"] > 0
+    report = json.loads((smoke_repro / "reports/predictor.json").read_text())
+    ck = load_checkpoint(smoke_repro / "artifacts/predictor/model.pt")
+    assert ck.meta["domain_randomization"] is True and ck.config.input_dim == 122
+    assert ck.meta["skill_peaks_nm"]["walk"] == report["peak_moment_nm/walk"]
+    for condition in ("clean", "randomized"):
+        assert report[f"val/{condition}/all/mse"] >= 0 and report[f"val/smoothness/{condition}"] > 0
+    assert (smoke_repro / "reports/figures/predictor_moments.png").stat().st_size > 0

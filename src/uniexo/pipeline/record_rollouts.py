@@ -72,12 +72,12 @@ def to_rollout(k: int, result, source: str, split: str, min_swing_steps: int):
                    velocity=hip[:, 2:4], moment=hip[:, 4:6], contact=contact, phase=phase)  # fmt: skip
 
 
-def inverse_dynamics_check(model, results, rollouts, count: int) -> dict[str, float]:
+def inverse_dynamics_check(model, results, rollouts, count: int, prefix: str = "robot/") -> dict[str, float]:
     """Forward-simulation net moment vs mj_inverse on `count` rollouts spread over the set (interior frames)."""
     from uniexo.envs.hip_signals import HipIndex, central_difference, inverse_dynamics_hip_moment
     from uniexo.predictor.targets import lowpass_sos, lowpass_zero_phase
 
-    index = HipIndex.from_model(model, prefix="robot/")
+    index = HipIndex.from_model(model, prefix=prefix)
     usable = [k for k, r in enumerate(rollouts) if r.steps >= 5]
     if count == 0 or not usable:
         return {}
@@ -133,6 +133,8 @@ def summary(rollouts) -> dict[str, float]:
 
 
 def run_record_rollouts(ctx: StageContext) -> None:
+    import time
+
     from uniexo.envs.imitation_env_cfg import ImitationTaskConfig, make_imitation_env
     from uniexo.eval.rollout import evaluate_policy, summarize
     from uniexo.io import atomic_path, write_json
@@ -151,13 +153,24 @@ def run_record_rollouts(ctx: StageContext) -> None:
             f"{env_cfg.device}, up to {limit:.1f} s each")  # fmt: skip
     task = ImitationTaskConfig(num_envs=num_envs, device=env_cfg.device, seed=ctx.cfg.seed, episode_length_s=limit,
                                termination_threshold_m=0.3)  # fmt: skip
+    t0 = time.perf_counter()
     env = make_imitation_env(task, clips)
     policy, state = load_actor(artifacts.finetune_checkpoint(), env_cfg.device)
     cmd = env.command_manager.get_term("motion")
     record = {"hip": hip_record, "skill": lambda e: cmd.skill_id}
     if sec.inverse_dynamics_rollouts > 0:
         record["state"] = state_record
-    results = evaluate_policy(env, policy, record=record)
+    batches = -(-len(items) // num_envs)
+    ctx.log(f"env built in {time.perf_counter() - t0:.1f} s")
+    t1 = time.perf_counter()
+
+    def progress(jobs: range) -> None:
+        done = jobs.start // num_envs
+        eta = f", ETA {(time.perf_counter() - t1) / done * (batches - done):.0f} s" if done else ""
+        ctx.log(f"batch {done + 1}/{batches}: items {jobs.start}-{jobs.stop - 1}{eta}")
+
+    results = evaluate_policy(env, policy, record=record, on_batch=progress)
+    ctx.log(f"rolled out in {time.perf_counter() - t1:.1f} s")
     model = env.sim.mj_model
     env.close()
     min_swing = max(1, int(round(sec.min_swing_s * 100)))
