@@ -18,6 +18,11 @@ stages:
       - src/uniexo/learning/config.py
       - src/uniexo/predictor/__init__.py
       - src/uniexo/predictor/config.py
+      - src/uniexo/coadapt/__init__.py
+      - src/uniexo/coadapt/config.py
+      - src/uniexo/envs/__init__.py
+      - src/uniexo/envs/exo/__init__.py
+      - src/uniexo/envs/exo/config.py
       - src/uniexo/errors.py
       - src/uniexo/io.py
       - src/uniexo/pipeline/__init__.py
@@ -55,6 +60,11 @@ stages:
       - src/uniexo/learning/config.py
       - src/uniexo/predictor/__init__.py
       - src/uniexo/predictor/config.py
+      - src/uniexo/coadapt/__init__.py
+      - src/uniexo/coadapt/config.py
+      - src/uniexo/envs/__init__.py
+      - src/uniexo/envs/exo/__init__.py
+      - src/uniexo/envs/exo/config.py
       - src/uniexo/errors.py
       - src/uniexo/io.py
       - src/uniexo/pipeline/__init__.py
@@ -94,6 +104,11 @@ stages:
       - src/uniexo/learning/config.py
       - src/uniexo/predictor/__init__.py
       - src/uniexo/predictor/config.py
+      - src/uniexo/coadapt/__init__.py
+      - src/uniexo/coadapt/config.py
+      - src/uniexo/envs/__init__.py
+      - src/uniexo/envs/exo/__init__.py
+      - src/uniexo/envs/exo/config.py
       - src/uniexo/errors.py
       - src/uniexo/io.py
       - src/uniexo/pipeline/__init__.py
@@ -140,6 +155,8 @@ stages:
         - src/uniexo/learning/config.py
         - src/uniexo/predictor/__init__.py
         - src/uniexo/predictor/config.py
+        - src/uniexo/coadapt/__init__.py
+        - src/uniexo/coadapt/config.py
         - src/uniexo/policies/__init__.py
         - src/uniexo/policies/expert.py
         - src/uniexo/envs
@@ -185,6 +202,8 @@ stages:
         - src/uniexo/learning
         - src/uniexo/predictor/__init__.py
         - src/uniexo/predictor/config.py
+        - src/uniexo/coadapt/__init__.py
+        - src/uniexo/coadapt/config.py
         - src/uniexo/rl
         - src/uniexo/policies/__init__.py
         - src/uniexo/policies/expert.py
@@ -231,6 +250,8 @@ stages:
       - src/uniexo/learning/config.py
       - src/uniexo/predictor/__init__.py
       - src/uniexo/predictor/config.py
+      - src/uniexo/coadapt/__init__.py
+      - src/uniexo/coadapt/config.py
       - src/uniexo/rl
       - src/uniexo/policies/__init__.py
       - src/uniexo/policies/expert.py
@@ -279,6 +300,8 @@ stages:
       - src/uniexo/learning/config.py
       - src/uniexo/predictor/__init__.py
       - src/uniexo/predictor/config.py
+      - src/uniexo/coadapt/__init__.py
+      - src/uniexo/coadapt/config.py
       - src/uniexo/predictor/rollouts.py
       - src/uniexo/predictor/targets.py
       - src/uniexo/rl
@@ -323,6 +346,11 @@ stages:
       - src/uniexo/learning/__init__.py
       - src/uniexo/learning/config.py
       - src/uniexo/predictor
+      - src/uniexo/coadapt/__init__.py
+      - src/uniexo/coadapt/config.py
+      - src/uniexo/envs/__init__.py
+      - src/uniexo/envs/exo/__init__.py
+      - src/uniexo/envs/exo/config.py
       - src/uniexo/policies/__init__.py
       - src/uniexo/policies/exo_controller.py
       - src/uniexo/rl/__init__.py
@@ -342,6 +370,53 @@ stages:
           cache: false
     plots:
       - reports/figures/predictor_moments.png:
+          cache: false
+
+  coadapt:  # Stage 2: the fine-tuned human policy and the Stage-1 predictor co-adapted, exo on (multi-agent PPO)
+    cmd: sh stages/python.sh stages/coadapt.py
+    deps:
+      - stages/coadapt.py
+      - src/uniexo/__init__.py
+      - src/uniexo/artifacts.py
+      - src/uniexo/config.py
+      - src/uniexo/typed_config.py
+      - src/uniexo/errors.py
+      - src/uniexo/io.py
+      - src/uniexo/pipeline/__init__.py
+      - src/uniexo/pipeline/common.py
+      - src/uniexo/pipeline/context.py
+      - src/uniexo/pipeline/coadapt.py
+      - src/uniexo/pipeline/finetune.py
+      - src/uniexo/pipeline/train_expert.py
+      - src/uniexo/coadapt
+      - src/uniexo/learning/__init__.py
+      - src/uniexo/learning/config.py
+      - src/uniexo/predictor/__init__.py
+      - src/uniexo/predictor/config.py
+      - src/uniexo/rl
+      - src/uniexo/policies/__init__.py
+      - src/uniexo/policies/expert.py
+      - src/uniexo/policies/unified.py
+      - src/uniexo/policies/exo_controller.py
+      - src/uniexo/envs
+      - src/uniexo/model
+      - src/uniexo/motion
+      - src/uniexo/eval/__init__.py
+      - src/uniexo/eval/rollout.py
+      - src/uniexo/eval/metrics.py
+      - artifacts/retarget/train.parquet
+      - artifacts/stitch/sequences.parquet
+      - artifacts/finetune
+      - artifacts/predictor
+    params:
+      - profile
+      - seed
+      - env
+      - coadapt
+    outs:
+      - artifacts/coadapt
+    metrics:
+      - reports/coadapt.json:
           cache: false
 
   evaluate:  # Tables II-III and the figures of the paper's Results; reports/index.html

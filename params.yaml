@@ -202,3 +202,51 @@ evaluate:                    # uniexo.config.EvaluateConfig; paper "Results", Ta
   render_size: {smoke: 160, paper: 320}          # open: pixels per view (offscreen, CPU OSMesa or GPU EGL)
   animation_seconds: {smoke: 0.5, paper: 4.0}    # open: the walk clip as GIF (and MP4 where ffmpeg exists)
   lda_directions: 3                              # paper: the three LDA directions that best separate the four skills
+
+coadapt:                     # uniexo.coadapt.config.CoadaptConfig; paper Sec. "Stage 2": two actors, one critic, one PPO update
+  num_envs: {smoke: 2, paper: 2048}              # paper: 2048 envs for co-adaptation
+  num_steps_per_env: {smoke: 8, paper: 50}       # open: the experts' 50 steps per iteration
+  iterations: {smoke: 2, paper: 2000}            # open: the paper gives none; 2000 x 2048 x 50 = 2.0e8 steps
+  save_interval: {smoke: 1, paper: 100}
+  resume: false
+  critic_warmup_iterations: {smoke: 1, paper: 50}  # open: the fresh shared critic learns first, both actors frozen
+  exo_init_std: 0.2                              # open: exploration std of M; the 6 Hz filter passes ~1/3 of it (~1 N m delivered)
+  root_velocity_reward: true                     # open: r_root stays on; the human keeps the reward it was fine-tuned with
+  init_std: 0.3                                  # unused: the human's action std comes with the fine-tuned policy
+  precision: {smoke: fp32, paper: bf16}
+  fused_optimizer: {smoke: false, paper: true}
+  exo:                       # uniexo.envs.exo.config.ExoTaskConfig
+    tau_max: 15.0                                # paper: 15 N m in training
+    omega_scale: 8.0                             # open: rad/s, omega_bar = clip(omega / 8, -1, 1); ~ the running hip peak
+    smoothness_torque: delivered                 # open: Eq. 9 smoothness on the filtered torque the joint receives
+    hip_muscles: [iliacus_l, psoas_l, recfem_l, sart_l, tfl_l, glmax1_l, glmax2_l, glmax3_l, bflh_l, semimem_l, semiten_l,
+                  iliacus_r, psoas_r, recfem_r, sart_r, tfl_r, glmax1_r, glmax2_r, glmax3_r, bflh_r, semimem_r, semiten_r]  # paper: the 22 sagittal hip muscles (5 flexors + 6 extensors per side), checked against the model
+    rewards:                 # paper Eq. 9
+      power: 1.0
+      power_gain: 0.3
+      power_regularizer: 0.15
+      offload: 3.0
+      offload_alpha: 0.025
+      muscle_saving: 1.0
+      muscle_saving_alpha: 4.0
+      smoothness: -4.0
+  critic:                                        # open: a fresh critic of the experts' size
+    hidden_dims: {smoke: [64, 64], paper: [2048, 1536, 1024, 1024, 512, 512]}
+    activation: silu
+    layer_norm: true
+    obs_normalization: true
+    obs_groups: [proprio, reference, scan, exo, exo_state]   # paper: the union of both actors' inputs (+ the privileged exo state)
+  ppo:
+    num_learning_epochs: {smoke: 2, paper: 10}   # paper: PPO as for the human policy
+    num_mini_batches: {smoke: 2, paper: 4}
+    learning_rate: 5.0e-5
+    schedule: adaptive
+    desired_kl: 0.01
+    gamma: 0.99
+    lam: 0.95
+    clip_param: 0.2
+    entropy_coef: 0.0
+    value_loss_coef: 1.0
+    max_grad_norm: 1.0
+    use_clipped_value_loss: true
+    normalize_advantage_per_mini_batch: false

@@ -191,3 +191,24 @@ def test_rollouts_are_recorded_and_the_predictor_is_trained_on_them(smoke_repro)
     for condition in ("clean", "randomized"):
         assert report[f"val/{condition}/all/mse"] >= 0 and report[f"val/smoothness/{condition}"] > 0
     assert (smoke_repro / "reports/figures/predictor_moments.png").stat().st_size > 0
+
+
+def test_coadapt_trains_both_actors_from_their_starts_and_reports_eq9(smoke_repro):
+    import torch
+
+    from uniexo.envs.exo.rewards import TERMS
+    from uniexo.policies.exo_controller import load_checkpoint
+    from uniexo.rl.checkpoint import load_actor
+
+    report = json.loads((smoke_repro / "reports/coadapt.json").read_text())
+    assert report["iterations"] == 2 and [h["iteration"] for h in report["history"]] == [1, 2]
+    for key in ("eta_plus", "eta_plus_initial", "mean_exo_reward", "mean_human_reward"):
+        assert isinstance(report[key], float), key
+    assert all(f"train/reward/{t}" in report for t in TERMS) and "train/steps_per_s" not in report
+    human, _ = load_actor(smoke_repro / "artifacts/coadapt/human.pt")
+    assert type(human).__name__ == "UnifiedModel"
+    exo = load_checkpoint(smoke_repro / "artifacts/coadapt/exo.pt")
+    start = load_checkpoint(smoke_repro / "artifacts/predictor/model.pt")
+    assert exo.config.tau_max == 15.0 and exo.config.window_samples == start.config.window_samples
+    assert not torch.equal(exo.model.mlp[0].weight, start.model.mlp[0].weight)  # the update moved the exo actor
+    assert (smoke_repro / "artifacts/coadapt/critic.pt").exists()

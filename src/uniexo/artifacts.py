@@ -178,6 +178,21 @@ def coadapt_dir() -> Path:
     return ARTIFACTS / "coadapt"
 
 
+def coadapt_human_checkpoint() -> Path:
+    """Stage `coadapt`: the co-adapted human policy (a policy checkpoint, like `finetune_checkpoint`)."""
+    return coadapt_dir() / "human.pt"
+
+
+def coadapt_exo_checkpoint() -> Path:
+    """Stage `coadapt`: the co-adapted exo controller (`policies.exo_controller` format; what the export bundles)."""
+    return coadapt_dir() / "exo.pt"
+
+
+def coadapt_critic_checkpoint() -> Path:
+    """Stage `coadapt`: the shared critic of the two actors."""
+    return coadapt_dir() / "critic.pt"
+
+
 def export_bundle() -> Path:
     """The parity-checked ONNX bundle `uniexo export` writes and `make deploy` flashes."""
     return ARTIFACTS / "export" / "bundle"

@@ -15,6 +15,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Literal
 
+from uniexo.coadapt.config import CoadaptConfig
 from uniexo.errors import InputError
 from uniexo.learning.config import DaggerConfig
 from uniexo.motion.retarget.config import RetargetConfig
@@ -191,6 +192,7 @@ class Config:
     record_rollouts: RecordRolloutsConfig = field(default_factory=RecordRolloutsConfig)
     predictor: PredictorConfig = field(default_factory=PredictorConfig)
     evaluate: EvaluateConfig = field(default_factory=EvaluateConfig)
+    coadapt: CoadaptConfig = field(default_factory=CoadaptConfig)
 
 
 # ---------------------------------------------------------------------------------------------

@@ -49,3 +49,10 @@ def test_bad_real_clip_stops_data_stage_cleanly(tmp_path):
     assert r.returncode == 2, r.stderr
     assert "broken.bvh" in r.stderr
     assert not (tmp_path / "artifacts").exists()
+
+
+def test_coadapt_without_its_actors_names_the_missing_checkpoint(tmp_path):
+    r = run_stage(tmp_path, "coadapt", "profile: smoke\n")
+    assert r.returncode == 2, r.stderr
+    assert "artifacts/finetune/model.pt" in r.stderr and "dvc repro finetune" in r.stderr
+    assert "Traceback" not in r.stderr and not (tmp_path / "artifacts" / "coadapt").exists()

@@ -1,0 +1,131 @@
+"""Stage `coadapt`: human-exoskeleton co-adaptation, multi-agent PPO with a shared critic (paper Sec. "Stage 2").
+
+1. The two actors: the fine-tuned unified policy (`finetune`) and the Stage-1 predictor (`train_predictor`),
+   joined as one rsl_rl actor (`coadapt.actor`); a fresh shared critic over both actors' observations
+   and the privileged exo state, warmed up with both actors frozen for `critic_warmup_iterations`.
+2. The task: the imitation task on the unified set (the four skills' training clips and the transition
+   sequences, as in fine-tuning) with the exoskeleton on (`envs.exo`): `num_envs` envs (paper 2048),
+   reward = the human reward (Eq. 4, r_root on or off by `root_velocity_reward`) + the exo reward (Eq. 9).
+3. PPO with the experts' hyper-parameters through `rl.trainer.PpoTrainer`: checkpoints, resume, progress
+   and MLflow as in the other training stages; per iteration it also logs the exo's positive-work fraction
+   eta+ (Eq. 10, on the training rollouts), the exo and human rewards and each Eq. 9 term.
+
+Outputs (`artifacts.coadapt_dir()`, all or nothing): `human.pt` (a policy checkpoint, as `finetune`'s),
+`exo.pt` (the exo actor's mean as an exo-controller checkpoint, what `export` bundles), `critic.pt`.
+"""
+
+from __future__ import annotations
+
+import math
+
+from uniexo import artifacts
+from uniexo.pipeline.context import StageContext
+from uniexo.pipeline.train_expert import TIMING_KEYS, resume_or_start
+
+EXO_PREFIX = "reward/exo_"
+
+
+def iteration_summary(m: dict[str, float]) -> dict[str, float]:
+    """eta+ and the exo / human shares of the per-step reward of one iteration's metrics (`PpoTrainer.history`)."""
+    from uniexo.envs.exo.rewards import positive_work_fraction
+
+    rewards = {k: v for k, v in m.items() if k.startswith("reward/")}
+    return {
+        "eta_plus": positive_work_fraction(m.get("exo/positive_work_j", 0.0), m.get("exo/absolute_work_j", 0.0)),
+        "mean_exo_reward": sum(v for k, v in rewards.items() if k.startswith(EXO_PREFIX)),
+        "mean_human_reward": sum(v for k, v in rewards.items() if not k.startswith(EXO_PREFIX)),
+    }
+
+
+def build_coadapt(sec, env_cfg, seed: int, human: dict, predictor, motions, *, name: str = "coadapt",
+                  log_metrics=None, echo=print, num_envs: int | None = None,
+                  critic_warmup_iterations: int | None = None):  # fmt: skip
+    """The exo-on task on `motions` and the multi-agent PPO trainer of `coadapt` params `sec` (the stage and the
+    benchmark share it): (TrainingVecEnv, PpoTrainer). `human`: the fine-tuned policy checkpoint; `predictor`: the
+    Stage-1 `policies.exo_controller.Checkpoint`; `log_metrics(m, it)` gets each iteration's metrics together with
+    `iteration_summary` and the exo's exploration std."""
+    from uniexo.coadapt.actor import joint_start
+    from uniexo.envs.exo.env_cfg import make_exo_env
+    from uniexo.envs.exo.rewards import exo_metrics
+    from uniexo.envs.imitation_env_cfg import ImitationTaskConfig
+    from uniexo.envs.metrics import tracking_metrics
+    from uniexo.rl.trainer import PpoTrainer
+    from uniexo.rl.vecenv import TrainingVecEnv
+
+    longest = max(c.num_frames for c in motions) / 100.0
+    task = ImitationTaskConfig(num_envs=num_envs or sec.num_envs, device=env_cfg.device, seed=seed,
+                               episode_length_s=env_cfg.episode_length(longest),
+                               root_velocity_reward=sec.root_velocity_reward)  # fmt: skip
+    omega_scale = sec.exo.omega_scale
+
+    def metrics(env) -> dict:
+        return {**tracking_metrics(env), **exo_metrics(env, omega_scale)}
+
+    venv = TrainingVecEnv(make_exo_env(task, sec.exo, predictor.config, motions), metrics_fn=metrics)
+    trainer = None
+
+    def log(m: dict, it: int) -> None:
+        if log_metrics is not None:
+            log_metrics({**m, **iteration_summary(m), "exo_action_std": trainer.alg.actor.exo_std}, it)
+
+    warmup = sec.critic_warmup_iterations if critic_warmup_iterations is None else critic_warmup_iterations
+    trainer = PpoTrainer(venv, sec, env_cfg.device, seed=seed, name=name, actor=joint_start(human, predictor.model,
+                         sec.exo_init_std), critic_warmup_iterations=warmup, log_metrics=log, echo=echo)  # fmt: skip
+    return venv, trainer
+
+
+def load_actors(human_path, predictor_path):
+    """The fine-tuned policy checkpoint (a dict) and the Stage-1 predictor checkpoint, or a clear InputError."""
+    import torch
+
+    from uniexo.errors import InputError
+    from uniexo.policies.exo_controller import load_checkpoint
+
+    for path, stage in ((human_path, "finetune"), (predictor_path, "train_predictor")):
+        if not path.exists():
+            raise InputError(path, f"missing: run `dvc repro {stage}` first")
+    human = torch.load(human_path, map_location="cpu", weights_only=False)
+    if not isinstance(human, dict) or "actor_state_dict" not in human:
+        raise InputError(human_path, "not a policy checkpoint", field="actor_state_dict")
+    return human, load_checkpoint(predictor_path)
+
+
+def run_coadapt(ctx: StageContext) -> None:
+    from uniexo.coadapt.export import save_outputs
+    from uniexo.io import write_json
+    from uniexo.pipeline.finetune import unified_set
+
+    sec, env_cfg = ctx.section, ctx.cfg.env
+    human, predictor = load_actors(artifacts.finetune_checkpoint(), artifacts.predictor_checkpoint())
+    ctx.log(
+        f"actors: the unified policy ({artifacts.finetune_checkpoint()}) and the Stage-1 predictor "
+        f"({artifacts.predictor_checkpoint()}, a {predictor.config.window_samples}-sample window per leg)"
+    )
+    motions, summary = unified_set(ctx)
+    ctx.log(f"unified set: {summary['set/clips/items']} clips + {summary['set/sequences/items']} sequences; "
+            f"{sec.num_envs} envs on {env_cfg.device}, exo on (tau_max {sec.exo.tau_max:g} N m)")  # fmt: skip
+    venv, trainer = build_coadapt(sec, env_cfg, ctx.cfg.seed, human, predictor, motions, name=ctx.stage,
+                                  log_metrics=lambda m, it: ctx.run.log_metrics(m, step=it),
+                                  echo=lambda line: print(line, flush=True))  # fmt: skip
+    history = trainer.learn(checkpoint_dir=resume_or_start(ctx, trainer))
+    venv.close()
+    save_outputs(artifacts.coadapt_dir(), trainer, human, predictor, tau_max=sec.exo.tau_max)
+
+    per_iteration = [{"iteration": int(m["iteration"]), **iteration_summary(m)} for m in history]
+    final = {f"train/{k}": v for k, v in history[-1].items() if k not in ("iteration", "total_steps", *TIMING_KEYS)}
+    metrics = {
+        "iterations": trainer.iteration,
+        "total_steps": trainer.total_steps,
+        **{k: v for k, v in per_iteration[-1].items() if k != "iteration"},
+        "eta_plus_initial": per_iteration[0]["eta_plus"],  # the first iteration: the Stage-1 controller acting
+        "exo_action_std": trainer.alg.actor.exo_std,
+        **summary,
+        **final,
+    }
+    write_json(artifacts.stage_metrics("coadapt"), {**metrics, "history": per_iteration})
+    ctx.run.log_metrics({k: v for k, v in metrics.items() if isinstance(v, (int, float)) and not math.isnan(v)})
+    for path in (artifacts.coadapt_human_checkpoint(), artifacts.coadapt_exo_checkpoint()):
+        ctx.run.log_artifact(path, "checkpoint")
+    ctx.log(f"{trainer.iteration} iterations, {trainer.total_steps} steps; eta+ {metrics['eta_plus_initial']:.3f} -> "
+            f"{metrics['eta_plus']:.3f}, exo reward {metrics['mean_exo_reward']:.3f}, "
+            f"human reward {metrics['mean_human_reward']:.3f} per step")  # fmt: skip
