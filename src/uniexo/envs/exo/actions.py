@@ -64,8 +64,8 @@ def hip_windows(angle: torch.Tensor, vel: torch.Tensor) -> torch.Tensor:
     """
     a, v = angle.transpose(-1, -2), vel.transpose(-1, -2)  # (..., 2, W)
     mav = v.abs().mean(-1, keepdim=True)  # (..., 2, 1)
-    other = [1, 0]
-    return torch.cat([a, v, a[..., other, :], v[..., other, :], mav, mav[..., other, :]], dim=-1)
+    # the other leg by flipping the leg axis (an index list would be a host-to-device copy every step)
+    return torch.cat([a, v, a.flip(-2), v.flip(-2), mav, mav.flip(-2)], dim=-1)
 
 
 @dataclass(kw_only=True)

@@ -86,6 +86,14 @@ def femur_in_pelvis(chain: FemurChain, q: torch.Tensor) -> tuple[torch.Tensor, t
     return pos, rot
 
 
+def _on_device(constants, device: str):
+    """A copy of a dataclass of numpy arrays with float64 torch tensors on `device` instead."""
+    from dataclasses import fields, replace
+
+    return replace(constants, **{f.name: torch.as_tensor(getattr(constants, f.name), dtype=torch.float64,
+                                                         device=device) for f in fields(constants)})  # fmt: skip
+
+
 class ExoPoseSolver:
     """Writes exo joint positions and velocities consistent with the hip pose of the given envs.
 
@@ -94,8 +102,10 @@ class ExoPoseSolver:
     """
 
     def __init__(self, model: "mujoco.MjModel", env_model: "mujoco.MjModel", prefix: str, device: str):
-        self.kin = exo.exo_kinematics(model)
-        self.chains = {s: femur_chain(model, s) for s in exo.SIDES}
+        # the constants as float64 device tensors once: converting numpy arrays at every reset would copy them from
+        # pageable host memory, which waits on the GPU
+        self.kin = {s: _on_device(k, device) for s, k in exo.exo_kinematics(model).items()}
+        self.chains = {s: _on_device(femur_chain(model, s), device) for s in exo.SIDES}
         self.device = device
 
         def adr(names, table):
