@@ -92,8 +92,10 @@ def test_progress_line_and_metrics_per_iteration(tmp_path):
         "steps_per_s",
         "metric",
         "action_std",
+        "kl",
     ):
         assert key in m and math.isfinite(m[key]), key
+    assert m["kl"] > 0.0  # the update moved the policy (the mean KL rsl_rl adapts the learning rate to)
     assert m["mean_episode_length"] == 5.0 and m["termination_rate"] == 0.0  # fake env: time-outs every 5 steps
     assert (tmp_path / "last.pt").exists()  # written at the end (3 is not a multiple of save_interval 2)
 

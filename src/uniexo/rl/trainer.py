@@ -93,6 +93,31 @@ class EpisodeStats:
         self.len.copy_(state["len"])
 
 
+class KlMeter:
+    """Mean KL(old || new) over the PPO update's mini-batches. rsl_rl computes it for the adaptive learning
+    rate but returns only the losses; wrapping the actor's `get_kl_divergence` records it, on the device
+    (read once per iteration). NaN where nothing computed it (a fixed learning-rate schedule)."""
+
+    def __init__(self, actor):
+        self.total: torch.Tensor | None = None
+        self.count = 0
+        inner = actor.get_kl_divergence
+
+        def recording(*args, **kwargs):
+            kl = inner(*args, **kwargs)
+            value = kl.detach().float().mean()
+            self.total = value if self.total is None else self.total + value
+            self.count += 1
+            return kl
+
+        actor.get_kl_divergence = recording
+
+    def pop(self) -> float:
+        value = float(self.total / self.count) if self.count else float("nan")
+        self.total, self.count = None, 0
+        return value
+
+
 class PpoTrainer:
     """Trains an rsl_rl actor-critic with PPO on `env`; see the module docstring."""
 
@@ -133,6 +158,7 @@ class PpoTrainer:
         self.alg = PPO.construct_algorithm(obs, env, self.train_cfg, device)
         if actor is not None:
             self.alg.actor.load_state_dict(actor["actor_state_dict"])
+        self.kl = KlMeter(self.alg.actor)
         if cfg.fused_optimizer and str(device).startswith("cuda"):
             params = [p for g in self.alg.optimizer.param_groups for p in g["params"]]
             self.alg.optimizer = torch.optim.Adam(params, lr=self.alg.learning_rate, fused=True)
@@ -180,6 +206,7 @@ class PpoTrainer:
             self.total_steps += batch
             m = self.stats.summary()
             m.update({f"loss/{k}": v for k, v in losses.items()})
+            m["kl"] = self.kl.pop()
             m.update(
                 {
                     "learning_rate": self.alg.learning_rate,
