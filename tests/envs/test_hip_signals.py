@@ -210,3 +210,43 @@ def test_inverse_dynamics_on_states_recorded_at_the_physics_rate_matches_with_di
     worst = np.abs(inv - ours[:-1]).max()
     assert np.abs(continuous - ours[:-1]).max() > 10 * worst  # the Euler step's implicit damping is what differs
     assert not model.opt.enableflags & mujoco.mjtEnableBit.mjENBL_INVDISCRETE  # the caller's model is untouched
+
+
+DEVICES = ["cpu"] + (["cuda:0"] if torch.cuda.is_available() else [])
+
+
+@pytest.mark.parametrize("device", DEVICES)
+def test_read_hip_signals_on_the_env_equals_a_full_forward_at_the_same_state(device):
+    """After env.step (the task's cheap refresh, deferred; CUDA graphs on the GPU) the signals equal those of a
+    full mjwarp.forward at the same state, so the stale passive forces of the last substep are not what is read."""
+    import mujoco_warp as mjwarp
+    import warp as wp
+
+    from uniexo.envs.hip_signals import read_hip_signals
+    from uniexo.envs.imitation_env_cfg import ImitationTaskConfig, make_imitation_env
+    from uniexo.motion.synthetic.reference import synthetic_clip
+
+    clips = [
+        synthetic_clip("walk_a", 1.0, speed=1.0, skill="walk"),
+        synthetic_clip("run_b", 1.0, speed=2.5, skill="run"),
+    ]
+    env = make_imitation_env(ImitationTaskConfig(num_envs=3, device=device, seed=2, episode_length_s=5.0), clips)
+    try:
+        with torch.inference_mode():
+            env.reset()
+            gen = torch.Generator().manual_seed(0)
+            for _ in range(4):
+                env.step(torch.rand(3, 80, generator=gen).to(device))
+            s = read_hip_signals(env)
+            angle, vel, moment = s.angle.clone(), s.velocity.clone(), s.moment.clone()
+            assert s.contact.shape == (3, 2) and s.contact.dtype == torch.bool
+            with wp.ScopedDevice(env.sim.wp_device):
+                mjwarp.forward(env.sim.wp_model, env.sim.wp_data)
+            d, index = env.sim.data, env._hip_index
+            full = d.qfrc_actuator[:, index.dof_adr] + d.qfrc_passive[:, index.dof_adr]
+            torch.testing.assert_close(moment, full, rtol=1e-4, atol=1e-4)
+            torch.testing.assert_close(angle, d.qpos[:, index.qpos_adr])
+            torch.testing.assert_close(vel, d.qvel[:, index.dof_adr])
+            assert moment.abs().max() > 0.1  # excited muscles: a real moment
+    finally:
+        env.close()

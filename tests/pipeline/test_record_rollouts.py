@@ -43,6 +43,9 @@ def test_summary_counts_rows_and_peaks_per_skill():
     assert s["rollouts"] == 2 and s["rows"] == 150 and s["rows/test"] == 50 and s["rollouts/clip"] == 2
     assert s["rows/skill/walk"] == 100 and s["rows/skill/run"] == 50 and s["terminated_fraction"] == 0.5
     assert s["peak_moment_nm/walk"] == pytest.approx(9.9) and s["peak_moment_nm/run"] == pytest.approx(4.9)
+    assert s["strides"] == 0  # 1 s of contact data has one touchdown per leg: no complete cycle
+    long = summary([to_rollout(0, _result(350, [0] * 350), "clip", "train", 10)])
+    assert long["strides"] == 4  # touchdowns after 1, 2, 3 s on both legs: two complete cycles each
 
 
 def test_inverse_dynamics_check_compares_on_recorded_states():

@@ -21,8 +21,6 @@ from uniexo import artifacts
 from uniexo.errors import InputError
 from uniexo.pipeline.context import StageContext
 
-HIP = ("angle_l", "angle_r", "vel_l", "vel_r", "moment_l", "moment_r", "contact_l", "contact_r")
-
 
 def rollout_items():
     """(clip, source, split) of everything the policy is rolled out on, in a fixed order."""
@@ -40,7 +38,8 @@ def rollout_items():
 
 
 def hip_record(env):
-    """The per-frame recorder for `evaluate_policy`: the hip signals as one (N, 8) tensor (`HIP` order)."""
+    """The per-frame recorder for `evaluate_policy`: the hip signals as one (N, 8) tensor, columns angle (l, r),
+    velocity (l, r), moment (l, r), contact (l, r) as 0/1."""
     import torch
 
     from uniexo.envs.hip_signals import read_hip_signals
@@ -129,6 +128,7 @@ def summary(rollouts) -> dict[str, float]:
         out[f"peak_moment_nm/{label}"] = float(moment[sel].max())
         out[f"p99_moment_nm/{label}"] = float(np.percentile(moment[sel], 99))
     out["gait_phase_labelled_fraction"] = float(np.isfinite(phase).mean())
+    out["strides"] = int((phase == 0.0).sum())  # complete touchdown-to-touchdown cycles, both legs
     return out
 
 

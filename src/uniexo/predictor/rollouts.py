@@ -9,7 +9,7 @@ Layout under `artifacts.rollouts()`:
 | column                 | type    | meaning                                                              |
 |------------------------|---------|----------------------------------------------------------------------|
 | rollout                | int32   | rollout id (joins `episodes`)                                        |
-| step                   | int32   | policy step from the rollout start (100 Hz), 0 = after the first step |
+| step                   | int32   | frame from the rollout start (100 Hz); 0 = the start state (RSI)     |
 | time_s                 | float64 | step / 100                                                           |
 | skill (partition key)  | string  | label of the reference frame: walk, turn, backward, run or stand     |
 | hip_angle_{l,r}        | float32 | hip flexion angle (flexion positive)                                 |
