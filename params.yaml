@@ -150,7 +150,7 @@ finetune:                    # uniexo.config.FinetuneConfig; paper Sec. III-C: P
     obs_groups: [proprio, reference, scan]
   ppo:
     num_learning_epochs: {smoke: 2, paper: 10}   # paper: the experts' PPO
-    num_mini_batches: {smoke: 2, paper: 4}
+    num_mini_batches: {smoke: 1, paper: 4}   # paper: as the experts; open (smoke): a recurrent mini-batch needs >= 2 of the 2 envs
     learning_rate: 5.0e-5
     schedule: adaptive
     desired_kl: 0.01
@@ -238,7 +238,7 @@ coadapt:                     # uniexo.coadapt.config.CoadaptConfig; paper Sec. "
     obs_groups: [proprio, reference, scan, exo, exo_state]   # paper: the union of both actors' inputs (+ the privileged exo state)
   ppo:
     num_learning_epochs: {smoke: 2, paper: 10}   # paper: PPO as for the human policy
-    num_mini_batches: {smoke: 2, paper: 4}
+    num_mini_batches: {smoke: 1, paper: 4}   # paper: as the experts; open (smoke): a recurrent mini-batch needs >= 2 of the 2 envs
     learning_rate: 5.0e-5
     schedule: adaptive
     desired_kl: 0.01

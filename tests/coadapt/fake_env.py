@@ -16,13 +16,14 @@ SIZES = {"proprio": 6, "reference": 5, "scan": 3, "exo": 2 * EXO_CFG.input_dim, 
 class FakeCoadaptEnv(FakeVecEnv):
     """FakeVecEnv (observations drift with the actions) with the exo groups and 4 + 2 actions."""
 
-    def __init__(self, num_envs: int = 4, seed: int = 0, horizon: int = 5):
-        super().__init__(num_envs=num_envs, num_actions=6, seed=seed, horizon=horizon)
+    def __init__(self, num_envs: int = 4, seed: int = 0, horizon: int = 5, num_human_actions: int = 4):
+        super().__init__(num_envs=num_envs, num_actions=num_human_actions + 2, seed=seed, horizon=horizon)
         self.state = {k: torch.randn(num_envs, n, generator=self.gen) for k, n in SIZES.items()}
 
 
-def human_checkpoint(seed: int = 0) -> dict:
-    """A policy checkpoint (`rl.checkpoint` format) of a tiny unified policy, as `finetune` writes it."""
+def human_checkpoint(seed: int = 0, num_actions: int = 4) -> dict:
+    """A policy checkpoint (`rl.checkpoint` format) of a tiny unified policy, as `finetune` writes it (the real one
+    has 80 actions: a summed log-density of that many dimensions is what makes replay errors blow up)."""
     from tensordict import TensorDict
 
     from uniexo.policies.unified import UnifiedModel
@@ -35,10 +36,11 @@ def human_checkpoint(seed: int = 0) -> dict:
     kwargs = {"latent_dim": 3, "encoder_hidden_dims": (8,), "hidden_dims": (8, 8), "sample_latent": False,
               "distribution_cfg": gaussian}  # fmt: skip
     groups = {"actor": HUMAN_GROUPS, "critic": HUMAN_GROUPS}
-    model = UnifiedModel(obs, groups, "actor", 4, **{**kwargs, "distribution_cfg": dict(kwargs["distribution_cfg"])})
+    model = UnifiedModel(obs, groups, "actor", num_actions,
+                         **{**kwargs, "distribution_cfg": dict(kwargs["distribution_cfg"])})  # fmt: skip
     model.update_normalization(obs)
     return {"format": POLICY_FORMAT, "model_class": "uniexo.policies.unified:UnifiedModel", "model_kwargs": kwargs,
-            "obs_groups": groups, "obs_dims": dims, "num_actions": 4,
+            "obs_groups": groups, "obs_dims": dims, "num_actions": num_actions,
             "actor_state_dict": model.state_dict()}  # fmt: skip
 
 

@@ -1,9 +1,12 @@
-"""Co-adaptation through the shared PPO loop: exact resume of both actors and the critic, the stage's
+"""Co-adaptation through the shared PPO loop: exact resume of both actors and the critic, the update's exact replay
+of the joint distribution (ratio 1 at the first mini-batch; an order-one surrogate at the smoke sizes), the stage's
 per-iteration summary (eta+, exo and human rewards), and the outputs each consumer loads."""
 
 from __future__ import annotations
 
 import math
+from dataclasses import replace
+from pathlib import Path
 
 import pytest
 import torch
@@ -18,6 +21,16 @@ def _trainer(seed_env=3, warmup=1):
     start = joint_start(human_checkpoint(), predictor(), 0.2)
     return PpoTrainer(FakeCoadaptEnv(seed=seed_env), tiny_config(4), "cpu", seed=7, echo=lambda m: None, actor=start,
                       critic_warmup_iterations=warmup)  # fmt: skip
+
+
+def _real_sized(cfg, num_envs: int = 4, warmup: int = 0):
+    """The joint actor with the human's 80 excitations (replay errors add up over its summed log-density)."""
+    from uniexo.coadapt.actor import joint_start
+    from uniexo.rl.trainer import PpoTrainer
+
+    start = joint_start(human_checkpoint(num_actions=80), predictor(), 0.2)
+    env = FakeCoadaptEnv(num_envs=num_envs, seed=3, horizon=3, num_human_actions=80)  # dones inside each rollout
+    return PpoTrainer(env, cfg, "cpu", seed=7, echo=lambda m: None, actor=start, critic_warmup_iterations=warmup)
 
 
 def _params(t) -> torch.Tensor:
@@ -36,6 +49,30 @@ def test_resume_continues_both_actors_bit_for_bit(tmp_path):
     assert torch.equal(_params(straight), _params(resumed))
     assert torch.equal(straight.alg.actor.get_hidden_state(), resumed.alg.actor.get_hidden_state())  # the latent
     assert not torch.equal(_params(_trainer()), _params(straight))
+
+
+@pytest.mark.parametrize("warmup", [0, 1])
+def test_first_mini_batch_replays_the_joint_distribution_exactly(warmup):
+    """Importance ratio pi/pi_old = 1 before the update's first step: the human's saved latents and its normaliser
+    (frozen: rsl_rl's would learn during the rollout), the exo's window, both heads' std."""
+    t = _real_sized(tiny_config(3), warmup=warmup)
+    normaliser = t.alg.actor.human.obs_normalizer._mean.clone()
+    t.learn()
+    assert [m["replay_log_ratio"] for m in t.history] == pytest.approx([0.0] * 3, abs=1e-5)
+    assert torch.equal(t.alg.actor.human.obs_normalizer._mean, normaliser)
+    assert not torch.equal(_params(t)[:10], _params(_real_sized(tiny_config(3)))[:10])  # the actors did learn
+
+
+def test_smoke_sizes_give_an_order_one_surrogate():
+    """The smoke profile's 2 envs x 8 steps: one env per recurrent mini-batch made rsl_rl's ratio a [T, T] matrix."""
+    from uniexo.config import load_config
+
+    cfg = load_config(Path(__file__).resolve().parents[2] / "params.yaml", overrides={"profile": "smoke"})
+    sec = replace(cfg.coadapt, iterations=2, critic_warmup_iterations=0)
+    t = _real_sized(sec, num_envs=sec.num_envs)
+    t.learn()
+    for m in t.history:
+        assert abs(m["loss/surrogate"]) < 2.0 and m["replay_log_ratio"] < 1e-5
 
 
 def test_iteration_summary_splits_the_reward_and_takes_eta_plus():

@@ -148,6 +148,17 @@ def test_rsl_rl_ppo_storage_replays_trajectories_from_the_saved_latent():
     assert any(not torch.equal(a, b) for a, b in zip(before, actor.encoder.parameters(), strict=True))
 
 
+def test_frozen_normaliser_keeps_its_statistics_through_rsl_rl_updates():
+    m = _tiny(freeze_obs_normalization=True)
+    learning = _tiny()
+    before = {k: v.clone() for k, v in m.obs_normalizer.state_dict().items()}
+    for model in (m, learning):
+        model.update_normalization(_obs(16, seed=3))
+    assert all(torch.equal(v, m.obs_normalizer.state_dict()[k]) for k, v in before.items())
+    assert not torch.equal(learning.obs_normalizer._mean, before["_mean"])
+    assert m.state_dict().keys() == learning.state_dict().keys()  # the same checkpoint format
+
+
 def test_onnx_export_equals_torch(tmp_path):
     ort = pytest.importorskip("onnxruntime")
     from uniexo.policies.unified import export_onnx

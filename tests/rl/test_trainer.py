@@ -147,3 +147,32 @@ def test_actor_from_a_policy_checkpoint_and_critic_warmup(tmp_path):
     assert all(p.requires_grad for p in t.alg.actor.parameters())
     t.learn(3)  # after the warm-up the actor learns too
     assert not torch.equal(torch.cat([p.detach().flatten() for p in t.alg.actor.parameters()]), start_actor)
+
+
+def test_replay_meter_sees_what_moves_the_first_ratio():
+    """ReplayMeter: 0 where the update replays the rollout exactly; rsl_rl's actor normaliser, learning during the
+    rollout, moves PPO's importance ratio before any gradient step."""
+    from dataclasses import replace
+
+    from uniexo.rl.trainer import PpoTrainer
+
+    for normalised in (False, True):
+        cfg = tiny_config(iterations=2)
+        cfg = replace(cfg, actor=replace(cfg.actor, obs_normalization=normalised))
+        t = PpoTrainer(FakeVecEnv(), cfg, "cpu", seed=0, echo=lambda m: None)
+        t.learn()
+        ratios = [m["replay_log_ratio"] for m in t.history]
+        assert all(r > 1e-3 for r in ratios) if normalised else ratios == [0.0, 0.0]
+
+
+def test_one_env_mini_batches_of_a_recurrent_actor_are_an_error():
+    """rsl_rl squeezes a 1-env recurrent mini-batch's [T, 1, 1] log-probabilities to [T]: a [T, T] ratio."""
+    from tests.coadapt.fake_env import human_checkpoint
+    from uniexo.errors import InputError
+    from uniexo.rl.trainer import PpoTrainer
+
+    with pytest.raises(InputError, match=r"ppo.num_mini_batches.*1 envs .*per mini-batch"):
+        PpoTrainer(FakeVecEnv(num_envs=2, num_actions=4), tiny_config(), "cpu", echo=lambda m: None,
+                   actor=human_checkpoint(), name="finetune")  # fmt: skip
+    PpoTrainer(FakeVecEnv(num_envs=4, num_actions=4), tiny_config(), "cpu", echo=lambda m: None,
+               actor=human_checkpoint())  # fmt: skip

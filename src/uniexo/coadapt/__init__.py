@@ -11,8 +11,9 @@
 - One joint policy. Given the state the two act independently, pi(a | s) = pi_h(a_h | o_h) pi_e(a_e | o_e),
   so the joint log-probability is the sum of the two actors' (and so are the entropy and the KL).
   `actor.CoadaptActor` packs both behind the one rsl_rl model interface PPO calls (sampling, replay with
-  masks and the human's saved latent, log-probabilities, distribution parameters, KL, normaliser update,
-  hidden state). With it rsl_rl's `PPO` runs unchanged: its `RolloutStorage` holds the 82-value joint
+  masks and the human's saved latent, log-probabilities, distribution parameters, KL, normaliser update
+  (none: both actors keep their pre-trained input statistics, so the update replays the rollout exactly), hidden
+  state). With it rsl_rl's `PPO` runs unchanged: its `RolloutStorage` holds the 82-value joint
   action and replays the human's trajectories from their saved latents, its clipped surrogate acts on the
   joint ratio pi/pi_old = (pi_h/pi_h,old)(pi_e/pi_e,old), its adaptive learning rate follows the joint KL,
   and one optimiser steps both actors and the critic. No fork of PPO; the loop, checkpoints, resume,

@@ -140,8 +140,10 @@ class CoadaptActor(nn.Module):
     # -- state ----------------------------------------------------------------------------------------------
 
     def update_normalization(self, obs) -> None:
-        """The human's empirical normaliser keeps learning (as in fine-tuning); the exo's stays the predictor's."""
-        self.human.update_normalization(obs)
+        """Nothing learns: the exo's normalisation is the predictor's constants and the human's stays the fine-tuned
+        policy's (as in fine-tuning, `pipeline.finetune.ppo_start`). rsl_rl calls this after every rollout step; a
+        learning normaliser would make the update replay the rollout under other input statistics than the actions
+        were drawn with, and move the importance ratios off 1 before any gradient step (`rl.trainer.ReplayMeter`)."""
 
     def reset(self, dones=None, hidden_state=None) -> None:
         self.human.reset(dones, hidden_state)

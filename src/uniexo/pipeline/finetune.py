@@ -8,8 +8,8 @@
    sequences (paper: 827 + 600 = 1427 items, 202.6 min), reported per source.
 3. PPO with the expert hyper-parameters, the root-velocity reward (Eq. 4) switched on and the 0.3 m
    termination, from the selected student (its encoder, latent and decoder as rsl_rl's actor, acting
-   on the latent's mean) with a fresh critic; the first `critic_warmup_iterations` update the critic
-   only. Checkpoints, resume, progress and MLflow as in `train_expert`.
+   on the latent's mean, its normaliser frozen: `ppo_start`) with a fresh critic; the first
+   `critic_warmup_iterations` update the critic only. Checkpoints, resume, progress and MLflow as in `train_expert`.
 """
 
 from __future__ import annotations
@@ -65,6 +65,17 @@ def unified_set(ctx: StageContext):
     return clips + sequences, summary
 
 
+def ppo_start(student: dict) -> dict:
+    """The student's policy checkpoint set up for an exact PPO replay (the first mini-batch's ratio is 1;
+    `rl.trainer.ReplayMeter` logs it). PPO recomputes the rollout's log-probabilities from the stored observations:
+    - the mean latent (`sample_latent=False`): a sampled one is re-drawn at every replay, the ratios turn to noise;
+      exploration comes from the action distribution, as for the experts;
+    - the student's normaliser frozen (`freeze_obs_normalization`): rsl_rl's would learn during every rollout,
+      so the update would replay under other input statistics than the actions were drawn with."""
+    kwargs = {**student["model_kwargs"], "sample_latent": False, "freeze_obs_normalization": True}
+    return {**student, "model_kwargs": kwargs}
+
+
 def run_finetune(ctx: StageContext) -> None:
     import torch
 
@@ -78,11 +89,8 @@ def run_finetune(ctx: StageContext) -> None:
     sec, env_cfg = ctx.section, ctx.cfg.env
     best, table = select_round(ctx, env_cfg.device)
     ctx.log(f"fine-tuning starts from the round-{best} student")
-    start = torch.load(artifacts.dagger_round_dir(best) / "student.pt", map_location=env_cfg.device, weights_only=False)
-    # PPO replays stored rollouts to recompute log-probabilities: with a sampled latent every replay draws new z
-    # and the importance ratios turn to noise; with the mean latent the replay is exact (tests/policies), and
-    # exploration comes from the action distribution, as for the experts.
-    start["model_kwargs"] = {**start["model_kwargs"], "sample_latent": False}
+    start = ppo_start(torch.load(artifacts.dagger_round_dir(best) / "student.pt", map_location=env_cfg.device,
+                                 weights_only=False))  # fmt: skip
     motions, summary = unified_set(ctx)
     ctx.log(f"unified set: {summary['set/clips/items']} clips ({summary['set/clips/minutes']:.2f} min) + "
             f"{summary['set/sequences/items']} sequences ({summary['set/sequences/minutes']:.2f} min)")  # fmt: skip

@@ -16,6 +16,12 @@ rsl_rl's Gaussian action head over the 80 excitations. Choices the paper leaves 
   replayed trajectories, so its importance ratios carry that noise; `sample_latent=False` replays
   the rollout's action distribution exactly (tested).
 
+- `freeze_obs_normalization`: the normaliser stops learning (rsl_rl's `EmpiricalNormalization(until=...)`,
+  with until = 0), for PPO from a pretrained policy. rsl_rl updates it after every rollout step, so the update
+  replays the rollout with a normaliser the actions were not drawn under: from a checkpoint whose normaliser has
+  seen ~1e3 samples, the first update's importance ratios start at 0.7-1.2 instead of 1 (smoke env), a policy
+  change no gradient step made and the clip cannot bound. Frozen, the replay is exact.
+
 It is an rsl_rl model the recurrent way (`is_recurrent`, hidden state = z_{t-1} of shape
 [1, num_envs, latent_dim], as a one-layer GRU's), so rsl_rl's `RolloutStorage` records z_{t-1} per step
 and its recurrent mini-batches replay each trajectory from the latent it started with. One empirical
@@ -76,6 +82,7 @@ class UnifiedModel(MLPModel):
         init_std: float = 1.0,
         sample_latent: bool = True,
         min_latent_std: float = 1e-4,
+        freeze_obs_normalization: bool = False,
     ) -> None:
         """`hidden_dims` are the decoder's (named as rsl_rl's models name theirs); `init_std` is the action
         std when `distribution_cfg` is None (rsl_rl's scalar Gaussian)."""
@@ -110,6 +117,9 @@ class UnifiedModel(MLPModel):
             self.decoder_dim + self.latent_dim, self.distribution.input_dim, tuple(hidden_dims), activation, layer_norm
         )
         self.distribution.init_mlp_weights(self.decoder)
+        self.freeze_obs_normalization = bool(freeze_obs_normalization)
+        if self.freeze_obs_normalization and obs_normalization:
+            self.obs_normalizer.until = 0  # rsl_rl: learns while count < until, i.e. never
         self._z: torch.Tensor | None = None  # z_{t-1} per env, [1, num_envs, latent_dim]; None = zeros
 
     # --- observation routing ---------------------------------------------------------------------------------

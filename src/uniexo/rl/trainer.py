@@ -6,6 +6,9 @@ gradient averaging. What this loop adds:
 
 - precision: TF32 matmuls, or bf16 autocast of the network passes (the models end in a float32
   cast, so distributions, ratios and losses stay float32), and torch's fused Adam;
+- a check that a recurrent actor's mini-batches hold >= 2 envs (`check_mini_batches`);
+- the replay check of each update (`ReplayMeter`: PPO's importance ratio before its first step, exactly 1 when
+  the update replays the rollout's distribution);
 - episode statistics kept on the device (rsl_rl's logger reads the done ids back every step, a
   device sync per step), read once per iteration;
 - one progress line per iteration (iteration, steps/s, reward, episode length, ETA) and a metrics
@@ -118,6 +121,64 @@ class KlMeter:
         return value
 
 
+class ReplayMeter:
+    """max |log(pi / pi_old)| over the first mini-batch of each update, i.e. before any optimiser step, where PPO's
+    importance ratio is exactly 1 if the update replays the rollout's distribution (same inputs, normaliser, latent
+    and precision). Anything else moves the ratio without a gradient step: rsl_rl's empirical normaliser learning
+    during the rollout (a pretrained actor therefore freezes its own, `policies.unified.UnifiedModel`
+    `freeze_obs_normalization`), a re-sampled latent, a latent not replayed from the saved one. Wraps the storage's
+    generators (the first batch's stored log-probabilities) and the actor's `get_output_log_prob` (the next call is
+    the update's); a device scalar, read once per iteration; NaN before any update."""
+
+    def __init__(self, alg):
+        self.value: torch.Tensor | None = None
+        self._old: torch.Tensor | None = None
+        for name in ("mini_batch_generator", "recurrent_mini_batch_generator"):
+            setattr(alg.storage, name, self._first_batch(getattr(alg.storage, name)))
+        inner = alg.actor.get_output_log_prob
+
+        def recording(outputs):
+            log_prob = inner(outputs)
+            if self._old is not None:  # the first mini-batch's replay ([T, B] or [N]; stored with a trailing 1)
+                self.value = (log_prob.detach() - self._old.squeeze(-1)).abs().max()
+                self._old = None
+            return log_prob
+
+        alg.actor.get_output_log_prob = recording
+
+    def _first_batch(self, generator):
+        def wrapped(*args, **kwargs):
+            for i, batch in enumerate(generator(*args, **kwargs)):
+                if i == 0:
+                    self._old = batch.old_actions_log_prob
+                yield batch
+
+        return wrapped
+
+    def pop(self) -> float:
+        value = float(self.value) if self.value is not None else float("nan")
+        self.value = None
+        return value
+
+
+def check_mini_batches(alg, num_envs: int, num_steps: int, where: str) -> None:
+    """Each mini-batch must hold >= 2 samples along the batch axis. rsl_rl's PPO takes the ratio as
+    exp(log_prob - torch.squeeze(old_log_prob)): a recurrent mini-batch of ONE env has old log-probabilities of
+    shape [T, 1, 1], squeezed to [T] against [T, 1], which broadcasts to a [T, T] matrix of ratios between
+    different steps (exp of differences of summed 80-dim log-densities: surrogate losses of 1e3-1e9). The
+    configuration avoids it (fewer mini-batches); this makes the bad one an error instead of silent garbage."""
+    from uniexo.errors import InputError
+
+    mb = alg.num_mini_batches
+    recurrent = alg.actor.is_recurrent or alg.critic.is_recurrent
+    per_batch = num_envs // mb if recurrent else num_envs * num_steps // mb
+    if per_batch < 2:
+        unit = "envs (a recurrent actor's mini-batches split the envs)" if recurrent else "samples"
+        raise InputError(where, f"{num_envs} envs x {num_steps} steps in {mb} mini-batches: {per_batch} {unit} "
+                         f"per mini-batch; rsl_rl's PPO needs >= 2 (its ratio squeezes the batch axis)",
+                         field="ppo.num_mini_batches")  # fmt: skip
+
+
 class PpoTrainer:
     """Trains an rsl_rl actor-critic with PPO on `env`; see the module docstring."""
 
@@ -158,7 +219,9 @@ class PpoTrainer:
         self.alg = PPO.construct_algorithm(obs, env, self.train_cfg, device)
         if actor is not None:
             self.alg.actor.load_state_dict(actor["actor_state_dict"])
+        check_mini_batches(self.alg, env.num_envs, cfg.num_steps_per_env, name)
         self.kl = KlMeter(self.alg.actor)
+        self.replay = ReplayMeter(self.alg)
         if cfg.fused_optimizer and str(device).startswith("cuda"):
             params = [p for g in self.alg.optimizer.param_groups for p in g["params"]]
             self.alg.optimizer = torch.optim.Adam(params, lr=self.alg.learning_rate, fused=True)
@@ -207,6 +270,7 @@ class PpoTrainer:
             m = self.stats.summary()
             m.update({f"loss/{k}": v for k, v in losses.items()})
             m["kl"] = self.kl.pop()
+            m["replay_log_ratio"] = self.replay.pop()
             m.update(
                 {
                     "learning_rate": self.alg.learning_rate,
