@@ -459,6 +459,8 @@ stages:
       - artifacts/dagger/round_2
       - artifacts/dagger/round_3
       - artifacts/finetune
+      - artifacts/predictor
+      - artifacts/coadapt
     params:
       - profile
       - seed
@@ -478,8 +480,102 @@ stages:
           cache: false
       - reports/metrics/latent.json:
           cache: false
+      - reports/metrics/exo.json:
+          cache: false
     plots:
       - reports/figures/evaluate:
+          cache: false
+
+  export:  # the exoskeleton controller (co-adapted; export.controller: predictor for Stage 1) as the device bundle
+    cmd: sh stages/python.sh stages/export.py
+    deps:
+      - stages/export.py
+      - src/uniexo/__init__.py
+      - src/uniexo/artifacts.py
+      - src/uniexo/config.py
+      - src/uniexo/typed_config.py
+      - src/uniexo/errors.py
+      - src/uniexo/io.py
+      - src/uniexo/pipeline/__init__.py
+      - src/uniexo/pipeline/common.py
+      - src/uniexo/pipeline/context.py
+      - src/uniexo/pipeline/export.py
+      - src/uniexo/export
+      - src/uniexo/learning/__init__.py
+      - src/uniexo/learning/config.py
+      - src/uniexo/predictor/__init__.py
+      - src/uniexo/predictor/config.py
+      - src/uniexo/coadapt/__init__.py
+      - src/uniexo/coadapt/config.py
+      - src/uniexo/envs/__init__.py
+      - src/uniexo/envs/exo/__init__.py
+      - src/uniexo/envs/exo/config.py
+      - src/uniexo/rl/__init__.py
+      - src/uniexo/rl/config.py
+      - src/uniexo/policies/__init__.py
+      - src/uniexo/policies/exo_controller.py
+      - src/uniexo/model/__init__.py
+      - src/uniexo/model/myoleg.py
+      - src/uniexo/motion
+      - deploy/src/uniexo_pi  # the bundle format and hashes belong to the Pi runtime
+      - artifacts/retarget/test.parquet
+      - artifacts/predictor
+      - artifacts/coadapt
+    params:
+      - profile
+      - seed
+      - export
+    outs:
+      - artifacts/export/bundle
+    metrics:
+      - reports/export.json:
+          cache: false
+
+  deploy:  # the last stage: pre-flash checks and the flash plan (deploy.host empty: no network), or the flash
+    cmd: sh stages/python.sh stages/deploy.py
+    deps:
+      - stages/deploy.py
+      - src/uniexo/__init__.py
+      - src/uniexo/artifacts.py
+      - src/uniexo/config.py
+      - src/uniexo/typed_config.py
+      - src/uniexo/errors.py
+      - src/uniexo/io.py
+      - src/uniexo/pipeline/__init__.py
+      - src/uniexo/pipeline/common.py
+      - src/uniexo/pipeline/context.py
+      - src/uniexo/pipeline/deploy.py
+      - src/uniexo/pipeline/export.py
+      - src/uniexo/export
+      - src/uniexo/learning/__init__.py
+      - src/uniexo/learning/config.py
+      - src/uniexo/predictor/__init__.py
+      - src/uniexo/predictor/config.py
+      - src/uniexo/coadapt/__init__.py
+      - src/uniexo/coadapt/config.py
+      - src/uniexo/envs/__init__.py
+      - src/uniexo/envs/exo/__init__.py
+      - src/uniexo/envs/exo/config.py
+      - src/uniexo/rl/__init__.py
+      - src/uniexo/rl/config.py
+      - src/uniexo/policies/__init__.py
+      - src/uniexo/policies/exo_controller.py
+      - src/uniexo/model/__init__.py
+      - src/uniexo/model/myoleg.py
+      - src/uniexo/motion
+      - deploy/src/uniexo_pi  # the runtime that verifies, self-tests and replays the bundle, and that is flashed
+      - deploy/pyproject.toml
+      - deploy/systemd
+      - artifacts/export/bundle
+      - artifacts/retarget/test.parquet
+      - artifacts/predictor
+      - artifacts/coadapt
+    params:
+      - profile
+      - export.controller
+      - deploy
+    outs:
+      - reports/deploy.json:
           cache: false
 
 plots:  # the evaluation's curves for `dvc plots show` / `dvc plots diff` (data: reports/plots, stage evaluate)
@@ -504,3 +600,11 @@ plots:  # the evaluation's curves for `dvc plots show` / `dvc plots diff` (data:
       x: phase_pct
       y:
         reports/plots/muscle_activation_walk.csv: [GMax, Ilio, RF, VL, BFlh, MGas, Sol, TA]
+  - exoskeleton torque over the walking cycle, right leg (N m):
+      x: phase_pct
+      y:
+        reports/plots/exo_cycle_walk.csv: [torque_stage1, torque_stage2]
+  - exoskeleton power over the walking cycle, right leg (W):
+      x: phase_pct
+      y:
+        reports/plots/exo_cycle_walk.csv: [power_stage1, power_stage2]

@@ -203,6 +203,17 @@ evaluate:                    # uniexo.config.EvaluateConfig; paper "Results", Ta
   animation_seconds: {smoke: 0.5, paper: 4.0}    # open: the walk clip as GIF (and MP4 where ffmpeg exists)
   lda_directions: 3                              # paper: the three LDA directions that best separate the four skills
 
+export:                      # uniexo.config.ExportConfig; the controller as the device bundle (stage export)
+  controller: coadapt                            # paper: the co-adapted (Stage 2) controller; predictor: the Stage-1 one
+  parity_windows: 2000                           # open: test-clip windows onnxruntime must reproduce (max abs error 1e-5)
+  register: true                                 # open: each export is a version of uniexo-exo-controller in MLflow
+
+deploy:                      # uniexo.config.DeployConfig; flashing the Pi (stage deploy, as `make deploy`)
+  host: ""                                       # open: empty plans only (CI, no network); a host flashes it
+  port: 22
+  device_config: ""                              # open: a device.yaml to validate and install; empty: the Pi's own
+  hil_seconds: {smoke: 4.0, paper: 60.0}         # open: walk + run kinematics through the runtime loop before flashing
+
 coadapt:                     # uniexo.coadapt.config.CoadaptConfig; paper Sec. "Stage 2": two actors, one critic, one PPO update
   num_envs: {smoke: 2, paper: 2048}              # paper: 2048 envs for co-adaptation
   num_steps_per_env: {smoke: 8, paper: 50}       # open: the experts' 50 steps per iteration

@@ -177,6 +177,25 @@ class EvaluateConfig:
 
 
 @dataclass
+class ExportConfig:
+    """Stage `export`: the exoskeleton controller as the device bundle (ONNX + sidecar), parity-checked, registered."""
+
+    controller: Literal["coadapt", "predictor"] = "coadapt"  # paper: the co-adapted controller goes on the device
+    parity_windows: int = field(default=2000, metadata=bounds(ge=1))  # test-clip windows onnxruntime must match
+    register: bool = True  # a new version in the MLflow model registry (a tracking failure is one warning)
+
+
+@dataclass
+class DeployConfig:
+    """Stage `deploy`: pre-flash checks and the flash plan; with a host, the flash itself (as `make deploy`)."""
+
+    host: str = ""  # the Pi; empty: plan and checks only, no network (CI). User and key: UNIEXO_PI_USER / _KEY
+    port: int = field(default=22, metadata=bounds(ge=1, le=65535))
+    device_config: str = ""  # a device.yaml to check and install on the Pi; empty: the one already there
+    hil_seconds: float = field(default=10.0, metadata=bounds(ge=0))  # walk + run through the runtime loop; 0: none
+
+
+@dataclass
 class Config:
     """The whole of params.yaml: one field per section (a new stage adds one line here)."""
 
@@ -192,6 +211,8 @@ class Config:
     record_rollouts: RecordRolloutsConfig = field(default_factory=RecordRolloutsConfig)
     predictor: PredictorConfig = field(default_factory=PredictorConfig)
     evaluate: EvaluateConfig = field(default_factory=EvaluateConfig)
+    export: ExportConfig = field(default_factory=ExportConfig)
+    deploy: DeployConfig = field(default_factory=DeployConfig)
     coadapt: CoadaptConfig = field(default_factory=CoadaptConfig)
 
 

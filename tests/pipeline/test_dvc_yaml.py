@@ -18,7 +18,7 @@ from uniexo.config import Config
 OUTPUT_NEUTRAL = {
     SRC / "uniexo" / f for f in ("tracking.py", "execution.py", "dataset_inputs.py", "pipeline/dvcfile.py")
 }
-SOURCE_PREFIXES = ("stages/", "src/")
+SOURCE_PREFIXES = ("stages/", "src/", "deploy/")  # deploy/: the Pi runtime the export and deploy stages use
 STAGES = stages()
 
 

@@ -5,8 +5,8 @@
    and the unified policy, push-free from frame 0 (Table II) and under pelvis pushes at every impulse.
 2. From the unified policy's push-free episodes: gait cycles against the reference, muscle activation
    over the walking cycle, the LDA of its latent, rendered key frames and an animation.
-3. Table III once the exoskeleton controllers exist (Stage 1: `train_predictor`, Stage 2: `coadapt`), on
-   the same episodes' hip kinematics (`eval.exo`).
+3. Table III: the exoskeleton controllers of Stage 1 (`train_predictor`) and Stage 2 (`coadapt`) on the
+   hip kinematics of the same episodes (`eval.exo`), with torque/power over the gait cycle and work loops.
 4. Outputs: reports/metrics/*.json (DVC metrics), reports/plots/*.csv (DVC plots: the data behind every
    figure), reports/figures/evaluate/ (PNG, key frames, GIF/MP4), reports/index.html; the same numbers on
    the stage's MLflow run, tagged with the runs it evaluated.
@@ -214,8 +214,7 @@ def run_evaluate(ctx: StageContext) -> None:
             }
         ),  # fmt: skip
     }
-    if exo_metrics is not None:
-        metrics["exo"] = clean(exo_metrics)
+    metrics["exo"] = clean(exo_metrics)
     for name, value in metrics.items():
         write_json(artifacts.eval_metrics(name), value)
     html = write_report(artifacts.report_html(), ctx.cfg, metrics, artifacts.eval_figures_dir(), render_note)
@@ -233,23 +232,18 @@ def run_evaluate(ctx: StageContext) -> None:
 
 
 def exo_checkpoints() -> dict[str, Path]:
-    """The controllers of Table III that exist: Stage 1 (the predictor) and Stage 2 (co-adapted)."""
-    return {}
+    """The controllers of Table III: Stage 1 (the predictor, `train_predictor`) and Stage 2 (`coadapt`)."""
+    return {"stage1": artifacts.predictor_checkpoint(), "stage2": artifacts.coadapt_exo_checkpoint()}
 
 
 def exo_stages(exo_metrics) -> list[str]:
     """The DVC stages whose checkpoints Table III evaluated."""
-    return []
+    return ["train_predictor", "coadapt"] if exo_metrics is not None else []
 
 
 def evaluate_exo(ctx: StageContext, episodes: list[dict]):
-    """Table III and its figures (torque/power over the gait cycle, work loops) on the episodes' hip kinematics;
-    (None, {}) while no controller checkpoint exists."""
-    paths = exo_checkpoints()
-    if not paths:
-        ctx.log("no exoskeleton controller yet (train_predictor / coadapt): Table III left out")
-        return None, {}
-    return exo_tables_and_figures(paths, episodes, ctx.log)
+    """Table III and its figures (torque/power over the gait cycle, work loops) on the episodes' hip kinematics."""
+    return exo_tables_and_figures(exo_checkpoints(), episodes, ctx.log)
 
 
 def exo_tables_and_figures(paths: dict[str, Path], episodes: list[dict], log=print):
