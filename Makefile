@@ -34,7 +34,7 @@ lint: $(STAMP)
 	$(BIN)/ruff format --check .
 
 test: $(STAMP) lint
-	$(BIN)/python -m pytest
+	$(BIN)/python -m pytest -n 2 --dist loadgroup  # the smoke repro (one xdist group) beside the other tests
 
 test-fast: $(STAMP)
 	$(BIN)/python -m pytest -m "not slow"

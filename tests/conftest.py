@@ -10,6 +10,11 @@ REPO = Path(__file__).resolve().parents[1]
 SHARED_MOCAP = REPO.parent / "shared" / "mocap"
 
 
+def pytest_collection_modifyitems(items) -> None:
+    """The smoke-repro group first: under xdist it is the longest unit of work, so it must start at once."""
+    items.sort(key=lambda item: item.get_closest_marker("xdist_group") is None)
+
+
 @pytest.fixture(scope="session")
 def shared_mocap() -> Path:
     if not SHARED_MOCAP.is_dir():

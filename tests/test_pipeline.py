@@ -5,9 +5,14 @@ from __future__ import annotations
 import json
 import subprocess
 
+import pytest
 import yaml
 
 from tests.conftest import pipeline_env
+
+# One xdist worker runs the smoke repro and every test reading it (`make test` runs `-n 2 --dist loadgroup`);
+# conftest.py moves these tests to the front so the repro starts first.
+pytestmark = pytest.mark.xdist_group("smoke_repro")
 
 
 def test_repro_writes_every_declared_output(smoke_repro):
