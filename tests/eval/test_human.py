@@ -35,9 +35,10 @@ def test_jobs_cover_stages_pushes_and_sequences_once():
 def test_routed_policy_takes_each_rows_own_action_and_resets_every_policy():
     class Const:
         def __init__(self, v):
-            self.v, self.resets = v, 0
+            self.v, self.resets, self.calls = v, 0, 0
 
         def __call__(self, obs):
+            self.calls += 1
             return torch.full((obs.shape[0], 2), self.v)
 
         def reset(self):
@@ -47,6 +48,8 @@ def test_routed_policy_takes_each_rows_own_action_and_resets_every_policy():
     routed = RoutedPolicy({"a": a, "b": b})
     routed.set_route(["b", "a", "b"], "cpu")
     assert routed(torch.zeros(3, 5))[:, 0].tolist() == [2.0, 1.0, 2.0]
+    routed.set_route(["b", "b", "b"], "cpu")
+    assert routed(torch.zeros(3, 5))[:, 0].tolist() == [2.0, 2.0, 2.0] and (a.calls, b.calls) == (1, 2)  # a idle
     routed.reset()
     assert a.resets == b.resets == 1
     with pytest.raises(KeyError, match="no policy"):

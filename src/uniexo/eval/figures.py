@@ -210,8 +210,9 @@ def plot_work_loops(loops: Mapping[str, Mapping[str, tuple[np.ndarray, np.ndarra
     plt = _plt()
     rows = list(loops)
     skills = list(dict.fromkeys(s for r in rows for s in loops[r]))
-    fig, axes = plt.subplots(max(len(rows), 1), max(len(skills), 1), figsize=(3.2 * max(len(skills), 1),
-                             2.9 * max(len(rows), 1)), squeeze=False, constrained_layout=True)  # fmt: skip
+    size = (max(3.2 * len(skills), 6.4), 2.9 * max(len(rows), 1))  # wide enough for the title
+    fig, axes = plt.subplots(max(len(rows), 1), max(len(skills), 1), figsize=size, squeeze=False,
+                             constrained_layout=True)  # fmt: skip
     for r, row in enumerate(rows):
         for c, skill in enumerate(skills):
             ax = axes[r, c]

@@ -45,12 +45,14 @@ class RoutedPolicy:
         self.names = list(policies)
         self.policies = dict(policies)
         self.route: torch.Tensor | None = None
+        self.active: list[str] = []
 
     def set_route(self, names: Sequence[str], device) -> None:
         unknown = sorted(set(names) - set(self.names))
         if unknown:
             raise KeyError(f"no policy {unknown}; have {self.names}")
         self.route = torch.tensor([self.names.index(k) for k in names], dtype=torch.long, device=device)
+        self.active = [k for k in self.names if k in set(names)]
 
     def reset(self) -> None:
         for p in self.policies.values():
@@ -58,10 +60,14 @@ class RoutedPolicy:
                 p.reset()
 
     def __call__(self, obs) -> torch.Tensor:
-        actions = torch.stack([self.policies[k](obs) for k in self.names])  # (policies, n, A)
-        n = actions.shape[1]
-        route = self.route if self.route is not None else torch.zeros(n, dtype=torch.long, device=actions.device)
-        return actions[route, torch.arange(n, device=actions.device)]
+        if self.route is None:
+            self.set_route([self.names[0]] * obs.shape[0], obs.device)
+        # only the policies some row follows in this batch run; torch.where keeps the device free of syncs
+        out = None
+        for k in self.active:
+            action = self.policies[k](obs)
+            out = action if out is None else torch.where((self.route == self.names.index(k))[:, None], action, out)
+        return out
 
     def latent(self, name: str, n: int, device) -> torch.Tensor:
         """The latent z_t policy `name` acted on last (zeros before its first step or for a feed-forward policy)."""
