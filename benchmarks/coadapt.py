@@ -6,8 +6,10 @@ tables --motions, then runs --iterations co-adaptation iterations. Writes JSON (
 iteration, so a cut-off run keeps what it measured): one record per iteration with `iteration`,
 `eta_plus` (Eq. 10 on that iteration's rollouts; iteration 1 is the Stage-1 controller acting),
 `mean_exo_reward`, `mean_human_reward` (per-step means of the Eq. 9 and Eq. 4 terms), each Eq. 9 term and
-the exo's exploration std; and one timing record with `device`, `num_envs`, `iteration_s` (the median
-iteration after the first, which includes warm-up), its rollout / update split and steps/s.
+the exo's exploration std, the surrogate loss, the update's KL and its replay check (`replay_log_ratio`, max
+|log pi/pi_old| at the first mini-batch: 0 when the update replays the rollout exactly); and one timing record
+with `device`, `num_envs`, `iteration_s` (the median iteration after the first, which includes warm-up), its
+rollout / update split and steps/s.
 
   python benchmarks/coadapt.py --device cuda:0 --num-envs 2048 --iterations 60 --out benchmarks/results
   python benchmarks/coadapt.py --device cpu --smoke --out /tmp/coadapt   # tiny sizes, the smoke artifacts
@@ -53,6 +55,7 @@ def main() -> None:
     ap.add_argument("--critic-warmup", type=int, default=None,
                     help="critic-only iterations first (default: 5, smoke 1; the stage's paper value 50 is for its "
                          "full run, a short run would never move the actors)")  # fmt: skip
+    ap.add_argument("--num-steps", type=int, default=None, help="steps per env per iteration (default: the profile's)")
     ap.add_argument("--human", default="artifacts/finetune/model.pt", help="fine-tuned human policy checkpoint")
     ap.add_argument("--predictor", default="artifacts/predictor/model.pt", help="Stage-1 predictor checkpoint")
     ap.add_argument("--motions", nargs="+", default=list(MOTIONS), help="motion tables (clips and sequences)")
@@ -67,7 +70,8 @@ def main() -> None:
     cfg = load_config(ROOT / "params.yaml", overrides={"profile": profile})
     iterations = args.iterations or (3 if args.smoke else 60)
     warmup = args.critic_warmup if args.critic_warmup is not None else (1 if args.smoke else 5)
-    sec = replace(cfg.coadapt, iterations=iterations, save_interval=iterations)
+    sec = replace(cfg.coadapt, iterations=iterations, save_interval=iterations,
+                  num_steps_per_env=args.num_steps or cfg.coadapt.num_steps_per_env)  # fmt: skip
     n = args.num_envs or (2 if args.smoke else sec.num_envs)
     env_cfg = replace(cfg.env, device=args.device)
     out = ROOT / args.out if not Path(args.out).is_absolute() else Path(args.out)
@@ -89,7 +93,8 @@ def main() -> None:
         m = trainer.history[-1]
         records.append({"iteration": it, **iteration_summary(m), "exo_action_std": trainer.alg.actor.exo_std,
                         "critic_only": it <= warmup, **{t: m.get(f"reward/{t}") for t in TERMS},
-                        "tracking_error_m": m.get("tracking_error_m")})  # fmt: skip
+                        "tracking_error_m": m.get("tracking_error_m"), "loss_surrogate": m.get("loss/surrogate"),
+                        "replay_log_ratio": m.get("replay_log_ratio"), "kl": m.get("kl")})  # fmt: skip
         later = trainer.history[1:] or trainer.history
         timing = {
             **meta,
