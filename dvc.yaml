@@ -429,6 +429,7 @@ stages:
       - src/uniexo/typed_config.py
       - src/uniexo/errors.py
       - src/uniexo/io.py
+      - src/uniexo/provenance.py
       - src/uniexo/pipeline/__init__.py
       - src/uniexo/pipeline/common.py
       - src/uniexo/pipeline/context.py
@@ -496,6 +497,7 @@ stages:
       - src/uniexo/typed_config.py
       - src/uniexo/errors.py
       - src/uniexo/io.py
+      - src/uniexo/provenance.py
       - src/uniexo/pipeline/__init__.py
       - src/uniexo/pipeline/common.py
       - src/uniexo/pipeline/context.py
@@ -541,6 +543,7 @@ stages:
       - src/uniexo/typed_config.py
       - src/uniexo/errors.py
       - src/uniexo/io.py
+      - src/uniexo/provenance.py
       - src/uniexo/pipeline/__init__.py
       - src/uniexo/pipeline/common.py
       - src/uniexo/pipeline/context.py

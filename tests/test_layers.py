@@ -11,7 +11,7 @@ SRC = Path(__file__).resolve().parents[1] / "src" / "uniexo"
 
 # Lower numbers are lower layers; a module may import its own layer or below.
 LAYERS = {
-    "errors": 0, "typed_config": 0, "io": 0, "artifacts": 0,
+    "errors": 0, "typed_config": 0, "io": 0, "artifacts": 0, "provenance": 0,
     "model": 1, "motion": 1,
     "envs": 2, "policies": 2,
     "rl": 3, "learning": 3, "predictor": 3, "coadapt": 3,

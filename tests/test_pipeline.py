@@ -74,7 +74,8 @@ def test_stitched_sequences_are_continuous(smoke_repro):
 # One stage of each kind is re-run for the determinism check (the whole pipeline twice was ~10 min of CI):
 # the data generator, the stitcher, PPO from scratch, a DAgger round with the student acting, and the later
 # training stages where they exist.
-RERUN = ("data", "stitch", "train_expert@backward", "dagger@1", "train_predictor", "coadapt")
+RERUN = ("data", "stitch", "train_expert@backward", "dagger@1", "train_predictor", "coadapt", "evaluate", "export",
+         "deploy")  # fmt: skip
 
 
 def test_rerun_with_same_params_writes_identical_outputs(smoke_repro, tmp_path):
@@ -217,3 +218,48 @@ def test_coadapt_trains_both_actors_from_their_starts_and_reports_eq9(smoke_repr
     assert exo.config.tau_max == 15.0 and exo.config.window_samples == start.config.window_samples
     assert not torch.equal(exo.model.mlp[0].weight, start.model.mlp[0].weight)  # the update moved the exo actor
     assert (smoke_repro / "artifacts/coadapt/critic.pt").exists()
+
+
+def test_evaluate_reports_every_table_and_figure_and_chromium_loads_them(smoke_repro, tmp_path):
+    from mlflow.tracking import MlflowClient
+
+    from tests.dashboard import chromium
+
+    human = json.loads((smoke_repro / "reports/metrics/human.json").read_text())
+    assert set(human) >= {"experts", "distilled", "unified", "distilled_round"}
+    for stage in ("experts", "distilled", "unified"):
+        assert {"walk", "turn", "backward", "run", "mean"} <= set(human[stage])
+        assert 0.0 <= human[stage]["mean"]["coverage"] <= 1.0 and human[stage]["mean"]["mpjpe_mm"] > 0
+    robustness = json.loads((smoke_repro / "reports/metrics/robustness.json").read_text())
+    assert set(robustness["push_upright_rate"]["unified"]) == {"0", "60"}  # the smoke impulses
+    assert robustness["stitched"]["episodes"] >= 1
+    exo = json.loads((smoke_repro / "reports/metrics/exo.json").read_text())
+    assert set(exo) == {"stage1", "stage2"}
+    figures = {p.name for p in (smoke_repro / "reports/figures/evaluate").iterdir()}
+    assert {"gait_cycle.png", "muscle_activation.png", "push_robustness.png", "latent_lda.png", "exo_cycle.png",
+            "work_loops.png"} <= figures  # fmt: skip
+    page = (smoke_repro / "reports/index.html").read_text()
+    assert "Walk (paper)" in page and "Profile <b>smoke</b>" in page and page.count("data:image/") == sum(
+        n.endswith((".png", ".gif")) for n in figures)  # fmt: skip
+    client = MlflowClient(tracking_uri=f"sqlite:///{smoke_repro / 'mlflow.db'}")
+    exp = client.get_experiment_by_name("uniexo")
+    (run,) = client.search_runs([exp.experiment_id], "tags.`dvc.stage` = 'evaluate'")
+    (finetune,) = client.search_runs([exp.experiment_id], "tags.`dvc.stage` = 'finetune'")
+    assert run.data.tags["uniexo.evaluated.finetune"] == finetune.info.run_id
+    assert run.data.metrics["human/unified/mean/coverage"] == human["unified"]["mean"]["coverage"]
+    if chromium() is not None:
+        from tests.eval.report_probe import figures_loaded
+
+        loaded = figures_loaded(smoke_repro / "reports/index.html", tmp_path)
+        assert loaded and all(loaded), loaded
+
+
+def test_export_bundles_the_coadapted_controller_and_deploy_plans_offline(smoke_repro):
+    from uniexo_pi.bundle import verify_bundle
+
+    export = json.loads((smoke_repro / "reports/export.json").read_text())
+    assert export["controller"] == "coadapt" and export["parity_max_abs_err"] <= 1e-5
+    assert verify_bundle(smoke_repro / "artifacts/export/bundle")["bundle_sha256"] == export["bundle_sha256"]
+    deploy = json.loads((smoke_repro / "reports/deploy.json").read_text())
+    assert deploy["mode"] == "plan" and deploy["host"] == "" and deploy["bundle_sha256"] == export["bundle_sha256"]
+    assert deploy["checks"]["hil"]["passed"] and deploy["plan"]["commands"]

@@ -2,12 +2,10 @@
 
 from __future__ import annotations
 
-import re
-
 import numpy as np
 import pytest
 
-from tests.dashboard import chromium, rendered_dom, screenshot
+from tests.dashboard import chromium, screenshot
 from uniexo.config import load_config
 from uniexo.eval import figures, paper
 from uniexo.eval.report import build_report, write_report
@@ -59,15 +57,10 @@ def test_tables_show_ours_beside_the_papers(figure_dir):
 
 @pytest.mark.skipif(chromium() is None, reason="Debian's chromium is not installed (.ci/run installs it)")
 def test_chromium_loads_every_figure(figure_dir, tmp_path):
+    from tests.eval.report_probe import figures_loaded
+
     html = write_report(tmp_path / "index.html", load_config(), _metrics(with_exo=True), figure_dir, "osmesa")
-    # a copy with a probe that marks each image once the browser decoded it (the report itself has no script)
-    probe = html.read_text().replace("</body>", "<script>window.addEventListener('load',()=>{for(const i of "
-                                     "document.images){i.setAttribute('data-ok',String(i.complete&&i.naturalWidth>0))"
-                                     "}})</script></body>")  # fmt: skip
-    probed = tmp_path / "probe.html"
-    probed.write_text(probe)
-    dom = rendered_dom(probed.as_uri(), budget_ms=5000)
-    oks = re.findall(r'data-ok="(true|false)"', dom)
-    assert len(oks) == 4 and set(oks) == {"true"}, oks
+    loaded = figures_loaded(html, tmp_path)
+    assert loaded == [True] * 4, loaded
     shot = screenshot(html.as_uri(), tmp_path / "report.png", budget_ms=5000, size="1300,2000")
     assert shot.stat().st_size > 20_000

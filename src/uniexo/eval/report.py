@@ -208,9 +208,9 @@ def build_report(cfg, metrics: Mapping, figures_dir: Path, render_note: str = ""
 
 def write_report(path: Path, cfg, metrics: Mapping, figures_dir: Path, render_note: str = "") -> Path:
     from uniexo.io import atomic_path
-    from uniexo.tracking import git_commit
+    from uniexo.provenance import describe
 
-    text = build_report(cfg, metrics, figures_dir, render_note, commit=git_commit())
+    text = build_report(cfg, metrics, figures_dir, render_note, commit=describe())
     with atomic_path(path) as tmp:
         tmp.write_text(text)
     return Path(path)

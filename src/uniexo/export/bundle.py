@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import json
 import logging
-import subprocess
 from dataclasses import asdict
 from pathlib import Path
 from typing import Any
@@ -43,23 +42,10 @@ ONNX_INPUT, ONNX_OUTPUT, OPSET = "window", "moment", 17
 
 
 def git_state(repo: Path | None = None) -> dict[str, Any]:
-    cwd = str(repo or Path(__file__).resolve().parents[3])
-    try:
-        commit = subprocess.run(
-            ["git", "rev-parse", "HEAD"], cwd=cwd, capture_output=True, text=True, check=True
-        ).stdout.strip()
-        dirty = bool(
-            subprocess.run(
-                ["git", "status", "--porcelain", "--untracked-files=no"],
-                cwd=cwd,
-                capture_output=True,
-                text=True,
-                check=True,
-            ).stdout.strip()
-        )
-    except (OSError, subprocess.CalledProcessError):
-        return {"git_commit": "unknown", "git_dirty": None}
-    return {"git_commit": commit, "git_dirty": dirty}
+    """The commit the bundle came from (`uniexo.provenance`: the pipeline's own outputs do not count as dirty)."""
+    from uniexo.provenance import git_state as state
+
+    return state(repo or Path(__file__).resolve().parents[3])
 
 
 def synthetic_parity_windows(model: ExoController, n_per_speed: int = 64, seed: int = 0) -> np.ndarray:
