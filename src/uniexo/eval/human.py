@@ -60,8 +60,8 @@ class RoutedPolicy:
                 p.reset()
 
     def __call__(self, obs) -> torch.Tensor:
-        if self.route is None:
-            self.set_route([self.names[0]] * obs.shape[0], obs.device)
+        if self.route is None:  # no route set: every row follows the first policy
+            return self.policies[self.names[0]](obs)
         # only the policies some row follows in this batch run; torch.where keeps the device free of syncs
         out = None
         for k in self.active:
