@@ -89,9 +89,16 @@ def main() -> None:
         t = time.perf_counter()
         records += train_curve(cfg, clips, precision, args.num_envs, args.device, args.seed)
         seconds[precision] = time.perf_counter() - t
-    meta = {"device": device_name(args.device), "code_commit": code_commit(), "profile": args.profile,
-            "num_envs": args.num_envs, "skill": args.skill, "clips": len(clips), "hidden_dims": list(cfg.actor.hidden_dims),
-            "seconds": seconds}  # fmt: skip
+    meta = {
+        "device": device_name(args.device),
+        "code_commit": code_commit(),
+        "profile": args.profile,
+        "num_envs": args.num_envs,
+        "skill": args.skill,
+        "clips": len(clips),
+        "hidden_dims": list(cfg.actor.hidden_dims),
+        "seconds": seconds,
+    }
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     (out / "precision_curves.json").write_text(json.dumps({**meta, "records": records}, indent=2))

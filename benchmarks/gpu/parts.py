@@ -1,7 +1,7 @@
 """Split a file into parts the device host can send back (<= 16 MiB each), and join them again.
 
-  python benchmarks/gpu/parts.py split walk_actor.pt OUT/       # OUT/walk_actor.pt.part00, ...
-  python benchmarks/gpu/parts.py join  OUT/walk_actor.pt        # from OUT/walk_actor.pt.part*
+python benchmarks/gpu/parts.py split walk_actor.pt OUT/       # OUT/walk_actor.pt.part00, ...
+python benchmarks/gpu/parts.py join  OUT/walk_actor.pt        # from OUT/walk_actor.pt.part*
 """
 
 from __future__ import annotations
