@@ -65,6 +65,9 @@ def smoke_repro(tmp_path_factory) -> Path:
     import subprocess
 
     checkout = scratch_checkout(tmp_path_factory.mktemp("smoke_repro"))
+    # A first run: without the committed lock, every stage runs and logs. With it, DVC would rightly skip a stage
+    # whose outputs are all in git (evaluate: reports/) once its inputs were regenerated bit for bit.
+    (checkout / "dvc.lock").unlink()
     result = subprocess.run(
         ["dvc", "repro"], cwd=checkout, env=pipeline_env(checkout), capture_output=True, text=True, timeout=1500
     )

@@ -39,9 +39,9 @@ def test_foreach_item_from_argv_and_section(checkout, monkeypatch, capsys):
 
 def test_plain_stage_without_a_section(checkout, monkeypatch):
     seen: list[StageContext] = []
-    monkeypatch.setattr(sys, "argv", ["stages/evaluate.py"])
-    stage_main("evaluate", seen.append)
-    assert seen[0].item is None and seen[0].section is None and seen[0].stage == "evaluate"
+    monkeypatch.setattr(sys, "argv", ["stages/train_predictor.py"])
+    stage_main("train_predictor", seen.append)  # its params are the `predictor` section, read by name
+    assert seen[0].item is None and seen[0].section is None and seen[0].stage == "train_predictor"
 
 
 def test_input_error_exits_2_with_one_line(checkout, monkeypatch, capsys):
