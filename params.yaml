@@ -83,7 +83,7 @@ train_expert:                # uniexo.config.TrainExpertConfig; paper Sec. III-A
   save_interval: {smoke: 2, paper: 100}          # checkpoint (atomic) every N iterations and at the end
   resume: false                                  # true: continue an interrupted run from its last checkpoint
   init_std: 0.3                                  # open: excitations live in [0, 1]; std 1 would saturate the clamp
-  precision: {smoke: fp32, paper: bf16}          # bf16 autocast of the MLPs (heads, ratios, losses fp32): 2.6x faster update
+  precision: {smoke: fp32, paper: tf32}          # TF32 matmuls: bf16 autocast lowered the smoke curve in 3 of 3 seeds (benchmarks/results/precision_curves.json)
   fused_optimizer: {smoke: false, paper: true}   # torch's fused Adam (CUDA only)
   eval_episodes_per_clip: 1                      # deterministic policy from frame 0: one episode per held-out clip
   actor:
@@ -140,7 +140,7 @@ finetune:                    # uniexo.config.FinetuneConfig; paper Sec. III-C: P
   resume: false
   critic_warmup_iterations: {smoke: 1, paper: 50}  # open: a fresh critic first learns the student's values, actor frozen
   init_std: 0.3                                  # unused: the action std comes with the student
-  precision: {smoke: fp32, paper: bf16}
+  precision: {smoke: fp32, paper: tf32}
   fused_optimizer: {smoke: false, paper: true}
   critic:                                        # open: a fresh critic of the experts' size, same inputs
     hidden_dims: {smoke: [64, 64], paper: [2048, 1536, 1024, 1024, 512, 512]}
@@ -224,7 +224,7 @@ coadapt:                     # uniexo.coadapt.config.CoadaptConfig; paper Sec. "
   exo_init_std: 0.2                              # open: exploration std of M; the 6 Hz filter passes ~1/3 of it (~1 N m delivered)
   root_velocity_reward: true                     # open: r_root stays on; the human keeps the reward it was fine-tuned with
   init_std: 0.3                                  # unused: the human's action std comes with the fine-tuned policy
-  precision: {smoke: fp32, paper: bf16}
+  precision: {smoke: fp32, paper: tf32}
   fused_optimizer: {smoke: false, paper: true}
   exo:                       # uniexo.envs.exo.config.ExoTaskConfig
     tau_max: 15.0                                # paper: 15 N m in training

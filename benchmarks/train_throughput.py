@@ -5,7 +5,7 @@ steps per iteration at the paper size, 10 epochs, 4 minibatches), timed over `--
 iterations after `--warmup`. Variants, in the same process and on the same env:
 
 - `ours`: `uniexo.rl.trainer.PpoTrainer` as the stage runs it (params `train_expert`, paper
-  profile: bf16 autocast of the MLPs, TF32, fused Adam, device-side episode statistics);
+  profile: its precision (TF32; the committed run had bf16 autocast), fused Adam, episode stats on device);
 - `rsl_rl`: rsl_rl's own `OnPolicyRunner.learn`, fp32 (TF32 off), same model class, same env.
 
 Targets (issue 10), one H100 at 8192 envs: >= 1.2e5 policy steps/s including the update and >= 2x
