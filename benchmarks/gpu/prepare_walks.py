@@ -60,6 +60,15 @@ def main() -> None:
             path.parent.mkdir(parents=True, exist_ok=True)
             write_motion(path, motions)
             print(f"{path}: {len(motions)} walk clips, {sum(m.num_frames for m in motions) / 6000:.2f} min")
+    # The device bundle lacks qpsolvers, which params validation imports (pure Python; train.sh puts pylib/ on the path).
+    import shutil
+
+    import qpsolvers
+
+    pylib = Path(args.out) / "pylib" / "qpsolvers"
+    shutil.rmtree(pylib, ignore_errors=True)
+    shutil.copytree(Path(qpsolvers.__file__).parent, pylib, ignore=shutil.ignore_patterns("__pycache__"))
+    print(f"{pylib}: copied for the device")
 
 
 if __name__ == "__main__":
