@@ -60,7 +60,7 @@ def main() -> None:
             path.parent.mkdir(parents=True, exist_ok=True)
             write_motion(path, motions)
             print(f"{path}: {len(motions)} walk clips, {sum(m.num_frames for m in motions) / 6000:.2f} min")
-    # The device bundle lacks qpsolvers, which params validation imports (pure Python; train.sh puts pylib/ on the path).
+    # The device bundle lacks qpsolvers, which params validation imports (pure Python; train.sh adds pylib/).
     import shutil
 
     import qpsolvers
