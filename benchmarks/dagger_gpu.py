@@ -33,20 +33,13 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "src"))
 
-from machine import code_commit, device_name  # noqa: E402
+from machine import code_commit, device_name, sync  # noqa: E402
 
 
 def skill_clips(paths, skill: str):
     from uniexo.motion.schema import read_motion
 
     return [c for p in paths for c in read_motion(p) if set(c.skill.tolist()) == {skill}]
-
-
-def sync(device: str) -> None:
-    import torch
-
-    if device.startswith("cuda"):
-        torch.cuda.synchronize()
 
 
 def main() -> None:

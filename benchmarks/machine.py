@@ -43,3 +43,11 @@ def code_commit() -> str | None:
         ).stdout.strip()
     except (OSError, subprocess.CalledProcessError):
         return None
+
+
+def sync(device: str) -> None:
+    """Wait for the device's queued work, so a wall-clock interval covers it (a no-op off CUDA)."""
+    import torch
+
+    if device.startswith("cuda"):
+        torch.cuda.synchronize()

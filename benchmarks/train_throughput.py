@@ -28,7 +28,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "src"))
 
-from machine import code_commit, device_name  # noqa: E402
+from machine import code_commit, device_name, sync  # noqa: E402
 
 
 def load_clips(motion: str | None, skill: str):
@@ -108,13 +108,6 @@ def run_rsl_rl(venv, cfg, device, warmup, iterations):
     per_it = (time.perf_counter() - t0) / iterations
     upd = sum(update_times[warmup:]) / iterations
     return per_it - upd, upd
-
-
-def sync(device: str) -> None:
-    import torch
-
-    if device.startswith("cuda"):
-        torch.cuda.synchronize()
 
 
 def main() -> None:
