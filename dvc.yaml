@@ -343,6 +343,8 @@ stages:
       - src/uniexo/pipeline/common.py
       - src/uniexo/pipeline/context.py
       - src/uniexo/pipeline/train_predictor.py
+      - src/uniexo/eval/__init__.py
+      - src/uniexo/eval/figures.py
       - src/uniexo/learning/__init__.py
       - src/uniexo/learning/config.py
       - src/uniexo/predictor

@@ -51,6 +51,8 @@ def plot_predictions(panels: dict[str, dict], path: Path, seconds: float, traine
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
+    from uniexo.eval.figures import save as save_figure
+
     fig, axes = plt.subplots(len(artifacts.SKILLS), 1, figsize=(9, 2.2 * len(artifacts.SKILLS)), sharex=True,
                              constrained_layout=True)  # fmt: skip
     for ax, skill in zip(axes, artifacts.SKILLS):
@@ -72,12 +74,7 @@ def plot_predictions(panels: dict[str, dict], path: Path, seconds: float, traine
     axes[-1].set_xlabel("time (s); dotted: left-foot touchdowns")
     fig.suptitle(f"Stage-1 predictor {'with' if trained_with_dr else 'without'} domain randomization: "
                  "normalised hip moment")  # fmt: skip
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_suffix(".tmp.png")
-    fig.savefig(tmp, dpi=100)
-    plt.close(fig)
-    tmp.replace(path)
-    return path
+    return save_figure(fig, path, dpi=100)
 
 
 def run_train_predictor(ctx: StageContext) -> None:
