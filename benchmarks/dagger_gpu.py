@@ -57,6 +57,11 @@ def main() -> None:
     ap.add_argument("--finetune-envs", type=int, default=None, help="default: env.num_envs; 0 skips fine-tuning")
     ap.add_argument("--eval-episodes", type=int, default=2)
     ap.add_argument("--out", default="results")
+    ap.add_argument(
+        "--save-human",
+        default=None,
+        help="write the fine-tuned policy here, in the finetune stage's format (coadapt's human)",
+    )
     args = ap.parse_args()
 
     import torch
@@ -264,6 +269,15 @@ def main() -> None:
             flush=True,
         )
         venv.close()
+        if args.save_human:
+            from uniexo.rl.checkpoint import save_actor
+
+            save_actor(args.save_human, trainer.alg.get_policy(), model_class=start["model_class"],
+                       model_kwargs=start["model_kwargs"], obs_groups=start["obs_groups"], obs_dims=start["obs_dims"],
+                       num_actions=start["num_actions"], start_round=args.rounds - 1, iteration=trainer.iteration,
+                       total_steps=trainer.total_steps, critic_state_dict=trainer.alg.critic.state_dict(),
+                       expert_total_steps=expert_state.get("total_steps"))  # fmt: skip
+            print(f"[dagger] fine-tuned policy saved to {args.save_human}", flush=True)
     (out / "dagger_throughput.json").write_text(json.dumps(summary, indent=2))
     print(f"[dagger] wrote {out / 'dagger_rounds.json'} and {out / 'dagger_throughput.json'}", flush=True)
 

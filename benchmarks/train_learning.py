@@ -109,6 +109,27 @@ def main() -> None:
         policy.train()
         return res
 
+    def save_actor_parts() -> None:
+        """The actor alone (a later DAgger call loads it), in parts the device host can send back; after every
+        check, so a run cut off by the call's time limit still hands on its latest actor."""
+        if not args.save_actor:
+            return
+        import tempfile
+
+        sys.path.insert(0, str(ROOT / "benchmarks" / "gpu"))
+        from parts import split
+
+        from uniexo.rl.checkpoint import EXPERT_CLASS, expert_model_kwargs, save_actor
+
+        with tempfile.TemporaryDirectory() as tmp:
+            path = save_actor(
+                Path(tmp) / args.save_actor, trainer.alg.get_policy(), model_class=EXPERT_CLASS,
+                model_kwargs=expert_model_kwargs(trainer.cfg), obs_groups=trainer.train_cfg["obs_groups"],
+                obs_dims={k: int(v.shape[-1]) for k, v in trainer.obs.items()}, num_actions=trainer.env.num_actions,
+                iteration=trainer.iteration, total_steps=trainer.total_steps, skill="walk",
+            )  # fmt: skip
+            print(f"[learn] actor (iteration {trainer.iteration}) saved in {len(split(path, out))} parts", flush=True)
+
     h0 = heldout_eval()
     records.append(
         {
@@ -166,22 +187,7 @@ def main() -> None:
             f"walk expert, {meta['device']}, {n} envs, {trainer.total_steps / 1e6:.0f} M steps "
             f"(paper: 2.9-4.9e9 per expert)",
         )
-    if args.save_actor:  # the actor alone (a later DAgger call loads it); in parts the device host can send back
-        import tempfile
-
-        sys.path.insert(0, str(ROOT / "benchmarks" / "gpu"))
-        from parts import split
-
-        from uniexo.rl.checkpoint import EXPERT_CLASS, expert_model_kwargs, save_actor
-
-        with tempfile.TemporaryDirectory() as tmp:
-            path = save_actor(
-                Path(tmp) / args.save_actor, trainer.alg.get_policy(), model_class=EXPERT_CLASS,
-                model_kwargs=expert_model_kwargs(trainer.cfg), obs_groups=trainer.train_cfg["obs_groups"],
-                obs_dims={k: int(v.shape[-1]) for k, v in trainer.obs.items()}, num_actions=trainer.env.num_actions,
-                iteration=trainer.iteration, total_steps=trainer.total_steps, skill="walk",
-            )  # fmt: skip
-            print(f"[learn] actor saved in {len(split(path, out))} parts under {out}", flush=True)
+        save_actor_parts()
 
 
 if __name__ == "__main__":
