@@ -71,11 +71,8 @@ def main() -> None:
     from uniexo.errors import InputError
     from uniexo.eval.rollout import evaluate_policy, summarize
     from uniexo.pipeline.record_rollouts import hip_record, summary, to_rollout
-    from uniexo.pipeline.train_predictor import flat_scores
+    from uniexo.pipeline.train_predictor import fit_predictor
     from uniexo.policies.exo_controller import save_checkpoint
-    from uniexo.predictor.dataset import WINDOW_PADDING
-    from uniexo.predictor.targets import lowpass_sos, lowpass_zero_phase, normalised_target, normalisers, skill_peaks
-    from uniexo.predictor.train import evaluate, fit
     from uniexo.rl.checkpoint import load_actor
 
     profile = "smoke" if args.smoke else args.profile
@@ -125,43 +122,19 @@ def main() -> None:
           "peak |moment| " + ", ".join(f"{k.split('/')[-1]} {v:.1f}" for k, v in rec_summary.items()
                                         if k.startswith("peak_moment_nm/")) + " N*m", flush=True)  # fmt: skip
 
-    # the train_predictor stage's body, on these rollouts
+    # the train_predictor stage's fit, on these rollouts
     train = [r for r in rollouts if r.split == "train"]
     held = [r for r in rollouts if r.split == "test"]
-    sos = lowpass_sos(sec.target_lowpass_hz, sec.target_filter_order)
-    peaks = skill_peaks([lowpass_zero_phase(r.moment, sos) for r in train], [r.skill for r in train])
-    divisor = normalisers(peaks, sec.stand_normaliser, where=str(args.train[0]))
-
-    def targets(rs):
-        return [normalised_target(r.moment, r.skill, sos, divisor) for r in rs]
-
-    train_y = targets(train)
-    rows = sum(r.steps for r in train)
-    print(f"[stage1] predictor: {len(train)} training rollouts ({2 * rows} windows), {len(held)} held out; "
-          f"randomization {'on' if sec.domain_randomization else 'off'}; {sec.epochs} epochs on {dev}",
-          flush=True)  # fmt: skip
+    print(f"[stage1] predictor: {sec.epochs} epochs on {dev}", flush=True)
     t_fit = time.perf_counter()
-
-    def on_epoch(row: dict) -> None:
-        elapsed = time.perf_counter() - t_fit
-        eta = elapsed / row["epoch"] * (sec.epochs - row["epoch"])
-        print(f"[stage1] epoch {row['epoch']}/{sec.epochs}: loss {row['loss']:.4f}, {elapsed:.1f} s, ETA {eta:.0f} s",
-              flush=True)  # fmt: skip
-
-    result = fit(train, train_y, sec, seed=cfg.seed, on_epoch=on_epoch)
+    fitted = fit_predictor(train, held, sec, cfg.seed, where=str(args.train[0]), profile=profile,
+                           log=lambda line: print(f"[stage1] {line}", flush=True))  # fmt: skip
     sync(dev)
     fit_s = time.perf_counter() - t_fit
-    model = result.model
-    eval_seed = cfg.seed + sec.eval_seed_offset
-    scores = flat_scores("train", {"clean": evaluate(model, train, train_y, sec, eval_seed)["clean"]})
-    if held:
-        scores.update(flat_scores("val", evaluate(model, held, targets(held), sec, eval_seed)))
-    meta = {"stage": "train_predictor", "benchmark": "stage1_gpu", "human": str(args.human),
-            "domain_randomization": sec.domain_randomization,
-            "skill_peaks_nm": {k: float(v) for k, v in sorted(divisor.items())},
-            "target_lowpass_hz": sec.target_lowpass_hz, "target_filter_order": sec.target_filter_order,
-            "target_zero_phase": True, "window_padding": WINDOW_PADDING, "seed": cfg.seed, "epochs": sec.epochs,
-            "profile": profile}  # fmt: skip
+    model, divisor = fitted.model, fitted.divisor
+    scores = {k: v for k, v in fitted.metrics.items() if k.startswith(("train/clean", "val/"))}
+    rows = sum(r.steps for r in train)
+    meta = {**fitted.meta, "benchmark": "stage1_gpu", "human": str(args.human)}
     save_checkpoint(args.predictor_out, model, meta=meta)  # atomic (uniexo.io.atomic_path)
 
     report = {
@@ -179,7 +152,7 @@ def main() -> None:
         "predictor_fit_s": fit_s,
         "epochs": sec.epochs,
         "batch_size": sec.batch_size,
-        "final_loss": result.history[-1]["loss"],
+        "final_loss": fitted.metrics["final_loss"],
         "train/rollouts": len(train),
         "train/windows": 2 * rows,
         "val/rollouts": len(held),
@@ -189,7 +162,7 @@ def main() -> None:
         **{f"rollouts_summary/{k}": v for k, v in rec_summary.items()},
         **tracking,
         **scores,
-        "loss_history": [row["loss"] for row in result.history],
+        "loss_history": [row["loss"] for row in fitted.history],
     }
     (out / "stage1.json").write_text(json.dumps(report, indent=2))
     val = {k.split("/")[2]: v for k, v in scores.items() if k.startswith("val/clean/") and k.endswith("/r2")}

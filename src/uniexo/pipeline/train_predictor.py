@@ -11,6 +11,7 @@ normalisation constants as JSON, metrics, and a figure of predicted against targ
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -77,15 +78,76 @@ def plot_predictions(panels: dict[str, dict], path: Path, seconds: float, traine
     return save_figure(fig, path, dpi=100)
 
 
-def run_train_predictor(ctx: StageContext) -> None:
+@dataclass
+class FittedPredictor:
+    """A predictor fitted to rollouts, with what its checkpoint, metrics and figure need."""
+
+    model: object
+    history: list[dict]
+    divisor: dict[str, float]  # per-skill moment normaliser (N*m): the training peak, standing takes stand_normaliser's
+    sos: np.ndarray  # the target low-pass
+    metrics: dict[str, float]
+    meta: dict
+
+
+def fit_predictor(train, held, sec, seed: int, *, where: str, profile: str, log=print,
+                  on_epoch=None) -> FittedPredictor:  # fmt: skip
+    """The stage's fit (also `benchmarks/stage1_gpu.py`'s): normalised 6 Hz targets from the training rollouts'
+    per-skill peaks, the per-leg controller fitted on `train` and scored on `train` (clean) and `held`."""
     import time
 
+    from uniexo.predictor.dataset import WINDOW_PADDING
+    from uniexo.predictor.targets import lowpass_sos, lowpass_zero_phase, normalised_target, normalisers, skill_peaks
+    from uniexo.predictor.train import evaluate, fit
+
+    if not train:
+        raise InputError(where, "no training rollouts (split train)", field="split")
+    sos = lowpass_sos(sec.target_lowpass_hz, sec.target_filter_order)
+    peaks = skill_peaks([lowpass_zero_phase(r.moment, sos) for r in train], [r.skill for r in train])
+    divisor = normalisers(peaks, sec.stand_normaliser, where=where)
+
+    def targets(rs):
+        return [normalised_target(r.moment, r.skill, sos, divisor) for r in rs]
+
+    train_y = targets(train)
+    rows = sum(r.steps for r in train)
+    log(f"{len(train)} training rollouts ({rows} frames, {2 * rows} windows), {len(held)} held out; "
+        f"randomization {'on' if sec.domain_randomization else 'off'}; peaks (N*m) "
+        + ", ".join(f"{k} {v:.1f}" for k, v in sorted(peaks.items())))  # fmt: skip
+    t0 = time.perf_counter()
+
+    def progress(row: dict) -> None:
+        eta = (time.perf_counter() - t0) / row["epoch"] * (sec.epochs - row["epoch"])
+        log(f"epoch {row['epoch']}/{sec.epochs}: loss {row['loss']:.4f}, ETA {eta:.0f} s")
+        if on_epoch is not None:
+            on_epoch(row)
+
+    result = fit(train, train_y, sec, seed=seed, on_epoch=progress)
+    model = result.model
+    eval_seed = seed + sec.eval_seed_offset
+    metrics: dict[str, float] = {"epochs": sec.epochs, "final_loss": result.history[-1]["loss"],
+                                 "train/rollouts": len(train), "train/windows": 2 * rows, "val/rollouts": len(held),
+                                 "domain_randomization": float(sec.domain_randomization)}  # fmt: skip
+    metrics.update({f"peak_moment_nm/{k}": v for k, v in sorted(divisor.items())})
+    metrics.update(flat_scores("train", {"clean": evaluate(model, train, train_y, sec, eval_seed)["clean"]}))
+    if held:
+        metrics.update(flat_scores("val", evaluate(model, held, targets(held), sec, eval_seed)))
+    # no MLflow run id in the meta: a re-run with the same params must write the same file
+    meta = {"stage": "train_predictor", "domain_randomization": sec.domain_randomization,
+            "skill_peaks_nm": {k: float(v) for k, v in sorted(divisor.items())},
+            "target_lowpass_hz": sec.target_lowpass_hz, "target_filter_order": sec.target_filter_order,
+            "target_zero_phase": True, "window_padding": WINDOW_PADDING, "seed": seed, "epochs": sec.epochs,
+            "profile": profile}  # fmt: skip
+    return FittedPredictor(model, result.history, divisor, sos, metrics, meta)
+
+
+def run_train_predictor(ctx: StageContext) -> None:
     from uniexo.io import atomic_path, write_json
     from uniexo.policies.exo_controller import save_checkpoint
-    from uniexo.predictor.dataset import WINDOW_PADDING, rollout_windows
+    from uniexo.predictor.dataset import rollout_windows
     from uniexo.predictor.rollouts import read_rollouts
-    from uniexo.predictor.targets import lowpass_sos, lowpass_zero_phase, normalised_target, normalisers, skill_peaks
-    from uniexo.predictor.train import evaluate, fit, predict
+    from uniexo.predictor.targets import normalised_target
+    from uniexo.predictor.train import predict
 
     sec = ctx.cfg.predictor
     seed = ctx.cfg.seed
@@ -94,44 +156,18 @@ def run_train_predictor(ctx: StageContext) -> None:
     rollouts = read_rollouts(source)
     train = [r for r in rollouts if r.split == "train"]
     held = [r for r in rollouts if r.split == "test"]
-    if not train:
-        raise InputError(source, "no training rollouts (split train)", field="split")
-    sos = lowpass_sos(sec.target_lowpass_hz, sec.target_filter_order)
-    peaks = skill_peaks([lowpass_zero_phase(r.moment, sos) for r in train], [r.skill for r in train])
-    divisor = normalisers(peaks, sec.stand_normaliser, where=str(source))
-
-    def targets(rs):
-        return [normalised_target(r.moment, r.skill, sos, divisor) for r in rs]
-
-    train_y = targets(train)
-    rows = sum(r.steps for r in train)
-    ctx.log(f"{len(train)} training rollouts ({rows} frames, {2 * rows} windows), {len(held)} held out; "
-            f"randomization {'on' if sec.domain_randomization else 'off'}; peaks (N*m) "
-            + ", ".join(f"{k} {v:.1f}" for k, v in sorted(peaks.items())))  # fmt: skip
-    t0 = time.perf_counter()
-
-    def on_epoch(row: dict) -> None:
-        eta = (time.perf_counter() - t0) / row["epoch"] * (sec.epochs - row["epoch"])
-        ctx.log(f"epoch {row['epoch']}/{sec.epochs}: loss {row['loss']:.4f}, ETA {eta:.0f} s")
-        ctx.run.log_metrics({"train/loss": row["loss"]}, step=row["epoch"])
-
-    result = fit(train, train_y, sec, seed=seed, on_epoch=on_epoch)
-    model = result.model
+    fitted = fit_predictor(
+        train,
+        held,
+        sec,
+        seed,
+        where=str(source),
+        profile=ctx.cfg.profile,
+        log=ctx.log,
+        on_epoch=lambda row: ctx.run.log_metrics({"train/loss": row["loss"]}, step=row["epoch"]),
+    )
+    model, divisor, sos, metrics, meta = fitted.model, fitted.divisor, fitted.sos, fitted.metrics, fitted.meta
     eval_seed = seed + sec.eval_seed_offset
-    metrics: dict[str, float] = {"epochs": sec.epochs, "final_loss": result.history[-1]["loss"],
-                                 "train/rollouts": len(train), "train/windows": 2 * rows, "val/rollouts": len(held),
-                                 "domain_randomization": float(sec.domain_randomization)}  # fmt: skip
-    metrics.update({f"peak_moment_nm/{k}": v for k, v in sorted(divisor.items())})
-    metrics.update(flat_scores("train", {"clean": evaluate(model, train, train_y, sec, eval_seed)["clean"]}))
-    held_y = targets(held)
-    if held:
-        metrics.update(flat_scores("val", evaluate(model, held, held_y, sec, eval_seed)))
-    # no MLflow run id in the meta: a re-run with the same params must write the same file
-    meta = {"stage": "train_predictor", "domain_randomization": sec.domain_randomization,
-            "skill_peaks_nm": {k: float(v) for k, v in sorted(divisor.items())},
-            "target_lowpass_hz": sec.target_lowpass_hz, "target_filter_order": sec.target_filter_order,
-            "target_zero_phase": True, "window_padding": WINDOW_PADDING, "seed": seed, "epochs": sec.epochs,
-            "profile": ctx.cfg.profile}  # fmt: skip
     with atomic_path(artifacts.predictor_dir()) as tmp:
         tmp.mkdir()
         save_checkpoint(tmp / "model.pt", model, meta=meta)
