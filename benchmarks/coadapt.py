@@ -60,6 +60,7 @@ def main() -> None:
     ap.add_argument("--predictor", default="artifacts/predictor/model.pt", help="Stage-1 predictor checkpoint")
     ap.add_argument("--motions", nargs="+", default=list(MOTIONS), help="motion tables (clips and sequences)")
     ap.add_argument("--out", default="benchmarks/results")
+    ap.add_argument("--save-dir", default=None, help="write the stage's outputs here (human.pt, exo.pt, critic.pt)")
     args = ap.parse_args()
 
     from uniexo.config import load_config
@@ -109,6 +110,10 @@ def main() -> None:
         }
         (out / "coadapt.json").write_text(json.dumps([*({**meta, **r} for r in records), timing], indent=2))
     venv.close()
+    if args.save_dir:
+        from uniexo.coadapt.export import save_outputs
+
+        save_outputs(args.save_dir, trainer, human, predictor, tau_max=sec.exo.tau_max)
     first, last = records[0], records[-1]
     print(f"[coadapt] eta+ {first['eta_plus']:.3f} (it 1) -> {last['eta_plus']:.3f} (it {last['iteration']}); "
           f"one iteration {timing['iteration_s']:.2f} s at {n} envs; {out / 'coadapt.json'}", flush=True)  # fmt: skip

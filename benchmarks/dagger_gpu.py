@@ -62,6 +62,9 @@ def main() -> None:
         default=None,
         help="write the fine-tuned policy here, in the finetune stage's format (coadapt's human)",
     )
+    ap.add_argument(
+        "--save-student", default=None, help="write the last round's student here (what evaluation calls distilled)"
+    )
     args = ap.parse_args()
 
     import torch
@@ -224,6 +227,12 @@ def main() -> None:
             (out / "dagger_rounds.json").write_text(json.dumps([{**meta, **x} for x in records], indent=2))
     env.close()
     eval_env.close()
+    if args.save_student:
+        from uniexo.rl.checkpoint import save_actor
+
+        save_actor(args.save_student, student, model_class=CLASS, model_kwargs=state["model_kwargs"],
+                   obs_groups=state["obs_groups"], obs_dims=state["obs_dims"], num_actions=state["num_actions"],
+                   round=args.rounds - 1)  # fmt: skip
     summary = {
         **meta,
         "expert_heldout_track_rate": expert_ev["track_rate"],

@@ -4,7 +4,8 @@
 #   bash /tmp/devpkg/stage.sh && bash benchmarks/gpu/stage2.sh
 # 1. Stage 1: the policy's rollouts and the exoskeleton predictor fitted to them (stage1.json);
 # 2. Stage 2: co-adaptation at 2048 envs from that predictor, one timed iteration and eta+ over a short run
-#    (coadapt.json). Results and logs go under $OUT.
+#    (coadapt.json);
+# 3. the evaluate stage's report from those checkpoints (report_gpu.tar.gz). Results and logs go under $OUT.
 set -uo pipefail
 OUT=${OUT:-results}
 DATA=${DATA:-artifacts/gpu}
@@ -26,6 +27,15 @@ if [ ! -f "$PREDICTOR" ]; then
     | grep -v "$FILTER" | tee "$OUT/stage1.log"
 fi
 timeout "${COADAPT_TIMEOUT:-360}" python3 benchmarks/coadapt.py --device cuda:0 --human "$HUMAN" --predictor "$PREDICTOR" \
-  --motions $TRAIN --num-envs ${COADAPT_ENVS:-2048} --iterations ${COADAPT_ITERS:-40} --out "$OUT" 2>&1 \
+  --motions $TRAIN --num-envs ${COADAPT_ENVS:-2048} --iterations ${COADAPT_ITERS:-40} --out "$OUT" \
+  --save-dir "${COADAPT_DIR:-/tmp/uniexo_gpu/coadapt}" 2>&1 \
   | grep -v "$FILTER" | tee "$OUT/coadapt.log"
+# 3. the evaluate stage on every checkpoint of the earlier calls (dagger.sh's student, train.sh's walk expert):
+#    reports under $OUT/report_gpu.tar.gz (issue 15)
+if [ "${REPORT:-1}" = 1 ] && [ -f /tmp/uniexo_gpu/student.pt ] && [ -f /tmp/uniexo_gpu/walk_actor.pt ]; then
+  timeout "${REPORT_TIMEOUT:-240}" python3 benchmarks/evaluate_gpu.py --expert /tmp/uniexo_gpu/walk_actor.pt \
+    --student /tmp/uniexo_gpu/student.pt --human "$HUMAN" --predictor "$PREDICTOR" \
+    $( [ -d "${COADAPT_DIR:-/tmp/uniexo_gpu/coadapt}" ] && echo --coadapt "${COADAPT_DIR:-/tmp/uniexo_gpu/coadapt}" ) \
+    --test $HELD --train $TRAIN --out "$OUT" 2>&1 | grep -v "$FILTER" | tee "$OUT/evaluate_gpu.log"
+fi
 ls -la "$OUT"

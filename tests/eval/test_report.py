@@ -64,3 +64,20 @@ def test_chromium_loads_every_figure(figure_dir, tmp_path):
     assert loaded == [True] * 4, loaded
     shot = screenshot(html.as_uri(), tmp_path / "report.png", budget_ms=5000, size="1300,2000")
     assert shot.stat().st_size > 20_000
+
+
+def test_checkpoints_table_names_each_policy_and_its_training(figure_dir):
+    from uniexo.pipeline.evaluate import checkpoint_row
+
+    rows = [
+        checkpoint_row("experts/walk", "artifacts/experts/walk/model.pt", {"iteration": 120, "total_steps": 49152000}),
+        checkpoint_row("distilled", "artifacts/dagger/round3/student.pt", {"round": 3, "pairs": 10}),
+        checkpoint_row("exo/stage2", "artifacts/coadapt/exo.pt", {"state_dict": {}, "meta": {"iteration": 7}}),
+    ]
+    assert rows[1] == {"policy": "distilled", "file": "artifacts/dagger/round3/student.pt", "round": 3}
+    assert rows[2]["iteration"] == 7  # a controller checkpoint keeps its counters in its meta
+    page = build_report(load_config(), _metrics(True), figure_dir, checkpoints=rows, device="cuda:0: NVIDIA H100")
+    assert "<td>49,152,000</td>" in page and "<td>120</td>" in page and "artifacts/coadapt/exo.pt" in page
+    assert "device <b>cuda:0: NVIDIA H100</b>" in page
+    assert "Checkpoints evaluated" in page
+    assert "Not recorded." in build_report(load_config(), _metrics(True), figure_dir)

@@ -181,7 +181,31 @@ def figures_html(folder: Path, render_note: str) -> str:
     return "".join(out)
 
 
-def build_report(cfg, metrics: Mapping, figures_dir: Path, render_note: str = "", commit: str = "unknown") -> str:
+def checkpoints_table(rows: list[Mapping] | None) -> str:
+    """Which checkpoint acted as each policy, and the training behind it."""
+    if not rows:
+        return "<p class=meta>Not recorded.</p>"
+    cols = [
+        ("iteration", "PPO iterations"),
+        ("total_steps", "env steps"),
+        ("round", "DAgger round"),
+        ("start_round", "from DAgger round"),
+        ("expert_total_steps", "expert's env steps"),
+        ("epochs", "epochs"),
+    ]
+    cols = [(k, label) for k, label in cols if any(k in r for r in rows)]
+    head = "<tr><th>policy</th><th>checkpoint</th>" + "".join(f"<th>{label}</th>" for _, label in cols) + "</tr>"
+    body = "".join(
+        f"<tr><td>{html.escape(str(r['policy']))}</td><td><code>{html.escape(str(r['file']))}</code></td>"
+        + "".join(f"<td>{r[k]:,}</td>" if k in r else "<td>-</td>" for k, _ in cols)
+        + "</tr>"
+        for r in rows
+    )
+    return f"<table>{head}{body}</table>"
+
+
+def build_report(cfg, metrics: Mapping, figures_dir: Path, render_note: str = "", commit: str = "unknown",
+                 checkpoints: list[Mapping] | None = None, device: str | None = None) -> str:  # fmt: skip
     """The page as a string (see the module docstring)."""
     import dataclasses
 
@@ -197,20 +221,24 @@ def build_report(cfg, metrics: Mapping, figures_dir: Path, render_note: str = ""
         ("Table III: exoskeleton controller before and after co-adaptation", table_iii(metrics.get("exo"))),
         ("Gait-cycle statistics", gait_table(metrics.get("gait", {}))),
         ("Figures", figures_html(figures_dir, render_note)),
+        ("Checkpoints evaluated", checkpoints_table(checkpoints)),
         ("Params (resolved for this profile)", f"<pre>{html.escape(params)}</pre>"),
     ]
     body = "".join(f"<h2>{html.escape(t)}</h2>{c}" for t, c in sections)
     return (f"<!DOCTYPE html><html lang=en><head><meta charset=utf-8><title>uniexo pipeline report ({profile})</title>"
             f"<style>{STYLE}</style></head><body><h1>uniexo pipeline report</h1>"
             f"<p class=meta>profile <b>{profile}</b> · git commit <code>{html.escape(commit)}</code> · seed "
-            f"{cfg.seed}</p>{banner}{body}</body></html>\n")  # fmt: skip
+            f"{cfg.seed}" + (f" · device <b>{html.escape(device)}</b>" if device else "")
+            + f"</p>{banner}{body}</body></html>\n")  # fmt: skip
 
 
-def write_report(path: Path, cfg, metrics: Mapping, figures_dir: Path, render_note: str = "") -> Path:
+def write_report(path: Path, cfg, metrics: Mapping, figures_dir: Path, render_note: str = "",
+                 checkpoints: list[Mapping] | None = None, device: str | None = None) -> Path:  # fmt: skip
     from uniexo.io import atomic_path
     from uniexo.provenance import describe
 
-    text = build_report(cfg, metrics, figures_dir, render_note, commit=describe())
+    text = build_report(cfg, metrics, figures_dir, render_note, commit=describe(), checkpoints=checkpoints,
+                        device=device)  # fmt: skip
     with atomic_path(path) as tmp:
         tmp.write_text(text)
     return Path(path)

@@ -54,22 +54,47 @@ def flat(prefix: str, value) -> dict[str, float]:
     return {prefix: float(value)}
 
 
-def load_policies(device: str):
-    """{route key: actor} of the experts, the distilled student fine-tuning started from and the unified policy,
-    and that student's DAgger round."""
+def load_policies(device: str, skills=artifacts.SKILLS):
+    """{route key: actor} of the experts of `skills` (those with test clips), the distilled student fine-tuning
+    started from and the unified policy; that student's DAgger round; and what each actor was trained for
+    (`checkpoint_row`, for the report)."""
     from uniexo.rl.checkpoint import load_actor
 
-    for path in [*(artifacts.expert_checkpoint(s) for s in artifacts.SKILLS), artifacts.finetune_checkpoint()]:
+    for path in [*(artifacts.expert_checkpoint(s) for s in skills), artifacts.finetune_checkpoint()]:
         if not Path(path).exists():
             raise InputError(path, "missing: run the training stages first (dvc repro)")
-    policies = {f"experts/{s}": load_actor(artifacts.expert_checkpoint(s), device)[0] for s in artifacts.SKILLS}
+    paths = {f"experts/{s}": artifacts.expert_checkpoint(s) for s in skills}
+    loaded = {k: load_actor(p, device) for k, p in paths.items()}
     unified, state = load_actor(artifacts.finetune_checkpoint(), device)
     r = state.get("start_round")
     if r is None:
         raise InputError(artifacts.finetune_checkpoint(), "no start_round: re-run finetune", field="start_round")
-    policies["distilled"] = load_actor(artifacts.dagger_round_dir(r) / "student.pt", device)[0]
-    policies["unified"] = unified
-    return policies, int(r)
+    paths["distilled"] = artifacts.dagger_round_dir(r) / "student.pt"
+    loaded["distilled"] = load_actor(paths["distilled"], device)
+    paths["unified"], loaded["unified"] = artifacts.finetune_checkpoint(), (unified, state)
+    policies = {k: actor for k, (actor, _) in loaded.items()}
+    rows = [checkpoint_row(k, paths[k], st) for k, (_, st) in loaded.items()]
+    return policies, int(r), rows
+
+
+def checkpoint_row(name: str, path, state: dict) -> dict:
+    """One report row: which file acted as `name` and the training behind it (PPO iterations and env steps of its
+    own stage; a student's DAgger round; a controller's epochs or co-adaptation iterations)."""
+    meta = state.get("meta", {}) if "state_dict" in state else state  # an exo controller keeps its counters in meta
+    row = {"policy": name, "file": str(path)}
+    for key in ("iteration", "total_steps", "round", "start_round", "epochs", "expert_total_steps"):
+        if isinstance(meta.get(key), (int, float)) and not isinstance(meta.get(key), bool):
+            row[key] = int(meta[key])
+    return row
+
+
+def device_label(device: str) -> str:
+    """The accelerator's name for the report (a CUDA device), or the device string."""
+    if device.startswith("cuda"):
+        import torch
+
+        return f"{device}: {torch.cuda.get_device_name(torch.device(device))}"
+    return device
 
 
 def _csv(path: Path, columns: dict[str, np.ndarray | list]) -> Path:
@@ -90,6 +115,7 @@ class Rollout:
     distilled_round: int
     muscle_names: list[str]  # the activation columns' muscles
     seconds: float
+    checkpoints: list[dict]  # `checkpoint_row` of every acting policy
 
     def traced(self):
         return [(j, r) for j, r in zip(self.jobs, self.results) if j.traced]
@@ -113,10 +139,10 @@ def rollout(ctx: StageContext) -> Rollout:
     if not test:
         raise InputError(artifacts.retarget_test(), "no test clip of the four skills to evaluate on")
     sequences = read_motion(artifacts.stitch_sequences())
-    policies, distilled_round = load_policies(env_cfg.device)
     library = test + sequences
     skill_clips = {s: [i for i, c in enumerate(test) if str(c.skill[0]) == s] for s in artifacts.SKILLS}
     skill_clips = {s: v for s, v in skill_clips.items() if v}
+    policies, distilled_round, checkpoints = load_policies(env_cfg.device, list(skill_clips))
     jobs = human.make_jobs(skill_clips, range(len(test), len(library)), distilled_round, sec.push_impulses_ns,
                            sec.episodes_per_clip, sec.push_episodes_per_clip)  # fmt: skip
     longest = max(c.num_frames for c in library) / 100.0
@@ -134,7 +160,9 @@ def rollout(ctx: StageContext) -> Rollout:
     torch.manual_seed(ctx.cfg.seed)
     results = human.run_jobs(env, human.RoutedPolicy(policies), jobs, log=ctx.log)
     env.close()
-    return Rollout(test, list(skill_clips), jobs, results, distilled_round, muscles, time.perf_counter() - t0)
+    return Rollout(
+        test, list(skill_clips), jobs, results, distilled_round, muscles, time.perf_counter() - t0, checkpoints
+    )
 
 
 def human_figures(sec, ev: Rollout, gait: dict, muscles: tuple, push: dict, lda, fig_dir: Path, plot_dir: Path) -> None:
@@ -217,7 +245,9 @@ def run_evaluate(ctx: StageContext) -> None:
     metrics["exo"] = clean(exo_metrics)
     for name, value in metrics.items():
         write_json(artifacts.eval_metrics(name), value)
-    html = write_report(artifacts.report_html(), ctx.cfg, metrics, artifacts.eval_figures_dir(), render_note)
+    exo_rows = [checkpoint_row(f"exo/{k}", p, torch_load(p)) for k, p in exo_checkpoints().items() if p.exists()]
+    html = write_report(artifacts.report_html(), ctx.cfg, metrics, artifacts.eval_figures_dir(), render_note,
+                        checkpoints=ev.checkpoints + exo_rows, device=device_label(ctx.cfg.env.device))  # fmt: skip
 
     linked = ctx.run.link_runs([*EVALUATED_STAGES, f"dagger@{ev.distilled_round}", *exo_stages(exo_metrics)])
     ctx.run.log_metrics({k: v for name, value in metrics.items() for k, v in flat(name, value).items()})
@@ -229,6 +259,12 @@ def run_evaluate(ctx: StageContext) -> None:
     track, upright = (unified.get(k, math.nan) for k in ("track_rate", "upright_rate"))
     ctx.log(f"{len(jobs)} episodes in {ev.seconds:.1f} s; unified: track {track:.3f}, upright {upright:.3f}; "
             f"runs evaluated {sorted(linked)}; {html}")  # fmt: skip
+
+
+def torch_load(path) -> dict:
+    import torch
+
+    return torch.load(path, map_location="cpu", weights_only=False)
 
 
 def exo_checkpoints() -> dict[str, Path]:
