@@ -24,18 +24,18 @@ if [ ! -f "$PREDICTOR" ]; then
   timeout "${STAGE1_TIMEOUT:-200}" python3 benchmarks/stage1_gpu.py --device cuda:0 --human "$HUMAN" \
     --train $TRAIN --heldout $HELD --num-envs ${STAGE1_ENVS:-512} --max-seconds ${STAGE1_SECONDS:-10} \
     ${STAGE1_EPOCHS:+--epochs $STAGE1_EPOCHS} --out "$OUT" --predictor-out "$PREDICTOR" 2>&1 \
-    | grep -v "$FILTER" | tee "$OUT/stage1.log"
+    | grep -v "$FILTER" | tee -a "$OUT/stage2.log"
 fi
 timeout "${COADAPT_TIMEOUT:-360}" python3 benchmarks/coadapt.py --device cuda:0 --human "$HUMAN" --predictor "$PREDICTOR" \
   --motions $TRAIN --num-envs ${COADAPT_ENVS:-2048} --iterations ${COADAPT_ITERS:-40} --out "$OUT" \
   --save-dir "${COADAPT_DIR:-/tmp/uniexo_gpu/coadapt}" 2>&1 \
-  | grep -v "$FILTER" | tee "$OUT/coadapt.log"
+  | grep -v "$FILTER" | tee -a "$OUT/stage2.log"
 # 3. the evaluate stage on every checkpoint of the earlier calls (dagger.sh's student, train.sh's walk expert):
 #    reports under $OUT/report_gpu.tar.gz (issue 15)
 if [ "${REPORT:-1}" = 1 ] && [ -f /tmp/uniexo_gpu/student.pt ] && [ -f /tmp/uniexo_gpu/walk_actor.pt ]; then
   timeout "${REPORT_TIMEOUT:-240}" python3 benchmarks/evaluate_gpu.py --expert /tmp/uniexo_gpu/walk_actor.pt \
     --student /tmp/uniexo_gpu/student.pt --human "$HUMAN" --predictor "$PREDICTOR" \
     $( [ -d "${COADAPT_DIR:-/tmp/uniexo_gpu/coadapt}" ] && echo --coadapt "${COADAPT_DIR:-/tmp/uniexo_gpu/coadapt}" ) \
-    --test $HELD --train $TRAIN --out "$OUT" 2>&1 | grep -v "$FILTER" | tee "$OUT/evaluate_gpu.log"
+    --test $HELD --train $TRAIN --out "$OUT" 2>&1 | grep -v "$FILTER" | tee -a "$OUT/stage2.log"
 fi
 ls -la "$OUT"
