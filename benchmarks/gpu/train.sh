@@ -11,6 +11,9 @@ DATA=${DATA:-artifacts/gpu}  # retargeted walks: cmu/{train,test}.parquet and sy
 mkdir -p "$OUT"
 # the bundle has no daqp for the device's python; params validation needs an installed QP solver (no retargeting runs here)
 python3 -c "import daqp" 2>/dev/null || sed -i 's/solver: daqp/solver: osqp/' params.yaml
+if [ -f "$DATA/warp_cache.tgz" ]; then  # kernels an earlier call compiled (saves minutes at the first env)
+  mkdir -p ~/.cache && tar xzf "$DATA/warp_cache.tgz" -C ~/.cache && echo "warp kernel cache restored"
+fi
 export PYTHONPATH=/tmp/devpkg/site:$PWD/src:$PWD/${DATA:-artifacts/gpu}/pylib MUJOCO_GL=disable PYTHONUNBUFFERED=1
 nvidia-smi --query-gpu=name,driver_version,memory.total --format=csv,noheader | tee "$OUT/gpu.txt"
 if [ "${SKIP_THROUGHPUT:-0}" != 1 ]; then
@@ -27,5 +30,9 @@ if [ "${LEARN_MINUTES:-0}" != 0 ]; then
 fi
 if [ -f "$OUT/walk_actor.pt.part00" ]; then  # kept on the warm machine for dagger.sh
   mkdir -p /tmp/uniexo_gpu && cp "$OUT"/walk_actor.pt.* /tmp/uniexo_gpu/ && python3 benchmarks/gpu/parts.py join /tmp/uniexo_gpu/walk_actor.pt
+fi
+if [ "${SAVE_WARP_CACHE:-0}" = 1 ] && [ -d ~/.cache/warp ]; then  # for the next machine (carry it in artifacts/gpu)
+  tar czf "$OUT/warp_cache.tgz" -C ~/.cache warp && du -h "$OUT/warp_cache.tgz"
+  [ "$(stat -c %s "$OUT/warp_cache.tgz")" -lt 16000000 ] || { echo "warp cache too large to return"; rm "$OUT/warp_cache.tgz"; }
 fi
 ls -la "$OUT"
