@@ -72,10 +72,10 @@ def test_checkpoints_table_names_each_policy_and_its_training(figure_dir):
     rows = [
         checkpoint_row("experts/walk", "artifacts/experts/walk/model.pt", {"iteration": 120, "total_steps": 49152000}),
         checkpoint_row("distilled", "artifacts/dagger/round3/student.pt", {"round": 3, "pairs": 10}),
-        checkpoint_row("exo/stage2", "artifacts/coadapt/exo.pt", {"state_dict": {}, "meta": {"iteration": 7}}),
+        checkpoint_row("exo/stage2", "artifacts/coadapt/exo.pt", {"iteration": 7, "predictor_meta": {"epochs": 4}}),
     ]
     assert rows[1] == {"policy": "distilled", "file": "artifacts/dagger/round3/student.pt", "round": 3}
-    assert rows[2]["iteration"] == 7  # a controller checkpoint keeps its counters in its meta
+    assert rows[2] == {"policy": "exo/stage2", "file": "artifacts/coadapt/exo.pt", "iteration": 7}
     page = build_report(load_config(), _metrics(True), figure_dir, checkpoints=rows, device="cuda:0: NVIDIA H100")
     assert "<td>49,152,000</td>" in page and "<td>120</td>" in page and "artifacts/coadapt/exo.pt" in page
     assert "device <b>cuda:0: NVIDIA H100</b>" in page

@@ -77,14 +77,14 @@ def load_policies(device: str, skills=artifacts.SKILLS):
     return policies, int(r), rows
 
 
-def checkpoint_row(name: str, path, state: dict) -> dict:
-    """One report row: which file acted as `name` and the training behind it (PPO iterations and env steps of its
-    own stage; a student's DAgger round; a controller's epochs or co-adaptation iterations)."""
-    meta = state.get("meta", {}) if "state_dict" in state else state  # an exo controller keeps its counters in meta
+def checkpoint_row(name: str, path, counters: dict) -> dict:
+    """One report row: which file acted as `name` and the training behind it, from its checkpoint's counters (a
+    policy checkpoint's top level, a controller's meta): PPO iterations and env steps of its own stage, a student's
+    DAgger round, a controller's epochs."""
     row = {"policy": name, "file": str(path)}
     for key in ("iteration", "total_steps", "round", "start_round", "epochs", "expert_total_steps"):
-        if isinstance(meta.get(key), (int, float)) and not isinstance(meta.get(key), bool):
-            row[key] = int(meta[key])
+        if isinstance(counters.get(key), (int, float)) and not isinstance(counters.get(key), bool):
+            row[key] = int(counters[key])
     return row
 
 
@@ -202,6 +202,7 @@ def run_evaluate(ctx: StageContext) -> None:
     from uniexo.eval import analysis, human
     from uniexo.eval.report import write_report
     from uniexo.io import atomic_path, write_json
+    from uniexo.policies.exo_controller import load_checkpoint
 
     sec = ctx.section
     ev = rollout(ctx)
@@ -245,7 +246,9 @@ def run_evaluate(ctx: StageContext) -> None:
     metrics["exo"] = clean(exo_metrics)
     for name, value in metrics.items():
         write_json(artifacts.eval_metrics(name), value)
-    exo_rows = [checkpoint_row(f"exo/{k}", p, torch_load(p)) for k, p in exo_checkpoints().items() if p.exists()]
+    exo_rows = [
+        checkpoint_row(f"exo/{k}", p, load_checkpoint(p).meta) for k, p in exo_checkpoints().items() if p.exists()
+    ]
     html = write_report(artifacts.report_html(), ctx.cfg, metrics, artifacts.eval_figures_dir(), render_note,
                         checkpoints=ev.checkpoints + exo_rows, device=device_label(ctx.cfg.env.device))  # fmt: skip
 
@@ -259,12 +262,6 @@ def run_evaluate(ctx: StageContext) -> None:
     track, upright = (unified.get(k, math.nan) for k in ("track_rate", "upright_rate"))
     ctx.log(f"{len(jobs)} episodes in {ev.seconds:.1f} s; unified: track {track:.3f}, upright {upright:.3f}; "
             f"runs evaluated {sorted(linked)}; {html}")  # fmt: skip
-
-
-def torch_load(path) -> dict:
-    import torch
-
-    return torch.load(path, map_location="cpu", weights_only=False)
 
 
 def exo_checkpoints() -> dict[str, Path]:
