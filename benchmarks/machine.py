@@ -33,16 +33,14 @@ def device_name(device: str) -> str:
 
 
 def code_commit() -> str | None:
-    """The checkout's commit; UNIEXO_COMMIT first, since a copied checkout (the GPU host's) may carry
-    a `.git` older than its files."""
-    if os.environ.get("UNIEXO_COMMIT"):
-        return os.environ["UNIEXO_COMMIT"]
-    try:
-        return subprocess.run(
-            ["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True, check=True, cwd=ROOT
-        ).stdout.strip()
-    except (OSError, subprocess.CalledProcessError):
+    """The checkout's short commit (`uniexo.provenance.git_state`: UNIEXO_COMMIT first, since a copied checkout,
+    the GPU host's, may carry a `.git` older than its files)."""
+    from uniexo.provenance import COMMIT_ENV, git_state
+
+    commit = git_state(ROOT)["git_commit"]
+    if commit == "unknown":
         return None
+    return commit if os.environ.get(COMMIT_ENV) else commit[:7]
 
 
 def sync(device: str) -> None:

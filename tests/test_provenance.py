@@ -5,7 +5,8 @@ import subprocess
 from uniexo.provenance import describe, git_state
 
 
-def test_pipeline_outputs_do_not_make_a_checkout_dirty(tmp_path):
+def test_pipeline_outputs_do_not_make_a_checkout_dirty(tmp_path, monkeypatch):
+    monkeypatch.delenv("UNIEXO_COMMIT", raising=False)
     env = ["-c", "user.name=t", "-c", "user.email=t@t"]
     (tmp_path / "reports").mkdir()
     for name in ("dvc.lock", "reports/index.html", "code.py"):
@@ -21,3 +22,9 @@ def test_pipeline_outputs_do_not_make_a_checkout_dirty(tmp_path):
     (tmp_path / "code.py").write_text("b\n")
     assert git_state(tmp_path)["git_dirty"] is True and describe(tmp_path) == f"{head}-dirty"
     assert git_state(tmp_path / "nowhere") == {"git_commit": "unknown", "git_dirty": None}
+
+
+def test_a_copied_checkout_names_its_commit_in_the_environment(tmp_path, monkeypatch):
+    monkeypatch.setenv("UNIEXO_COMMIT", "9ddf126")
+    assert git_state(tmp_path / "nowhere") == {"git_commit": "9ddf126", "git_dirty": None}
+    assert describe(tmp_path) == "9ddf126"

@@ -7,15 +7,20 @@ writes the same outputs), whichever stages ran before it.
 
 from __future__ import annotations
 
+import os
 import subprocess
 from pathlib import Path
 from typing import Any
 
 PIPELINE_OUTPUTS = ("dvc.lock", "reports")  # tracked, but written by the pipeline itself
+COMMIT_ENV = "UNIEXO_COMMIT"  # a checkout copied without its history (the GPU host's) names its commit here
 
 
 def git_state(repo: Path | None = None) -> dict[str, Any]:
-    """{"git_commit": HEAD or "unknown", "git_dirty": tracked sources differ from HEAD (None if unknown)}."""
+    """{"git_commit": HEAD or "unknown", "git_dirty": tracked sources differ from HEAD (None if unknown)};
+    $UNIEXO_COMMIT, where set, is the commit (a copied checkout's `.git` may be older than its files)."""
+    if os.environ.get(COMMIT_ENV):
+        return {"git_commit": os.environ[COMMIT_ENV], "git_dirty": None}
     cwd = str(repo or Path.cwd())
     try:
         commit = subprocess.run(["git", "rev-parse", "HEAD"], cwd=cwd, capture_output=True, text=True, check=True,
