@@ -279,13 +279,10 @@ def main() -> None:
         )
         venv.close()
         if args.save_human:
-            from uniexo.rl.checkpoint import save_actor
+            from uniexo.pipeline.finetune import save_finetuned
 
-            save_actor(args.save_human, trainer.alg.get_policy(), model_class=start["model_class"],
-                       model_kwargs=start["model_kwargs"], obs_groups=start["obs_groups"], obs_dims=start["obs_dims"],
-                       num_actions=start["num_actions"], start_round=args.rounds - 1, iteration=trainer.iteration,
-                       total_steps=trainer.total_steps, critic_state_dict=trainer.alg.critic.state_dict(),
-                       expert_total_steps=expert_state.get("total_steps"))  # fmt: skip
+            save_finetuned(args.save_human, trainer, start, start_round=args.rounds - 1,
+                           expert_total_steps=expert_state.get("total_steps"))  # fmt: skip
             print(f"[dagger] fine-tuned policy saved to {args.save_human}", flush=True)
     (out / "dagger_throughput.json").write_text(json.dumps(summary, indent=2))
     print(f"[dagger] wrote {out / 'dagger_rounds.json'} and {out / 'dagger_throughput.json'}", flush=True)

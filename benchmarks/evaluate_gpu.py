@@ -49,7 +49,7 @@ def lay_out(args, overrides: dict) -> Path:
     import yaml
 
     from uniexo import artifacts
-    from uniexo.config import load_config
+    from uniexo.config import load_config, set_dotted
     from uniexo.io import write_parquet
     from uniexo.motion.schema import read_motion, to_table
     from uniexo.pipeline.stitch import stitch_and_write
@@ -63,11 +63,7 @@ def lay_out(args, overrides: dict) -> Path:
     raw = yaml.safe_load((ROOT / "params.yaml").read_text())
     raw["profile"] = args.profile
     for key, value in overrides.items():
-        node = raw
-        *head, last = key.split(".")
-        for p in head:
-            node = node.setdefault(p, {})
-        node[last] = value
+        set_dotted(raw, key, value)
     (work / "params.yaml").write_text(yaml.safe_dump(raw, sort_keys=False))
     os.chdir(work)  # stage paths are relative to the pipeline root
     cfg = load_config("params.yaml")

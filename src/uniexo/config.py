@@ -235,14 +235,15 @@ def load_config(path: str | Path = DEFAULT_PARAMS, overrides: dict[str, Any] | N
     if not isinstance(raw, dict):
         raise InputError(path, "top level must be a mapping of sections")
     for key, value in (overrides or {}).items():
-        _set_dotted(raw, key, value)
+        set_dotted(raw, key, value)
     profile = raw.get("profile", "smoke")
     if profile not in PROFILES:
         raise InputError(path, f"must be one of {PROFILES}, got {profile!r}", field="profile")
     return build(Config, raw, profile=profile, where=str(path))
 
 
-def _set_dotted(raw: dict, dotted: str, value: Any) -> None:
+def set_dotted(raw: dict, dotted: str, value: Any) -> None:
+    """Set `a.b.c` in a nested params mapping (the `dvc exp run -S` key form), making sections as needed."""
     node = raw
     parts = dotted.split(".")
     for p in parts[:-1]:

@@ -15,13 +15,14 @@ from __future__ import annotations
 import json
 import math
 import os
-import subprocess
 import sys
 import time
 import uuid
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
+
+from uniexo import provenance
 
 EXPERIMENT = "uniexo"  # default; MLflow's own MLFLOW_EXPERIMENT_NAME overrides it
 PENDING_DIR = ".mlflow-pending"
@@ -58,24 +59,6 @@ def tracking_uri(root: Path | None = None) -> str:
         return uri
     root = root or Path.cwd()
     return f"sqlite:///{(root / 'mlflow.db').resolve()}"
-
-
-def git_commit(root: Path | None = None) -> str:
-    try:
-        out = subprocess.run(
-            ["git", "rev-parse", "HEAD"], cwd=root or Path.cwd(), capture_output=True, text=True, timeout=10
-        )
-        commit = out.stdout.strip() if out.returncode == 0 else "unknown"
-        dirty = subprocess.run(
-            ["git", "status", "--porcelain", "--untracked-files=no"],
-            cwd=root or Path.cwd(),
-            capture_output=True,
-            text=True,
-            timeout=10,
-        )
-        return commit + ("-dirty" if dirty.stdout.strip() else "")
-    except (OSError, subprocess.SubprocessError):
-        return "unknown"
 
 
 def _client(root: Path | None = None):
@@ -211,7 +194,7 @@ class StageRun:
             "uniexo.stage": stage,
             "dvc.stage": os.environ.get("DVC_STAGE", stage),
             "profile": profile,
-            "mlflow.source.git.commit": git_commit(),
+            "mlflow.source.git.commit": provenance.describe(),
             "mlflow.runName": self.journal.run_name,
             **_process_tags(os.getpid(), process_start(os.getpid())),
             **(tags or {}),
@@ -389,7 +372,7 @@ def _parent_run(client, exp_id: str, execution: dict[str, Any], start_ms: int) -
         "uniexo.kind": "execution",
         "uniexo.execution": key,
         "mlflow.runName": execution["name"],
-        "mlflow.source.git.commit": git_commit(),
+        "mlflow.source.git.commit": provenance.describe(),
     }
     if execution.get("pid"):
         tags.update(_process_tags(execution["pid"], execution.get("pid_start")))

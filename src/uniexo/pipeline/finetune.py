@@ -76,13 +76,23 @@ def ppo_start(student: dict) -> dict:
     return {**student, "model_kwargs": kwargs}
 
 
+def save_finetuned(path, trainer, start: dict, start_round: int, **extra) -> None:
+    """The fine-tuned policy in the stage's checkpoint format (actor, its critic, the student it started from),
+    so the stages after finetune, and the GPU benchmarks, read one format."""
+    from uniexo.rl.checkpoint import save_actor
+
+    save_actor(path, trainer.alg.get_policy(), model_class=start["model_class"], model_kwargs=start["model_kwargs"],
+               obs_groups=start["obs_groups"], obs_dims=start["obs_dims"], num_actions=start["num_actions"],
+               start_round=start_round, iteration=trainer.iteration, total_steps=trainer.total_steps,
+               critic_state_dict=trainer.alg.critic.state_dict(), **extra)  # fmt: skip
+
+
 def run_finetune(ctx: StageContext) -> None:
     import torch
 
     from uniexo.envs.imitation_env_cfg import ImitationTaskConfig, make_imitation_env
     from uniexo.envs.metrics import tracking_metrics
     from uniexo.io import atomic_path, write_json
-    from uniexo.rl.checkpoint import save_actor
     from uniexo.rl.trainer import PpoTrainer
     from uniexo.rl.vecenv import TrainingVecEnv
 
@@ -106,10 +116,7 @@ def run_finetune(ctx: StageContext) -> None:
     history = trainer.learn(checkpoint_dir=resume_or_start(ctx, trainer))
     venv.close()
     with atomic_path(artifacts.finetune_dir()) as tmp:  # the policy and the selection table, or nothing
-        save_actor(tmp / "model.pt", trainer.alg.get_policy(), model_class=start["model_class"],
-                   model_kwargs=start["model_kwargs"], obs_groups=start["obs_groups"], obs_dims=start["obs_dims"],
-                   num_actions=start["num_actions"], start_round=best, iteration=trainer.iteration,
-                   total_steps=trainer.total_steps, critic_state_dict=trainer.alg.critic.state_dict())  # fmt: skip
+        save_finetuned(tmp / "model.pt", trainer, start, start_round=best)
         write_json(tmp / "selection.json", table)
     final = {f"train/{k}": v for k, v in history[-1].items() if k not in ("iteration", "total_steps", *TIMING_KEYS)}
     metrics = {"start_round": best, "iterations": trainer.iteration, "total_steps": trainer.total_steps,
