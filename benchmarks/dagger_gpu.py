@@ -56,6 +56,9 @@ def main() -> None:
     ap.add_argument("--epochs", type=int, default=None, help="default: dagger.epochs_per_round")
     ap.add_argument("--finetune-envs", type=int, default=None, help="default: env.num_envs; 0 skips fine-tuning")
     ap.add_argument("--eval-episodes", type=int, default=2)
+    ap.add_argument("--max-seconds", type=float, default=None,
+                    help="start no round that would end past this many seconds from the start (the last round's "
+                         "time as the estimate); fine-tuning still runs, from the last round done")  # fmt: skip
     ap.add_argument("--out", default="results")
     ap.add_argument(
         "--save-human",
@@ -66,6 +69,7 @@ def main() -> None:
         "--save-student", default=None, help="write the last round's student here (what evaluation calls distilled)"
     )
     args = ap.parse_args()
+    started = time.perf_counter()
 
     import torch
 
@@ -152,11 +156,16 @@ def main() -> None:
     )
     timing = []
     with tempfile.TemporaryDirectory() as tmp:
-        previous = None
+        previous, done, round_s = None, -1, 0.0
         for r in range(args.rounds):
+            if args.max_seconds and time.perf_counter() - started + round_s > args.max_seconds:
+                print(f"[dagger] --max-seconds {args.max_seconds:.0f}: round {r} would end past it; rounds 0-{done} "
+                      "done, on to fine-tuning", flush=True)  # fmt: skip
+                break
             p = beta(r)
             sync(dev)
             t0 = time.perf_counter()
+            round_start = t0
             seqs, acting = collect(env, experts, None if p == 1.0 else student.eval(), p, sec.sequence_length)
             sync(dev)
             collect_s = time.perf_counter() - t0
@@ -225,14 +234,15 @@ def main() -> None:
                 flush=True,
             )
             (out / "dagger_rounds.json").write_text(json.dumps([{**meta, **x} for x in records], indent=2))
+            if args.save_student:  # after every round: a call cut off at its time limit still hands one on
+                from uniexo.rl.checkpoint import save_actor
+
+                save_actor(args.save_student, student, model_class=CLASS, model_kwargs=state["model_kwargs"],
+                           obs_groups=state["obs_groups"], obs_dims=state["obs_dims"],
+                           num_actions=state["num_actions"], round=r)  # fmt: skip
+            done, round_s = r, time.perf_counter() - round_start
     env.close()
     eval_env.close()
-    if args.save_student:
-        from uniexo.rl.checkpoint import save_actor
-
-        save_actor(args.save_student, student, model_class=CLASS, model_kwargs=state["model_kwargs"],
-                   obs_groups=state["obs_groups"], obs_dims=state["obs_dims"], num_actions=state["num_actions"],
-                   round=args.rounds - 1)  # fmt: skip
     summary = {
         **meta,
         "expert_heldout_track_rate": expert_ev["track_rate"],
@@ -281,7 +291,7 @@ def main() -> None:
         if args.save_human:
             from uniexo.pipeline.finetune import save_finetuned
 
-            save_finetuned(args.save_human, trainer, start, start_round=args.rounds - 1,
+            save_finetuned(args.save_human, trainer, start, start_round=done,
                            expert_total_steps=expert_state.get("total_steps"))  # fmt: skip
             print(f"[dagger] fine-tuned policy saved to {args.save_human}", flush=True)
     (out / "dagger_throughput.json").write_text(json.dumps(summary, indent=2))

@@ -18,7 +18,7 @@ fi
 nvidia-smi --query-gpu=name,driver_version,memory.total --format=csv,noheader | tee "$OUT/gpu.txt"
 timeout "${DAGGER_TIMEOUT:-560}" python3 benchmarks/dagger_gpu.py --device cuda:0 --expert "$EXPERT" \
   --train $DATA/cmu/train.parquet $DATA/syn/train.parquet --heldout $DATA/cmu/test.parquet $DATA/syn/test.parquet \
-  --envs ${DAGGER_ENVS:-4096} --rounds ${ROUNDS:-4} ${EPOCHS:+--epochs $EPOCHS} --out "$OUT" \
+  --envs ${DAGGER_ENVS:-4096} --rounds ${ROUNDS:-4} ${EPOCHS:+--epochs $EPOCHS} ${DAGGER_SECONDS:+--max-seconds $DAGGER_SECONDS} --out "$OUT" \
   --save-human "${HUMAN:-/tmp/uniexo_gpu/human.pt}" --save-student "${STUDENT:-/tmp/uniexo_gpu/student.pt}" 2>&1 \
   | grep -v "^\[INFO\]\|Model: \|^  (\|^    (\|^)" | tee "$OUT/dagger.log"
 ls -la "$OUT"

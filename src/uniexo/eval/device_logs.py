@@ -214,10 +214,9 @@ def _stack(rs: list[SessionMetrics], leg: str, q: str) -> np.ndarray:
 
 def plot_speed_profiles(results: list[SessionMetrics], path: Path, leg: str = "r") -> None:
     """Torque and power over the gait cycle at each speed (mean +- 1 std), like the paper's Fig. exp1profile."""
-    import matplotlib
+    from uniexo.eval.figures import pyplot, save
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = pyplot()
 
     fig, axes = plt.subplots(2, 1, figsize=(5, 5), sharex=True)
     x = np.linspace(0, 100, CYCLE_POINTS)
@@ -234,16 +233,14 @@ def plot_speed_profiles(results: list[SessionMetrics], path: Path, leg: str = "r
     axes[0].legend(fontsize=7)
     axes[0].set_title(f"exoskeleton torque and power, leg {leg}")
     fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
+    save(fig, path, dpi=120)
 
 
 def plot_phase_portraits(results: list[SessionMetrics], path: Path, leg: str = "r") -> None:
     """Hip angle vs angular velocity, mean cycle per speed, with and without assistance."""
-    import matplotlib
+    from uniexo.eval.figures import pyplot, save
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = pyplot()
 
     fig, ax = plt.subplots(figsize=(5, 4))
     for zero, style in ((True, "--"), (False, "-")):
@@ -262,16 +259,14 @@ def plot_phase_portraits(results: list[SessionMetrics], path: Path, leg: str = "
     ax.set_ylabel("hip velocity (deg/s)")
     ax.legend(fontsize=7)
     fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
+    save(fig, path, dpi=120)
 
 
 def plot_work_loops(results: list[SessionMetrics], path: Path, leg: str = "r") -> None:
     """Torque against hip angle over the cycle (work loops) per speed, coloured by cycle phase."""
-    import matplotlib
+    from uniexo.eval.figures import pyplot, save
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = pyplot()
 
     groups = _by_speed(results, condition_zero=False)
     fig, axes = plt.subplots(1, max(1, len(groups)), figsize=(3 * max(1, len(groups)), 3), squeeze=False)
@@ -283,5 +278,4 @@ def plot_work_loops(results: list[SessionMetrics], path: Path, leg: str = "r") -
         ax.set_xlabel("hip angle (deg)")
     axes[0][0].set_ylabel("torque (N·m)")
     fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
+    save(fig, path, dpi=120)

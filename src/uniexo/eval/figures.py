@@ -21,7 +21,8 @@ GAIT_JOINTS = (
 )
 
 
-def _plt():
+def pyplot():
+    """matplotlib's pyplot on the Agg backend: figures are files here (CI and the GPU host have no display)."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -38,7 +39,7 @@ def save(fig, path: str | Path, dpi: int = 100) -> Path:
     path.parent.mkdir(parents=True, exist_ok=True)
     with atomic_path(path) as tmp:
         fig.savefig(tmp, format="png", dpi=dpi, metadata={"Software": None})
-    _plt().close(fig)
+    pyplot().close(fig)
     return path
 
 
@@ -52,7 +53,7 @@ def plot_gait_cycles(per_skill: Mapping[str, Mapping], path: str | Path) -> Path
     `per_skill[skill]`: "policy" and "reference" (mean, std) arrays (101, 3) in radians or None,
     "stance_policy" / "stance_reference" fractions (NaN if unknown), "cycles_policy" / "cycles_reference".
     """
-    plt = _plt()
+    plt = pyplot()
     skills = list(per_skill)
     fig, axes = plt.subplots(len(skills), 3, figsize=(11, 2.6 * len(skills)), squeeze=False, constrained_layout=True)
     x = np.linspace(0, 100, 101)
@@ -88,7 +89,7 @@ def plot_muscles(profiles: Mapping[str, np.ndarray | None], emg_peaks: Mapping[s
                  path: str | Path, cycles: int = 0) -> Path:  # fmt: skip
     """Fig. "gait cycle" (b): activation of each muscle group over the walking cycle, normalised to its peak,
     with the published EMG peak timing marked where a source gives one (`emg_peaks[name]["peak_pct"]`)."""
-    plt = _plt()
+    plt = pyplot()
     names = list(profiles)
     fig, axes = plt.subplots(2, (len(names) + 1) // 2, figsize=(12, 4.6), squeeze=False, constrained_layout=True)
     x = np.linspace(0, 100, 101)
@@ -117,7 +118,7 @@ def plot_muscles(profiles: Mapping[str, np.ndarray | None], emg_peaks: Mapping[s
 def plot_push(curves: Mapping[str, Mapping[str, float]], paper: Mapping[str, Mapping[str, float]],
               path: str | Path, labels: Mapping[str, str] | None = None) -> Path:  # fmt: skip
     """Fig. "push": upright rate (%) of each stage against the push impulse (N s), the paper's points beside."""
-    plt = _plt()
+    plt = pyplot()
     fig, ax = plt.subplots(figsize=(5.5, 3.6), constrained_layout=True)
     for stage, curve in curves.items():
         xs = [float(k) for k in curve]
@@ -140,7 +141,7 @@ def plot_latent(points: np.ndarray, labels: Sequence[str], sequence: np.ndarray 
                 accuracy: float | None = None) -> Path:  # fmt: skip
     """Fig. "z-space": the latent projected by LDA on (up to) three directions, coloured by skill; one stitched
     sequence as a line coloured by time."""
-    plt = _plt()
+    plt = pyplot()
     points = np.asarray(points, dtype=np.float64)
     fig = plt.figure(figsize=(6.4, 5.0), constrained_layout=True)
     dims = points.shape[1] if points.ndim == 2 else 0
@@ -169,7 +170,7 @@ def plot_latent(points: np.ndarray, labels: Sequence[str], sequence: np.ndarray 
 def plot_exo_cycles(per_skill: Mapping[str, Mapping], path: str | Path) -> Path:
     """Fig. "exo cycle": right-leg torque (normalised to its peak) and power (W) over the gait cycle, Stage 1 and
     Stage 2, peaks marked. `per_skill[skill][stage]` = {"torque": (101,), "power": (101,)} or None; "stance"."""
-    plt = _plt()
+    plt = pyplot()
     skills = list(per_skill)
     fig, axes = plt.subplots(2, max(len(skills), 1), figsize=(5 * max(len(skills), 1), 5.2), squeeze=False,
                              constrained_layout=True)  # fmt: skip
@@ -207,7 +208,7 @@ def plot_exo_cycles(per_skill: Mapping[str, Mapping], path: str | Path) -> Path:
 def plot_work_loops(loops: Mapping[str, Mapping[str, tuple[np.ndarray, np.ndarray] | None]], path: str | Path) -> Path:
     """Torque (N m) against hip angle (deg) over the mean gait cycle, coloured by cycle phase; one column per
     skill, one row per controller. `loops[controller][skill]` = (angle rad (101,), torque (101,)) or None."""
-    plt = _plt()
+    plt = pyplot()
     rows = list(loops)
     skills = list(dict.fromkeys(s for r in rows for s in loops[r]))
     size = (max(3.2 * len(skills), 6.4), 2.9 * max(len(rows), 1))  # wide enough for the title

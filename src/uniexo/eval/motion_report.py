@@ -66,10 +66,9 @@ def gait_cycle_summary(clips: list[MotionClip]) -> dict[str, dict]:
 
 
 def plot_gait_cycles(summary: dict[str, dict], path: str | Path) -> Path:
-    import matplotlib
+    from uniexo.eval.figures import pyplot, save
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = pyplot()
 
     path = Path(path)
     fig, axes = plt.subplots(1, len(PLOTTED_JOINTS), figsize=(12, 3.6), constrained_layout=True)
@@ -85,9 +84,4 @@ def plot_gait_cycles(summary: dict[str, dict], path: str | Path) -> Path:
         ax.set_ylabel("angle (deg)")
     axes[0].legend(fontsize=7)
     fig.suptitle("Retargeted reference motion: joint angles over the gait cycle")
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_suffix(".tmp.png")
-    fig.savefig(tmp, dpi=110)
-    plt.close(fig)
-    tmp.replace(path)
-    return path
+    return save(fig, path, dpi=110)
