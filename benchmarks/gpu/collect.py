@@ -24,8 +24,8 @@ RESULTS, REPORT, CARRIED = ROOT / "benchmarks/results", ROOT / "reports/gpu", RO
 
 
 def gpu_tag(src: Path) -> str:
-    """`h100` / `h200` from the `nvidia-smi` line a call wrote to gpu.txt (`gpu` when absent)."""
-    text = (src / "gpu.txt").read_text() if (src / "gpu.txt").exists() else ""
+    """`h100` / `h200` from the `nvidia-smi` line a call wrote to gpu.txt, else from its records' device field."""
+    text = " ".join(p.read_text(errors="replace") for p in [src / "gpu.txt", *src.glob("*.json")] if p.exists())
     m = re.search(r"\b([A-Z]\d{3})\b", text)
     return m.group(1).lower() if m else "gpu"
 
