@@ -76,6 +76,7 @@ stages:
       - src/uniexo/motion
       - src/uniexo/eval/__init__.py
       - src/uniexo/eval/motion_report.py
+      - src/uniexo/eval/figures.py
       - artifacts/data
     params:
       - profile

@@ -51,12 +51,15 @@ def _imports(path: Path) -> set[str]:
     return {m for m in found if m == "uniexo" or m.startswith("uniexo.")}
 
 
-def import_closure(entry: Path) -> set[Path]:
-    """The files under src/uniexo that running `entry` may execute (static: ast over all imports)."""
+def import_closure(entry: Path, not_followed: set[Path] = frozenset()) -> set[Path]:
+    """The files under src/uniexo that running `entry` may execute (static: ast over all imports); the imports of
+    `not_followed` modules are not walked (they are in the closure themselves)."""
     seen: set[Path] = set()
     todo = [entry]
     while todo:
         path = todo.pop()
+        if path in not_followed:
+            continue
         for module in _imports(path):
             for f in [_module_file(module), *_package_inits(module)]:
                 if f is not None and f not in seen:

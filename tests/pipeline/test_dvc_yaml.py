@@ -14,7 +14,8 @@ from uniexo import artifacts
 from uniexo.config import Config
 
 # Modules that cannot change what a stage writes, left out of its deps so that editing them does not
-# re-run hours of training: the MLflow logging (it only reports what the stage computed).
+# re-run hours of training: the MLflow logging (it only reports what the stage computed). What only they
+# import (provenance, for the run's commit tag) is left out with them.
 OUTPUT_NEUTRAL = {
     SRC / "uniexo" / f for f in ("tracking.py", "execution.py", "dataset_inputs.py", "pipeline/dvcfile.py")
 }
@@ -61,7 +62,9 @@ def test_deps_cover_the_import_closure_of_the_entry_point(name):
     deps = paths(stage, "deps")
     entry = _entry(stage)
     assert entry.relative_to(REPO).as_posix() in deps, f"{name}: its entry point is not a dep"
-    missing = sorted(str(f.relative_to(REPO)) for f in import_closure(entry) - OUTPUT_NEUTRAL if not covered(f, deps))
+    missing = sorted(
+        str(f.relative_to(REPO)) for f in import_closure(entry, OUTPUT_NEUTRAL) - OUTPUT_NEUTRAL if not covered(f, deps)
+    )
     assert not missing, f"{name}: deps miss modules its entry point imports: {missing}"
     for d in deps:
         if d.startswith(SOURCE_PREFIXES):
