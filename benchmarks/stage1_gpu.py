@@ -4,10 +4,10 @@ From one human policy checkpoint (`--human`, rl.checkpoint format, e.g. a fine-t
 the code of the `record_rollouts` and `train_predictor` stages on the given motion tables instead of the
 DVC artifacts:
 
-1. Rollouts: the policy acts deterministically from frame 0 (`eval.rollout.evaluate_policy`, termination
-   at 0.3 m, episodes up to min(longest clip, `--max-seconds`)) on the clips of the four skills in
-   `--train` (split `train`) and `--heldout` (split `test`), `--episodes-per-clip` each, recording the
-   stage's hip signals (`pipeline.record_rollouts.hip_record`, `to_rollout`, gait phase from the contacts).
+1. Rollouts: the stage's `pipeline.record_rollouts.record` (the policy deterministic from frame 0,
+   termination at 0.3 m, episodes up to min(longest clip, `--max-seconds`), the hip signals and gait phase)
+   on the clips of the four skills in `--train` (split `train`) and `--heldout` (split `test`),
+   `--episodes-per-clip` each.
 2. Predictor: targets (6 Hz zero-phase low-pass of each leg's moment over its skill's training peak),
    the per-leg controller fitted on the training rollouts (`predictor.train.fit`, the profile's
    `predictor` params, `--epochs` overriding) and scored on the held-out ones (clean and randomized).
@@ -67,13 +67,11 @@ def main() -> None:
     args = ap.parse_args()
 
     from uniexo.config import load_config
-    from uniexo.envs.imitation_env_cfg import ImitationTaskConfig, make_imitation_env
     from uniexo.errors import InputError
-    from uniexo.eval.rollout import evaluate_policy, summarize
-    from uniexo.pipeline.record_rollouts import hip_record, summary, to_rollout
+    from uniexo.eval.rollout import summarize
+    from uniexo.pipeline.record_rollouts import record, summary
     from uniexo.pipeline.train_predictor import fit_predictor
     from uniexo.policies.exo_controller import save_checkpoint
-    from uniexo.rl.checkpoint import load_actor
 
     profile = "smoke" if args.smoke else args.profile
     cfg = load_config(ROOT / "params.yaml", overrides={"profile": profile})
@@ -90,31 +88,10 @@ def main() -> None:
     items += [(c, "clip", "test") for c in four_skill_clips(args.heldout)]
     if not any(s == "train" for _, _, s in items):
         raise InputError(args.train[0], "no clips of the four skills to roll out", field="skill")
-    clips = [c for c, _, _ in items]
-    limit = env_cfg.episode_length(max(c.num_frames for c in clips) / 100.0)
-    if rec.max_seconds is not None:
-        limit = min(limit, rec.max_seconds)
-    jobs = len(items) * args.episodes_per_clip
-    num_envs = min(rec.num_envs, jobs)
-    print(f"[stage1] {len(items)} clips ({sum(s == 'test' for _, _, s in items)} held out) x {args.episodes_per_clip} "
-          f"episodes; {num_envs} envs on {dev}, up to {limit:.1f} s each; profile {profile}", flush=True)  # fmt: skip
-    task = ImitationTaskConfig(num_envs=num_envs, device=dev, seed=cfg.seed, episode_length_s=limit,
-                               termination_threshold_m=0.3)  # fmt: skip
-    t = time.perf_counter()
-    env = make_imitation_env(task, clips)
-    policy, state = load_actor(args.human, dev)
-    build_s = time.perf_counter() - t
-    print(f"[stage1] env built in {build_s:.1f} s", flush=True)
-    cmd = env.command_manager.get_term("motion")
-    record = {"hip": hip_record, "skill": lambda e: cmd.skill_id}
-    t_roll = time.perf_counter()
     echo = lambda line: print(f"[stage1] {line}", flush=True)  # noqa: E731
-    results = evaluate_policy(env, policy, episodes_per_clip=args.episodes_per_clip, record=record, log=echo)
-    sync(dev)
-    rollout_s = time.perf_counter() - t_roll
-    env.close()
-    min_swing = max(1, int(round(rec.min_swing_s * 100)))
-    rollouts = [to_rollout(k, res, *items[res.clip_index][1:], min_swing) for k, res in enumerate(results)]
+    recording = record(items, rec, env_cfg, cfg.seed, args.human, echo, episodes_per_clip=args.episodes_per_clip)
+    rollouts, results, state = recording.rollouts, recording.results, recording.policy_state
+    num_envs, limit, build_s, rollout_s = recording.num_envs, recording.limit_s, recording.build_s, recording.rollout_s
     rec_summary = summary(rollouts)
     tracking = {f"tracking/{k}": v for k, v in summarize(results).items()}
     print(f"[stage1] {rec_summary['rows']} frames from {len(rollouts)} rollouts in {rollout_s:.1f} s "

@@ -15,6 +15,8 @@ rollouts, mj_inverse on (qpos, qvel, central-difference qacc) of every frame, ra
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
 from uniexo import artifacts
@@ -132,49 +134,81 @@ def summary(rollouts) -> dict[str, float]:
     return out
 
 
-def run_record_rollouts(ctx: StageContext) -> None:
+@dataclass
+class Recording:
+    """What `record` rolled out: the stage's rollouts, the episode results behind them and the run's facts."""
+
+    rollouts: list  # predictor.rollouts.Rollout, one per episode
+    results: list  # eval.rollout.EpisodeResult, one per episode
+    mj_model: object  # the env's MuJoCo model (the inverse-dynamics check)
+    policy_state: dict  # the policy checkpoint's counters (start_round, ...)
+    num_envs: int
+    limit_s: float
+    build_s: float
+    rollout_s: float
+
+
+def record(items, sec, env_cfg, seed: int, checkpoint, log, episodes_per_clip: int = 1,
+           with_state: bool = False) -> Recording:  # fmt: skip
+    """Roll the policy at `checkpoint` out deterministically from frame 0 on `items` ((clip, kind, split) as
+    `rollout_items` gives them), `episodes_per_clip` each, recording the hip signals (and the full state with
+    `with_state`): the stage's rollouts, also `benchmarks/stage1_gpu.py`'s on the device."""
     import time
 
     from uniexo.envs.imitation_env_cfg import ImitationTaskConfig, make_imitation_env
-    from uniexo.eval.rollout import evaluate_policy, summarize
-    from uniexo.io import atomic_path, write_json
-    from uniexo.predictor.rollouts import write_rollouts
+    from uniexo.eval.rollout import evaluate_policy
     from uniexo.rl.checkpoint import load_actor
 
-    sec, env_cfg = ctx.section, ctx.cfg.env
-    items = rollout_items()
     clips = [c for c, _, _ in items]
-    longest = max(c.num_frames for c in clips) / 100.0
-    limit = env_cfg.episode_length(longest)
+    limit = env_cfg.episode_length(max(c.num_frames for c in clips) / 100.0)
     if sec.max_seconds is not None:
         limit = min(limit, sec.max_seconds)
-    num_envs = min(sec.num_envs, len(items))
-    ctx.log(f"{len(items)} items ({sum(s == 'test' for _, _, s in items)} held out), {num_envs} envs on "
-            f"{env_cfg.device}, up to {limit:.1f} s each")  # fmt: skip
-    task = ImitationTaskConfig(num_envs=num_envs, device=env_cfg.device, seed=ctx.cfg.seed, episode_length_s=limit,
+    jobs = len(items) * episodes_per_clip
+    num_envs = min(sec.num_envs, jobs)
+    log(f"{len(items)} items ({sum(s == 'test' for _, _, s in items)} held out) x {episodes_per_clip} episodes, "
+        f"{num_envs} envs on {env_cfg.device}, up to {limit:.1f} s each")  # fmt: skip
+    task = ImitationTaskConfig(num_envs=num_envs, device=env_cfg.device, seed=seed, episode_length_s=limit,
                                termination_threshold_m=0.3)  # fmt: skip
     t0 = time.perf_counter()
     env = make_imitation_env(task, clips)
-    policy, state = load_actor(artifacts.finetune_checkpoint(), env_cfg.device)
+    policy, state = load_actor(checkpoint, env_cfg.device)
     cmd = env.command_manager.get_term("motion")
-    record = {"hip": hip_record, "skill": lambda e: cmd.skill_id}
-    if sec.inverse_dynamics_rollouts > 0:
-        record["state"] = state_record
-    batches = -(-len(items) // num_envs)
-    ctx.log(f"env built in {time.perf_counter() - t0:.1f} s")
+    signals = {"hip": hip_record, "skill": lambda e: cmd.skill_id}
+    if with_state:
+        signals["state"] = state_record
+    batches = -(-jobs // num_envs)
+    build_s = time.perf_counter() - t0
+    log(f"env built in {build_s:.1f} s")
     t1 = time.perf_counter()
 
-    def progress(jobs: range) -> None:
-        done = jobs.start // num_envs
+    def progress(batch: range) -> None:
+        done = batch.start // num_envs
         eta = f", ETA {(time.perf_counter() - t1) / done * (batches - done):.0f} s" if done else ""
-        ctx.log(f"batch {done + 1}/{batches}: items {jobs.start}-{jobs.stop - 1}{eta}")
+        log(f"batch {done + 1}/{batches}: episodes {batch.start}-{batch.stop - 1}{eta}")
 
-    results = evaluate_policy(env, policy, record=record, on_batch=progress)
-    ctx.log(f"rolled out in {time.perf_counter() - t1:.1f} s")
+    results = evaluate_policy(env, policy, episodes_per_clip=episodes_per_clip, record=signals, on_batch=progress)
+    if env_cfg.device.startswith("cuda"):
+        import torch
+
+        torch.cuda.synchronize()
+    rollout_s = time.perf_counter() - t1
+    log(f"rolled out in {rollout_s:.1f} s")
     model = env.sim.mj_model
     env.close()
     min_swing = max(1, int(round(sec.min_swing_s * 100)))
     rollouts = [to_rollout(k, res, *items[res.clip_index][1:], min_swing) for k, res in enumerate(results)]
+    return Recording(rollouts, results, model, state, num_envs, limit, build_s, rollout_s)
+
+
+def run_record_rollouts(ctx: StageContext) -> None:
+    from uniexo.eval.rollout import summarize
+    from uniexo.io import atomic_path, write_json
+    from uniexo.predictor.rollouts import write_rollouts
+
+    sec = ctx.section
+    rec = record(rollout_items(), sec, ctx.cfg.env, ctx.cfg.seed, artifacts.finetune_checkpoint(), ctx.log,
+                 with_state=sec.inverse_dynamics_rollouts > 0)  # fmt: skip
+    rollouts, results, model, state = rec.rollouts, rec.results, rec.mj_model, rec.policy_state
     ctx.log(f"recorded {sum(r.steps for r in rollouts)} frames from {len(rollouts)} rollouts")
     with atomic_path(artifacts.rollouts()) as tmp:
         write_rollouts(tmp, rollouts)
