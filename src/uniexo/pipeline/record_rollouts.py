@@ -186,11 +186,8 @@ def record(items, sec, env_cfg, seed: int, checkpoint, log, episodes_per_clip: i
         eta = f", ETA {(time.perf_counter() - t1) / done * (batches - done):.0f} s" if done else ""
         log(f"batch {done + 1}/{batches}: episodes {batch.start}-{batch.stop - 1}{eta}")
 
+    # evaluate_policy copies each batch's results to the host, so the device's work is done when it returns
     results = evaluate_policy(env, policy, episodes_per_clip=episodes_per_clip, record=signals, on_batch=progress)
-    if env_cfg.device.startswith("cuda"):
-        import torch
-
-        torch.cuda.synchronize()
     rollout_s = time.perf_counter() - t1
     log(f"rolled out in {rollout_s:.1f} s")
     model = env.sim.mj_model
