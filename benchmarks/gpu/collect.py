@@ -17,6 +17,7 @@ import re
 import shutil
 import sys
 import tarfile
+import tempfile
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -31,28 +32,20 @@ def gpu_tag(src: Path) -> str:
 
 
 def extract_report(tar_path: Path) -> list[Path]:
-    """The report tarball's members under their homes; names are checked (no absolute or `..` paths)."""
+    """The report tarball's `reports/` under `reports/gpu/`, its `.mlflow-pending/` here, its params beside the
+    report; tarfile's "data" filter refuses absolute paths, `..`, links out and special files."""
     placed = []
-    with tarfile.open(tar_path) as tar:
-        for member in tar.getmembers():
-            parts = Path(member.name).parts
-            if not parts or member.name.startswith("/") or ".." in parts or not (member.isfile() or member.isdir()):
-                raise SystemExit(f"{tar_path}: refusing member {member.name!r}")
-            if parts[0] == "reports":
-                dest = REPORT.joinpath(*parts[1:])
-            elif parts[0] == ".mlflow-pending":
-                dest = ROOT.joinpath(*parts)
-            elif parts == ("params.yaml",):
-                dest = REPORT / "params.yaml"
-            else:
-                continue
-            if member.isdir():
-                dest.mkdir(parents=True, exist_ok=True)
-                continue
-            dest.parent.mkdir(parents=True, exist_ok=True)
-            with tar.extractfile(member) as f:
-                dest.write_bytes(f.read())
-            placed.append(dest)
+    with tempfile.TemporaryDirectory() as tmp, tarfile.open(tar_path) as tar:
+        tar.extractall(tmp, filter="data")
+        homes = {"reports": REPORT, ".mlflow-pending": ROOT / ".mlflow-pending", "params.yaml": REPORT / "params.yaml"}
+        for name, dest in homes.items():
+            src = Path(tmp) / name
+            if src.is_dir():
+                shutil.copytree(src, dest, dirs_exist_ok=True)
+                placed += [dest / f.relative_to(src) for f in src.rglob("*") if f.is_file()]
+            elif src.is_file():
+                dest.parent.mkdir(parents=True, exist_ok=True)
+                placed.append(Path(shutil.copyfile(src, dest)))
     return placed
 
 
