@@ -27,7 +27,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "src"))
 
 
-from machine import code_commit, device_name  # noqa: E402
+from machine import code_commit, device_name, sync  # noqa: E402
 
 
 def benchmark_clips():
@@ -45,13 +45,6 @@ def benchmark_clips():
         synthetic_clip(f"bench_{i}_{s}", seconds=T, speed=v, cadence_hz=c, skill=s)
         for i, (s, v, c, T) in enumerate(specs)
     ]
-
-
-def sync(device: str) -> None:
-    import torch
-
-    if device.startswith("cuda"):
-        torch.cuda.synchronize()
 
 
 def timed(fn, reps: int, device: str) -> float:
