@@ -184,7 +184,7 @@ def main() -> None:
         plot(
             records,
             out / "walk_expert_learning.png",  # after every check, so a cut-off run keeps its curve
-            f"walk expert, {meta['device']}, {n} envs, {trainer.total_steps / 1e6:.0f} M steps "
+            f"walk expert, {meta['device']}, {n} envs, {trainer.total_steps / 1e6:.3g} M steps "
             f"(paper: 2.9-4.9e9 per expert)",
         )
         save_actor_parts()
