@@ -2,7 +2,7 @@
 
 `cmu/{train,test}.parquet`: the real CMU walks of `../shared/mocap/cmu_more`, split ~9:1 as the data
 stage splits; `syn/{train,test}.parquet`: synthetic walks of the embedded generator (`--synthetic`
-clips, the train split capped at `--max-synthetic-train` to keep the transfer small). Both are
+clips, the splits capped at `--max-synthetic-train` / `--max-synthetic-test` to keep the transfer small). Both are
 retargeted with the stage's own IK settings (params.yaml `retarget.ik`). On 2 cores: about 2 minutes.
 
   python benchmarks/gpu/prepare_walks.py [--source ../shared/mocap/cmu_more] [--synthetic 40]
@@ -19,7 +19,7 @@ ROOT = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(ROOT / "src"))
 
 
-def walks(source: str, cfg, seed: int, workers: int, synthetic_cfg=None):
+def walks(source: str, cfg, seed: int, workers: int, synthetic_cfg=None, test_fraction: float | None = None):
     from uniexo.motion.kinematics import model_heading, net_heading_change, smpl_heading
     from uniexo.motion.retarget import retarget_clips
     from uniexo.motion.sources import collect_clips
@@ -31,7 +31,7 @@ def walks(source: str, cfg, seed: int, workers: int, synthetic_cfg=None):
         float(net_heading_change(smpl_heading(c.joints) if c.joints is not None else model_heading(c.root_quat)))
         for c in clips
     ]
-    split = split_clips(["walk"] * len(clips), heading, [c.duration for c in clips], cfg.data.test_fraction, seed)
+    split = split_clips(["walk"] * len(clips), heading, [c.duration for c in clips], cfg.data.test_fraction if test_fraction is None else test_fraction, seed)
     motions, _, _ = retarget_clips(clips, cfg.retarget.ik, workers=workers)
     by_id = dict(zip([c.clip_id for c in clips], split, strict=True))
     return {s: [m for m in motions if by_id[m.clip_id] == s] for s in ("train", "test")}
@@ -41,8 +41,12 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--source", default=str(ROOT.parent / "shared" / "mocap" / "cmu_more"))
     ap.add_argument("--synthetic", type=int, default=40, help="synthetic walk clips generated")
-    ap.add_argument("--max-synthetic-train", type=int, default=10)
+    ap.add_argument("--max-synthetic-train", type=int, default=5, help="5 and no test split: the walks, the repo "
+                    "and the last two bundle chunks fit the 64 MiB one device call carries")
+    ap.add_argument("--max-synthetic-test", type=int, default=0)
     ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--real-test-fraction", type=float, default=0.25,
+                    help="of the real walks (8 in cmu_more: 0.25 holds out 2, the data stage's 0.1 only 1)")
     ap.add_argument("--out", default=str(ROOT / "artifacts" / "gpu"))
     args = ap.parse_args()
 
@@ -51,11 +55,14 @@ def main() -> None:
 
     cfg = load_config(ROOT / "params.yaml")
     syn = dataclasses.replace(cfg.data.synthetic, clips_per_skill={"walk": args.synthetic})
-    sets = {"cmu": walks(args.source, cfg, cfg.seed, args.workers),
+    sets = {"cmu": walks(args.source, cfg, cfg.seed, args.workers, test_fraction=args.real_test_fraction),
             "syn": walks("synthetic", cfg, cfg.seed, args.workers, syn)}  # fmt: skip
     sets["syn"]["train"] = sets["syn"]["train"][: args.max_synthetic_train]
+    sets["syn"]["test"] = sets["syn"]["test"][: args.max_synthetic_test]
     for name, splits in sets.items():
         for split, motions in splits.items():
+            if not motions:
+                continue
             path = Path(args.out) / name / f"{split}.parquet"
             path.parent.mkdir(parents=True, exist_ok=True)
             write_motion(path, motions)

@@ -62,9 +62,40 @@ def test_chosen_clips_and_recorded_traces_cover_the_observed_frames(env):
     record = {"frame": lambda e: cmd.frame.clone(), "pelvis": lambda e: TrackingState.of(e).kinematics().pos[:, 0]}
     (res,) = evaluate_policy(env, oracle, clips=[1], record=record)
     assert res.clip == "run_b" and res.clip_index == 1
-    # frame 0, then one row per surviving step: every frame of the clip (its end is detected one step later)
-    assert res.traces["frame"].tolist() == list(range(res.frames))
-    assert res.traces["pelvis"].shape == (res.frames, 3) and res.coverage == 1.0 and res.steps == res.frames
+    # the body at frames 0 .. F-2 (the step that reaches the last frame ends the episode, as in training), the
+    # reference one frame ahead of it throughout
+    assert res.traces["frame"].tolist() == list(range(1, res.frames))
+    assert res.traces["pelvis"].shape == (res.frames - 1, 3) and res.coverage == 1.0 and res.steps == res.frames - 1
+
+
+@torch.inference_mode()
+def test_evaluation_sees_what_training_sees_after_a_reset_at_the_same_frame(env):
+    """The observation at evaluation step k equals the training env's after its own auto-reset (inside `step`)
+    onto the same clip at frame 0 and the same k actions: evaluation starts episodes on training's path."""
+    from uniexo.eval.rollout import start_on_clips
+
+    cmd = env.command_manager.get_term("motion")
+    clips = torch.tensor([1, 0])
+    gen = torch.Generator().manual_seed(3)
+    actions = [torch.rand(2, 80, generator=gen) for _ in range(3)]
+
+    def rollout(first):
+        seen = [first]
+        for a in actions:
+            seen.append(env.step(a)[0])
+        return [{k: v.clone() for k, v in o.items()} for o in seen]
+
+    evaluated = rollout(start_on_clips(env, clips))
+    env.reset()
+    env.step(torch.zeros(2, 80))
+    cmd.place(clips)
+    env.episode_length_buf[:] = env.max_episode_length  # a time-out: the next step resets every env inside it
+    trained = rollout(env.step(torch.zeros(2, 80))[0])
+    cmd.place(None)
+    for k, (e, t) in enumerate(zip(evaluated, trained)):
+        for group in e:
+            torch.testing.assert_close(e[group], t[group], rtol=0, atol=1e-6, msg=f"step {k}, group {group}")
+    assert cmd.frame.tolist() == [1 + len(actions)] * 2
 
 
 @torch.inference_mode()  # as in training (and after the evaluation above, whose resets made inference tensors)

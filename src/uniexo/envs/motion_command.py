@@ -192,6 +192,7 @@ class MotionCommand(CommandTerm):
         self.env_clip_start = torch.zeros(n, dtype=torch.long, device=self.device)
         self.env_clip_length = torch.full((n,), 2, dtype=torch.long, device=self.device)
         self._num_frames = int(self.library.clip_length.sum())
+        self._placed: torch.Tensor | None = None  # (num_envs,) clips the next reset starts at frame 0 (`place`)
         self._offsets = torch.arange(NUM_FUTURE_FRAMES + 1, device=self.device) * round(FUTURE_STEP_S * FPS)
         self.version = 0  # bumped whenever the reference or the sim state it pairs with changes
         self._q_full_idx = torch.cat(
@@ -252,14 +253,23 @@ class MotionCommand(CommandTerm):
         the base class's timer check (a `nonzero()`, i.e. a device sync every step) is skipped."""
         self._update_command(env_ids)
 
+    def place(self, clips: torch.Tensor | None) -> None:
+        """The next resets start env i on clip `clips[i]` at frame 0 instead of a sampled start (`None`: sample
+        again). Evaluation places its episodes this way, so they start through the env's own reset, exactly as
+        training's do (state written, derived quantities refreshed, the reference advanced one frame)."""
+        self._placed = None if clips is None else clips.to(self.device, torch.long)
+
     def _resample_command(self, env_ids: torch.Tensor) -> None:
-        # A uniform flat frame picks its clip with probability proportional to the clip's length
-        # (and a uniform start within it); randint + searchsorted is cheaper than multinomial.
-        k = len(env_ids)
-        flat = torch.randint(0, self._num_frames, (k,), device=self.device)
-        clip = torch.searchsorted(self.library.clip_start, flat, right=True) - 1
+        if self._placed is not None:
+            clip = self._placed[env_ids]
+            start = torch.zeros_like(clip)
+        else:
+            # A uniform flat frame picks its clip with probability proportional to the clip's length
+            # (and a uniform start within it); randint + searchsorted is cheaper than multinomial.
+            flat = torch.randint(0, self._num_frames, (len(env_ids),), device=self.device)
+            clip = torch.searchsorted(self.library.clip_start, flat, right=True) - 1
+            start = flat - self.library.clip_start[clip]
         length = self.library.clip_length[clip]
-        start = flat - self.library.clip_start[clip]
         self.clip[env_ids] = clip
         self.env_clip_start[env_ids] = self.library.clip_start[clip]
         self.env_clip_length[env_ids] = length

@@ -51,29 +51,34 @@ class EpisodeResult:
         return {k: v for k, v in asdict(self).items() if k != "traces"}
 
 
-def start_on_clips(env, clips: torch.Tensor) -> None:
-    """Put env i on clip `clips[i]` at frame 0 (after a reset: counters are zero)."""
+def start_on_clips(env, clips: torch.Tensor) -> dict:
+    """Start env i on clip `clips[i]` at frame 0 through the env's own reset (`MotionCommand.place`): the same
+    path a training episode starts on, so the first observation shows what training shows after a reset at
+    that frame (the reference one frame ahead of the body: the frame the next step is rewarded against).
+    Returns the observation groups."""
     cmd = env.command_manager.get_term("motion")
-    ids = torch.arange(env.num_envs, device=env.device)
-    lib = cmd.library
-    cmd.clip[:] = clips
-    cmd.env_clip_start[:] = lib.clip_start[clips]
-    cmd.env_clip_length[:] = lib.clip_length[clips]
-    cmd.frame[:] = 0
-    env.sim.reset(ids)
-    cmd.write_reference_state(ids)
-    env.episode_length_buf[:] = 0
-    env.sim.forward()
+    cmd.place(clips)
+    try:
+        obs, _ = env.reset(env_ids=torch.arange(env.num_envs, device=env.device))
+    finally:
+        cmd.place(None)
+    return obs
 
 
 def _frame_signals(env) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
-    """(world error, pelvis-aligned error, pelvis height) of every env's current frame."""
-    from uniexo.envs.state import TrackingState
+    """(world error, pelvis-aligned error, pelvis height) of every env's body against the reference frame it is
+    at: the frame before the command's (reset and every step advance the reference past the body, see
+    `start_on_clips`), i.e. the frame training's reward and termination compared it with."""
+    from uniexo.envs.state import TrackingState, reference_errors
 
     state = TrackingState.of(env)
-    errors = state.errors()
+    cmd = state.command
+    kin = state.kinematics()
+    data = env.sim.data
+    row = cmd.library.table[torch.clamp(cmd.flat_frame - 1, min=cmd.env_clip_start)]
+    errors = reference_errors(kin, row, cmd.env_origins, data.qpos[:, cmd.qpos_adr], data.qvel[:, cmd.qvel_adr])
     world, aligned = frame_errors(errors.pos + errors.pelvis_pos[:, None, :])  # offsets p_ref - p
-    height = state.kinematics().pos[:, 0, 2] - state.command.env_origins[:, 2]
+    height = kin.pos[:, 0, 2] - cmd.env_origins[:, 2]
     return world, aligned, height
 
 
@@ -120,14 +125,12 @@ def evaluate_policy(
         keep = [i for i in range(len(batch)) if traced[b + i]]
         rows = torch.tensor(keep, dtype=torch.long, device=env.device)
         slot = {i: j for j, i in enumerate(keep)}  # env row -> its column in the traces
-        env.reset()
-        start_on_clips(env, clip_ids)
+        obs = TensorDict(start_on_clips(env, clip_ids), batch_size=[n])
         if on_batch is not None:
             on_batch(range(b, b + len(batch)))
         if callable(reset):
             reset()
-        obs = TensorDict(env.observation_manager.compute(), batch_size=[n])
-        length = lib.clip_length[clip_ids]
+        length = lib.clip_length[clip_ids]  # frames; a complete episode observes the first length - 1 (see below)
         alive = torch.ones(n, dtype=torch.bool, device=env.device)
         observed = torch.ones(n, dtype=torch.long, device=env.device)  # frame 0
         steps = torch.zeros(n, dtype=torch.long, device=env.device)
@@ -155,7 +158,7 @@ def evaluate_policy(
         counts = torch.stack([observed, steps, terminated.long(), length]).cpu().tolist()
         for i, (c, e) in enumerate(batch):
             k, s, t, frames = (row[i] for row in counts)
-            m = episode_metrics_from_errors(world[:k, i], aligned[:k, i], height[:k, i], bool(t), frames)
+            m = episode_metrics_from_errors(world[:k, i], aligned[:k, i], height[:k, i], bool(t), max(frames - 1, 1))
             results.append(
                 EpisodeResult(
                     clip=lib.clip_names[c],
