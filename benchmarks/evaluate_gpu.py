@@ -45,7 +45,6 @@ def parse_set(items: list[str]) -> dict:
 
 def lay_out(args, overrides: dict) -> Path:
     """The scratch workspace: params.yaml, the checkpoints at the stage paths, the test split and sequences."""
-    import torch
     import yaml
 
     from uniexo import artifacts
@@ -53,6 +52,7 @@ def lay_out(args, overrides: dict) -> Path:
     from uniexo.io import write_parquet
     from uniexo.motion.schema import read_motion, to_table
     from uniexo.pipeline.stitch import stitch_and_write
+    from uniexo.rl.checkpoint import read_policy
 
     work = Path(args.workdir).resolve()
     if work == ROOT or ROOT in work.parents:
@@ -68,7 +68,7 @@ def lay_out(args, overrides: dict) -> Path:
     os.chdir(work)  # stage paths are relative to the pipeline root
     cfg = load_config("params.yaml")
 
-    human = torch.load(args.human, map_location="cpu", weights_only=False)
+    human = read_policy(args.human)
     start_round = int(human.get("start_round", 0))
     skill = args.skill
     for src, dst in ((args.expert, artifacts.expert_checkpoint(skill)), (args.human, artifacts.finetune_checkpoint()),

@@ -152,31 +152,56 @@ def main() -> None:
         text = json.dumps(records, indent=1)
         records_path.write_text(text)
         (state_dir / "fast_profile_search.json").write_text(text)
-        plot(records, out / "fast_profile_search.png",
-             f"walk expert, fast-profile candidates, {device}; paper: 2.9-4.9e9 steps per expert")  # fmt: skip
+        plot(
+            records,
+            out / "fast_profile_search.png",
+            f"walk expert, fast-profile candidates, {device}; paper: 2.9-4.9e9 steps per expert",
+        )
 
     names = [args.cont] if args.cont else args.configs
     for name in names:
         cfg, n = candidate_config(base.train_expert, name)
         t = time.perf_counter()
         env = make_imitation_env(ImitationTaskConfig(num_envs=n, device=args.device, episode_length_s=longest), train)
-        trainer = PpoTrainer(TrainingVecEnv(env, metrics_fn=tracking_metrics), cfg, args.device, seed=base.seed,
-                             name=name)  # fmt: skip
+        trainer = PpoTrainer(
+            TrainingVecEnv(env, metrics_fn=tracking_metrics), cfg, args.device, seed=base.seed, name=name
+        )
         state = state_dir / f"{name}.pt"
         trained_s = 0.0
         if args.cont:
             trainer.load(state)
             trained_s = max((r["gpu_minutes"] * 60 for r in records if r["config"] == name), default=0.0)
             print(f"[search] {name}: resumed at iteration {trainer.iteration} ({trained_s / 60:.1f} min)", flush=True)
-        print(f"[search] {name}: {n} envs, hidden {cfg.actor.hidden_dims}, {cfg.num_steps_per_env} steps, "
-              f"{cfg.ppo.num_learning_epochs} epochs; built in {time.perf_counter() - t:.0f} s", flush=True)  # fmt: skip
-        meta = {"config": name, "device": device, "code_commit": code_commit(), "num_envs": n,
-                "hidden_dims": list(cfg.actor.hidden_dims), "num_steps_per_env": cfg.num_steps_per_env,
-                "num_learning_epochs": cfg.ppo.num_learning_epochs, "num_mini_batches": cfg.ppo.num_mini_batches,
-                "train_clips": len(train), "heldout_clips": len(heldout), "heldout_real_clips": len(real_ids)}  # fmt: skip
+        print(
+            f"[search] {name}: {n} envs, hidden {cfg.actor.hidden_dims}, {cfg.num_steps_per_env} steps, "
+            f"{cfg.ppo.num_learning_epochs} epochs; built in {time.perf_counter() - t:.0f} s",
+            flush=True,
+        )
+        meta = {
+            "config": name,
+            "device": device,
+            "code_commit": code_commit(),
+            "num_envs": n,
+            "hidden_dims": list(cfg.actor.hidden_dims),
+            "num_steps_per_env": cfg.num_steps_per_env,
+            "num_learning_epochs": cfg.ppo.num_learning_epochs,
+            "num_mini_batches": cfg.ppo.num_mini_batches,
+            "train_clips": len(train),
+            "heldout_clips": len(heldout),
+            "heldout_real_clips": len(real_ids),
+        }
         if not args.cont:
-            records.append({**meta, "gpu_minutes": 0.0, "iteration": 0, "steps": 0, "mean_episode_length": None,
-                            "mean_reward": None, **heldout_eval(trainer)})  # fmt: skip
+            records.append(
+                {
+                    **meta,
+                    "gpu_minutes": 0.0,
+                    "iteration": 0,
+                    "steps": 0,
+                    "mean_episode_length": None,
+                    "mean_reward": None,
+                    **heldout_eval(trainer),
+                }
+            )
         budget = trained_s + args.minutes * 60
         while trained_s < budget:
             start_it, t0 = trainer.iteration, time.perf_counter()
@@ -185,14 +210,25 @@ def main() -> None:
             trained_s += time.perf_counter() - t0
             window = [x for x in trainer.history[start_it:] if x["mean_episode_length"] == x["mean_episode_length"]]
             mean = lambda k: sum(x[k] for x in window) / len(window) if window else None  # noqa: E731
-            rec = {**meta, "gpu_minutes": trained_s / 60, "iteration": trainer.iteration, "steps": trainer.total_steps,
-                   "mean_episode_length": mean("mean_episode_length"), "mean_reward": mean("mean_reward"),
-                   "steps_per_s": trainer.history[-1]["steps_per_s"], "learning_rate": trainer.alg.learning_rate,
-                   "action_std": trainer.history[-1]["action_std"], **heldout_eval(trainer)}  # fmt: skip
+            rec = {
+                **meta,
+                "gpu_minutes": trained_s / 60,
+                "iteration": trainer.iteration,
+                "steps": trainer.total_steps,
+                "mean_episode_length": mean("mean_episode_length"),
+                "mean_reward": mean("mean_reward"),
+                "steps_per_s": trainer.history[-1]["steps_per_s"],
+                "learning_rate": trainer.alg.learning_rate,
+                "action_std": trainer.history[-1]["action_std"],
+                **heldout_eval(trainer),
+            }
             records.append(rec)
-            print(f"[search] {name} {rec['gpu_minutes']:.2f} min it {rec['iteration']} steps {rec['steps']:,}: "
-                  f"ep len {rec['mean_episode_length']}, held-out coverage real {rec['heldout_coverage']:.3f} "
-                  f"all {rec['heldout_coverage_all']:.3f}", flush=True)  # fmt: skip
+            print(
+                f"[search] {name} {rec['gpu_minutes']:.2f} min it {rec['iteration']} steps {rec['steps']:,}: "
+                f"ep len {rec['mean_episode_length']}, held-out coverage real {rec['heldout_coverage']:.3f} "
+                f"all {rec['heldout_coverage_all']:.3f}",
+                flush=True,
+            )
             save_records()
         trainer.save(state)
         if args.save_actor:
@@ -213,11 +249,17 @@ def save_actor_parts(trainer, path: Path) -> None:
 
     with tempfile.TemporaryDirectory() as tmp:
         full = save_actor(
-            Path(tmp) / path.name, trainer.alg.get_policy(), model_class=EXPERT_CLASS,
-            model_kwargs=expert_model_kwargs(trainer.cfg), obs_groups=trainer.train_cfg["obs_groups"],
-            obs_dims={k: int(v.shape[-1]) for k, v in trainer.obs.items()}, num_actions=trainer.env.num_actions,
-            iteration=trainer.iteration, total_steps=trainer.total_steps, skill="walk",
-        )  # fmt: skip
+            Path(tmp) / path.name,
+            trainer.alg.get_policy(),
+            model_class=EXPERT_CLASS,
+            model_kwargs=expert_model_kwargs(trainer.cfg),
+            obs_groups=trainer.train_cfg["obs_groups"],
+            obs_dims={k: int(v.shape[-1]) for k, v in trainer.obs.items()},
+            num_actions=trainer.env.num_actions,
+            iteration=trainer.iteration,
+            total_steps=trainer.total_steps,
+            skill="walk",
+        )
         print(f"[search] actor (iteration {trainer.iteration}) in {len(split(full, path.parent))} parts", flush=True)
 
 

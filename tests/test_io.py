@@ -143,3 +143,78 @@ def test_another_hosts_temp_is_judged_by_age_not_by_its_pid(tmp_path):
     assert remove_stale_temps(tmp_path / "m.json") == [] and foreign.exists()
     os.utime(foreign, (time.time() - STALE_AGE_S - 60,) * 2)
     assert remove_stale_temps(tmp_path / "m.json") == [foreign]
+
+
+def test_a_failed_rename_keeps_the_old_file_whole(tmp_path, monkeypatch):
+    """The new file is renamed over the old one (no unlink first): a write cut off at the rename leaves the old."""
+    import os
+
+    out = tmp_path / "last.pt"
+    out.write_text("old state")
+
+    def cut(*_args):
+        raise OSError("killed at the rename")
+
+    monkeypatch.setattr(os, "replace", cut)
+    with pytest.raises(OSError, match="killed"):
+        with atomic_path(out) as tmp:
+            tmp.write_text("new state")
+    assert out.read_text() == "old state"
+
+
+def test_a_failed_folder_swap_puts_the_old_folder_back(tmp_path, monkeypatch):
+    import os
+
+    out = tmp_path / "aggregate"
+    out.mkdir()
+    (out / "shard").write_text("old")
+    real, calls = os.replace, []
+
+    def second_fails(src, dst):
+        calls.append(dst)
+        if len(calls) == 2:
+            raise OSError("killed at the second rename")
+        return real(src, dst)
+
+    monkeypatch.setattr(os, "replace", second_fails)
+    with pytest.raises(OSError, match="second rename"):
+        with atomic_path(out) as tmp:
+            tmp.mkdir()
+            (tmp / "shard").write_text("new")
+    assert (out / "shard").read_text() == "old"
+
+
+class _RunsCode:
+    def __reduce__(self):
+        return (print, ("this ran while loading",))
+
+
+def test_read_checkpoint_refuses_a_pickle_that_would_run_code(tmp_path, capsys):
+    import torch
+
+    from uniexo.errors import InputError
+    from uniexo.io import read_checkpoint
+
+    crafted = tmp_path / "model.pt"
+    torch.save({"actor_state_dict": {}, "payload": _RunsCode()}, crafted)
+    with pytest.raises(InputError, match="refused to load") as err:
+        read_checkpoint(crafted)
+    assert str(crafted) in str(err.value) and "this ran" not in capsys.readouterr().out
+
+
+def test_read_checkpoint_names_a_truncated_or_missing_file(tmp_path):
+    import torch
+
+    from uniexo.errors import InputError
+    from uniexo.io import read_checkpoint
+
+    good = tmp_path / "last.pt"
+    torch.save({"w": torch.ones(3), "step": 4, "name": ("a", 1.5)}, good)
+    assert read_checkpoint(good)["step"] == 4
+    cut = tmp_path / "cut.pt"
+    cut.write_bytes(good.read_bytes()[:100])
+    with pytest.raises(InputError, match="not a readable") as err:
+        read_checkpoint(cut)
+    assert str(cut) in str(err.value)
+    with pytest.raises(InputError, match="no checkpoint here"):
+        read_checkpoint(tmp_path / "absent.pt")

@@ -31,7 +31,8 @@ def walks(source: str, cfg, seed: int, workers: int, synthetic_cfg=None, test_fr
         float(net_heading_change(smpl_heading(c.joints) if c.joints is not None else model_heading(c.root_quat)))
         for c in clips
     ]
-    split = split_clips(["walk"] * len(clips), heading, [c.duration for c in clips], cfg.data.test_fraction if test_fraction is None else test_fraction, seed)
+    fraction = cfg.data.test_fraction if test_fraction is None else test_fraction
+    split = split_clips(["walk"] * len(clips), heading, [c.duration for c in clips], fraction, seed)
     motions, _, _ = retarget_clips(clips, cfg.retarget.ik, workers=workers)
     by_id = dict(zip([c.clip_id for c in clips], split, strict=True))
     return {s: [m for m in motions if by_id[m.clip_id] == s] for s in ("train", "test")}
@@ -41,12 +42,21 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--source", default=str(ROOT.parent / "shared" / "mocap" / "cmu_more"))
     ap.add_argument("--synthetic", type=int, default=40, help="synthetic walk clips generated")
-    ap.add_argument("--max-synthetic-train", type=int, default=5, help="5 and no test split: the walks, the repo "
-                    "and the last two bundle chunks fit the 64 MiB one device call carries")
+    ap.add_argument(
+        "--max-synthetic-train",
+        type=int,
+        default=5,
+        help="5 and no test split: the walks, the repo "
+        "and the last two bundle chunks fit the 64 MiB one device call carries",
+    )
     ap.add_argument("--max-synthetic-test", type=int, default=0)
     ap.add_argument("--workers", type=int, default=2)
-    ap.add_argument("--real-test-fraction", type=float, default=0.25,
-                    help="of the real walks (8 in cmu_more: 0.25 holds out 2, the data stage's 0.1 only 1)")
+    ap.add_argument(
+        "--real-test-fraction",
+        type=float,
+        default=0.25,
+        help="of the real walks (8 in cmu_more: 0.25 holds out 2, the data stage's 0.1 only 1)",
+    )
     ap.add_argument("--out", default=str(ROOT / "artifacts" / "gpu"))
     args = ap.parse_args()
 

@@ -18,3 +18,29 @@ class InputError(ValueError):
         self.problem = problem
         location = f"{self.where}" + (f" [{field}]" if field else "")
         super().__init__(f"{location}: {problem}")
+
+
+class NonFiniteError(RuntimeError):
+    """A training value turned NaN or infinite: the stage stops there, before it writes any output."""
+
+
+def check_finite(where: str, step: str, **values) -> None:
+    """Raise `NonFiniteError` naming `where` (the stage), `step` (e.g. "iteration 12") and the first value that holds
+    a NaN or an infinity. Values: floats, or torch tensors (one device read each), or iterables of tensors
+    (a model's parameters)."""
+    import math
+
+    for name, value in values.items():
+        if isinstance(value, (int, float)):
+            bad, total = (0 if math.isfinite(value) else 1), 1
+        else:
+            import torch
+
+            tensors = [value] if isinstance(value, torch.Tensor) else [t.detach() for t in value]
+            bad = int(sum((~torch.isfinite(t)).sum() for t in tensors)) if tensors else 0
+            total = sum(t.numel() for t in tensors)
+        if bad:
+            raise NonFiniteError(
+                f"{where}: {step}: {name} is not finite ({bad} of {total} values NaN or infinite); stopped before "
+                "writing any output (check the learning rate, the inputs and the checkpoints this stage loads)"
+            )

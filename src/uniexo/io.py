@@ -38,15 +38,22 @@ def atomic_path(path: str | Path) -> Iterator[Path]:
     remove_stale_temps(path)
     tmp = Path(tempfile.mkdtemp(prefix=f".{path.name}.pid{os.getpid()}-{_host_tag()}.", suffix=".tmp", dir=path.parent))
     target = tmp / path.name
+    moved: Path | None = None
     try:
         yield target
         if not target.exists():
             raise FileNotFoundError(f"atomic write of {path} produced nothing at {target}")
         if path.is_dir() and not path.is_symlink():
-            shutil.rmtree(path)
-        elif path.exists() or path.is_symlink():
-            path.unlink()
-        os.replace(target, path)
+            # a folder cannot be renamed over a non-empty one: the old one moves into the temp folder first (a kill
+            # between the two renames leaves it there, whole, until the stale-temp cleanup)
+            moved = tmp / f"{path.name}.old"
+            os.replace(path, moved)
+        os.replace(target, path)  # a file is renamed over the old one: at every moment one of the two is there
+        moved = None
+    except BaseException:
+        if moved is not None and moved.exists() and not path.exists():
+            os.replace(moved, path)  # the new folder did not arrive: the old one goes back
+        raise
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
 
@@ -118,6 +125,32 @@ def _process_start_time(pid: int) -> float | None:
         return btime + ticks / os.sysconf("SC_CLK_TCK")
     except (OSError, StopIteration, IndexError, ValueError):
         return None
+
+
+def read_checkpoint(path: str | Path, device: "Any" = "cpu", what: str = "checkpoint") -> Any:
+    """`torch.load` with `weights_only=True`: tensors and plain data (dicts, lists, tuples, strings, numbers) only.
+
+    A pickle that names any other object (a crafted file would run its code on load) is refused with an error
+    naming the file; so are a truncated or foreign file and a missing one. Every checkpoint the pipeline writes
+    holds plain data only, so each of its loads goes through here."""
+    import pickle
+    import zipfile
+
+    import torch
+
+    from uniexo.errors import InputError
+
+    path = Path(path)
+    if not path.is_file():
+        raise InputError(path, f"no {what} here (was the stage that writes it run?)")
+    try:
+        return torch.load(path, map_location=device, weights_only=True)
+    except pickle.UnpicklingError as e:
+        first = str(e).strip().splitlines()[-1] if str(e).strip() else type(e).__name__
+        raise InputError(path, f"refused to load this {what}: it holds objects other than tensors and plain data, "
+                         f"which loading would run as code ({first[:200]})") from None  # fmt: skip
+    except (RuntimeError, EOFError, zipfile.BadZipFile, OSError, ValueError) as e:
+        raise InputError(path, f"not a readable {what} (truncated or not written by torch.save): {e}") from None
 
 
 def write_json(path: str | Path, data: Any) -> None:

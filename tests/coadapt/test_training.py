@@ -105,5 +105,5 @@ def test_outputs_load_as_their_consumers_load_them(tmp_path):
     assert exo.config.tau_max == 12.0 and exo.meta["predictor_meta"] == {"seed": 0}
     assert torch.equal(exo.model(obs["exo"].reshape(4, 2, -1)), t.alg.actor(obs)[:, 4:])
     assert not torch.equal(exo.model.mlp[0].weight, p.mlp[0].weight)  # trained away from the predictor
-    critic = torch.load(tmp_path / "coadapt" / "critic.pt", weights_only=False)
+    critic = torch.load(tmp_path / "coadapt" / "critic.pt", weights_only=True)
     assert critic["format"] == CRITIC_FORMAT and critic["obs_groups"][-2:] == ["exo", "exo_state"]

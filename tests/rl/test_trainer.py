@@ -56,7 +56,7 @@ def test_fresh_process_without_resume_differs_from_resumed(tmp_path):
     straight.learn(4)
     first = PpoTrainer(FakeVecEnv(seed=3), tiny_config(), "cpu", seed=7, echo=lambda m: None)
     first.learn(2, checkpoint_dir=tmp_path)
-    state = torch.load(tmp_path / "last.pt", weights_only=False)
+    state = torch.load(tmp_path / "last.pt", weights_only=True)
     partial = PpoTrainer(FakeVecEnv(seed=3), tiny_config(), "cpu", seed=7, echo=lambda m: None)
     partial.alg.load(state["alg"], None, strict=True)  # models and optimiser only
     partial.iteration = 2
@@ -133,7 +133,7 @@ def test_actor_from_a_policy_checkpoint_and_critic_warmup(tmp_path):
 
     teacher = PpoTrainer(FakeVecEnv(seed=1), tiny_config(iterations=1), "cpu", seed=0, echo=lambda m: None)
     teacher.learn(1)
-    state = torch.load(save_policy(teacher, tmp_path / "start.pt"), weights_only=False)
+    state = torch.load(save_policy(teacher, tmp_path / "start.pt"), weights_only=True)
     t = PpoTrainer(FakeVecEnv(seed=2), tiny_config(iterations=3), "cpu", seed=4, echo=lambda m: None, actor=state,
                    critic_warmup_iterations=2)  # fmt: skip
     start_actor = torch.cat([p.detach().flatten().clone() for p in t.alg.actor.parameters()])

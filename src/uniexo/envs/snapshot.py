@@ -141,9 +141,16 @@ def rng_state() -> dict[str, Any]:
     return {
         "torch": torch.get_rng_state(),
         "cuda": torch.cuda.get_rng_state_all() if torch.cuda.is_available() else [],
-        "numpy": np.random.get_state(),
+        "numpy": _numpy_state_as_data(np.random.get_state()),
         "python": random.getstate(),
     }
+
+
+def _numpy_state_as_data(state: tuple) -> dict[str, Any]:
+    """numpy's legacy RNG state as tensors and numbers (a checkpoint loads with `weights_only=True`)."""
+    name, keys, pos, has_gauss, cached = state
+    return {"name": name, "keys": torch.from_numpy(keys.astype("int64")), "pos": int(pos),
+            "has_gauss": int(has_gauss), "cached": float(cached)}  # fmt: skip
 
 
 def set_rng_state(state: dict[str, Any]) -> None:
@@ -154,5 +161,8 @@ def set_rng_state(state: dict[str, Any]) -> None:
     torch.set_rng_state(state["torch"])
     if state["cuda"] and torch.cuda.is_available():
         torch.cuda.set_rng_state_all(state["cuda"])
-    np.random.set_state(state["numpy"])
+    s = state["numpy"]
+    if isinstance(s, dict):
+        s = (s["name"], s["keys"].numpy().astype(np.uint32), s["pos"], s["has_gauss"], s["cached"])
+    np.random.set_state(s)
     random.setstate(state["python"])

@@ -16,6 +16,7 @@ from typing import Any
 
 import torch
 
+from uniexo.errors import check_finite
 from uniexo.learning.aggregate import AggregateSet
 from uniexo.learning.dagger import LAMBDA_KL, RHO, dagger_loss
 
@@ -44,6 +45,7 @@ def train_student(
     seed: int = 0,
     device: str | torch.device = "cpu",
     on_epoch: Callable[[dict[str, Any]], None] | None = None,
+    where: str = "distillation",
 ) -> list[dict[str, Any]]:
     """Fit `student` (a `UnifiedModel`) to the aggregate's teacher actions; return one metrics dict per epoch.
 
@@ -78,8 +80,10 @@ def train_student(
                 torch.nn.utils.clip_grad_norm_(student.parameters(), max_grad_norm)
             opt.step()
             n = teacher.shape[1]
-            for key, value in zip(sums, loss, strict=True):
-                sums[key] += float(value.detach()) * n
+            values = {key: float(value.detach()) for key, value in zip(sums, loss, strict=True)}
+            check_finite(where, f"epoch {epoch}, batch {batches}", **{f"loss {k}": v for k, v in values.items()})
+            for key, value in values.items():
+                sums[key] += value * n
             batches, sequences, action_dims = batches + 1, sequences + n, teacher.shape[-1]
         if sequences == 0:
             raise ValueError(f"aggregate set {aggregate.directory} yielded no batches")
@@ -87,6 +91,7 @@ def train_student(
         metrics["action_mse"] = metrics["action_sq_error"] / action_dims
         metrics.update(batches=batches, sequences=sequences, pairs=sequences * aggregate.sequence_length,
                        seconds=time.perf_counter() - start)  # fmt: skip
+        check_finite(where, f"epoch {epoch}", student=student.parameters())
         history.append(metrics)
         if on_epoch is not None:
             on_epoch(metrics)

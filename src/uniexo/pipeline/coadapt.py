@@ -76,18 +76,15 @@ def build_coadapt(sec, env_cfg, seed: int, human: dict, predictor, motions, *, n
 
 def load_actors(human_path, predictor_path):
     """The fine-tuned policy checkpoint (a dict) and the Stage-1 predictor checkpoint, or a clear InputError."""
-    import torch
 
     from uniexo.errors import InputError
     from uniexo.policies.exo_controller import load_checkpoint
+    from uniexo.rl.checkpoint import read_policy
 
     for path, stage in ((human_path, "finetune"), (predictor_path, "train_predictor")):
         if not path.exists():
             raise InputError(path, f"missing: run `dvc repro {stage}` first")
-    human = torch.load(human_path, map_location="cpu", weights_only=False)
-    if not isinstance(human, dict) or "actor_state_dict" not in human:
-        raise InputError(human_path, "not a policy checkpoint", field="actor_state_dict")
-    return human, load_checkpoint(predictor_path)
+    return read_policy(human_path), load_checkpoint(predictor_path)
 
 
 def run_coadapt(ctx: StageContext) -> None:
@@ -107,7 +104,9 @@ def run_coadapt(ctx: StageContext) -> None:
     venv, trainer = build_coadapt(sec, env_cfg, ctx.cfg.seed, human, predictor, motions, name=ctx.stage,
                                   log_metrics=lambda m, it: ctx.run.log_metrics(m, step=it),
                                   echo=lambda line: print(line, flush=True))  # fmt: skip
-    history = trainer.learn(checkpoint_dir=resume_or_start(ctx, trainer))
+    inputs = [artifacts.finetune_checkpoint(), artifacts.predictor_checkpoint(), artifacts.retarget_train(),
+              artifacts.stitch_sequences()]  # fmt: skip
+    history = trainer.learn(checkpoint_dir=resume_or_start(ctx, trainer, inputs))
     venv.close()
     save_outputs(artifacts.coadapt_dir(), trainer, human, predictor, tau_max=sec.exo.tau_max)
 

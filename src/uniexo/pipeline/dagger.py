@@ -79,7 +79,7 @@ def run_dagger(ctx: StageContext) -> None:
     from uniexo.learning.distill import make_optimizer, train_student
     from uniexo.motion.skills import SKILL_ID
     from uniexo.pipeline.train_expert import build_env, skill_clips
-    from uniexo.rl.checkpoint import build_actor, load_actor, save_actor
+    from uniexo.rl.checkpoint import build_actor, load_actor, read_policy, save_actor
 
     sec = ctx.section
     try:
@@ -97,7 +97,7 @@ def run_dagger(ctx: StageContext) -> None:
     out = artifacts.dagger_round_dir(r)
     previous = artifacts.dagger_round_dir(r - 1) if r > 0 else None
     if previous is not None:
-        prev_state = torch.load(previous / STUDENT, map_location=device, weights_only=False)
+        prev_state = read_policy(previous / STUDENT, device)
         student = build_actor(prev_state, device)
         student.load_state_dict(prev_state["actor_state_dict"])
     else:
@@ -132,7 +132,7 @@ def run_dagger(ctx: StageContext) -> None:
         history = train_student(
             student, aggregate, sec.epochs_per_round, sec.batch_size, sec.learning_rate, optimizer,
             lambda_kl=sec.lambda_kl, rho=sec.latent_rho, max_grad_norm=sec.max_grad_norm, seed=ctx.cfg.seed + r,
-            device=device, on_epoch=lambda m: ctx.run.log_metrics(
+            device=device, where=ctx.stage, on_epoch=lambda m: ctx.run.log_metrics(
                 {f"distill/{k}": v for k, v in m.items() if k != "epoch"}, step=m["epoch"] + 1),
         )  # fmt: skip
         student.eval()

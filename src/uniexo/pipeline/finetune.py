@@ -88,19 +88,18 @@ def save_finetuned(path, trainer, start: dict, start_round: int, **extra) -> Non
 
 
 def run_finetune(ctx: StageContext) -> None:
-    import torch
 
     from uniexo.envs.imitation_env_cfg import ImitationTaskConfig, make_imitation_env
     from uniexo.envs.metrics import tracking_metrics
     from uniexo.io import atomic_path, write_json
+    from uniexo.rl.checkpoint import read_policy
     from uniexo.rl.trainer import PpoTrainer
     from uniexo.rl.vecenv import TrainingVecEnv
 
     sec, env_cfg = ctx.section, ctx.cfg.env
     best, table = select_round(ctx, env_cfg.device)
     ctx.log(f"fine-tuning starts from the round-{best} student")
-    start = ppo_start(torch.load(artifacts.dagger_round_dir(best) / "student.pt", map_location=env_cfg.device,
-                                 weights_only=False))  # fmt: skip
+    start = ppo_start(read_policy(artifacts.dagger_round_dir(best) / "student.pt", env_cfg.device))
     motions, summary = unified_set(ctx)
     ctx.log(f"unified set: {summary['set/clips/items']} clips ({summary['set/clips/minutes']:.2f} min) + "
             f"{summary['set/sequences/items']} sequences ({summary['set/sequences/minutes']:.2f} min)")  # fmt: skip
@@ -113,7 +112,8 @@ def run_finetune(ctx: StageContext) -> None:
                          critic_warmup_iterations=sec.critic_warmup_iterations,
                          log_metrics=lambda m, it: ctx.run.log_metrics(m, step=it),
                          echo=lambda line: print(line, flush=True))  # fmt: skip
-    history = trainer.learn(checkpoint_dir=resume_or_start(ctx, trainer))
+    inputs = [artifacts.dagger_round_dir(best) / "student.pt", artifacts.retarget_train(), artifacts.stitch_sequences()]
+    history = trainer.learn(checkpoint_dir=resume_or_start(ctx, trainer, inputs))
     venv.close()
     with atomic_path(artifacts.finetune_dir()) as tmp:  # the policy and the selection table, or nothing
         save_finetuned(tmp / "model.pt", trainer, start, start_round=best)

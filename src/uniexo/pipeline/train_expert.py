@@ -18,17 +18,16 @@ from uniexo.pipeline.context import StageContext
 TIMING_KEYS = ("steps_per_s", "rollout_s", "update_s")  # per-iteration wall-clock metrics of the trainer
 
 
-def resume_or_start(ctx: StageContext, trainer) -> Path:
-    """The stage's training-state folder, after resuming from its last checkpoint when `resume` asks for it;
-    a fresh run deletes an old state, so that a later `resume: true` cannot pick it up."""
-    state_dir = artifacts.training_state_dir(ctx.stage)
-    last = state_dir / "last.pt"
-    if ctx.section.resume and last.exists():
-        trainer.load(last)
-        ctx.log(f"resumed from {last} at iteration {trainer.iteration}")
-    elif last.exists():
-        last.unlink()
-    return state_dir
+def resume_or_start(ctx: StageContext, trainer, inputs: "list[Path]") -> Path:
+    """The stage's training-state folder, after resuming from its last checkpoint when `resume` asks for it and the
+    state is this run's (same params section, env, seed, `inputs` and training code: `rl.resume`); a fresh run
+    deletes an old state, so that a later `resume: true` cannot pick it up."""
+    from uniexo.rl.resume import resume_or_start as resume_run
+    from uniexo.rl.resume import run_identity
+
+    config = {"stage": ctx.stage, "section": ctx.section, "env": ctx.cfg.env, "seed": ctx.cfg.seed}
+    identity = run_identity(config, inputs)
+    return resume_run(trainer, artifacts.training_state_dir(ctx.stage), ctx.section.resume, identity, ctx.log)
 
 
 def skill_clips(path, skill: str, where: str):
@@ -85,7 +84,7 @@ def run_train_expert(ctx: StageContext) -> None:
         log_metrics=lambda m, it: ctx.run.log_metrics(m, step=it),
         echo=lambda line: print(line, flush=True),
     )
-    history = trainer.learn(checkpoint_dir=resume_or_start(ctx, trainer))
+    history = trainer.learn(checkpoint_dir=resume_or_start(ctx, trainer, [artifacts.retarget_train()]))
     checkpoint = save_policy(trainer, artifacts.expert_checkpoint(skill), skill=skill, profile=ctx.cfg.profile)
     venv.close()
 

@@ -155,13 +155,10 @@ def save_checkpoint(path: str | Path, model: ExoController, meta: dict[str, Any]
 
 
 def load_checkpoint(path: str | Path) -> Checkpoint:
+    from uniexo.io import read_checkpoint
+
     path = Path(path)
-    if not path.exists():
-        raise InputError(path, "checkpoint not found")
-    try:
-        payload = torch.load(path, map_location="cpu", weights_only=True)
-    except Exception as exc:  # torch raises several types for a corrupt or foreign file
-        raise InputError(path, f"not a readable torch checkpoint ({exc.__class__.__name__}: {exc})") from exc
+    payload = read_checkpoint(path, "cpu", what="exo controller checkpoint")
     if not isinstance(payload, dict):
         raise InputError(path, f"checkpoint holds a {type(payload).__name__}; expected a dict")
     for key in ("state_dict", "config"):

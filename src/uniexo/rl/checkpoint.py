@@ -65,13 +65,20 @@ def build_actor(state: dict, device: str = "cpu"):
     return cls(dummy, state["obs_groups"], "actor", state["num_actions"], **kwargs).to(device)
 
 
+def read_policy(path: str | Path, device: str = "cpu") -> dict:
+    """A policy checkpoint's contents (plain data and tensors only: `uniexo.io.read_checkpoint`), format checked."""
+    from uniexo.errors import InputError
+    from uniexo.io import read_checkpoint
+
+    state = read_checkpoint(path, device, what="policy checkpoint")
+    if not isinstance(state, dict) or state.get("format") != POLICY_FORMAT or "actor_state_dict" not in state:
+        raise InputError(path, f"not a uniexo policy checkpoint (expected format {POLICY_FORMAT})", field="format")
+    return state
+
+
 def load_actor(path: str | Path, device: str = "cpu"):
     """The actor of a policy checkpoint, in eval mode: `actor(obs_tensordict)` gives deterministic actions."""
-    from uniexo.errors import InputError
-
-    state = torch.load(path, map_location=device, weights_only=False)
-    if not isinstance(state, dict) or state.get("format") != POLICY_FORMAT:
-        raise InputError(path, f"not a uniexo policy checkpoint (expected format {POLICY_FORMAT})", field="format")
+    state = read_policy(path, device)
     actor = build_actor(state, device)
     actor.load_state_dict(state["actor_state_dict"])
     actor.eval()

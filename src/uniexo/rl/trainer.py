@@ -35,6 +35,7 @@ from typing import Any
 import torch
 from tensordict import TensorDict
 
+from uniexo.errors import check_finite
 from uniexo.rl import distributed
 from uniexo.rl.config import TrainConfig, rsl_rl_train_cfg
 
@@ -230,6 +231,7 @@ class PpoTrainer:
         self.stats = EpisodeStats(env.num_envs, device)
         self.history: list[dict[str, float]] = []
         self.total_steps = 0
+        self.run_identity: dict | None = None  # what defines the run (`rl.resume`), saved with the state
         if self.dist.is_distributed:
             self.alg.broadcast_parameters()
 
@@ -251,18 +253,28 @@ class PpoTrainer:
             self.stats.clear()
             with torch.inference_mode(), self.autocast():
                 obs = self.obs
-                for _ in range(self.cfg.num_steps_per_env):
-                    actions = self.alg.act(obs)
+                for step in range(self.cfg.num_steps_per_env):
+                    try:
+                        actions = self.alg.act(obs)
+                    except ValueError:  # torch's distribution check on a NaN mean or std says nothing of NaN
+                        check_finite(self.name, f"iteration {self.iteration + 1}, step {step}",
+                                     observations=list(obs.values()), actor=self.alg.actor.parameters())  # fmt: skip
+                        raise
                     obs, rewards, dones, extras = self.env.step(actions.to(self.env.device))
                     obs, rewards, dones = obs.to(self.device), rewards.to(self.device), dones.to(self.device)
                     self.alg.process_env_step(obs, rewards, dones, extras)
                     self.stats.add(rewards, dones, extras)
                 self.alg.compute_returns(obs)
             self.obs = obs
-            _sync(self.device)
+            storage = self.alg.storage
+            check_finite(self.name, f"iteration {self.iteration + 1} (rollout)",  # the cause first: inputs, then
+                         observations=list(storage.observations.values()), actions=storage.actions,  # what follows
+                         rewards=storage.rewards)  # fmt: skip
             t1 = time.perf_counter()
             with self.autocast(), self._critic_only(self.iteration < self.critic_warmup_iterations):
                 losses = self.alg.update()
+            check_finite(self.name, f"iteration {self.iteration + 1} (update)", **{f"loss {k}": float(v)
+                         for k, v in losses.items()}, actor=self.alg.actor.parameters())  # fmt: skip
             _sync(self.device)
             t2 = time.perf_counter()
             self.iteration += 1
@@ -336,6 +348,7 @@ class PpoTrainer:
             "seed": self.seed,
             "obs_groups": self.train_cfg["obs_groups"],
             "actor_hidden": self.alg.actor.get_hidden_state(),  # a recurrent actor's carried state (e.g. z_{t-1})
+            "run_identity": self.run_identity,
         }
         if hasattr(self.env, "state_dict"):
             state["env"] = self.env.state_dict()
@@ -350,12 +363,20 @@ class PpoTrainer:
             torch.save(self.state_dict(), tmp)
         return path
 
+    def peek_identity(self, path: str | Path) -> dict | None:
+        """The run identity a saved state records (None for a state without one)."""
+        from uniexo.io import read_checkpoint
+
+        state = read_checkpoint(path, "cpu", what="training state")
+        return state.get("run_identity") if isinstance(state, dict) else None
+
     def load(self, path: str | Path) -> None:
         """Restore a checkpoint written by `save` (resume): models, optimiser, RNG, env, counters."""
         from uniexo.envs.snapshot import set_rng_state
+        from uniexo.io import read_checkpoint
 
-        state = torch.load(path, map_location=self.device, weights_only=False)
-        if state.get("format") != CHECKPOINT_FORMAT:
+        state = read_checkpoint(path, self.device, what="training state")
+        if not isinstance(state, dict) or state.get("format") != CHECKPOINT_FORMAT:
             raise ValueError(f"{path}: not a uniexo training checkpoint (format {state.get('format')!r})")
         self.alg.load(state["alg"], None, strict=True)
         self.alg.learning_rate = state["learning_rate"]

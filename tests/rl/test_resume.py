@@ -1,0 +1,78 @@
+"""Resume continues only the run a training state belongs to (`uniexo.rl.resume`)."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import pytest
+import torch
+
+from tests.rl.fake_env import FakeVecEnv, tiny_config
+from uniexo.errors import InputError
+from uniexo.rl.resume import identity_differences, resume_or_start, run_identity
+
+
+def _trainer(cfg=None):
+    from uniexo.rl.trainer import PpoTrainer
+
+    return PpoTrainer(FakeVecEnv(seed=3), cfg or tiny_config(), "cpu", seed=7, echo=lambda m: None)
+
+
+def _identity(cfg, data):
+    return run_identity({"section": cfg, "seed": 7}, [data], code="code-v1")
+
+
+def _finished_run(tmp_path, cfg, data):
+    trainer = _trainer(cfg)
+    state = resume_or_start(trainer, tmp_path / "state", False, _identity(cfg, data), print)
+    trainer.learn(2, checkpoint_dir=state)
+    return trainer
+
+
+def test_a_changed_learning_rate_or_input_is_refused_naming_the_difference(tmp_path):
+    data = tmp_path / "train.parquet"
+    data.write_bytes(b"clips v1")
+    cfg = tiny_config()
+    _finished_run(tmp_path, cfg, data)
+
+    faster = dataclasses.replace(cfg, ppo=dataclasses.replace(cfg.ppo, learning_rate=cfg.ppo.learning_rate * 10))
+    with pytest.raises(InputError, match=r"section\.ppo\.learning_rate") as err:
+        resume_or_start(_trainer(faster), tmp_path / "state", True, _identity(faster, data), print)
+    assert "last.pt" in str(err.value) and "resume: false" in str(err.value)
+
+    data.write_bytes(b"clips v2: one more clip")
+    with pytest.raises(InputError, match=r"inputs\..*train\.parquet changed"):
+        resume_or_start(_trainer(cfg), tmp_path / "state", True, _identity(cfg, data), print)
+
+
+def test_the_same_run_resumes_and_more_iterations_continue_it(tmp_path):
+    data = tmp_path / "train.parquet"
+    data.write_bytes(b"clips v1")
+    cfg = tiny_config()
+    first = _finished_run(tmp_path, cfg, data)
+    longer = dataclasses.replace(cfg, iterations=cfg.iterations + 2)  # how long is not what the run is
+    lines = []
+    again = _trainer(longer)
+    resume_or_start(again, tmp_path / "state", True, _identity(longer, data), lines.append)
+    assert again.iteration == first.iteration == 2 and "resumed from" in lines[0]
+    assert all(torch.equal(a, b) for a, b in zip(again.alg.actor.parameters(), first.alg.actor.parameters()))
+
+
+def test_no_state_is_said_and_a_fresh_run_deletes_the_old_state(tmp_path):
+    data = tmp_path / "train.parquet"
+    data.write_bytes(b"clips v1")
+    cfg = tiny_config()
+    lines = []
+    resume_or_start(_trainer(cfg), tmp_path / "none", True, _identity(cfg, data), lines.append)
+    assert "no training state" in lines[0]
+    _finished_run(tmp_path, cfg, data)
+    assert (tmp_path / "state" / "last.pt").exists()
+    resume_or_start(_trainer(cfg), tmp_path / "state", False, _identity(cfg, data), print)
+    assert not (tmp_path / "state" / "last.pt").exists()
+
+
+def test_a_state_without_identity_differs():
+    assert identity_differences(None, {"config": {}})[0].startswith("(the state records no run identity")
+    a = {"config": {"s": {"gamma": 0.99}}, "inputs": {}, "code": "x"}
+    assert identity_differences(a, a) == []
+    assert identity_differences(a, {**a, "code": "y"}) == ["code: 'x' -> 'y'"]
