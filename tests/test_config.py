@@ -89,7 +89,15 @@ def test_repo_library_sections_are_valid():
         ("stitch:\n  clips_min: 4\n  clips_max: 3\n", "stitch.clips_min", "exceeds"),
         ("stitch:\n  blend_seconds: 1.0\n", "stitch.blend_seconds", "half of stand_seconds"),
         ("data:\n  test_fraction: 1.0\n", "data.test_fraction", "< 1"),
-        ("data:\n  test_fraction: -0.1\n", "data.test_fraction", ">= 0"),
+        ("data:\n  test_fraction: -0.1\n", "data.test_fraction", "> 0"),
+        ("data:\n  test_fraction: 0\n", "data.test_fraction", "> 0"),
+        ("seed: -1\n", "seed", ">= 0"),
+        ("train_expert:\n  ppo:\n    gamma: 1.5\n", "train_expert.ppo.gamma", "<= 1"),
+        ("train_expert:\n  ppo:\n    lam: 3\n", "train_expert.ppo.lam", "<= 1"),
+        ("train_expert:\n  ppo:\n    desired_kl: -0.01\n", "train_expert.ppo.desired_kl", "> 0"),
+        ("train_expert:\n  ppo:\n    learning_rate: 0\n", "train_expert.ppo.learning_rate", "> 0"),
+        ("train_expert:\n  actor:\n    activation: swish\n", "train_expert.actor.activation", "silu"),
+        ("dagger:\n  rounds: 3\n", "dagger.rounds", "dvc.yaml runs rounds 0-3"),
         ("data:\n  synthetic:\n    fps: 0.0\n", "data.synthetic.fps", "10..1000"),
         ("data:\n  synthetic:\n    clips_per_skill: {walk: 1.5}\n", "data.synthetic.clips_per_skill.walk", "integer"),
         ("env:\n  num_envs: 0\n", "env.num_envs", ">= 1"),
@@ -179,3 +187,9 @@ def test_stitch_command_rejects_zero_sequences_before_reading(tmp_path):
     args = ["stitch", str(tmp_path / "absent.parquet"), "--out", str(tmp_path / "out"), "--sequences", "0"]
     result = CliRunner().invoke(app, args)
     assert result.exit_code == 2 and "[num_sequences]" in result.output
+
+
+def test_a_key_written_twice_is_refused_as_dvc_refuses_it(tmp_path):
+    with pytest.raises(InputError, match=r"duplicate key 'seed' \(line 3\)") as info:
+        load_config(write(tmp_path, "profile: smoke\nseed: 0\nseed: 1\n"))
+    assert str(tmp_path / "params.yaml") in str(info.value)

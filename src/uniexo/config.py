@@ -52,7 +52,7 @@ class DataConfig:
     source: str = "synthetic"  # "synthetic" or a folder of real clips (BVH / SMPL .npz / MyoSkeleton .npz)
     manifest: str = "MANIFEST.tsv"  # skill labels for real data: a file inside `source` (columns file, skill)
     on_bad_clip: Literal["error", "skip"] = "error"
-    test_fraction: float = field(default=0.1, metadata=bounds(ge=0, lt=1))
+    test_fraction: float = field(default=0.1, metadata=bounds(gt=0, lt=1))  # every expert is evaluated on held-out
     synthetic: SyntheticConfig = field(default_factory=SyntheticConfig)
 
 
@@ -94,6 +94,7 @@ class StitchConfig:
             )
 
 
+DAGGER_STAGE_ROUNDS = 4  # dvc.yaml's `dagger` foreach: [0, 1, 2, 3]
 _DEVICE = re.compile(r"cpu|cuda(:\d+)?")
 
 
@@ -137,6 +138,12 @@ class DaggerStageConfig(DaggerConfig):
     latent_dim: int = field(default=32, metadata=bounds(ge=1))  # paper: z in R^32
     encoder_hidden_dims: tuple[int, ...] = (1024, 512)  # paper
     decoder_hidden_dims: tuple[int, ...] = (2048, 1536, 1024, 1024, 512, 512)  # paper: the expert's sizes
+
+    def validate(self) -> None:
+        if self.rounds != DAGGER_STAGE_ROUNDS:
+            raise InputError("dagger", f"dvc.yaml runs rounds 0-{DAGGER_STAGE_ROUNDS - 1} (stages dagger@0..3, as the "
+                             f"paper); got {self.rounds}: change dvc.yaml's dagger foreach list with it",
+                             field="rounds")  # fmt: skip
 
 
 @dataclass
@@ -200,7 +207,7 @@ class Config:
     """The whole of params.yaml: one field per section (a new stage adds one line here)."""
 
     profile: Profile = "smoke"
-    seed: int = 0
+    seed: int = field(default=0, metadata=bounds(ge=0))  # numpy's seeds are non-negative
     data: DataConfig = field(default_factory=DataConfig)
     retarget: RetargetStageConfig = field(default_factory=RetargetStageConfig)
     stitch: StitchConfig = field(default_factory=StitchConfig)
@@ -229,7 +236,7 @@ def load_config(path: str | Path = DEFAULT_PARAMS, overrides: dict[str, Any] | N
     if not path.exists():
         raise InputError(path, "params file not found (run from the repository root)")
     try:
-        raw = yaml.safe_load(path.read_text()) or {}
+        raw = yaml.load(path.read_text(), Loader=_unique_key_loader()) or {}
     except yaml.YAMLError as exc:
         raise InputError(path, f"not valid YAML: {exc}") from exc
     if not isinstance(raw, dict):
@@ -240,6 +247,29 @@ def load_config(path: str | Path = DEFAULT_PARAMS, overrides: dict[str, Any] | N
     if profile not in PROFILES:
         raise InputError(path, f"must be one of {PROFILES}, got {profile!r}", field="profile")
     return build(Config, raw, profile=profile, where=str(path))
+
+
+def _unique_key_loader():
+    """PyYAML's safe loader refusing a key written twice in one mapping (YAML forbids it, DVC refuses it; PyYAML
+    would keep the last silently)."""
+    import yaml
+
+    class Loader(yaml.SafeLoader):
+        pass
+
+    def mapping(loader, node, deep=False):
+        seen = set()
+        for key_node, _ in node.value:
+            key = loader.construct_object(key_node, deep=deep)
+            if key in seen:
+                raise yaml.constructor.ConstructorError(
+                    None, None, f"duplicate key {key!r} (line {key_node.start_mark.line + 1})", key_node.start_mark
+                )
+            seen.add(key)
+        return loader.construct_mapping(node, deep=deep)
+
+    Loader.add_constructor(yaml.resolver.BaseResolver.DEFAULT_MAPPING_TAG, mapping)
+    return Loader
 
 
 def set_dotted(raw: dict, dotted: str, value: Any) -> None:

@@ -76,3 +76,22 @@ def test_student_groups_must_be_in_the_aggregate(tmp_path):
         from uniexo.learning.distill import make_optimizer
 
         make_optimizer("lbfgs", _student().parameters(), 1e-3)
+
+
+@pytest.mark.parametrize("poison", ["teacher", "lr"])
+def test_a_nan_teacher_label_or_an_absurd_learning_rate_stops_the_round(tmp_path, poison):
+    """An expert with a NaN weight labels NaN actions; a huge learning rate overflows the student: either way the
+    round stops naming the stage and the epoch, instead of writing an all-NaN student for the next round."""
+    from uniexo.errors import NonFiniteError
+    from uniexo.learning.aggregate import AggregateSet, append_round
+    from uniexo.learning.distill import train_student
+
+    data = _toy_rounds(16, 0)
+    if poison == "teacher":
+        data["teacher_actions"][3, 2, 0] = float("nan")
+    append_round(tmp_path / "r0", 0, data)
+    student = _student()
+    lr = 1e30 if poison == "lr" else 1e-3
+    with pytest.raises(NonFiniteError, match=r"dagger@0: epoch \d+"):
+        train_student(student, AggregateSet(tmp_path / "r0"), epochs=3, batch_size=8, lr=lr, where="dagger@0",
+                      max_grad_norm=None)  # fmt: skip

@@ -9,6 +9,8 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Literal
 
+from uniexo.typed_config import bounds
+
 GROUPS = ("proprio", "reference", "scan")  # the env's observation groups (uniexo.envs.layout.GROUPS)
 
 
@@ -17,7 +19,7 @@ class ModelConfig:
     """One network (actor or critic) of the expert actor-critic."""
 
     hidden_dims: tuple[int, ...] = (2048, 1536, 1024, 1024, 512, 512)  # paper, as KINESIS
-    activation: str = "silu"  # paper
+    activation: Literal["silu", "elu", "relu", "tanh", "gelu", "leaky_relu"] = "silu"  # paper; rsl_rl's names
     layer_norm: bool = True  # paper
     obs_normalization: bool = True  # open: empirical normalisation, saved in the checkpoint
     obs_groups: tuple[str, ...] = GROUPS  # open: experts read the scan too (flat ground: 117 x pelvis height)
@@ -27,17 +29,17 @@ class ModelConfig:
 class PpoConfig:
     """rsl_rl PPO hyper-parameters (paper Sec. III-A; entries marked open are ours)."""
 
-    num_learning_epochs: int = 10
-    num_mini_batches: int = 4
-    learning_rate: float = 5.0e-5
+    num_learning_epochs: int = field(default=10, metadata=bounds(ge=1))
+    num_mini_batches: int = field(default=4, metadata=bounds(ge=1))
+    learning_rate: float = field(default=5.0e-5, metadata=bounds(gt=0))  # 0 would silently become 1e-5
     schedule: Literal["adaptive", "fixed"] = "adaptive"
-    desired_kl: float = 0.01
-    gamma: float = 0.99
-    lam: float = 0.95
-    clip_param: float = 0.2
-    entropy_coef: float = 0.0
-    value_loss_coef: float = 1.0  # open: rsl_rl's default
-    max_grad_norm: float = 1.0  # open: rsl_rl's default
+    desired_kl: float = field(default=0.01, metadata=bounds(gt=0))
+    gamma: float = field(default=0.99, metadata=bounds(gt=0, le=1))
+    lam: float = field(default=0.95, metadata=bounds(ge=0, le=1))
+    clip_param: float = field(default=0.2, metadata=bounds(gt=0))
+    entropy_coef: float = field(default=0.0, metadata=bounds(ge=0))
+    value_loss_coef: float = field(default=1.0, metadata=bounds(gt=0))  # open: rsl_rl's default
+    max_grad_norm: float = field(default=1.0, metadata=bounds(gt=0))  # open: rsl_rl's default
     use_clipped_value_loss: bool = True  # open: rsl_rl's default
     normalize_advantage_per_mini_batch: bool = False
 
@@ -46,11 +48,11 @@ class PpoConfig:
 class TrainConfig:
     """A PPO training run: sizes, schedule, precision and the two networks."""
 
-    num_steps_per_env: int = 50  # paper: 8192 envs x 50 steps per iteration
-    iterations: int = 10000  # paper: 2.9-4.9e9 steps per expert = 7k-12k iterations
-    save_interval: int = 100  # iterations between checkpoints (and at the end)
+    num_steps_per_env: int = field(default=50, metadata=bounds(ge=1))  # paper: 8192 envs x 50 steps per iteration
+    iterations: int = field(default=10000, metadata=bounds(ge=1))  # paper: 2.9-4.9e9 steps = 7k-12k iterations
+    save_interval: int = field(default=100, metadata=bounds(ge=1))  # iterations between checkpoints (and at the end)
     resume: bool = False  # continue from the last checkpoint of an interrupted run
-    init_std: float = 0.3  # open: excitations live in [0, 1]; std 1 would saturate the clamp on most samples
+    init_std: float = field(default=0.3, metadata=bounds(gt=0))  # open: excitations in [0, 1]; std 1 saturates them
     precision: Literal["fp32", "tf32", "bf16"] = "fp32"  # bf16 = autocast matmuls, fp32 heads and losses
     fused_optimizer: bool = False  # torch's fused Adam (CUDA)
     actor: ModelConfig = field(default_factory=ModelConfig)
