@@ -218,3 +218,25 @@ def test_read_checkpoint_names_a_truncated_or_missing_file(tmp_path):
     assert str(cut) in str(err.value)
     with pytest.raises(InputError, match="no checkpoint here"):
         read_checkpoint(tmp_path / "absent.pt")
+
+
+def test_a_full_disk_names_the_file_and_leaves_nothing(tmp_path):
+    import errno
+
+    out = tmp_path / "student.pt"
+    with pytest.raises(OSError, match=rf"no space left .*{out.name}") as info:
+        with atomic_path(out) as tmp:
+            tmp.write_text("half")
+            raise OSError(errno.ENOSPC, "No space left on device")
+    assert info.value.errno == errno.ENOSPC and not out.exists() and list(tmp_path.iterdir()) == []
+
+
+def test_a_file_that_is_not_parquet_is_named(tmp_path):
+    from uniexo.errors import InputError
+    from uniexo.motion.schema import read_motion
+
+    bad = tmp_path / "train.parquet"
+    bad.write_text("clip_id,frame\nwalk,0\n")  # a CSV under a Parquet name
+    with pytest.raises(InputError, match="not a readable Parquet motion table") as info:
+        read_motion(bad)
+    assert str(bad) in str(info.value)

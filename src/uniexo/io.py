@@ -11,6 +11,7 @@ concurrent writer's live folder is never touched.
 from __future__ import annotations
 
 import contextlib
+import errno
 import json
 import os
 import re
@@ -50,9 +51,12 @@ def atomic_path(path: str | Path) -> Iterator[Path]:
             os.replace(path, moved)
         os.replace(target, path)  # a file is renamed over the old one: at every moment one of the two is there
         moved = None
-    except BaseException:
+    except BaseException as e:
         if moved is not None and moved.exists() and not path.exists():
             os.replace(moved, path)  # the new folder did not arrive: the old one goes back
+        if isinstance(e, OSError) and e.errno == errno.ENOSPC:
+            raise OSError(errno.ENOSPC, f"no space left on the device while writing {path} (nothing was written; "
+                          f"free space under {path.parent} and run the stage again)") from e  # fmt: skip
         raise
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
@@ -151,6 +155,22 @@ def read_checkpoint(path: str | Path, device: "Any" = "cpu", what: str = "checkp
                          f"which loading would run as code ({first[:200]})") from None  # fmt: skip
     except (RuntimeError, EOFError, zipfile.BadZipFile, OSError, ValueError) as e:
         raise InputError(path, f"not a readable {what} (truncated or not written by torch.save): {e}") from None
+
+
+def read_table(path: str | Path, what: str = "table") -> "Any":
+    """`pyarrow.parquet.read_table`, with an error naming the file when it is missing or not Parquet."""
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    from uniexo.errors import InputError
+
+    path = Path(path)
+    if not path.exists():
+        raise InputError(path, f"{what} not found (run the stage that writes it: `dvc repro`)")
+    try:
+        return pq.read_table(path)
+    except (pa.ArrowException, OSError) as e:
+        raise InputError(path, f"not a readable Parquet {what} ({type(e).__name__}: {e})") from None
 
 
 def write_json(path: str | Path, data: Any) -> None:

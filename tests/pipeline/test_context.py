@@ -70,3 +70,31 @@ def test_check_writable_names_the_folder(tmp_path):
         check_writable(tmp_path / "file" / "out")
     with pytest.raises(InputError, match="not writable"):
         check_writable(Path("/proc/self/out"))
+
+
+def test_a_stage_start_removes_the_temp_folder_a_killed_run_of_it_left(checkout, monkeypatch, capsys):
+    """A killed DAgger round leaves `.round_0.pid<N>-<host>.<x>.tmp` (gigabytes at paper sizes): the next start of
+    the stage removes it before doing anything else, not only the next write into that folder."""
+    from uniexo.io import _host_tag
+
+    (checkout / "dvc.yaml").write_text(
+        "stages:\n  dagger:\n    foreach: [0]\n    do:\n      cmd: x\n      outs:\n"
+        "        - artifacts/dagger/round_${item}\n"
+    )
+    left = checkout / "artifacts" / "dagger" / f".round_0.pid999999999-{_host_tag()}.abc.tmp"
+    (left / "round_0" / "aggregate").mkdir(parents=True)
+    monkeypatch.setattr(sys, "argv", ["stages/dagger.py", "0"])
+    stage_main("dagger", lambda ctx: None)
+    assert not left.exists() and "removed 1 temp folder(s)" in capsys.readouterr().out
+
+
+def test_a_non_finite_training_value_exits_1_with_one_line(checkout, monkeypatch, capsys):
+    from uniexo.errors import NonFiniteError
+
+    def body(ctx):
+        raise NonFiniteError("dagger@1: epoch 2: student is not finite (3 of 9 values NaN or infinite)")
+
+    monkeypatch.setattr(sys, "argv", ["stages/dagger.py", "1"])
+    with pytest.raises(SystemExit) as stop:
+        stage_main("dagger", body)
+    assert stop.value.code == 1 and "Traceback" not in capsys.readouterr().err

@@ -227,12 +227,9 @@ def _version(table) -> str:
 
 
 def read_motion(path: str | Path) -> list[MotionClip]:
-    import pyarrow.parquet as pq
+    from uniexo.io import read_table
 
-    path = Path(path)
-    if not path.exists():
-        raise InputError(path, "motion table not found (run the stage that writes it: `dvc repro`)")
-    return from_table(pq.read_table(path), where=str(path))
+    return from_table(read_table(path, "motion table"), where=str(path))
 
 
 def write_motion(path: str | Path, clips: list[MotionClip], metadata: dict[str, str] | None = None) -> None:

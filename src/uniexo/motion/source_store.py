@@ -62,7 +62,7 @@ def angles_table(clips: list[SourceClip]):
 
 def read_source_clips(directory: str | Path, manifest) -> list[SourceClip]:
     """Rebuild SourceClips from the data stage's tables and its manifest (a pandas DataFrame)."""
-    import pyarrow.parquet as pq
+    from uniexo.io import read_table
 
     directory = Path(directory)
     out: dict[str, SourceClip] = {}
@@ -71,12 +71,12 @@ def read_source_clips(directory: str | Path, manifest) -> list[SourceClip]:
     for path in (pos_path, ang_path):
         if not path.exists():
             raise InputError(path, "source clip table missing (run `dvc repro data`)")
-    pos = pq.read_table(pos_path).to_pandas()
+    pos = read_table(pos_path).to_pandas()
     for clip_id, g in pos.groupby("clip_id", sort=False):
         r = meta[clip_id]
         joints = g[POSITION_COLS].to_numpy().reshape(len(g), len(SMPL_JOINT_NAMES), 3)
         out[clip_id] = SourceClip(clip_id, r.skill, float(r.fps), r.source, r.path, joints=joints)
-    ang = pq.read_table(ang_path).to_pandas()
+    ang = read_table(ang_path).to_pandas()
     for clip_id, g in ang.groupby("clip_id", sort=False):
         r = meta[clip_id]
         q = {c[2:]: g[c].to_numpy() for c in g.columns if c.startswith("q_") and not np.all(np.isnan(g[c].to_numpy()))}

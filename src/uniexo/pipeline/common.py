@@ -7,9 +7,10 @@ import time
 from collections.abc import Callable
 from pathlib import Path
 
-from uniexo.errors import InputError
+from uniexo.errors import InputError, NonFiniteError
+from uniexo.io import remove_stale_temps
 from uniexo.pipeline.context import StageContext
-from uniexo.pipeline.dvcfile import artifact_deps
+from uniexo.pipeline.dvcfile import artifact_deps, stage_outputs
 
 
 def stage_main(name: str, body: Callable[[StageContext], None], params: str | Path = "params.yaml") -> None:
@@ -21,6 +22,9 @@ def stage_main(name: str, body: Callable[[StageContext], None], params: str | Pa
     stage = f"{name}@{item}" if item is not None else name
     t0 = time.perf_counter()
     try:
+        removed = [t for out in stage_outputs(stage) for t in remove_stale_temps(out)]
+        if removed:  # a killed earlier run's half-written outputs (gigabytes for a DAgger round at paper sizes)
+            print(f"[{stage}] removed {len(removed)} temp folder(s) a killed run left: {removed[0]} ...", flush=True)
         cfg = load_config(params)
         section = getattr(cfg, name, None)
         logged = {"profile": cfg.profile, "seed": cfg.seed, **({name: section} if section is not None else {})}
@@ -31,6 +35,9 @@ def stage_main(name: str, body: Callable[[StageContext], None], params: str | Pa
     except InputError as exc:
         print(f"uniexo {stage}: error: {exc}", file=sys.stderr)
         sys.exit(2)
+    except NonFiniteError as exc:
+        print(f"uniexo {stage}: error: {exc}", file=sys.stderr)
+        sys.exit(1)
     url = run.dashboard_url()
     print(
         f"uniexo {stage}: done in {time.perf_counter() - t0:.1f} s"

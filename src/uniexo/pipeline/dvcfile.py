@@ -38,3 +38,12 @@ def artifact_deps(stage: str, root: str | Path = ".") -> list[str]:
     except OSError:
         return []
     return [p for p in paths(declared or {}, "deps") if p.startswith("artifacts/")]
+
+
+def stage_outputs(stage: str, root: str | Path = ".") -> list[str]:
+    """Every path `stage` writes (outs, metrics, plots), [] if dvc.yaml lacks it."""
+    try:
+        declared = stages(root).get(stage) or {}
+    except OSError:
+        return []
+    return [p for key in ("outs", "metrics", "plots") for p in paths(declared, key)]

@@ -120,20 +120,20 @@ def write_rollouts(root: Path, rollouts: list[Rollout]) -> dict[str, int]:
 
 def read_rollouts(root: Path) -> list[Rollout]:
     """Every rollout under `root`, its steps in order; InputError naming the file on a foreign layout."""
-    import pyarrow.parquet as pq
+    from uniexo.io import read_table
 
     root = Path(root)
     ep_path, steps = episodes_file(root), steps_dir(root)
     if not ep_path.exists() or not steps.is_dir():
         raise InputError(root, "not a rollout set: expected episodes.parquet and steps/ (stage record_rollouts)")
-    episodes = pq.read_table(ep_path).to_pydict()
+    episodes = read_table(ep_path).to_pydict()
     missing = [c for c in EPISODE_COLUMNS if c not in episodes]
     if missing:
         raise InputError(ep_path, f"missing columns {missing}", field=missing[0])
     parts = sorted(p for p in steps.iterdir() if p.is_dir() and p.name.startswith("skill="))
     tables, labels = [], []
     for part in parts:
-        t = pq.read_table(part / "part-0.parquet")
+        t = read_table(part / "part-0.parquet")
         missing = [c for c in STEP_COLUMNS if c not in t.column_names]
         if missing:
             raise InputError(part / "part-0.parquet", f"missing columns {missing}", field=missing[0])
