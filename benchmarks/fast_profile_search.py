@@ -43,6 +43,7 @@ CANDIDATES: dict[str, tuple[tuple[int, ...], int, int, int, int]] = {
     "mlp1024_s24_e5_16k": ((1024, 512, 256), 16384, 24, 5, 4),
     "smoke": ((64, 64), 32, 8, 2, 2),  # the CPU dry run's
 }
+DEFAULT_CONFIGS = ["paper", "mlp1024_s24_e5", "mlp512_s24_e5", "mlp512_s24_e5_16k"]
 
 
 def candidate_config(base, name: str):
@@ -92,12 +93,20 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--device", default="cuda:0")
     ap.add_argument("--profile", default="paper", help="params profile the candidates override")
-    ap.add_argument("--configs", nargs="+", default=["paper", "mlp1024_s24_e5", "mlp512_s24_e5", "mlp512_s24_e5_16k"])
-    ap.add_argument("--continue", dest="cont", default=None, help="go on with this candidate from --state-dir")
+    ap.add_argument(
+        "--configs", nargs="*", default=None, help="fresh candidates (default: the four below, or none with --continue)"
+    )
+    ap.add_argument(
+        "--continue",
+        dest="cont",
+        default=None,
+        help="go on with this candidate (or `best`) from --state-dir, after --configs if both are given",
+    )
     ap.add_argument("--train", nargs="+", required=True)
     ap.add_argument("--heldout", nargs="+", required=True)
     ap.add_argument("--real", nargs="+", default=None, help="the held-out files of real walks (default: the first)")
     ap.add_argument("--minutes", type=float, default=2.0, help="training time per candidate")
+    ap.add_argument("--continue-minutes", type=float, default=None, help="for --continue (default --minutes)")
     ap.add_argument("--eval-every-s", type=float, default=30.0)
     ap.add_argument("--out", default="results")
     ap.add_argument("--state-dir", default="/tmp/uniexo_search")
@@ -124,7 +133,7 @@ def main() -> None:
     device = device_name(args.device)
     records_path = out / "fast_profile_search.json"
     records: list[dict] = []
-    if args.cont and (state_dir / "fast_profile_search.json").exists():
+    if (state_dir / "fast_profile_search.json").exists():  # earlier calls' candidates on this machine
         records = json.loads((state_dir / "fast_profile_search.json").read_text())
     print(f"[search] {len(train)} training walks, {len(heldout)} held-out ({len(real_ids)} real); {device}", flush=True)
     t = time.perf_counter()
@@ -158,8 +167,15 @@ def main() -> None:
             f"walk expert, fast-profile candidates, {device}; paper: 2.9-4.9e9 steps per expert",
         )
 
-    names = [args.cont] if args.cont else args.configs
-    for name in names:
+    fresh = args.configs if args.configs is not None else ([] if args.cont else DEFAULT_CONFIGS)
+    plan = [(name, args.minutes, False) for name in fresh]
+    if args.cont:
+        plan.append((args.cont, args.continue_minutes or args.minutes, True))
+    for name, minutes, resume in plan:
+        if name == "best":  # the candidate ahead at its last check: real held-out coverage, then episode length
+            last = {r["config"]: r for r in records}
+            name = max(last, key=lambda k: (last[k]["heldout_coverage"] or 0, last[k]["mean_episode_length"] or 0))
+            print(f"[search] best so far: {name}", flush=True)
         cfg, n = candidate_config(base.train_expert, name)
         t = time.perf_counter()
         env = make_imitation_env(ImitationTaskConfig(num_envs=n, device=args.device, episode_length_s=longest), train)
@@ -168,7 +184,7 @@ def main() -> None:
         )
         state = state_dir / f"{name}.pt"
         trained_s = 0.0
-        if args.cont:
+        if resume:
             trainer.load(state)
             trained_s = max((r["gpu_minutes"] * 60 for r in records if r["config"] == name), default=0.0)
             print(f"[search] {name}: resumed at iteration {trainer.iteration} ({trained_s / 60:.1f} min)", flush=True)
@@ -190,7 +206,8 @@ def main() -> None:
             "heldout_clips": len(heldout),
             "heldout_real_clips": len(real_ids),
         }
-        if not args.cont:
+        if not resume:
+            records = [r for r in records if r["config"] != name]  # a candidate run again starts its curve afresh
             records.append(
                 {
                     **meta,
@@ -202,7 +219,7 @@ def main() -> None:
                     **heldout_eval(trainer),
                 }
             )
-        budget = trained_s + args.minutes * 60
+        budget = trained_s + minutes * 60
         while trained_s < budget:
             start_it, t0 = trainer.iteration, time.perf_counter()
             while time.perf_counter() - t0 < args.eval_every_s and trained_s + time.perf_counter() - t0 < budget:

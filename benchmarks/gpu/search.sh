@@ -20,7 +20,7 @@ if [ -f "$DATA/warp_cache.tgz" ] && [ ! -d ~/.cache/warp ]; then
 fi
 export PYTHONPATH=/tmp/devpkg/site:$PWD/src:$DATA/pylib MUJOCO_GL=disable PYTHONUNBUFFERED=1
 nvidia-smi --query-gpu=name,driver_version,memory.total --format=csv,noheader | tee "$OUT/gpu.txt"
-if [ -n "${CONTINUE:-}" ]; then which=(--continue "$CONTINUE"); else which=(--configs ${CONFIGS:-mlp512_s24_e5}); fi
+which=(--configs ${CONFIGS:-}); [ -n "${CONTINUE:-}" ] && which+=(--continue "$CONTINUE" --continue-minutes "${CONTINUE_MINUTES:-${MINUTES:-2}}")
 timeout "${SEARCH_TIMEOUT:-560}" python3 benchmarks/fast_profile_search.py --device "${DEVICE:-cuda:0}" "${which[@]}" \
   --minutes "${MINUTES:-2}" --eval-every-s "${EVAL_EVERY_S:-20}" --save-actor "${SAVE_ACTOR:-}" \
   --train $DATA/cmu/train.parquet $DATA/syn/train.parquet --heldout $DATA/cmu/test.parquet \
