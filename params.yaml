@@ -132,6 +132,7 @@ dagger:                      # uniexo.config.DaggerStageConfig; paper Sec. III-B
   obs_dtype: float16                             # open: halves the set; observations are O(1) values
   shard_sequences: {smoke: 4, paper: 1024}       # sequences per shard file (~90 MB at paper sizes)
   selection_action_noise: 0.1                    # open: excitation noise std used to pick the fine-tuning round
+  student_std: experts                           # open: the student's action std = the experts' learned std (mean per action), not their initial 0.3: Eq. 7 never trains it and PPO fine-tuning starts from it
 
 finetune:                    # uniexo.config.FinetuneConfig; paper Sec. III-C: PPO with the expert hyper-parameters
   num_steps_per_env: {smoke: 8, paper: 50}        # paper: the experts' 8192 x 50

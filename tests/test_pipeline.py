@@ -6,6 +6,7 @@ import json
 import subprocess
 
 import pytest
+import torch
 import yaml
 
 from tests.conftest import pipeline_env
@@ -164,6 +165,14 @@ def test_dagger_rounds_grow_the_aggregate_and_retrain_the_student(smoke_repro):
         assert agg.num_pairs == m["pairs_total"] and sorted(agg.rounds) == list(range(r + 1))
     student, state = load_actor(smoke_repro / "artifacts/dagger/round_3/student.pt")
     assert state["round"] == 3 and type(student).__name__ == "UnifiedModel"
+    # the student's action std is the experts' learned one (mean per action), not their initial 0.3: fine-tuning's
+    # PPO starts from it and Eq. 7 never trains it
+    skills = ("walk", "turn", "backward", "run")
+    experts = [load_actor(smoke_repro / f"artifacts/experts/{s}/model.pt")[0] for s in skills]
+    learned = torch.stack([e.distribution.std_param.detach() for e in experts]).mean(0)
+    assert torch.allclose(student.distribution.std_param.detach(), learned) and not torch.allclose(
+        learned, torch.full_like(learned, 0.3), rtol=0, atol=1e-7
+    )
 
 
 def test_finetune_selects_a_round_and_continues_the_student(smoke_repro):

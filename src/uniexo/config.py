@@ -138,6 +138,7 @@ class DaggerStageConfig(DaggerConfig):
     latent_dim: int = field(default=32, metadata=bounds(ge=1))  # paper: z in R^32
     encoder_hidden_dims: tuple[int, ...] = (1024, 512)  # paper
     decoder_hidden_dims: tuple[int, ...] = (2048, 1536, 1024, 1024, 512, 512)  # paper: the expert's sizes
+    student_std: Literal["experts", "initial"] = "experts"  # open: the std fine-tuning's PPO starts from
 
     def validate(self) -> None:
         if self.rounds != DAGGER_STAGE_ROUNDS:

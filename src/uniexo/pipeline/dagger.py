@@ -30,6 +30,16 @@ def student_kwargs(sec, init_std: float) -> dict:
             "distribution_cfg": gaussian}  # fmt: skip
 
 
+def experts_std(experts: dict):
+    """Per action, the mean over the experts of their learned action std (rsl_rl's scalar Gaussian `std_param`,
+    clamped as it acts): the exploration noise the skills were trained to, where the student would keep the experts'
+    *initial* std (nothing in Eq. 7 trains it) into PPO fine-tuning."""
+    import torch
+
+    stds = [e.distribution.std_param.detach().clamp(*e.distribution.std_range) for e in experts.values()]
+    return torch.stack(stds).mean(0)
+
+
 def collect(env, experts: dict, student, p_expert: float, steps: int):
     """Roll `steps` policy steps from a reset; returns the sequences dict of `learning.aggregate` and the
     mean squared action difference of the acting policy to the labels."""
@@ -106,6 +116,12 @@ def run_dagger(ctx: StageContext) -> None:
                       "obs_groups": {"actor": ["reference", "proprio", "scan"]},
                       "num_actions": expert_state["num_actions"]}  # fmt: skip
         student = build_actor(prev_state, device)
+        if sec.student_std == "experts":
+            std = experts_std(experts)
+            with torch.no_grad():
+                student.distribution.std_param.copy_(std)
+            ctx.log(f"student action std: the experts' learned std, mean {float(std.mean()):.3f} per action "
+                    f"(distillation does not train it; fine-tuning's PPO starts from it)")  # fmt: skip
     acting = None if beta(r) == 1.0 else student.eval()
     p_expert = beta(r)
     round_seqs, acting_mse = [], {}
