@@ -230,7 +230,7 @@ coadapt:                     # uniexo.coadapt.config.CoadaptConfig; paper Sec. "
   exo:                       # uniexo.envs.exo.config.ExoTaskConfig
     tau_max: 15.0                                # paper: 15 N m in training
     omega_scale: 8.0                             # open: rad/s, omega_bar = clip(omega / 8, -1, 1); ~ the running hip peak
-    smoothness_torque: delivered                 # open: Eq. 9 smoothness on the filtered torque the joint receives
+    smoothness_torque: command                   # Eq. 9: tau_bar = tau_exo / tau_max, the command before the 6 Hz filter (the filter would hide a jittery command)
     hip_muscles: [iliacus_l, psoas_l, recfem_l, sart_l, tfl_l, glmax1_l, glmax2_l, glmax3_l, bflh_l, semimem_l, semiten_l,
                   iliacus_r, psoas_r, recfem_r, sart_r, tfl_r, glmax1_r, glmax2_r, glmax3_r, bflh_r, semimem_r, semiten_r]  # paper: the 22 sagittal hip muscles (5 flexors + 6 extensors per side), checked against the model
     rewards:                 # paper Eq. 9

@@ -142,18 +142,23 @@ def test_eq9_terms_as_wired_are_the_pure_functions(env):
     env.reset()
     cfg = ExoTaskConfig()
     term = exo_action(env)
-    for _ in range(3):
-        env.step(torch.cat([torch.full((2, 80), 0.1), torch.tensor([[0.5, -0.4], [1.5, 0.2]])], dim=1))
+    moments = [[[0.5, -0.4], [1.5, 0.2]], [[0.5, -0.4], [1.5, 0.2]], [[0.2, 0.1], [-2.0, 0.2]]]  # a known sequence
+    for m in moments:
+        env.step(torch.cat([torch.full((2, 80), 0.1), torch.tensor(m)], dim=1))
     assert env.episode_length_buf.tolist() == [3, 3]  # no reset: the terms below saw this state
     names = list(env.reward_manager.active_terms)
     got = {k: env.reward_manager._step_reward[:, names.index(k)] for k in rw.TERMS}
-    tau = term.delivered / cfg.tau_max
-    power = rw.assistance_power(tau, rw.scaled_velocity(term.step_omega, cfg.omega_scale))
-    smooth = rw.smoothness(tau, term.prev_delivered / cfg.tau_max)
-    torch.testing.assert_close(got["exo_power"], 1.0 * power)
-    torch.testing.assert_close(got["exo_offload"], 3.0 * rw.net_moment_offload(term.step_tau_muscle))
+    # Eq. 9's tau_bar is the normalised command clip(M, -1, 1), before the filter: by hand from the sequence
+    command, prev = torch.tensor(moments[2]).clamp(-1, 1), torch.tensor(moments[1]).clamp(-1, 1)
+    torch.testing.assert_close(term.command / cfg.tau_max, command)
+    smooth = ((command - prev) ** 2).sum(-1)  # env 0: 0.3^2 + 0.5^2; env 1: 2^2 (1 -> -1)
+    torch.testing.assert_close(smooth, torch.tensor([0.34, 4.0]))
     torch.testing.assert_close(got["exo_smoothness"], -4.0 * smooth)
-    assert (got["exo_smoothness"] < 0).all() and (term.delivered.abs() > 0.5).all()
+    delivered = term.delivered / cfg.tau_max  # the power that reaches the joint, regularised on the command
+    omega = rw.scaled_velocity(term.step_omega, cfg.omega_scale)
+    torch.testing.assert_close(got["exo_power"], (0.3 * delivered * omega - 0.15 * command**2).sum(-1))
+    torch.testing.assert_close(got["exo_offload"], 3.0 * rw.net_moment_offload(term.step_tau_muscle))
+    assert (term.delivered.abs() > 0.5).all() and not torch.allclose(delivered, command)
     from uniexo.envs.state import TrackingState
 
     act = TrackingState.of(env).activations()

@@ -41,9 +41,9 @@ class ExoTaskConfig:
     omega_scale: float = field(default=8.0, metadata=bounds(gt=0))
     rewards: ExoRewardConfig = field(default_factory=ExoRewardConfig)
     hip_muscles: tuple[str, ...] = SAGITTAL_HIP_MUSCLES  # the 22 of the muscle-saving term (model.myoleg)
-    # Which torque the smoothness term differences. Open: "delivered" (the filtered torque on the joint; the
-    # paper: "penalizes rapid changes in the delivered torque") or "command" (tau_exo before the filter).
-    smoothness_torque: Literal["delivered", "command"] = "delivered"
+    # Which torque the smoothness term differences: "command" (Eq. 9's tau_bar = tau_exo / tau_max, before the 6 Hz
+    # filter; the filter would hide most of a jittery command from a "delivered" term) or "delivered".
+    smoothness_torque: Literal["delivered", "command"] = "command"
 
     def validate(self, where: str = "coadapt.exo") -> "ExoTaskConfig":
         if len(self.hip_muscles) != NUM_HIP_MUSCLES or len(set(self.hip_muscles)) != NUM_HIP_MUSCLES:

@@ -8,11 +8,15 @@ tau_muscle = tau_net - tau_exo, the muscle's share of the sagittal hip moment, a
 as mean_j |tau_muscle_j| (the legs' moments have opposite signs through most of the cycle, so a
 signed mean would cancel), a_hip the mean activation of the 22 sagittal hip muscles.
 
-Which torque: Eq. 9 writes tau_exo; in the loop the joint receives the 6 Hz-filtered command clamped
-by the motor (`ExoTorqueAction.delivered`), and the paper calls the power term "the mechanical power the
-exoskeleton delivers to the joint". So power and offload use the delivered torque (then tau_net -
-tau_exo is exactly the muscles' and passive structures' moment), smoothness the one
-`smoothness_torque` names. Weights are the reward terms' weights (mjlab), so each term is logged
+Which torque: Eq. 9 defines tau_bar_j = tau_exo_j / tau_max, "the normalized command of leg j", and Eq. 8 puts
+tau_exo before the 6 Hz low-pass; in the loop the joint receives the filtered command clamped by the motor
+(`ExoTorqueAction.delivered`). The power product tau_bar omega is "the mechanical power the exoskeleton
+delivers to the joint", so it uses the delivered torque (a command's power that the filter has not yet
+passed on reaches no joint; Table III's P+/P- and Eq. 10's work are of that torque too); its regulariser
+tau_bar^2 is "against saturation", which only the command has (the clip of M), so it uses the command.
+Smoothness differences the torque `smoothness_torque` names (default the command: Eq. 9's tau_bar). Offload
+uses the delivered torque: tau_net - tau_exo is then exactly the muscles' and passive structures' moment.
+Weights are the reward terms' weights (mjlab), so each term is logged
 on its own. Pure functions first (unit-tested on hand-made states), then the mjlab terms.
 """
 
@@ -37,9 +41,17 @@ def scaled_velocity(omega: torch.Tensor, scale: float) -> torch.Tensor:
     return (omega / scale).clamp(-1.0, 1.0)
 
 
-def assistance_power(tau: torch.Tensor, omega: torch.Tensor, gain: float = 0.3, regularizer: float = 0.15):
-    """sum_j (gain tau_j omega_j - regularizer tau_j^2) over the legs (last dim), normalised tau and omega."""
-    return (gain * tau * omega - regularizer * tau * tau).sum(-1)
+def assistance_power(
+    tau: torch.Tensor,
+    omega: torch.Tensor,
+    gain: float = 0.3,
+    regularizer: float = 0.15,
+    tau_command: torch.Tensor | None = None,
+) -> torch.Tensor:
+    """sum_j (gain tau_j omega_j - regularizer c_j^2) over the legs (last dim), normalised torques and omega; c is
+    `tau_command` (the saturating command) where given, else tau."""
+    c = tau if tau_command is None else tau_command
+    return (gain * tau * omega - regularizer * c * c).sum(-1)
 
 
 def net_moment_offload(tau_muscle: torch.Tensor, alpha: float = 0.025) -> torch.Tensor:
@@ -79,7 +91,9 @@ def exo_power(env: "ManagerBasedRlEnv", omega_scale: float, gain: float, regular
     term.step_work.copy_(work(term.delivered, omega, env.step_dt))
     term.step_omega.copy_(omega)
     term.step_torque.copy_(term.delivered)
-    return assistance_power(term.delivered / term.cfg.tau_max, scaled_velocity(omega, omega_scale), gain, regularizer)
+    s = 1.0 / term.cfg.tau_max
+    omega_bar = scaled_velocity(omega, omega_scale)
+    return assistance_power(term.delivered * s, omega_bar, gain, regularizer, tau_command=term.command * s)
 
 
 def exo_offload(env: "ManagerBasedRlEnv", alpha: float) -> torch.Tensor:
