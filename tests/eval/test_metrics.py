@@ -58,18 +58,19 @@ def test_drift_sets_coverage_and_track():
     assert m["mpjpe_mm"] == pytest.approx(0.0, abs=1e-9)
 
 
-def test_one_body_off_by_7cm_is_10mm_mpjpe():
+def test_one_body_off_by_6cm_is_10mm_mpjpe_over_the_six_non_pelvis_bodies():
     ref = _reference(10)
     body = ref.copy()
-    body[:, 3, 2] += 0.07  # one of seven bodies 7 cm up: 70 mm / 7 bodies
+    body[:, 3, 2] += 0.06  # one of the six aligned bodies 6 cm up: 60 mm / 6 (the pelvis row is not averaged in)
     m = episode_metrics(body, ref, body[:, 0, 2], terminated=False)
-    assert m["mpjpe_mm"] == pytest.approx(10.0) and m["world_mpjpe_mm"] == pytest.approx(10.0)
+    assert m["mpjpe_mm"] == pytest.approx(10.0) and m["world_mpjpe_mm"] == pytest.approx(60.0 / 7)
 
 
 def test_termination_and_low_pelvis_are_not_upright():
     ref = _reference(50)
     terminated = episode_metrics(ref[:20], ref[:20], ref[:20, 0, 2], terminated=True, clip_frames=50)
     assert not terminated["track"] and not terminated["upright"] and terminated["coverage"] == pytest.approx(0.4)
+    assert terminated["track_observed"]  # below 0.5 m on the 20 frames it ran: only the separate column counts it
     crouched = ref[:, 0, 2].copy()
     crouched[30] = 0.80  # must stay above 0.80 m
     assert not episode_metrics(ref, ref, crouched, terminated=False)["upright"]

@@ -5,11 +5,14 @@ against the paper without an env:
 
 - Episode metrics (Table II): `episode_metrics` over the world positions of the seven tracked bodies
   (pelvis first), the pelvis height and whether the deviation termination fired.
-  Track.: the world-frame error averaged over the seven bodies stays below 0.5 m for the whole clip;
-  Upright: no deviation termination and the pelvis above 0.80 m throughout; Cov.: the fraction of
-  the clip's frames done before that world error first exceeds 0.3 m; MPJPE: the per-body position
-  error after pelvis alignment, (p_i - p_1) - (p_ref_i - p_ref_1), averaged over bodies and frames
-  (the pelvis row is zero after alignment and is averaged in, as the termination's deviation is).
+  Track.: the world-frame error averaged over the seven bodies stays below 0.5 m for the whole clip
+  (an episode the deviation termination ended early did not reach the rest of the clip, and the state
+  that ended it is reset inside the step, so it is not tracked; `track_observed` drops that condition:
+  below 0.5 m on the frames the episode ran); Upright: no deviation termination and the pelvis above
+  0.80 m throughout; Cov.: the fraction of the clip's frames done before that world error first exceeds
+  0.3 m; MPJPE: the per-joint position error after pelvis alignment, |(p_i - p_1) - (p_ref_i - p_ref_1)|,
+  averaged over the six non-pelvis bodies and the frames (the pelvis row is zero by construction after the
+  alignment; averaging it in would scale every MPJPE by 6/7).
 - Exoskeleton power (Table III): P+ / P- of one leg and eta+ = sum max(W_t, 0) / sum |W_t|,
   W_t = tau_t * omega_t * dt summed over both legs (paper Eq. "positive-work fraction").
 - Gait cycles (Fig. "gait cycle"): cycles segmented at each initial contact of the right foot
@@ -45,10 +48,11 @@ def _norm(x):
 def frame_errors(offsets):
     """(world, pelvis-aligned) tracked-body errors (m) of each frame from `offsets` = ref_pos - body_pos.
 
-    `offsets`: (..., 7, 3), pelvis first. world = mean_i |p_ref_i - p_i|; aligned = mean_i of the same
-    after removing the pelvis offset from every body. Returns two arrays of shape (...).
+    `offsets`: (..., 7, 3), pelvis first. world = mean over the 7 bodies of |p_ref_i - p_i|; aligned = mean over
+    the 6 non-pelvis bodies of the same after removing the pelvis offset (the pelvis's own is 0 by construction).
+    Returns two arrays of shape (...).
     """
-    aligned = offsets - offsets[..., :1, :]
+    aligned = offsets[..., 1:, :] - offsets[..., :1, :]
     return _norm(offsets).mean(-1), _norm(aligned).mean(-1)
 
 
@@ -79,6 +83,7 @@ def episode_metrics_from_errors(
     finite = np.isfinite(world).all() and np.isfinite(aligned).all()
     return {
         "track": bool(not terminated and finite and world.max() < TRACK_THRESHOLD_M),
+        "track_observed": bool(finite and world.max() < TRACK_THRESHOLD_M),
         "upright": bool(not terminated and np.isfinite(height).all() and height.min() > UPRIGHT_PELVIS_HEIGHT_M),
         "coverage": min(covered / frames, 1.0),
         "mpjpe_mm": 1000.0 * float(aligned.mean()),

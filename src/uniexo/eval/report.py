@@ -70,7 +70,10 @@ def table_ii(human: Mapping) -> str:
         rows.append(f'<tr{cls}><td class="l">{name} (ours)</td>' + "".join(f"<td>{v}</td>" for v in ours) + "</tr>")
         rows.append(f'<tr class="paper"><td class="l">{name} (paper)</td>' + "".join(f"<td>{v}</td>" for v in theirs))
     return (f'<table><tr><th class="l" rowspan="2">Skill</th>{head}</tr><tr>{sub}</tr>{"".join(rows)}</table>'
-            "<p class=meta>Track., Upright and Cov. in %, MPJPE in mm (pelvis-aligned). Distilled: DAgger round "
+            "<p class=meta>Track., Upright and Cov. in %, MPJPE in mm. Track.: the world-frame error of the seven "
+            "tracked bodies stays below 0.5 m for the whole clip (an episode the 0.3 m deviation termination ended "
+            "early is not tracked). MPJPE: after pelvis alignment, averaged over the six non-pelvis bodies (the "
+            "pelvis's is zero by construction). Distilled: DAgger round "
             f"{human.get('distilled_round', '?')} (the one fine-tuning started from).</p>")  # fmt: skip
 
 
