@@ -174,9 +174,9 @@ predictor:                   # uniexo.predictor.config.PredictorConfig; paper Se
   domain_randomization: true                     # paper: with DR; false is the paper's "without DR" predictor (ablation)
   target_lowpass_hz: 6.0                         # paper: 6 Hz Butterworth
   target_filter_order: 2                         # open: run forwards and backwards: the usual zero-lag 4th order
-  stand_normaliser: walk                         # open: standing takes walking's peak, not its own near-zero one
+  stand_normaliser: walk                         # open: standing takes walking's peak, not its own near-zero one. Stand frames (the sequences' 1.5 s standing poses) stay in the rollouts: the paper adds |omega| to tell standing apart, and the device meets standing at every transition
   randomization:             # uniexo.predictor.config.RandomizationConfig: input kinematics only, target unchanged
-    time_warp: 0.3                               # paper: ~30 % (the local time rate moves within +-30 %)
+    time_warp: 0.3                               # paper: "about 30 %", read as the local time rate moving within +-30 % (uniform amplitude per rollout)
     time_warp_hz: [1.0, 2.0]                     # open: rate oscillation; the input stays within 95 ms of the target time
     angle_scale: 0.1                             # open: +-10 % range of motion (users, cuff placement)
     angle_offset_std: 0.035                      # open: 2 deg, IMU mounting / calibration offset
