@@ -36,7 +36,7 @@ __all__ = [
     "to_flat_dict",
 ]
 
-Profile = Literal["smoke", "paper"]
+Profile = Literal["smoke", "fast", "paper"]
 DEFAULT_PARAMS = Path("params.yaml")
 
 

@@ -24,7 +24,8 @@ from typing import Any, Literal, TypeVar, get_args, get_origin
 
 from uniexo.errors import InputError
 
-PROFILES = ("smoke", "paper")
+PROFILES = ("smoke", "fast", "paper")
+FALLBACK = {"fast": "paper"}  # a profile value without a `fast` entry takes the paper's: it does not change speed
 RANGE_KEY = "range"
 T = TypeVar("T")
 
@@ -98,9 +99,10 @@ def check_ranges(obj: Any, where: str) -> None:
 
 
 def resolve_profile(value: Any, profile: str) -> Any:
-    """``{smoke: a, paper: b}`` -> the active profile's value; recurse into other mappings/lists."""
-    if isinstance(value, dict) and value and set(value) == set(PROFILES):
-        return resolve_profile(value[profile], profile)
+    """``{smoke: a, fast: f, paper: b}`` -> the active profile's value (``fast`` may be left out: it falls back to
+    ``paper``); recurse into other mappings/lists."""
+    if isinstance(value, dict) and value and {"smoke", "paper"} <= set(value) <= set(PROFILES):
+        return resolve_profile(value[profile] if profile in value else value[FALLBACK[profile]], profile)
     if isinstance(value, dict):
         return {k: resolve_profile(v, profile) for k, v in value.items()}
     if isinstance(value, list):
