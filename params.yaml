@@ -82,6 +82,7 @@ train_expert:                # uniexo.config.TrainExpertConfig; paper Sec. III-A
   iterations: {smoke: 3, paper: 10000}           # paper: 2.9-4.9e9 env steps per expert = 7k-12k iterations
   save_interval: {smoke: 2, paper: 100}          # checkpoint (atomic) every N iterations and at the end
   resume: false                                  # true: continue an interrupted run from its last checkpoint
+  max_minutes: null                              # wall-clock budget: at it the state is saved and the stage stops (exit 3, no outputs); resume: true goes on
   init_std: 0.3                                  # open: excitations live in [0, 1]; std 1 would saturate the clamp
   precision: {smoke: fp32, paper: tf32}          # TF32 matmuls: bf16 autocast lowered the smoke curve in 3 of 3 seeds (benchmarks/results/precision_curves.json)
   fused_optimizer: {smoke: false, paper: true}   # torch's fused Adam (CUDA only)
@@ -139,6 +140,7 @@ finetune:                    # uniexo.config.FinetuneConfig; paper Sec. III-C: P
   iterations: {smoke: 2, paper: 8000}            # paper: 8000 iterations (26.7 h)
   save_interval: {smoke: 1, paper: 100}
   resume: false
+  max_minutes: null                              # wall-clock budget: at it the state is saved and the stage stops (exit 3, no outputs); resume: true goes on
   critic_warmup_iterations: {smoke: 1, paper: 50}  # open: a fresh critic first learns the student's values, actor frozen
   init_std: 0.3                                  # unused: the action std comes with the student
   precision: {smoke: fp32, paper: tf32}
@@ -221,6 +223,7 @@ coadapt:                     # uniexo.coadapt.config.CoadaptConfig; paper Sec. "
   iterations: {smoke: 2, paper: 2000}            # open: the paper gives none; 2000 x 2048 x 50 = 2.0e8 steps
   save_interval: {smoke: 1, paper: 100}
   resume: false
+  max_minutes: null                              # wall-clock budget: at it the state is saved and the stage stops (exit 3, no outputs); resume: true goes on
   critic_warmup_iterations: {smoke: 1, paper: 50}  # open: the fresh shared critic learns first, both actors frozen
   exo_init_std: 0.2                              # open: exploration std of M; the 6 Hz filter passes ~1/3 of it (~1 N m delivered)
   root_velocity_reward: true                     # open: r_root stays on; the human keeps the reward it was fine-tuned with

@@ -44,3 +44,15 @@ def check_finite(where: str, step: str, **values) -> None:
                 f"{where}: {step}: {name} is not finite ({bad} of {total} values NaN or infinite); stopped before "
                 "writing any output (check the learning rate, the inputs and the checkpoints this stage loads)"
             )
+
+
+class TimeBudgetReached(RuntimeError):
+    """A training stage used its `max_minutes`: its state is saved and it stops without writing outputs, so that a
+    later run with `resume: true` (this machine or another, the state carried) continues where it stopped."""
+
+    def __init__(self, where: str, iteration: int, total: int, state: str):
+        self.iteration, self.total, self.state = iteration, total, state
+        super().__init__(
+            f"{where}: time budget (max_minutes) reached after iteration {iteration} of {total}; "
+            f"training state saved to {state}; run the stage again with resume: true to continue"
+        )

@@ -98,3 +98,16 @@ def test_a_non_finite_training_value_exits_1_with_one_line(checkout, monkeypatch
     with pytest.raises(SystemExit) as stop:
         stage_main("dagger", body)
     assert stop.value.code == 1 and "Traceback" not in capsys.readouterr().err
+
+
+def test_a_spent_time_budget_exits_3_writing_no_outputs(checkout, monkeypatch, capsys):
+    from uniexo.errors import TimeBudgetReached
+
+    def body(ctx):
+        raise TimeBudgetReached(ctx.stage, 7, 100, "artifacts/training-state/train_expert@walk/last.pt")
+
+    monkeypatch.setattr(sys, "argv", ["stages/train_expert.py", "walk"])
+    with pytest.raises(SystemExit) as stop:
+        stage_main("train_expert", body)
+    err = capsys.readouterr().err
+    assert stop.value.code == 3 and "Traceback" not in err and "after iteration 7 of 100" in err

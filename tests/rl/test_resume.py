@@ -76,3 +76,21 @@ def test_a_state_without_identity_differs():
     a = {"config": {"s": {"gamma": 0.99}}, "inputs": {}, "code": "x"}
     assert identity_differences(a, a) == []
     assert identity_differences(a, {**a, "code": "y"}) == ["code: 'x' -> 'y'"]
+
+
+def test_a_time_budget_saves_the_state_and_a_resumed_run_ends_bit_for_bit(tmp_path):
+    """`max_minutes` stops after the iteration that would let the next one overrun it, with the state saved; the
+    resumed run (the budget lifted, as the next call does) ends where a straight run ends."""
+    from uniexo.errors import TimeBudgetReached
+
+    straight = _trainer(tiny_config(iterations=4))
+    straight.learn()
+    budgeted = _trainer(dataclasses.replace(tiny_config(iterations=4), max_minutes=1e-7))
+    with pytest.raises(TimeBudgetReached, match=r"after iteration 1 of 4.*resume: true") as stop:
+        budgeted.learn(checkpoint_dir=tmp_path)
+    assert stop.value.iteration == 1 and (tmp_path / "last.pt").exists()
+    resumed = _trainer(tiny_config(iterations=4))
+    resumed.load(tmp_path / "last.pt")
+    resumed.learn()
+    for a, b in zip(straight.alg.actor.parameters(), resumed.alg.actor.parameters()):
+        assert torch.equal(a, b)

@@ -7,10 +7,13 @@ import time
 from collections.abc import Callable
 from pathlib import Path
 
-from uniexo.errors import InputError, NonFiniteError
+from uniexo.errors import InputError, NonFiniteError, TimeBudgetReached
 from uniexo.io import remove_stale_temps
 from uniexo.pipeline.context import StageContext
 from uniexo.pipeline.dvcfile import artifact_deps, stage_outputs
+
+
+EXIT_TIME_BUDGET = 3  # a training stage stopped at its max_minutes, state saved (exit 2: bad input, 1: failure)
 
 
 def stage_main(name: str, body: Callable[[StageContext], None], params: str | Path = "params.yaml") -> None:
@@ -38,6 +41,9 @@ def stage_main(name: str, body: Callable[[StageContext], None], params: str | Pa
     except NonFiniteError as exc:
         print(f"uniexo {stage}: error: {exc}", file=sys.stderr)
         sys.exit(1)
+    except TimeBudgetReached as exc:  # not a result: no outputs, DVC keeps the stage out of date
+        print(f"uniexo {stage}: stopped: {exc}", file=sys.stderr)
+        sys.exit(EXIT_TIME_BUDGET)
     url = run.dashboard_url()
     print(
         f"uniexo {stage}: done in {time.perf_counter() - t0:.1f} s"

@@ -52,6 +52,7 @@ class TrainConfig:
     iterations: int = field(default=10000, metadata=bounds(ge=1))  # paper: 2.9-4.9e9 steps = 7k-12k iterations
     save_interval: int = field(default=100, metadata=bounds(ge=1))  # iterations between checkpoints (and at the end)
     resume: bool = False  # continue from the last checkpoint of an interrupted run
+    max_minutes: float | None = field(default=None, metadata=bounds(gt=0))  # wall-clock budget; None: none
     init_std: float = field(default=0.3, metadata=bounds(gt=0))  # open: excitations in [0, 1]; std 1 saturates them
     precision: Literal["fp32", "tf32", "bf16"] = "fp32"  # bf16 = autocast matmuls, fp32 heads and losses
     fused_optimizer: bool = False  # torch's fused Adam (CUDA)

@@ -246,6 +246,7 @@ class PpoTrainer:
         """Run until `iterations` in total (default `cfg.iterations`) are done; returns the per-iteration metrics."""
         total = self.cfg.iterations if iterations is None else iterations
         start_it, t_start = self.iteration, time.perf_counter()
+        budget_s = None if self.cfg.max_minutes is None else 60.0 * self.cfg.max_minutes
         self.alg.train_mode()
         batch = self.cfg.num_steps_per_env * self.env.num_envs * self.dist.world_size
         while self.iteration < total:
@@ -310,7 +311,19 @@ class PpoTrainer:
                 and (self.iteration % self.cfg.save_interval == 0 or self.iteration == total)
             ):
                 self.save(Path(checkpoint_dir) / "last.pt")
+            spent = time.perf_counter() - t_start
+            if budget_s is not None and self.iteration < total and spent + spent / done > budget_s:
+                self._stop_for_budget(total, checkpoint_dir)  # the next iteration would run past the budget
         return self.history
+
+    def _stop_for_budget(self, total: int, checkpoint_dir: str | Path | None) -> None:
+        from uniexo.errors import TimeBudgetReached
+
+        state = Path(checkpoint_dir) / "last.pt" if checkpoint_dir is not None else None
+        if state is not None and self.dist.is_main:
+            self.save(state)
+        self.echo(f"[{self.name}] time budget of {self.cfg.max_minutes:g} min reached at iteration {self.iteration}")
+        raise TimeBudgetReached(self.name, self.iteration, total, str(state))
 
     @contextlib.contextmanager
     def _critic_only(self, active: bool):
