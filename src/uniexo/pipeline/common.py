@@ -12,7 +12,6 @@ from uniexo.io import remove_stale_temps
 from uniexo.pipeline.context import StageContext
 from uniexo.pipeline.dvcfile import artifact_deps, stage_outputs
 
-
 EXIT_TIME_BUDGET = 3  # a training stage stopped at its max_minutes, state saved (exit 2: bad input, 1: failure)
 
 
