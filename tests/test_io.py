@@ -216,7 +216,7 @@ def test_read_checkpoint_names_a_truncated_or_missing_file(tmp_path):
     with pytest.raises(InputError, match="not a readable") as err:
         read_checkpoint(cut)
     assert str(cut) in str(err.value)
-    with pytest.raises(InputError, match="no checkpoint here"):
+    with pytest.raises(InputError, match="checkpoint not found"):
         read_checkpoint(tmp_path / "absent.pt")
 
 

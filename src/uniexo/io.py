@@ -146,7 +146,7 @@ def read_checkpoint(path: str | Path, device: "Any" = "cpu", what: str = "checkp
 
     path = Path(path)
     if not path.is_file():
-        raise InputError(path, f"no {what} here (was the stage that writes it run?)")
+        raise InputError(path, f"{what} not found (was the stage that writes it run?)")
     try:
         return torch.load(path, map_location=device, weights_only=True)
     except pickle.UnpicklingError as e:

@@ -78,7 +78,7 @@ def test_normalizer_and_checkpoint_roundtrip(tmp_path):
 
 
 def test_bad_checkpoints_name_the_problem(tmp_path):
-    with pytest.raises(InputError, match="no exo controller checkpoint here"):
+    with pytest.raises(InputError, match="not found"):
         load_checkpoint(tmp_path / "missing.pt")
     torch.save({"state_dict": {}}, tmp_path / "nocfg.pt")
     with pytest.raises(InputError, match=r"\[config\]"):
