@@ -39,6 +39,7 @@ stages:
       - data.manifest
       - data.on_bad_clip
       - data.test_fraction
+      - data.validation_fraction
       - data.synthetic
     outs:
       - artifacts/data
@@ -167,7 +168,7 @@ stages:
         - src/uniexo/eval/rollout.py
         - src/uniexo/eval/metrics.py
         - artifacts/retarget/train.parquet
-        - artifacts/retarget/test.parquet
+        - artifacts/retarget/validation.parquet
       params:
         - profile
         - seed
@@ -264,7 +265,7 @@ stages:
       - src/uniexo/eval/rollout.py
       - src/uniexo/eval/metrics.py
       - artifacts/retarget/train.parquet
-      - artifacts/retarget/test.parquet
+      - artifacts/retarget/validation.parquet
       - artifacts/stitch/sequences.parquet
       - artifacts/dagger/round_0
       - artifacts/dagger/round_1
@@ -316,7 +317,7 @@ stages:
       - src/uniexo/eval/rollout.py
       - src/uniexo/eval/metrics.py
       - artifacts/retarget/train.parquet
-      - artifacts/retarget/test.parquet
+      - artifacts/retarget/validation.parquet
       - artifacts/stitch/sequences.parquet
       - artifacts/finetune
     params:
@@ -523,7 +524,7 @@ stages:
       - src/uniexo/model/myoleg.py
       - src/uniexo/motion
       - deploy/src/uniexo_pi  # the bundle format and hashes belong to the Pi runtime
-      - artifacts/retarget/test.parquet
+      - artifacts/retarget/validation.parquet
       - artifacts/predictor
       - artifacts/coadapt
     params:
@@ -573,7 +574,7 @@ stages:
       - deploy/pyproject.toml
       - deploy/systemd
       - artifacts/export/bundle
-      - artifacts/retarget/test.parquet
+      - artifacts/retarget/validation.parquet
       - artifacts/predictor
       - artifacts/coadapt
     params:

@@ -10,6 +10,7 @@ data:
   manifest: MANIFEST.tsv
   on_bad_clip: error         # error | skip (skipped clips are listed in artifacts/data/skipped.csv)
   test_fraction: 0.1         # paper Table I: ~9:1 train:test per skill
+  validation_fraction: 0.1   # open: carved from each skill's training clips (a skill of one training clip has none); the stages' checks and the fine-tuning round selection use it, the test clips only `evaluate`
   synthetic:                 # uniexo.motion.synthetic.SyntheticConfig; paper counts/lengths follow Table I
     clips_per_skill:
       walk: {smoke: 6, paper: 476}

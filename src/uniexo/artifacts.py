@@ -48,10 +48,13 @@ def retarget_dir() -> Path:
     return ARTIFACTS / "retarget"
 
 
+SPLITS = ("train", "validation", "test")  # validation: carved from the training clips; test: `evaluate` alone
+
+
 def retarget_motion(split: str) -> Path:
-    """MyoLeg references at 100 Hz of one split (`train` or `test`)."""
-    if split not in ("train", "test"):
-        raise ValueError(f"split must be 'train' or 'test', got {split!r}")
+    """MyoLeg references at 100 Hz of one split (`SPLITS`)."""
+    if split not in SPLITS:
+        raise ValueError(f"split must be one of {SPLITS}, got {split!r}")
     return retarget_dir() / f"{split}.parquet"
 
 
@@ -59,7 +62,13 @@ def retarget_train() -> Path:
     return retarget_motion("train")
 
 
+def retarget_validation() -> Path:
+    """Held out of training, for every check a stage makes (round selection, held-out coverage, parity, replay)."""
+    return retarget_motion("validation")
+
+
 def retarget_test() -> Path:
+    """The test clips of Table II: read by `evaluate` only."""
     return retarget_motion("test")
 
 
@@ -253,6 +262,7 @@ def declared_paths(dagger_rounds: int = 4) -> set[str]:
         data_skipped(),
         retarget_dir(),
         retarget_train(),
+        retarget_validation(),
         retarget_test(),
         retarget_quality(),
         gait_cycle_figure(),

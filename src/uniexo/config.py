@@ -53,6 +53,7 @@ class DataConfig:
     manifest: str = "MANIFEST.tsv"  # skill labels for real data: a file inside `source` (columns file, skill)
     on_bad_clip: Literal["error", "skip"] = "error"
     test_fraction: float = field(default=0.1, metadata=bounds(gt=0, lt=1))  # every expert is evaluated on held-out
+    validation_fraction: float = field(default=0.1, metadata=bounds(gt=0, lt=1))  # of the training clips, per skill
     synthetic: SyntheticConfig = field(default_factory=SyntheticConfig)
 
 

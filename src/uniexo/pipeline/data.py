@@ -54,6 +54,10 @@ def run_data(ctx: StageContext) -> None:
         d.test_fraction,
         ctx.cfg.seed,
     )
+    train = manifest.index[manifest.split == "train"]  # the validation clips are carved from the training clips
+    carved = split_clips(list(manifest.skill[train]), list(manifest.heading_change_deg[train]),
+                         list(manifest.duration_s[train]), d.validation_fraction, ctx.cfg.seed + 1)  # fmt: skip
+    manifest.loc[train, "split"] = ["validation" if s == "test" else "train" for s in carved]
     with atomic_path(artifacts.data_dir()) as tmp:
         tmp.mkdir()
         pq.write_table(pa.Table.from_pandas(manifest, preserve_index=False), tmp / artifacts.data_manifest().name)

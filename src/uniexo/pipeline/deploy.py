@@ -27,13 +27,13 @@ MOMENT_TOLERANCE = 1e-5  # the export's parity tolerance: runtime and training s
 
 
 def hil_check(bundle: Path, seconds: float, checkpoint: Path) -> dict:
-    """Replay walk then run test-clip kinematics through the runtime; its moments against the offline network."""
+    """Replay walk then run validation-clip kinematics through the runtime; its moments against the offline network."""
     import numpy as np
     import pyarrow.parquet as pq
 
     from uniexo.export.hil import offline_command, replay, replay_kinematics
 
-    angle, vel, _, source = replay_kinematics(artifacts.retarget_test(), walk_s=seconds / 2, run_s=seconds / 2)
+    angle, vel, _, source = replay_kinematics(artifacts.retarget_validation(), walk_s=seconds / 2, run_s=seconds / 2)
     with tempfile.TemporaryDirectory(prefix="uniexo-hil-") as tmp:
         res = replay(bundle, angle, vel, Path(tmp) / "session.parquet", tag="deploy_check")
         df = pq.read_table(res.log_path).to_pandas()

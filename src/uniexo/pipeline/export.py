@@ -29,8 +29,8 @@ def run_export(ctx: StageContext) -> None:
     checkpoint = checkpoint_of()
     if not checkpoint.exists():
         raise InputError(checkpoint, f"missing: run `dvc repro {stage}` first", field="export.controller")
-    windows = windows_from_motion(artifacts.retarget_test(), max_windows=sec.parity_windows, seed=ctx.cfg.seed)
-    ctx.log(f"exporting the {sec.controller} controller ({checkpoint}); parity on {len(windows)} test-clip windows")
+    windows = windows_from_motion(artifacts.retarget_validation(), max_windows=sec.parity_windows, seed=ctx.cfg.seed)
+    ctx.log(f"exporting the {sec.controller} controller ({checkpoint}); parity on {len(windows)} validation windows")
     manifest = export_bundle(checkpoint, artifacts.export_bundle(), windows=windows)
     metrics = {
         "controller": sec.controller,

@@ -15,6 +15,7 @@
 from __future__ import annotations
 
 from uniexo import artifacts
+from uniexo.errors import InputError
 from uniexo.pipeline.context import StageContext
 from uniexo.pipeline.train_expert import TIMING_KEYS, resume_or_start
 
@@ -29,7 +30,8 @@ def noisy(policy, std: float):
 
 
 def select_round(ctx: StageContext, device: str) -> tuple[int, list[dict]]:
-    """Score every round's student under action noise on the test clips; the best round and the table."""
+    """Score every round's student under action noise on the validation clips (the test clips are Table II's, read by
+    `evaluate` alone); the best round and the table."""
     import torch
 
     from uniexo.eval.rollout import evaluate_policy, summarize
@@ -37,11 +39,14 @@ def select_round(ctx: StageContext, device: str) -> tuple[int, list[dict]]:
     from uniexo.pipeline.train_expert import build_env
     from uniexo.rl.checkpoint import load_actor
 
-    test = [c for c in read_motion(artifacts.retarget_test()) if set(c.skill.tolist()) <= set(artifacts.SKILLS)]
+    held = [c for c in read_motion(artifacts.retarget_validation()) if set(c.skill.tolist()) <= set(artifacts.SKILLS)]
+    if not held:
+        raise InputError(artifacts.retarget_validation(), "no validation clip of the four skills to select a round on "
+                         "(raise data.validation_fraction or add clips)", field="skill")  # fmt: skip
     table = []
     for r in range(ctx.cfg.dagger.rounds):
         student, _ = load_actor(artifacts.dagger_round_dir(r) / "student.pt", device)
-        env = build_env(ctx, test, num_envs=len(test))
+        env = build_env(ctx, held, num_envs=len(held))
         torch.manual_seed(ctx.cfg.seed)
         student.reset()
         res = evaluate_policy(env, noisy(student, ctx.cfg.dagger.selection_action_noise))

@@ -33,7 +33,7 @@ def rollout_items():
 
     items = [(c, "clip", "train") for c in four_skills(artifacts.retarget_train())]
     items += [(c, "sequence", "train") for c in read_motion(artifacts.stitch_sequences())]
-    items += [(c, "clip", "test") for c in four_skills(artifacts.retarget_test())]
+    items += [(c, "clip", "validation") for c in four_skills(artifacts.retarget_validation())]
     if not items:
         raise InputError(artifacts.retarget_train(), "no clips of the four skills to roll out", field="skill")
     return items
@@ -115,7 +115,7 @@ def inverse_dynamics_check(model, results, rollouts, count: int, prefix: str = "
 def summary(rollouts) -> dict[str, float]:
     """Row counts (per skill, split, source), rollouts, strides and per-skill peak |moment| of the recorded set."""
     out: dict[str, float] = {"rollouts": len(rollouts), "rows": sum(r.steps for r in rollouts)}
-    for split in ("train", "test"):
+    for split in ("train", "validation"):
         out[f"rows/{split}"] = sum(r.steps for r in rollouts if r.split == split)
         out[f"rollouts/{split}"] = sum(r.split == split for r in rollouts)
     for source in ("clip", "sequence"):

@@ -24,7 +24,7 @@ QUALITY_COLUMNS = (
 
 
 def write_retarget(out: Path, motions, quality, split_of: dict[str, str] | None = None) -> list[Path]:
-    """Write the retarget tables into `out`: `{train,test}.parquet` by `split_of`, or one `motion.parquet`.
+    """Write the retarget tables into `out`: `{train,validation,test}.parquet` by `split_of`, or one `motion.parquet`.
 
     The one output layout of retargeting, for the stage (with the data stage's split) and for
     `uniexo retarget` (without); `quality.parquet` in both. Returns the files written.
@@ -41,7 +41,7 @@ def write_retarget(out: Path, motions, quality, split_of: dict[str, str] | None 
         written.append(out / "motion.parquet")
     else:
         quality["split"] = [split_of.get(c, "") for c in quality["clip"]]
-        for split in ("train", "test"):
+        for split in artifacts.SPLITS:
             path = out / artifacts.retarget_motion(split).name
             write_motion(path, [m for m in motions if split_of.get(m.clip_id) == split])
             written.append(path)

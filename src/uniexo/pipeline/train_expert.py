@@ -59,6 +59,7 @@ def run_train_expert(ctx: StageContext) -> None:
     from uniexo.envs.metrics import tracking_metrics
     from uniexo.eval.rollout import evaluate_policy, summarize
     from uniexo.io import write_json
+    from uniexo.motion.schema import read_motion
     from uniexo.rl.checkpoint import load_actor, save_policy
     from uniexo.rl.trainer import PpoTrainer
     from uniexo.rl.vecenv import TrainingVecEnv
@@ -88,12 +89,17 @@ def run_train_expert(ctx: StageContext) -> None:
     checkpoint = save_policy(trainer, artifacts.expert_checkpoint(skill), skill=skill, profile=ctx.cfg.profile)
     venv.close()
 
-    test = skill_clips(artifacts.retarget_test(), skill, "test split")
-    actor, _ = load_actor(checkpoint, ctx.cfg.env.device)
-    episodes = len(test) * sec.eval_episodes_per_clip
-    eval_env = build_env(ctx, test, num_envs=min(ctx.cfg.env.num_envs, episodes))
-    results = evaluate_policy(eval_env, actor, episodes_per_clip=sec.eval_episodes_per_clip)
-    eval_env.close()
+    # held out: the validation clips (the test clips are Table II's, read by `evaluate` alone)
+    held = [c for c in read_motion(artifacts.retarget_validation()) if set(c.skill.tolist()) == {skill}]
+    results = []
+    if held:
+        actor, _ = load_actor(checkpoint, ctx.cfg.env.device)
+        episodes = len(held) * sec.eval_episodes_per_clip
+        eval_env = build_env(ctx, held, num_envs=min(ctx.cfg.env.num_envs, episodes))
+        results = evaluate_policy(eval_env, actor, episodes_per_clip=sec.eval_episodes_per_clip)
+        eval_env.close()
+    else:
+        ctx.log(f"no {skill} validation clip (a skill of one training clip keeps it): no held-out check")
     heldout = summarize(results)
     final = history[-1]
     metrics = {

@@ -39,7 +39,7 @@ def figure_rollouts(rollouts, skills=artifacts.SKILLS):
     chosen = {}
     for skill in skills:
         pure = [r for r in rollouts if set(r.skill.tolist()) == {skill}]
-        held = [r for r in pure if r.split == "test"] or pure
+        held = [r for r in pure if r.split == "validation"] or pure
         if held:
             chosen[skill] = max(held, key=lambda r: (r.steps, -r.rollout))
     return chosen
@@ -155,7 +155,7 @@ def run_train_predictor(ctx: StageContext) -> None:
     source = artifacts.rollouts()
     rollouts = read_rollouts(source)
     train = [r for r in rollouts if r.split == "train"]
-    held = [r for r in rollouts if r.split == "test"]
+    held = [r for r in rollouts if r.split == "validation"]
     fitted = fit_predictor(
         train,
         held,

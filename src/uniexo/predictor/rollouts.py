@@ -19,7 +19,7 @@ Layout under `artifacts.rollouts()`:
 | gait_phase_{l,r}       | float32 | touchdown-to-touchdown phase in [0, 1), NaN outside complete strides |
 
 `episodes` columns: rollout (int32), item (string: clip or sequence id), source ("clip" or
-"sequence"), split ("train" or "test": the clip's split; sequences are built from training clips),
+"sequence"), split ("train" or "validation": the clip's split; sequences are built from training clips),
 steps (int32), terminated (bool: ended by the tracking-failure termination, not the clip's end or the
 recording limit).
 
@@ -40,7 +40,7 @@ LEGS = ("l", "r")
 SIGNALS = ("hip_angle", "hip_vel", "hip_moment", "contact", "gait_phase")
 STEP_COLUMNS = ("rollout", "step", "time_s", *(f"{s}_{leg}" for s in SIGNALS for leg in LEGS))
 EPISODE_COLUMNS = ("rollout", "item", "source", "split", "steps", "terminated")
-SPLITS = ("train", "test")
+SPLITS = ("train", "validation")
 SOURCES = ("clip", "sequence")
 RATE_HZ = 100.0
 
