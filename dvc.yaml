@@ -454,7 +454,6 @@ stages:
       - src/uniexo/motion
       - src/uniexo/eval
       - artifacts/retarget/test.parquet
-      - artifacts/stitch/sequences.parquet
       - artifacts/experts/walk
       - artifacts/experts/turn
       - artifacts/experts/backward
@@ -471,6 +470,10 @@ stages:
       - seed
       - env
       - evaluate
+      - stitch.clips_min
+      - stitch.clips_max
+      - stitch.stand_seconds
+      - stitch.blend_seconds
     outs:
       - reports/plots:
           cache: false

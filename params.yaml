@@ -206,6 +206,7 @@ evaluate:                    # uniexo.config.EvaluateConfig; paper "Results", Ta
   render_size: {smoke: 160, paper: 320}          # open: pixels per view (offscreen, CPU OSMesa or GPU EGL)
   animation_seconds: {smoke: 0.5, paper: 4.0}    # open: the walk clip as GIF (and MP4 where ffmpeg exists)
   lda_directions: 3                              # paper: the three LDA directions that best separate the four skills
+  heldout_sequences: {smoke: 2, paper: 60}       # open: transition sequences stitched from the test clips for the no-fall rate (the paper's count is not given)
 
 export:                      # uniexo.config.ExportConfig; the controller as the device bundle (stage export)
   controller: coadapt                            # paper: the co-adapted (Stage 2) controller; predictor: the Stage-1 one

@@ -178,6 +178,7 @@ class EvaluateConfig:
     render_size: int = field(default=320, metadata=bounds(ge=32))  # pixels per rendered view
     animation_seconds: float = field(default=4.0, metadata=bounds(ge=0))  # of the walk clip; 0: no animation
     lda_directions: int = field(default=3, metadata=bounds(ge=1))  # paper: three directions
+    heldout_sequences: int = field(default=60, metadata=bounds(ge=0))  # stitched from the test clips (no-fall rate)
 
     def validate(self) -> None:
         if not self.push_impulses_ns or any(p < 0 for p in self.push_impulses_ns):

@@ -20,7 +20,7 @@ from dataclasses import dataclass
 import numpy as np
 import torch
 
-from uniexo.eval.metrics import rate
+from uniexo.eval.metrics import UPRIGHT_PELVIS_HEIGHT_M, rate
 from uniexo.eval.rollout import EpisodeResult
 
 STAGES = ("experts", "distilled", "unified")  # Table II's column groups, in its order
@@ -212,8 +212,10 @@ def push_curves(jobs: Sequence[Job], results: Sequence[EpisodeResult], impulses:
 
 
 def sequence_summary(jobs: Sequence[Job], results: Sequence[EpisodeResult]) -> dict[str, float]:
-    """The unified policy on the stitched sequences: no-fall rate (Upright: no deviation termination and the
-    pelvis above 0.80 m throughout; paper 92.0 %), tracking and coverage."""
+    """The unified policy on the held-out stitched sequences (run without the deviation termination): no-fall rate
+    (the pelvis stays above the Upright height, 0.80 m, throughout: the paper's "stay on their feet", 92.0 %),
+    tracking and coverage."""
     picked = [r for j, r in zip(jobs, results) if j.skill == "sequence"]
     row = _row(picked)
-    return {"no_fall_rate": row.pop("upright_rate"), **row}
+    row.pop("upright_rate")
+    return {"no_fall_rate": rate(r.min_pelvis_height_m > UPRIGHT_PELVIS_HEIGHT_M for r in picked), **row}

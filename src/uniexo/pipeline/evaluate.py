@@ -14,6 +14,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
 from dataclasses import dataclass
@@ -108,7 +109,7 @@ def _csv(path: Path, columns: dict[str, np.ndarray | list]) -> Path:
 class Rollout:
     """The batched evaluation rollout: the test clips, every job and its episode, what acted as the distilled policy."""
 
-    test: list  # MotionClip of the four skills (library indices 0..len-1; the stitched sequences follow)
+    test: list  # MotionClip of the four skills (library indices); the sequence jobs index the held-out sequences
     skills: list[str]  # skills with test clips
     jobs: list
     results: list
@@ -125,6 +126,22 @@ class Rollout:
         return [{"skill": j.skill, "clip": j.clip, **r.traces} for j, r in self.traced() if j.skill != "sequence"]
 
 
+def heldout_sequences(ctx: StageContext, test: list) -> list:
+    """Transition sequences stitched from the *test* clips (`evaluate.heldout_sequences` of them, the stitch stage's
+    rules): the no-fall rate is measured on motion no training stage saw. None when fewer than two test clips."""
+    from uniexo.motion.stitch import stitch_sequences
+
+    n, clips_min, clips_max = ctx.section.heldout_sequences, ctx.cfg.stitch.clips_min, ctx.cfg.stitch.clips_max
+    if len(test) < clips_min or n == 0:
+        ctx.log(f"{len(test)} test clips: too few to stitch held-out sequences; no no-fall rate")
+        return []
+    seqs, _, worst = stitch_sequences(test, n, clips_min, min(clips_max, len(test)), ctx.cfg.stitch.stand_seconds,
+                                      ctx.cfg.stitch.blend_seconds, ctx.cfg.seed + 7)  # fmt: skip
+    ctx.log(f"{len(seqs)} held-out sequences stitched from the test clips "
+            f"(worst junction jump {1000 * worst['max_junction_jump_m']:.1f} mm)")  # fmt: skip
+    return seqs
+
+
 def rollout(ctx: StageContext) -> Rollout:
     """Every stage, push level, test clip and stitched sequence in one batched rollout (`eval.human`)."""
     import torch
@@ -138,14 +155,14 @@ def rollout(ctx: StageContext) -> Rollout:
     test = [c for c in read_motion(artifacts.retarget_test()) if set(c.skill.tolist()) <= set(artifacts.SKILLS)]
     if not test:
         raise InputError(artifacts.retarget_test(), "no test clip of the four skills to evaluate on")
-    sequences = read_motion(artifacts.stitch_sequences())
-    library = test + sequences
+    sequences = heldout_sequences(ctx, test)
+    library = test
     skill_clips = {s: [i for i, c in enumerate(test) if str(c.skill[0]) == s] for s in artifacts.SKILLS}
     skill_clips = {s: v for s, v in skill_clips.items() if v}
     policies, distilled_round, checkpoints = load_policies(env_cfg.device, list(skill_clips))
-    jobs = human.make_jobs(skill_clips, range(len(test), len(library)), distilled_round, sec.push_impulses_ns,
-                           sec.episodes_per_clip, sec.push_episodes_per_clip)  # fmt: skip
-    longest = max(c.num_frames for c in library) / 100.0
+    jobs = human.make_jobs(skill_clips, [], distilled_round, sec.push_impulses_ns, sec.episodes_per_clip,
+                           sec.push_episodes_per_clip)  # fmt: skip
+    longest = max(c.num_frames for c in library + sequences) / 100.0
     task = ImitationTaskConfig(num_envs=min(sec.num_envs, len(jobs)), device=env_cfg.device, seed=ctx.cfg.seed,
                                episode_length_s=env_cfg.episode_length(longest),
                                push_impulse_ns=max(max(sec.push_impulses_ns), 1.0))  # fmt: skip
@@ -160,6 +177,13 @@ def rollout(ctx: StageContext) -> Rollout:
     torch.manual_seed(ctx.cfg.seed)
     results = human.run_jobs(env, human.RoutedPolicy(policies), jobs, log=ctx.log)
     env.close()
+    if sequences:  # falls are counted, not deviations: the sequences run without the 0.3 m termination
+        seq_jobs = human.make_jobs({}, range(len(sequences)), None, [], 1, 1)
+        seq_task = dataclasses.replace(task, num_envs=min(sec.num_envs, len(seq_jobs)), termination_threshold_m=1e9)
+        seq_env = make_imitation_env(seq_task, sequences)
+        results += human.run_jobs(seq_env, human.RoutedPolicy(policies), seq_jobs, log=ctx.log)
+        seq_env.close()
+        jobs += seq_jobs
     return Rollout(
         test, list(skill_clips), jobs, results, distilled_round, muscles, time.perf_counter() - t0, checkpoints
     )
