@@ -65,8 +65,10 @@ def test_tables_average_episodes_then_skills():
         Job("unified", "unified", 2, "run", 40.0, 0),
         Job("unified", "unified", 3, "sequence", 0.0, 0),
     ]
+    from dataclasses import replace
+
     results = [_result(True, True), _result(False, True, 0.5), _result(False, False, 0.2), _result(False, False),
-               _result(False, True)]  # fmt: skip
+               replace(_result(False, True), min_pelvis_height_m=0.9)]  # fmt: skip
     table = stage_table(jobs, results, ["walk", "run"], episodes_per_clip=1)
     assert table["unified"]["walk"]["track_rate"] == 0.5 and table["unified"]["walk"]["coverage"] == 0.75
     assert table["unified"]["run"]["upright_rate"] == 0.0 and table["unified"]["run"]["episodes"] == 1
@@ -77,3 +79,16 @@ def test_tables_average_episodes_then_skills():
     assert curves == {"unified": {"0": 2 / 3, "40": 0.0}}  # the sequence is not a push episode
     seq = sequence_summary(jobs, results)
     assert seq["no_fall_rate"] == 1.0 and seq["episodes"] == 1 and not math.isnan(seq["mpjpe_mm"])
+
+
+def test_no_fall_counts_falls_not_deviation():
+    """A sequence episode whose pelvis stays above 0.80 m has not fallen, whatever its tracking; one that went
+    below has (the evaluate stage runs the sequences without the 0.3 m deviation termination)."""
+    from dataclasses import replace
+
+    jobs = [Job("unified", "unified", i, "sequence", 0.0, 0) for i in range(3)]
+    standing_but_off = replace(_result(False, False, 0.4), min_pelvis_height_m=0.92)
+    fallen = replace(_result(False, False, 0.9), min_pelvis_height_m=0.35)
+    steady = replace(_result(True, True), min_pelvis_height_m=0.95)
+    seq = sequence_summary(jobs, [standing_but_off, fallen, steady])
+    assert seq["no_fall_rate"] == pytest.approx(2 / 3) and seq["episodes"] == 3
