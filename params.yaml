@@ -1,7 +1,13 @@
 # uniexo pipeline parameters: one section per DVC stage.
-# A value written {smoke: A, paper: B} takes the active profile's value; switch every stage with
+# A value written {smoke: A, fast: F, paper: B} takes the active profile's value (a value without `fast` takes the
+# paper's: it does not change learning speed); switch every stage with
 #   dvc exp run -S profile=paper
 # Paper values cite the paper (../shared/paper) where they come from it.
+# Profiles: smoke = CPU, 2 cores, minutes (CI); paper = the paper's sizes (one GPU, ~150 GPU-hours);
+# fast = one GPU and ~2 hours for the chain. The fast values are PROVISIONAL: they are the candidate
+# `mlp512_s24_e5` of benchmarks/fast_profile_search.py (512-256-128 MLPs, 24 steps per env, 5 epochs, 8192 envs)
+# with iteration counts estimated for ~15 GPU-minutes an expert; that search has not yet run on a GPU (no device
+# machine could be started in the sessions of 2026-12-14 to 2026-12-18), so no value here is measured yet.
 profile: smoke
 seed: 0
 
@@ -13,11 +19,11 @@ data:
   validation_fraction: 0.1   # open: carved from each skill's training clips (a skill of one training clip has none); the stages' checks and the fine-tuning round selection use it, the test clips only `evaluate`
   synthetic:                 # uniexo.motion.synthetic.SyntheticConfig; paper counts/lengths follow Table I
     clips_per_skill:
-      walk: {smoke: 6, paper: 476}
-      turn: {smoke: 4, paper: 163}
-      backward: {smoke: 3, paper: 118}
-      run: {smoke: 3, paper: 163}
-      stand: {smoke: 2, paper: 20}
+      walk: {smoke: 6, fast: 60, paper: 476}
+      turn: {smoke: 4, fast: 20, paper: 163}
+      backward: {smoke: 3, fast: 15, paper: 118}
+      run: {smoke: 3, fast: 20, paper: 163}
+      stand: {smoke: 2, fast: 4, paper: 20}
     clip_seconds: [4.0, 6.0]
     turn_clip_seconds: [5.5, 8.0]
     clip_seconds_by_skill:     # per-skill lengths matching Table I's minutes per skill
@@ -66,7 +72,7 @@ retarget:
     fps: 100.0
 
 stitch:
-  num_sequences: {smoke: 3, paper: 600}   # paper Table I: 600 transition sequences
+  num_sequences: {smoke: 3, fast: 75, paper: 600}   # paper Table I: 600 transition sequences
   clips_min: 2
   clips_max: 4
   stand_seconds: 1.5                       # paper Sec. III-D
@@ -79,9 +85,9 @@ env:                                       # the simulation every training stage
   episode_length_s: null                   # null: the longest clip or stitched sequence (~36 s; a fixed 20 s cut them)
 
 train_expert:                # uniexo.config.TrainExpertConfig; paper Sec. III-A (PPO from scratch, one skill's clips)
-  num_steps_per_env: {smoke: 8, paper: 50}        # paper: 8192 envs x 50 steps per iteration
-  iterations: {smoke: 3, paper: 10000}           # paper: 2.9-4.9e9 env steps per expert = 7k-12k iterations
-  save_interval: {smoke: 2, paper: 100}          # checkpoint (atomic) every N iterations and at the end
+  num_steps_per_env: {smoke: 8, fast: 24, paper: 50}        # paper: 8192 envs x 50 steps per iteration
+  iterations: {smoke: 3, fast: 700, paper: 10000}           # paper: 2.9-4.9e9 env steps per expert = 7k-12k iterations
+  save_interval: {smoke: 2, fast: 25, paper: 100}          # checkpoint (atomic) every N iterations and at the end
   resume: false                                  # true: continue an interrupted run from its last checkpoint
   max_minutes: null                              # wall-clock budget: at it the state is saved and the stage stops (exit 3, no outputs); resume: true goes on
   init_std: 0.3                                  # open: excitations live in [0, 1]; std 1 would saturate the clamp
@@ -89,19 +95,19 @@ train_expert:                # uniexo.config.TrainExpertConfig; paper Sec. III-A
   fused_optimizer: {smoke: false, paper: true}   # torch's fused Adam (CUDA only)
   eval_episodes_per_clip: 1                      # deterministic policy from frame 0: one episode per held-out clip
   actor:
-    hidden_dims: {smoke: [64, 64], paper: [2048, 1536, 1024, 1024, 512, 512]}   # paper (KINESIS sizes)
+    hidden_dims: {smoke: [64, 64], fast: [512, 256, 128], paper: [2048, 1536, 1024, 1024, 512, 512]}   # paper (KINESIS sizes)
     activation: silu                             # paper
     layer_norm: true                             # paper
     obs_normalization: true                      # open: empirical normalisation, saved in the checkpoint
     obs_groups: [proprio, reference, scan]       # open: experts read the (flat-ground) scan like the decoder will
   critic:
-    hidden_dims: {smoke: [64, 64], paper: [2048, 1536, 1024, 1024, 512, 512]}   # paper: identical actor-critic
+    hidden_dims: {smoke: [64, 64], fast: [512, 256, 128], paper: [2048, 1536, 1024, 1024, 512, 512]}   # paper: identical actor-critic
     activation: silu
     layer_norm: true
     obs_normalization: true
     obs_groups: [proprio, reference, scan]       # open: no privileged state; the actor's inputs determine the state
   ppo:
-    num_learning_epochs: {smoke: 2, paper: 10}   # paper
+    num_learning_epochs: {smoke: 2, fast: 5, paper: 10}   # paper
     num_mini_batches: {smoke: 2, paper: 4}       # paper
     learning_rate: 5.0e-5                        # paper, adapted to the target KL
     schedule: adaptive                           # paper
@@ -118,12 +124,12 @@ train_expert:                # uniexo.config.TrainExpertConfig; paper Sec. III-A
 dagger:                      # uniexo.config.DaggerStageConfig; paper Sec. III-B, Eq. 7 (stages dagger@0..3)
   rounds: 4                                      # paper: rounds 0-3 (round 0 experts act, beta = 1; then the student)
   sequence_length: {smoke: 10, paper: 30}        # paper: 30-step sequences, one per env and round
-  envs_per_skill: {smoke: 2, paper: 8192}        # paper: 4 skills x 8192 envs x 30 steps = 983,040 pairs per round
+  envs_per_skill: {smoke: 2, fast: 4096, paper: 8192}        # paper: 4 skills x 8192 envs x 30 steps = 983,040 pairs per round
   lambda_kl: 0.001                               # paper Eq. 7
   latent_rho: 0.95                               # paper Eq. 7 prior N(0.95 z_{t-1}, (1 - 0.95^2) I)
   latent_dim: 32                                 # paper
-  encoder_hidden_dims: {smoke: [32], paper: [1024, 512]}                        # paper
-  decoder_hidden_dims: {smoke: [64, 64], paper: [2048, 1536, 1024, 1024, 512, 512]}   # paper: the expert's sizes
+  encoder_hidden_dims: {smoke: [32], fast: [512, 256], paper: [1024, 512]}                        # paper
+  decoder_hidden_dims: {smoke: [64, 64], fast: [512, 256, 128], paper: [2048, 1536, 1024, 1024, 512, 512]}   # paper: the expert's sizes
   optimizer: adam                                # open: the usual choice for cloning large MLPs
   learning_rate: 1.0e-4                          # open: 2x the experts' PPO rate; a supervised fit
   epochs_per_round: {smoke: 2, paper: 5}         # open: a few passes; later rounds see more data
@@ -137,23 +143,23 @@ dagger:                      # uniexo.config.DaggerStageConfig; paper Sec. III-B
   student_std: experts                           # open: the student's action std = the experts' learned std (mean per action), not their initial 0.3: Eq. 7 never trains it and PPO fine-tuning starts from it
 
 finetune:                    # uniexo.config.FinetuneConfig; paper Sec. III-C: PPO with the expert hyper-parameters
-  num_steps_per_env: {smoke: 8, paper: 50}        # paper: the experts' 8192 x 50
-  iterations: {smoke: 2, paper: 8000}            # paper: 8000 iterations (26.7 h)
-  save_interval: {smoke: 1, paper: 100}
+  num_steps_per_env: {smoke: 8, fast: 24, paper: 50}        # paper: the experts' 8192 x 50
+  iterations: {smoke: 2, fast: 900, paper: 8000}            # paper: 8000 iterations (26.7 h)
+  save_interval: {smoke: 1, fast: 25, paper: 100}
   resume: false
   max_minutes: null                              # wall-clock budget: at it the state is saved and the stage stops (exit 3, no outputs); resume: true goes on
-  critic_warmup_iterations: {smoke: 1, paper: 50}  # open: a fresh critic first learns the student's values, actor frozen
+  critic_warmup_iterations: {smoke: 1, fast: 20, paper: 50}  # open: a fresh critic first learns the student's values, actor frozen
   init_std: 0.3                                  # unused: the action std comes with the student
   precision: {smoke: fp32, paper: tf32}
   fused_optimizer: {smoke: false, paper: true}
   critic:                                        # open: a fresh critic of the experts' size, same inputs
-    hidden_dims: {smoke: [64, 64], paper: [2048, 1536, 1024, 1024, 512, 512]}
+    hidden_dims: {smoke: [64, 64], fast: [512, 256, 128], paper: [2048, 1536, 1024, 1024, 512, 512]}
     activation: silu
     layer_norm: true
     obs_normalization: true
     obs_groups: [proprio, reference, scan]
   ppo:
-    num_learning_epochs: {smoke: 2, paper: 10}   # paper: the experts' PPO
+    num_learning_epochs: {smoke: 2, fast: 5, paper: 10}   # paper: the experts' PPO
     num_mini_batches: {smoke: 1, paper: 4}   # paper: as the experts; open (smoke): a recurrent mini-batch needs >= 2 of the 2 envs
     learning_rate: 5.0e-5
     schedule: adaptive
@@ -198,15 +204,15 @@ predictor:                   # uniexo.predictor.config.PredictorConfig; paper Se
   figure_seconds: 3.0                            # open: a few gait cycles per skill in the figure
 
 evaluate:                    # uniexo.config.EvaluateConfig; paper "Results", Tables II-III (stage evaluate)
-  num_envs: {smoke: 32, paper: 8192}             # open: every stage, push level and clip side by side (CPU cost is per env-step)
+  num_envs: {smoke: 32, fast: 4096, paper: 8192}             # open: every stage, push level and clip side by side (CPU cost is per env-step)
   episodes_per_clip: 1                           # open: deterministic policy from frame 0, so repeats are identical
-  push_episodes_per_clip: {smoke: 1, paper: 5}   # open: pushes come at random phases and directions, so repeats differ
+  push_episodes_per_clip: {smoke: 1, fast: 2, paper: 5}   # open: pushes come at random phases and directions, so repeats differ
   push_impulses_ns: {smoke: [0.0, 60.0], paper: [0.0, 10.0, 20.0, 30.0, 40.0, 50.0, 60.0]}   # paper: 0-60 N s in 10 N s steps
   keyframes_per_clip: 4                          # open: rendered poses of one clip per skill
   render_size: {smoke: 160, paper: 320}          # open: pixels per view (offscreen, CPU OSMesa or GPU EGL)
   animation_seconds: {smoke: 0.5, paper: 4.0}    # open: the walk clip as GIF (and MP4 where ffmpeg exists)
   lda_directions: 3                              # paper: the three LDA directions that best separate the four skills
-  heldout_sequences: {smoke: 2, paper: 60}       # open: transition sequences stitched from the test clips for the no-fall rate (the paper's count is not given)
+  heldout_sequences: {smoke: 2, fast: 20, paper: 60}       # open: transition sequences stitched from the test clips for the no-fall rate (the paper's count is not given)
 
 export:                      # uniexo.config.ExportConfig; the controller as the device bundle (stage export)
   controller: coadapt                            # paper: the co-adapted (Stage 2) controller; predictor: the Stage-1 one
@@ -221,12 +227,12 @@ deploy:                      # uniexo.config.DeployConfig; flashing the Pi (stag
 
 coadapt:                     # uniexo.coadapt.config.CoadaptConfig; paper Sec. "Stage 2": two actors, one critic, one PPO update
   num_envs: {smoke: 2, paper: 2048}              # paper: 2048 envs for co-adaptation
-  num_steps_per_env: {smoke: 8, paper: 50}       # open: the experts' 50 steps per iteration
-  iterations: {smoke: 2, paper: 2000}            # open: the paper gives none; 2000 x 2048 x 50 = 2.0e8 steps
-  save_interval: {smoke: 1, paper: 100}
+  num_steps_per_env: {smoke: 8, fast: 24, paper: 50}       # open: the experts' 50 steps per iteration
+  iterations: {smoke: 2, fast: 600, paper: 2000}            # open: the paper gives none; 2000 x 2048 x 50 = 2.0e8 steps
+  save_interval: {smoke: 1, fast: 25, paper: 100}
   resume: false
   max_minutes: null                              # wall-clock budget: at it the state is saved and the stage stops (exit 3, no outputs); resume: true goes on
-  critic_warmup_iterations: {smoke: 1, paper: 50}  # open: the fresh shared critic learns first, both actors frozen
+  critic_warmup_iterations: {smoke: 1, fast: 20, paper: 50}  # open: the fresh shared critic learns first, both actors frozen
   exo_init_std: 0.2                              # open: exploration std of M; the 6 Hz filter passes ~1/3 of it (~1 N m delivered)
   root_velocity_reward: true                     # open: r_root stays on; the human keeps the reward it was fine-tuned with
   init_std: 0.3                                  # unused: the human's action std comes with the fine-tuned policy
@@ -248,13 +254,13 @@ coadapt:                     # uniexo.coadapt.config.CoadaptConfig; paper Sec. "
       muscle_saving_alpha: 4.0
       smoothness: -4.0
   critic:                                        # open: a fresh critic of the experts' size
-    hidden_dims: {smoke: [64, 64], paper: [2048, 1536, 1024, 1024, 512, 512]}
+    hidden_dims: {smoke: [64, 64], fast: [512, 256, 128], paper: [2048, 1536, 1024, 1024, 512, 512]}
     activation: silu
     layer_norm: true
     obs_normalization: true
     obs_groups: [proprio, reference, scan, exo, exo_state]   # paper: the union of both actors' inputs (+ the privileged exo state)
   ppo:
-    num_learning_epochs: {smoke: 2, paper: 10}   # paper: PPO as for the human policy
+    num_learning_epochs: {smoke: 2, fast: 5, paper: 10}   # paper: PPO as for the human policy
     num_mini_batches: {smoke: 1, paper: 4}   # paper: as the experts; open (smoke): a recurrent mini-batch needs >= 2 of the 2 envs
     learning_rate: 5.0e-5
     schedule: adaptive

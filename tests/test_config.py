@@ -22,6 +22,18 @@ def test_repo_params_load_in_both_profiles():
     assert smoke.stitch.num_sequences < paper.stitch.num_sequences
 
 
+def test_the_fast_profile_takes_its_own_values_or_the_papers():
+    fast = load_config("params.yaml", overrides={"profile": "fast"})
+    paper = load_config("params.yaml", overrides={"profile": "paper"})
+    assert fast.profile == "fast" and fast.env.device == paper.env.device == "cuda:0"
+    assert fast.env.num_envs == paper.env.num_envs  # no fast entry: the paper's
+    assert fast.train_expert.actor.hidden_dims == (512, 256, 128)  # its own
+    assert paper.train_expert.actor.hidden_dims == (2048, 1536, 1024, 1024, 512, 512)  # the paper stays the paper's
+    assert resolve_profile({"smoke": 1, "paper": 2}, "fast") == 2
+    assert resolve_profile({"smoke": 1, "fast": 3, "paper": 2}, "fast") == 3
+    assert resolve_profile({"smoke": 1, "fast": 3, "paper": 2}, "smoke") == 1
+
+
 def test_profile_values_resolve_recursively():
     resolved = resolve_profile({"a": {"smoke": 1, "paper": 2}, "b": [{"smoke": "x", "paper": "y"}]}, "paper")
     assert resolved == {"a": 2, "b": ["y"]}
