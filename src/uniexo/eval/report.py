@@ -215,7 +215,9 @@ def build_report(cfg, metrics: Mapping, figures_dir: Path, render_note: str = ""
     profile = cfg.profile
     banner = (f'<div class="banner">Profile <b>{profile}</b>: ' + ("tiny training sizes for a CPU run in minutes; "
               "the numbers test the pipeline, not the method, and are not comparable to the paper's."
-              if profile == "smoke" else "the paper's sizes.") + "</div>")  # fmt: skip
+              if profile == "smoke" else "smaller networks and far fewer steps than the paper's, for one GPU in about "
+              "two hours (params.yaml says how far each value is from the paper's)." if profile == "fast"
+              else "the paper's sizes.") + "</div>")  # fmt: skip
     params = json.dumps(dataclasses.asdict(cfg), indent=2, sort_keys=True, default=str)
     sections = [
         ("Table II: policy performance across the three training stages", table_ii(metrics.get("human", {}))),
