@@ -1,9 +1,8 @@
 #!/usr/bin/env bash
-# Issue-10 GPU runs on the device machine, after the bundle is staged (../shared/gpu/README.md) and the walks
-# are prepared here (python benchmarks/gpu/prepare_walks.py, carried as artifacts/gpu):
-#   bash /tmp/devpkg/stage.sh && LEARN_MINUTES=3 bash benchmarks/gpu/train.sh
-# 1. training throughput, ours vs rsl_rl's OnPolicyRunner (train_throughput.json);
-# 2. the walk-expert learning run on the carried CMU + synthetic walks (train_learning.json + PNG).
+# Training throughput on the device machine, ours vs rsl_rl's OnPolicyRunner (train_throughput.json), after the
+# bundle is staged (../shared/gpu/README.md) and the walks are prepared here (benchmarks/gpu/prepare_walks.py,
+# carried as artifacts/gpu):   bash /tmp/devpkg/stage.sh && bash benchmarks/gpu/train.sh
+# Learning runs are the stages themselves (stages.sh) and the fast-profile search (search.sh).
 # Results and logs go under $OUT (default results/).
 set -uo pipefail
 OUT=${OUT:-results}
@@ -21,15 +20,6 @@ if [ "${SKIP_THROUGHPUT:-0}" != 1 ]; then
     --num-envs ${NUM_ENVS:-2048 4096 8192 16384} --baseline-envs ${BASELINE_ENVS:-8192} \
     --motion $DATA/cmu/train.parquet --warmup 1 --iterations ${ITERS:-2} --out "$OUT/train_throughput.json" 2>&1 \
     | grep -v "^\[INFO\]\|Model: \|^  (\|^    (\|^)" | tee "$OUT/train_throughput.log"
-fi
-if [ "${LEARN_MINUTES:-0}" != 0 ]; then
-  timeout "${LEARN_TIMEOUT:-600}" python3 benchmarks/train_learning.py --device cuda:0 --minutes "$LEARN_MINUTES" \
-    --train $DATA/cmu/train.parquet $DATA/syn/train.parquet \
-    --heldout $DATA/cmu/test.parquet $DATA/syn/test.parquet \
-    --eval-every ${EVAL_EVERY:-10} --out "$OUT" 2>&1 | grep -v "^\[INFO\]\|Model: \|^  (\|^    (\|^)" | tee "$OUT/train_learning.log"
-fi
-if [ -f "$OUT/walk_actor.pt.part00" ]; then  # kept on the warm machine for dagger.sh
-  mkdir -p /tmp/uniexo_gpu && cp "$OUT"/walk_actor.pt.* /tmp/uniexo_gpu/ && python3 benchmarks/gpu/parts.py join /tmp/uniexo_gpu/walk_actor.pt
 fi
 if [ "${SAVE_WARP_CACHE:-0}" = 1 ] && [ -d ~/.cache/warp ]; then  # for the next machine (carry it in artifacts/gpu)
   tar czf "$OUT/warp_cache.tgz" -C ~/.cache warp && du -h "$OUT/warp_cache.tgz"

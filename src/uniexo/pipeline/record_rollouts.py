@@ -152,7 +152,7 @@ def record(items, sec, env_cfg, seed: int, checkpoint, log, episodes_per_clip: i
            with_state: bool = False) -> Recording:  # fmt: skip
     """Roll the policy at `checkpoint` out deterministically from frame 0 on `items` ((clip, kind, split) as
     `rollout_items` gives them), `episodes_per_clip` each, recording the hip signals (and the full state with
-    `with_state`): the stage's rollouts, also `benchmarks/stage1_gpu.py`'s on the device."""
+    `with_state`): the stage's rollouts."""
     import time
 
     from uniexo.envs.imitation_env_cfg import ImitationTaskConfig, make_imitation_env

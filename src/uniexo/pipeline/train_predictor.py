@@ -92,7 +92,7 @@ class FittedPredictor:
 
 def fit_predictor(train, held, sec, seed: int, *, where: str, profile: str, log=print,
                   on_epoch=None) -> FittedPredictor:  # fmt: skip
-    """The stage's fit (also `benchmarks/stage1_gpu.py`'s): normalised 6 Hz targets from the training rollouts'
+    """The stage's fit: normalised 6 Hz targets from the training rollouts'
     per-skill peaks, the per-leg controller fitted on `train` and scored on `train` (clean) and `held`."""
     import time
 
