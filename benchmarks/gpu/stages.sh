@@ -24,7 +24,7 @@ for s in ${STAGES:?name the stages, e.g. STAGES=train_expert@walk}; do
   log="$OUT/${s//@/_}.log"
   python3 "stages/$name.py" $item 2>&1 | grep -v "^\[INFO\]\|Model: \|^  (\|^    (\|^)\|^Module " | tee "$log"
   rc=${PIPESTATUS[0]}
-  state="artifacts/training-state/$s/last.pt"
+  state="$(python3 -c "from uniexo import artifacts; print(artifacts.training_state_dir('$s'))")/last.pt"
   if [ -f "$state" ] && [ "${RETURN_STATE:-1}" = 1 ]; then python3 benchmarks/gpu/parts.py split "$state" "$OUT" >/dev/null; fi
   [ "$rc" = 0 ] || { echo "stage $s exited $rc"; break; }
 done
