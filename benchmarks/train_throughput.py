@@ -4,16 +4,22 @@ For each env count: the imitation env on the walk clips, the paper's networks an
 steps per iteration at the paper size, 10 epochs, 4 minibatches), timed over `--iterations`
 iterations after `--warmup`. Variants, in the same process and on the same env:
 
-- `ours`: `uniexo.rl.trainer.PpoTrainer` as the stage runs it (params `train_expert`, paper
-  profile: its precision (TF32; the committed run had bf16 autocast), fused Adam, episode stats on device);
-- `rsl_rl`: rsl_rl's own `OnPolicyRunner.learn`, fp32 (TF32 off), same model class, same env.
+- `ours`: `uniexo.rl.trainer.PpoTrainer` as the stage runs it (params `train_expert` of `--profile`: its
+  precision, fused Adam, episode stats on device); `ours@fp32`, `ours@tf32`, `ours@bf16`: the same at another
+  precision, so every record names what it timed;
+- `rsl_rl`: rsl_rl's own `OnPolicyRunner.learn` as it comes (fp32, TF32 off), same model class, same env;
+- `rsl_rl@tf32`: the same with TF32 matmuls on (the one line a user would add): the fair baseline for `ours`
+  at TF32.
 
-Targets (issue 10), one H100 at 8192 envs: >= 1.2e5 policy steps/s including the update and >= 2x
-the rsl_rl baseline. Prints a table and writes records with device, num_envs, variant,
-policy_steps_per_s, rollout_s, update_s, peak_gpu_mem_gib.
+Each record also holds the update's FLOPs (forward + backward of actor and critic over every epoch's samples,
+2 x in x out per linear layer and sample, backward = 2 x forward) and the card's dense peak at that precision,
+so the update's achieved TFLOP/s stands beside its physical limit. Targets (issue 28), one H100 at 8192 envs
+with the paper networks: >= 1.2e5 policy steps/s including the update and >= 1.5x `rsl_rl@tf32` in the same
+run. Prints a table and writes records with device, num_envs, variant, precision, policy_steps_per_s,
+rollout_s, update_s, update_tflops, peak_tflops, peak_gpu_mem_gib.
 
   python benchmarks/train_throughput.py --device cuda:0 --num-envs 2048 4096 8192 16384 --out results.json
-  python benchmarks/train_throughput.py --device cpu --num-envs 4 --smoke     # CPU check of the code path
+  python benchmarks/train_throughput.py --device cpu --num-envs 4 --profile smoke --iterations 1   # CPU check
 """
 
 from __future__ import annotations
@@ -43,11 +49,35 @@ def load_clips(motion: str | None, skill: str):
     return [synthetic_clip(f"walk_{i}", 4.0, speed=0.9 + 0.1 * i, skill="walk") for i in range(8)]
 
 
-def train_config(smoke: bool):
+def train_config(profile: str):
     from uniexo.config import load_config
 
-    cfg = load_config(ROOT / "params.yaml", overrides={"profile": "smoke" if smoke else "paper"})
-    return cfg.train_expert
+    return load_config(ROOT / "params.yaml", overrides={"profile": profile}).train_expert
+
+
+# dense tensor-core peaks (TFLOP/s) of the SXM cards by precision; fp32 = the CUDA cores (TF32 off)
+HOPPER_PEAK = {"fp32": 67.0, "tf32": 494.7, "bf16": 989.4}
+PEAK_TFLOPS = {"H100": HOPPER_PEAK, "H200": HOPPER_PEAK}  # the same chip; the H200 has more and faster memory
+
+
+def update_flops(cfg, obs_dim: int, num_actions: int, samples: int) -> float:
+    """FLOPs of one PPO update: every epoch passes every sample forward and backward through actor and critic."""
+
+    def forward(dims: list[int]) -> float:
+        return sum(2.0 * a * b for a, b in zip(dims[:-1], dims[1:]))
+
+    actor = forward([obs_dim, *cfg.actor.hidden_dims, num_actions])
+    critic = forward([obs_dim, *cfg.critic.hidden_dims, 1])
+    return 3.0 * (actor + critic) * samples * cfg.ppo.num_learning_epochs
+
+
+def variant_config(cfg, variant: str):
+    """(config, precision) of a variant name: `ours` the params' precision, `<who>@<precision>` that one."""
+    import dataclasses
+
+    who, _, precision = variant.partition("@")
+    precision = precision or (cfg.precision if who == "ours" else "fp32")
+    return dataclasses.replace(cfg, precision=precision), precision
 
 
 def peak_mem_gib(device: str) -> tuple[float, float]:
@@ -59,7 +89,7 @@ def peak_mem_gib(device: str) -> tuple[float, float]:
     return torch.cuda.max_memory_allocated() / 2**30, (total - free) / 2**30
 
 
-def run_ours(venv, cfg, device, warmup, iterations):
+def run_ours(venv, cfg, device, warmup, iterations, precision):
     import torch
 
     from uniexo.rl.trainer import PpoTrainer
@@ -74,15 +104,18 @@ def run_ours(venv, cfg, device, warmup, iterations):
     return rollout, update
 
 
-def run_rsl_rl(venv, cfg, device, warmup, iterations):
-    """rsl_rl's OnPolicyRunner as it comes (fp32), its update timed by a wrapper (with a device sync)."""
+def run_rsl_rl(venv, cfg, device, warmup, iterations, precision):
+    """rsl_rl's OnPolicyRunner as it comes (fp32), or with TF32 matmuls on; its update timed by a wrapper (with a
+    device sync)."""
     import torch
     from rsl_rl.runners import OnPolicyRunner
 
     from uniexo.rl.config import rsl_rl_train_cfg
 
-    torch.backends.cuda.matmul.allow_tf32 = False
-    torch.backends.cudnn.allow_tf32 = False
+    if precision not in ("fp32", "tf32"):
+        raise SystemExit(f"rsl_rl runs in fp32 or with TF32 on, not {precision}")
+    torch.backends.cuda.matmul.allow_tf32 = precision == "tf32"
+    torch.backends.cudnn.allow_tf32 = precision == "tf32"
     if device.startswith("cuda"):
         torch.cuda.reset_peak_memory_stats()
     train_cfg = rsl_rl_train_cfg(cfg, seed=0)
@@ -114,14 +147,19 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--device", default="cuda:0")
     ap.add_argument("--num-envs", type=int, nargs="+", default=[2048, 4096, 8192, 16384])
-    ap.add_argument("--variants", nargs="+", default=["ours", "rsl_rl"], choices=["ours", "rsl_rl"])
+    ap.add_argument(
+        "--variants",
+        nargs="+",
+        default=["ours", "ours@bf16", "rsl_rl", "rsl_rl@tf32"],
+        choices=["ours", "ours@fp32", "ours@tf32", "ours@bf16", "rsl_rl", "rsl_rl@tf32"],
+    )
+    ap.add_argument("--profile", default="paper", choices=["smoke", "fast", "paper"], help="the params' sizes")
     ap.add_argument(
         "--baseline-envs", type=int, nargs="*", default=None, help="env counts that also time rsl_rl (default: all)"
     )
     ap.add_argument("--warmup", type=int, default=1)
     ap.add_argument("--iterations", type=int, default=3)
     ap.add_argument("--motion", default=None, help="a retargeted motion table (default: synthetic walks)")
-    ap.add_argument("--smoke", action="store_true", help="smoke-profile networks and PPO sizes (CPU check)")
     ap.add_argument("--out", default=None)
     args = ap.parse_args()
 
@@ -129,7 +167,7 @@ def main() -> None:
     from uniexo.envs.metrics import tracking_metrics
     from uniexo.rl.vecenv import TrainingVecEnv
 
-    cfg = train_config(args.smoke)
+    cfg = train_config(args.profile)
     clips = load_clips(args.motion, "walk")
     name, commit = device_name(args.device), code_commit()
     records = []
@@ -139,22 +177,29 @@ def main() -> None:
         venv = TrainingVecEnv(env, metrics_fn=tracking_metrics)
         print(f"[bench] {n} envs built in {time.perf_counter() - t:.1f} s", flush=True)
         for variant in args.variants:
-            if variant == "rsl_rl" and args.baseline_envs is not None and n not in args.baseline_envs:
+            if variant.startswith("rsl_rl") and args.baseline_envs is not None and n not in args.baseline_envs:
                 continue
-            run = run_ours if variant == "ours" else run_rsl_rl
-            rollout, update = run(venv, cfg, args.device, args.warmup, args.iterations)
+            vcfg, precision = variant_config(cfg, variant)
+            run = run_ours if variant.startswith("ours") else run_rsl_rl
+            rollout, update = run(venv, vcfg, args.device, args.warmup, args.iterations, precision)
             steps = n * cfg.num_steps_per_env
             torch_peak, device_used = peak_mem_gib(args.device)
+            obs_dim = sum(int(v.shape[-1]) for v in venv.get_observations().values())
+            flops = update_flops(cfg, obs_dim, venv.num_actions, steps)
+            card = next((k for k in PEAK_TFLOPS if k in name), None)
             rec = {
                 "device": name,
                 "code_commit": commit,
                 "num_envs": n,
                 "variant": variant,
-                "precision": cfg.precision if variant == "ours" else "fp32",
+                "precision": precision,
+                "profile": args.profile,
                 "steps_per_iteration": steps,
                 "policy_steps_per_s": steps / (rollout + update),
                 "rollout_s": rollout,
                 "update_s": update,
+                "update_tflops": flops / update / 1e12,
+                "peak_tflops": PEAK_TFLOPS[card][precision] if card else None,
                 "peak_gpu_mem_gib": torch_peak,
                 "device_mem_used_gib": device_used,
                 "iterations_timed": args.iterations,
@@ -169,17 +214,20 @@ def main() -> None:
         venv.close()
         del env, venv
     print(f"\n{name} (code {commit})")
-    print(f"{'envs':>6} {'variant':>8} {'steps/s':>10} {'rollout s':>10} {'update s':>9} {'peak GiB':>9}")
+    print(f"{'envs':>6} {'variant':>12} {'steps/s':>10} {'rollout s':>10} {'update s':>9} {'upd TFLOP/s':>12} "
+          f"{'of peak':>8} {'peak GiB':>9}")  # fmt: skip
     for r in records:
+        share = f"{r['update_tflops'] / r['peak_tflops']:.0%}" if r["peak_tflops"] else "-"
         print(
-            f"{r['num_envs']:>6} {r['variant']:>8} {r['policy_steps_per_s']:>10,.0f} {r['rollout_s']:>10.2f} "
-            f"{r['update_s']:>9.2f} {r['peak_gpu_mem_gib']:>9.1f}"
+            f"{r['num_envs']:>6} {r['variant']:>12} {r['policy_steps_per_s']:>10,.0f} {r['rollout_s']:>10.2f} "
+            f"{r['update_s']:>9.2f} {r['update_tflops']:>12.1f} {share:>8} {r['peak_gpu_mem_gib']:>9.1f}"
         )
     for n in args.num_envs:
         by = {r["variant"]: r for r in records if r["num_envs"] == n}
-        if {"ours", "rsl_rl"} <= set(by):
-            speedup = by["ours"]["policy_steps_per_s"] / by["rsl_rl"]["policy_steps_per_s"]
-            print(f"{n} envs: ours / rsl_rl = {speedup:.2f}x")
+        for ours in [v for v in by if v.startswith("ours")]:
+            for base in [v for v in by if v.startswith("rsl_rl")]:
+                speedup = by[ours]["policy_steps_per_s"] / by[base]["policy_steps_per_s"]
+                print(f"{n} envs: {ours} ({by[ours]['precision']}) / {base} ({by[base]['precision']}) = {speedup:.2f}x")
     if args.out:
         Path(args.out).write_text(json.dumps(records, indent=2))
 
