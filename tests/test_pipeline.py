@@ -196,7 +196,7 @@ def test_rollouts_are_recorded_and_the_predictor_is_trained_on_them(smoke_repro)
     recorded = json.loads((smoke_repro / "reports/record_rollouts.json").read_text())
     rollouts = read_rollouts(smoke_repro / "artifacts/rollouts")
     assert len(rollouts) == recorded["rollouts"] and sum(r.steps for r in rollouts) == recorded["rows"]
-    assert {r.split for r in rollouts} == {"train", "test"} and recorded["rollouts/sequence"] >= 1
+    assert {r.split for r in rollouts} == {"train", "validation"} and recorded["rollouts/sequence"] >= 1
     assert all(recorded[f"peak_moment_nm/{s}"] > 0 for s in ("walk", "turn", "backward", "run"))
     assert recorded["inverse_dynamics/frames"] > 0
     report = json.loads((smoke_repro / "reports/predictor.json").read_text())

@@ -55,7 +55,7 @@ def workdir(tmp_path, monkeypatch):
     from uniexo.policies.exo_controller import ExoController, save_checkpoint
 
     monkeypatch.chdir(tmp_path)
-    write_motion(artifacts.retarget_test(), synthetic_gait_clips(3.0, 3.0, seed=1))
+    write_motion(artifacts.retarget_validation(), synthetic_gait_clips(3.0, 3.0, seed=1))
     for seed, path in ((0, artifacts.coadapt_exo_checkpoint()), (1, artifacts.predictor_checkpoint())):
         torch.manual_seed(seed)
         model = ExoController()

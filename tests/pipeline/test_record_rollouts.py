@@ -38,9 +38,9 @@ def test_summary_counts_rows_and_peaks_per_skill():
     from uniexo.pipeline.record_rollouts import summary, to_rollout
 
     rs = [to_rollout(0, _result(100, [0] * 100), "clip", "train", 10),
-          to_rollout(1, _result(50, [3] * 50, terminated=False), "clip", "test", 10)]  # fmt: skip
+          to_rollout(1, _result(50, [3] * 50, terminated=False), "clip", "validation", 10)]  # fmt: skip
     s = summary(rs)
-    assert s["rollouts"] == 2 and s["rows"] == 150 and s["rows/test"] == 50 and s["rollouts/clip"] == 2
+    assert s["rollouts"] == 2 and s["rows"] == 150 and s["rows/validation"] == 50 and s["rollouts/clip"] == 2
     assert s["rows/skill/walk"] == 100 and s["rows/skill/run"] == 50 and s["terminated_fraction"] == 0.5
     assert s["peak_moment_nm/walk"] == pytest.approx(9.9) and s["peak_moment_nm/run"] == pytest.approx(4.9)
     assert s["strides"] == 0  # 1 s of contact data has one touchdown per leg: no complete cycle
