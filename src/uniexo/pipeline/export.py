@@ -2,7 +2,7 @@
 
 The co-adapted controller (`coadapt`; `export.controller: predictor` picks the Stage-1 one) goes
 through `uniexo.export.bundle.export_bundle`, the code `uniexo export` runs: ONNX + sidecar, with
-onnxruntime checked against torch on windows of the test clips' hip kinematics. The bundle is
+onnxruntime checked against torch on windows of the validation clips' hip kinematics. The bundle is
 registered as a new version of `uniexo-exo-controller` (`export.registry`), tagged with the run that
 trained the controller; an unreachable registry is one warning, the bundle stays written. The bundle
 itself holds no run ids or registry versions (they change on every run), so a rerun writes the same

@@ -1,6 +1,6 @@
 """Stage `finetune`: the unified policy fine-tuned with PPO on single-skill clips and transitions (Sec. III-C).
 
-1. Round selection: every DAgger round's student is rolled out on the test clips of the four skills
+1. Round selection: every DAgger round's student is rolled out on the validation clips of the four skills
    from frame 0 with Gaussian noise of std `dagger.selection_action_noise` on its excitations; the
    round with the highest tracking success (Track., `eval.rollout`) starts the fine-tuning (the
    paper picks round 3 this way). The table is a metric and an MLflow artifact.

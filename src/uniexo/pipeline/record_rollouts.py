@@ -1,12 +1,13 @@
 """Stage `record_rollouts`: the frozen unified policy rolled out for the Stage-1 predictor (paper Sec. II-E).
 
 The fine-tuned policy (`artifacts.finetune_checkpoint()`, acting on its mean latent, no noise) tracks
-every training clip of the four skills, every stitched transition sequence and every test clip, each
+every training clip of the four skills, every stitched transition sequence and every validation clip, each
 from frame 0 until its end, a tracking failure or `max_seconds` (`eval.rollout.evaluate_policy`), with
 the exoskeleton off. At every 100 Hz frame it records both legs' hip flexion angle and velocity, the
 sagittal hip net moment and foot contact (`envs.hip_signals`), the frame's skill label and, after the
 rollout, the gait phase from the contacts. Output: the Parquet set of `predictor.rollouts` (partitioned
-by skill), test clips marked `split: test` (the predictor's held-out rollouts).
+by skill), validation clips marked `split: validation` (the predictor's held-out rollouts; the test clips
+are `evaluate`'s alone).
 
 The net moment is compared with inverse dynamics on recorded states: for `inverse_dynamics_rollouts`
 rollouts, mj_inverse on (qpos, qvel, central-difference qacc) of every frame, raw and both low-passed at
