@@ -8,6 +8,7 @@ import ast
 from pathlib import Path
 
 SRC = Path(__file__).resolve().parents[1] / "src" / "uniexo"
+PI = Path(__file__).resolve().parents[1] / "deploy" / "src" / "uniexo_pi"  # the Pi runtime, its own package
 
 # Lower numbers are lower layers; a module may import its own layer or below.
 LAYERS = {
@@ -22,17 +23,18 @@ LAYERS = {
 }  # fmt: skip
 
 
-def import_graph() -> dict[str, set[str]]:
+def import_graph(root: Path = SRC, package: str = "uniexo") -> dict[str, set[str]]:
     graph: dict[str, set[str]] = {}
-    for path in SRC.rglob("*.py"):
-        parts = ("uniexo",) + path.relative_to(SRC).with_suffix("").parts
+    prefix = package + "."
+    for path in root.rglob("*.py"):
+        parts = (package,) + path.relative_to(root).with_suffix("").parts
         name = ".".join(parts[:-1] if parts[-1] == "__init__" else parts)
         deps = set()
         for node in ast.walk(ast.parse(path.read_text())):
-            if isinstance(node, ast.ImportFrom) and node.level == 0 and (node.module or "").startswith("uniexo."):
+            if isinstance(node, ast.ImportFrom) and node.level == 0 and (node.module or "").startswith(prefix):
                 deps.add(node.module)
             elif isinstance(node, ast.Import):
-                deps |= {a.name for a in node.names if a.name.startswith("uniexo.")}
+                deps |= {a.name for a in node.names if a.name.startswith(prefix)}
         graph[name] = deps
     return graph
 
@@ -51,8 +53,12 @@ def test_no_module_imports_a_higher_layer():
     assert not upward, f"imports against the layer order: {upward}"
 
 
-def test_no_import_cycles_between_modules():
-    graph = import_graph()
+import pytest  # noqa: E402
+
+
+@pytest.mark.parametrize("root, package", [(SRC, "uniexo"), (PI, "uniexo_pi")], ids=["uniexo", "uniexo_pi"])
+def test_no_import_cycles_between_modules(root, package):
+    graph = import_graph(root, package)
     resolved = {m: {d if d in graph else d.rsplit(".", 1)[0] for d in deps} & set(graph) for m, deps in graph.items()}
     state: dict[str, int] = {}
     cycle: list[str] = []

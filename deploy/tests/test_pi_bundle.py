@@ -4,9 +4,9 @@ import numpy as np
 import pytest
 from pi_testkit import mlp_numpy, write_bundle
 
-from uniexo_pi.bundle import load_bundle, selftest, verify_bundle
+from uniexo_pi.bundle import load_bundle, verify_bundle
 from uniexo_pi.errors import BundleIntegrityError, DeployError
-from uniexo_pi.policy import OnnxPolicy, WindowBuffer
+from uniexo_pi.policy import OnnxPolicy, WindowBuffer, selftest
 
 
 def test_verify_and_load(bundle_dir):

@@ -8,8 +8,8 @@ from uniexo.policies.exo_controller import ExoController, butter_lowpass_sos, lo
 
 
 def test_bundle_verifies_on_the_device_side_and_runs_the_same_numbers(checkpoint, tmp_path):
-    from uniexo_pi.bundle import load_bundle, selftest
-    from uniexo_pi.policy import OnnxPolicy
+    from uniexo_pi.bundle import load_bundle
+    from uniexo_pi.policy import OnnxPolicy, selftest
 
     manifest = export_bundle(checkpoint, tmp_path / "b")
     assert manifest["parity_max_abs_err"] <= 1e-5

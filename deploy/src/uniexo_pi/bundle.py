@@ -192,26 +192,3 @@ def load_bundle(bundle_dir: str | Path, verify: bool = True) -> Bundle:
     if not (bundle_dir / sidecar.onnx_file).is_file():
         raise DeployError(spath, f"ONNX file {sidecar.onnx_file!r} not in the bundle", field="onnx.file")
     return Bundle(bundle_dir, manifest, sidecar)
-
-
-def selftest(bundle: Bundle) -> float:
-    """Run the bundle's recorded parity windows through onnxruntime on *this* machine.
-
-    Returns the max abs error against the training side's torch outputs; raises when it exceeds
-    the sidecar's tolerance (e.g. an onnxruntime build that computes differently on ARM).
-    """
-    import numpy as np
-
-    from uniexo_pi.policy import OnnxPolicy
-
-    sc = bundle.sidecar
-    if not (sc.parity_windows_file and sc.parity_moments_file):
-        raise DeployError(bundle.path / SIDECAR, "no parity data to self-test with", field="parity")
-    windows = np.load(bundle.path / sc.parity_windows_file)
-    expected = np.load(bundle.path / sc.parity_moments_file)
-    policy = OnnxPolicy(bundle)
-    got = policy.moments(windows)
-    err = float(np.max(np.abs(got - expected))) if len(expected) else 0.0
-    if not err <= sc.parity_tolerance:
-        raise BundleIntegrityError(bundle.path, f"on-device parity error {err:.3g} > tolerance {sc.parity_tolerance:g}")
-    return err

@@ -27,8 +27,9 @@ from pathlib import Path
 
 
 def _verify(args) -> int:
-    from uniexo_pi.bundle import load_bundle, selftest, verify_bundle
+    from uniexo_pi.bundle import load_bundle, verify_bundle
     from uniexo_pi.errors import DeployError
+    from uniexo_pi.policy import selftest
 
     try:
         manifest = verify_bundle(args.bundle)

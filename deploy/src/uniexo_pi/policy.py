@@ -14,7 +14,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from uniexo_pi.bundle import Bundle
+from uniexo_pi.bundle import SIDECAR, Bundle
+from uniexo_pi.errors import BundleIntegrityError, DeployError
 
 # ring rows: the leg-l window is rows 0:4, the leg-r window rows 2:6 (angle_l, vel_l repeated)
 _RING_ROWS = 6
@@ -116,3 +117,22 @@ class OnnxPolicy:
         x = self._normalise(w.reshape(-1, w.shape[-1]), np.empty((int(np.prod(w.shape[:-1])), w.shape[-1]), np.float32))
         (m,) = self._session.run(self._outputs, {self._input: x})
         return np.asarray(m, dtype=np.float64).reshape(w.shape[:-1])
+
+
+def selftest(bundle: Bundle) -> float:
+    """Run the bundle's recorded parity windows through onnxruntime on *this* machine.
+
+    Returns the max abs error against the training side's torch outputs; raises when it exceeds
+    the sidecar's tolerance (e.g. an onnxruntime build that computes differently on ARM).
+    """
+    sc = bundle.sidecar
+    if not (sc.parity_windows_file and sc.parity_moments_file):
+        raise DeployError(bundle.path / SIDECAR, "no parity data to self-test with", field="parity")
+    windows = np.load(bundle.path / sc.parity_windows_file)
+    expected = np.load(bundle.path / sc.parity_moments_file)
+    policy = OnnxPolicy(bundle)
+    got = policy.moments(windows)
+    err = float(np.max(np.abs(got - expected))) if len(expected) else 0.0
+    if not err <= sc.parity_tolerance:
+        raise BundleIntegrityError(bundle.path, f"on-device parity error {err:.3g} > tolerance {sc.parity_tolerance:g}")
+    return err

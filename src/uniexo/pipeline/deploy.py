@@ -78,8 +78,9 @@ def run_deploy(ctx: StageContext) -> None:
     from uniexo.export.flash import FlashTarget, flash
     from uniexo.io import write_json
     from uniexo.pipeline.export import CONTROLLERS
-    from uniexo_pi.bundle import load_bundle, selftest, verify_bundle
+    from uniexo_pi.bundle import load_bundle, verify_bundle
     from uniexo_pi.errors import DeployError
+    from uniexo_pi.policy import selftest
 
     sec = ctx.section
     bundle = artifacts.export_bundle()
