@@ -29,12 +29,13 @@ from pathlib import Path
 def _verify(args) -> int:
     from uniexo_pi.bundle import load_bundle, verify_bundle
     from uniexo_pi.errors import DeployError
-    from uniexo_pi.policy import selftest
 
     try:
         manifest = verify_bundle(args.bundle)
         msg = {"bundle": str(args.bundle), "bundle_sha256": manifest["bundle_sha256"], "files": len(manifest["files"])}
         if args.selftest:
+            from uniexo_pi.policy import selftest  # here: numpy and onnxruntime; verifying needs the stdlib alone
+
             msg["parity_max_abs_err"] = selftest(load_bundle(args.bundle, verify=False))
     except DeployError as exc:
         print(f"uniexo-pi verify: FAILED: {exc}", file=sys.stderr)
