@@ -15,9 +15,8 @@ if [ -d artifacts/gpu/cmu ]; then cp -r artifacts/gpu/. "$KEEP/"; fi  # carried 
 DATA=$KEEP
 # the bundle has no daqp for the device's python; params validation needs an installed QP solver (no IK runs here)
 python3 -c "import daqp" 2>/dev/null || sed -i 's/solver: daqp/solver: osqp/' params.yaml
-if [ -f "$DATA/warp_cache.tgz" ] && [ ! -d ~/.cache/warp ]; then
-  mkdir -p ~/.cache && tar xzf "$DATA/warp_cache.tgz" -C ~/.cache && echo "warp kernel cache restored"
-fi
+source "$(dirname "$0")/warp_cache.sh"
+restore_warp_cache "$DATA/warp_cache.tgz"
 export PYTHONPATH=/tmp/devpkg/site:$PWD/src:$DATA/pylib MUJOCO_GL=disable PYTHONUNBUFFERED=1
 nvidia-smi --query-gpu=name,driver_version,memory.total --format=csv,noheader | tee "$OUT/gpu.txt"
 which=(--configs ${CONFIGS:-}); [ -n "${CONTINUE:-}" ] && which+=(--continue "$CONTINUE" --continue-minutes "${CONTINUE_MINUTES:-${MINUTES:-2}}")
@@ -26,8 +25,5 @@ timeout "${SEARCH_TIMEOUT:-560}" python3 benchmarks/fast_profile_search.py --dev
   --train $DATA/cmu/train.parquet $DATA/syn/train.parquet --heldout $DATA/cmu/test.parquet \
   --out "$OUT" --state-dir /tmp/uniexo_search 2>&1 | grep -v "^\[INFO\]\|Model: \|^  (\|^    (\|^)\|^Module " \
   | tee "$OUT/search.log" | grep -v "\] it [0-9]*/"
-if [ "${SAVE_WARP_CACHE:-0}" = 1 ] && [ -d ~/.cache/warp ]; then  # for the next machine
-  tar czf "$OUT/warp_cache.tgz" -C ~/.cache warp && du -h "$OUT/warp_cache.tgz"
-  [ "$(stat -c %s "$OUT/warp_cache.tgz")" -lt 16000000 ] || { echo "warp cache too large to return"; rm "$OUT/warp_cache.tgz"; }
-fi
+save_warp_cache "$OUT"
 ls -la "$OUT"

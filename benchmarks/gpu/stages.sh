@@ -13,9 +13,8 @@ set -uo pipefail
 OUT=${OUT:-results}
 mkdir -p "$OUT"
 python3 -c "import daqp" 2>/dev/null || SET="${SET:-} retarget.ik.solver=osqp"  # no IK runs here; params must load
-if [ -f artifacts/gpu/warp_cache.tgz ] && [ ! -d ~/.cache/warp ]; then
-  mkdir -p ~/.cache && tar xzf artifacts/gpu/warp_cache.tgz -C ~/.cache && echo "warp kernel cache restored"
-fi
+source "$(dirname "$0")/warp_cache.sh"
+restore_warp_cache artifacts/gpu/warp_cache.tgz
 export PYTHONPATH=/tmp/devpkg/site:$PWD/src:$PWD/artifacts/gpu/pylib MUJOCO_GL=disable PYTHONUNBUFFERED=1
 [ -n "${SET:-}" ] && python3 benchmarks/gpu/set_params.py $SET
 rc=0
@@ -29,8 +28,6 @@ for s in ${STAGES:?name the stages, e.g. STAGES=train_expert@walk}; do
   [ "$rc" = 0 ] || { echo "stage $s exited $rc"; break; }
 done
 if [ -n "${RETURN:-}" ]; then tar czf "$OUT/outputs.tgz" $RETURN .mlflow-pending 2>/dev/null; du -h "$OUT/outputs.tgz"; fi
-if [ "${SAVE_WARP_CACHE:-0}" = 1 ] && [ -d ~/.cache/warp ]; then
-  tar czf "$OUT/warp_cache.tgz" -C ~/.cache warp && du -h "$OUT/warp_cache.tgz"
-fi
+save_warp_cache "$OUT"
 ls -la "$OUT"
 exit "$rc"

@@ -10,9 +10,8 @@ DATA=${DATA:-artifacts/gpu}  # retargeted walks: cmu/{train,test}.parquet and sy
 mkdir -p "$OUT"
 # the bundle has no daqp for the device's python; params validation needs an installed QP solver (no retargeting runs here)
 python3 -c "import daqp" 2>/dev/null || sed -i 's/solver: daqp/solver: osqp/' params.yaml
-if [ -f "$DATA/warp_cache.tgz" ]; then  # kernels an earlier call compiled (saves minutes at the first env)
-  mkdir -p ~/.cache && tar xzf "$DATA/warp_cache.tgz" -C ~/.cache && echo "warp kernel cache restored"
-fi
+source "$(dirname "$0")/warp_cache.sh"
+restore_warp_cache "$DATA/warp_cache.tgz"
 export PYTHONPATH=/tmp/devpkg/site:$PWD/src:$PWD/${DATA:-artifacts/gpu}/pylib MUJOCO_GL=disable PYTHONUNBUFFERED=1
 nvidia-smi --query-gpu=name,driver_version,memory.total --format=csv,noheader | tee "$OUT/gpu.txt"
 if [ "${SKIP_THROUGHPUT:-0}" != 1 ]; then
@@ -21,8 +20,5 @@ if [ "${SKIP_THROUGHPUT:-0}" != 1 ]; then
     --motion $DATA/cmu/train.parquet --warmup 1 --iterations ${ITERS:-2} --out "$OUT/train_throughput.json" 2>&1 \
     | grep -v "^\[INFO\]\|Model: \|^  (\|^    (\|^)" | tee "$OUT/train_throughput.log"
 fi
-if [ "${SAVE_WARP_CACHE:-0}" = 1 ] && [ -d ~/.cache/warp ]; then  # for the next machine (carry it in artifacts/gpu)
-  tar czf "$OUT/warp_cache.tgz" -C ~/.cache warp && du -h "$OUT/warp_cache.tgz"
-  [ "$(stat -c %s "$OUT/warp_cache.tgz")" -lt 16000000 ] || { echo "warp cache too large to return"; rm "$OUT/warp_cache.tgz"; }
-fi
+save_warp_cache "$OUT"
 ls -la "$OUT"

@@ -90,12 +90,13 @@ def build(cls: type[T], data: Any, *, where: str, prefix: str = "", profile: str
     return obj
 
 
-def check_ranges(obj: Any, where: str) -> None:
-    """Check `obj`'s field values against their declared bounds, for configs built in code (a CLI's flags)."""
+def check_ranges(obj: Any, where: str, prefix: str = "") -> None:
+    """Check `obj`'s field values against their declared bounds, for configs built in code (a CLI's flags);
+    `prefix` is `obj`'s dotted key (errors name `prefix.field`)."""
     for f in dataclasses.fields(obj):
         rng = f.metadata.get(RANGE_KEY)
         if rng is not None:
-            _check_range(rng, getattr(obj, f.name), where=where, key=f.name)
+            _check_range(rng, getattr(obj, f.name), where=where, key=f"{prefix}.{f.name}" if prefix else f.name)
 
 
 def resolve_profile(value: Any, profile: str) -> Any:

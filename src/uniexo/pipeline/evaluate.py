@@ -128,7 +128,8 @@ class Rollout:
 
 def heldout_sequences(ctx: StageContext, test: list) -> list:
     """Transition sequences stitched from the *test* clips (`evaluate.heldout_sequences` of them, the stitch stage's
-    rules): the no-fall rate is measured on motion no training stage saw. None when fewer than two test clips."""
+    rules): the no-fall rate is measured on motion no training stage saw. Empty when there are fewer test clips than
+    `stitch.clips_min` (or `heldout_sequences` is 0)."""
     from uniexo.motion.stitch import stitch_sequences
 
     n, clips_min, clips_max = ctx.section.heldout_sequences, ctx.cfg.stitch.clips_min, ctx.cfg.stitch.clips_max

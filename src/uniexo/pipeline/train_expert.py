@@ -30,12 +30,13 @@ def resume_or_start(ctx: StageContext, trainer, inputs: "list[Path]") -> Path:
     return resume_run(trainer, artifacts.training_state_dir(ctx.stage), ctx.section.resume, identity, ctx.log)
 
 
-def skill_clips(path, skill: str, where: str):
-    """The clips of `path` whose every frame carries `skill` (an expert sees its own skill only)."""
+def skill_clips(path, skill: str, where: str, required: bool = True):
+    """The clips of `path` whose every frame carries `skill` (an expert sees its own skill only); none is an error
+    unless not `required`."""
     from uniexo.motion.schema import read_motion
 
     clips = [c for c in read_motion(path) if set(c.skill.tolist()) == {skill}]
-    if not clips:
+    if not clips and required:
         raise InputError(path, f"no {skill} clips to train on ({where})", field="skill")
     return clips
 
@@ -59,7 +60,6 @@ def run_train_expert(ctx: StageContext) -> None:
     from uniexo.envs.metrics import tracking_metrics
     from uniexo.eval.rollout import evaluate_policy, summarize
     from uniexo.io import write_json
-    from uniexo.motion.schema import read_motion
     from uniexo.rl.checkpoint import load_actor, save_policy
     from uniexo.rl.trainer import PpoTrainer
     from uniexo.rl.vecenv import TrainingVecEnv
@@ -90,7 +90,7 @@ def run_train_expert(ctx: StageContext) -> None:
     venv.close()
 
     # held out: the validation clips (the test clips are Table II's, read by `evaluate` alone)
-    held = [c for c in read_motion(artifacts.retarget_validation()) if set(c.skill.tolist()) == {skill}]
+    held = skill_clips(artifacts.retarget_validation(), skill, "validation split", required=False)
     results = []
     if held:
         actor, _ = load_actor(checkpoint, ctx.cfg.env.device)

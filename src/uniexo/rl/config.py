@@ -9,7 +9,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Literal
 
-from uniexo.typed_config import bounds
+from uniexo.typed_config import bounds, check_ranges
 
 GROUPS = ("proprio", "reference", "scan")  # the env's observation groups (uniexo.envs.layout.GROUPS)
 
@@ -63,11 +63,8 @@ class TrainConfig:
     def validate(self, where: str = "train config") -> "TrainConfig":
         from uniexo.errors import InputError
 
-        for key in ("num_steps_per_env", "iterations", "save_interval"):
-            if getattr(self, key) < 1:
-                raise InputError(where, f"must be >= 1, got {getattr(self, key)}", field=key)
-        if not self.init_std > 0:
-            raise InputError(where, f"must be > 0, got {self.init_std}", field="init_std")
+        check_ranges(self, where)  # the declared bounds, also for a config built in code
+        check_ranges(self.ppo, where, prefix="ppo")
         for name, model in (("actor", self.actor), ("critic", self.critic)):
             unknown = sorted(set(model.obs_groups) - set(GROUPS))
             if unknown or not model.obs_groups:
@@ -80,8 +77,6 @@ class TrainConfig:
                 raise InputError(
                     where, f"hidden_dims must be positive, got {model.hidden_dims}", field=f"{name}.hidden_dims"
                 )
-        if self.ppo.num_mini_batches < 1 or self.ppo.num_learning_epochs < 1:
-            raise InputError(where, "num_mini_batches and num_learning_epochs must be >= 1", field="ppo")
         return self
 
 

@@ -104,11 +104,12 @@ def resume_or_start(trainer, state_dir: str | Path, resume: bool, identity: dict
     if not last.exists():
         log(f"resume: no training state at {last}; starting a fresh run")
         return state_dir
-    diffs = identity_differences(trainer.peek_identity(last), identity)
+    state = trainer.read_state(last)  # read once: a paper-size state is hundreds of MB
+    diffs = identity_differences(state.get("run_identity"), identity)
     if diffs:
         raise InputError(last, "this training state belongs to another run, so resuming would hand on its weights "
                          "as this run's: " + "; ".join(diffs) + ". Set resume: false to start afresh (the old "
                          "state is then deleted)", field="resume")  # fmt: skip
-    trainer.load(last)
+    trainer.load(last, state)
     log(f"resumed from {last} at iteration {trainer.iteration} (same config, inputs and code)")
     return state_dir

@@ -267,7 +267,7 @@ class PpoTrainer:
                     self.stats.add(rewards, dones, extras)
                 self.alg.compute_returns(obs)
             self.obs = obs
-            storage = self.alg.storage
+            storage = self.alg.storage  # the check reads device values back: it also waits for the rollout (t1)
             check_finite(self.name, f"iteration {self.iteration + 1} (rollout)",  # the cause first: inputs, then
                          observations=list(storage.observations.values()), actions=storage.actions,  # what follows
                          rewards=storage.rewards)  # fmt: skip
@@ -376,21 +376,23 @@ class PpoTrainer:
             torch.save(self.state_dict(), tmp)
         return path
 
-    def peek_identity(self, path: str | Path) -> dict | None:
-        """The run identity a saved state records (None for a state without one)."""
-        from uniexo.io import read_checkpoint
-
-        state = read_checkpoint(path, "cpu", what="training state")
-        return state.get("run_identity") if isinstance(state, dict) else None
-
-    def load(self, path: str | Path) -> None:
-        """Restore a checkpoint written by `save` (resume): models, optimiser, RNG, env, counters."""
-        from uniexo.envs.snapshot import set_rng_state
+    def read_state(self, path: str | Path) -> dict[str, Any]:
+        """A checkpoint written by `save`, read once (tensors and plain data only) and its format checked; its
+        `run_identity` says which run it belongs to (`rl.resume`)."""
         from uniexo.io import read_checkpoint
 
         state = read_checkpoint(path, self.device, what="training state")
         if not isinstance(state, dict) or state.get("format") != CHECKPOINT_FORMAT:
-            raise ValueError(f"{path}: not a uniexo training checkpoint (format {state.get('format')!r})")
+            found = state.get("format") if isinstance(state, dict) else type(state).__name__
+            raise ValueError(f"{path}: not a uniexo training checkpoint (format {found!r})")
+        return state
+
+    def load(self, path: str | Path, state: dict[str, Any] | None = None) -> None:
+        """Restore a checkpoint written by `save` (resume): models, optimiser, RNG, env, counters. `state`: the
+        file's contents when the caller has read them already (`read_state`)."""
+        from uniexo.envs.snapshot import set_rng_state
+
+        state = self.read_state(path) if state is None else state
         self.alg.load(state["alg"], None, strict=True)
         self.alg.learning_rate = state["learning_rate"]
         self.iteration, self.total_steps = state["iteration"], state["total_steps"]
