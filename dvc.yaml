@@ -11,18 +11,9 @@ stages:
       - src/uniexo/__init__.py
       - src/uniexo/artifacts.py
       - src/uniexo/config.py
+      - src/uniexo/sections/__init__.py
+      - src/uniexo/sections/data.py
       - src/uniexo/typed_config.py
-      - src/uniexo/rl/__init__.py
-      - src/uniexo/rl/config.py
-      - src/uniexo/learning/__init__.py
-      - src/uniexo/learning/config.py
-      - src/uniexo/predictor/__init__.py
-      - src/uniexo/predictor/config.py
-      - src/uniexo/coadapt/__init__.py
-      - src/uniexo/coadapt/config.py
-      - src/uniexo/envs/__init__.py
-      - src/uniexo/envs/exo/__init__.py
-      - src/uniexo/envs/exo/config.py
       - src/uniexo/errors.py
       - src/uniexo/io.py
       - src/uniexo/pipeline/__init__.py
@@ -54,18 +45,9 @@ stages:
       - src/uniexo/__init__.py
       - src/uniexo/artifacts.py
       - src/uniexo/config.py
+      - src/uniexo/sections/__init__.py
+      - src/uniexo/sections/retarget.py
       - src/uniexo/typed_config.py
-      - src/uniexo/rl/__init__.py
-      - src/uniexo/rl/config.py
-      - src/uniexo/learning/__init__.py
-      - src/uniexo/learning/config.py
-      - src/uniexo/predictor/__init__.py
-      - src/uniexo/predictor/config.py
-      - src/uniexo/coadapt/__init__.py
-      - src/uniexo/coadapt/config.py
-      - src/uniexo/envs/__init__.py
-      - src/uniexo/envs/exo/__init__.py
-      - src/uniexo/envs/exo/config.py
       - src/uniexo/errors.py
       - src/uniexo/io.py
       - src/uniexo/pipeline/__init__.py
@@ -99,18 +81,9 @@ stages:
       - src/uniexo/__init__.py
       - src/uniexo/artifacts.py
       - src/uniexo/config.py
+      - src/uniexo/sections/__init__.py
+      - src/uniexo/sections/stitch.py
       - src/uniexo/typed_config.py
-      - src/uniexo/rl/__init__.py
-      - src/uniexo/rl/config.py
-      - src/uniexo/learning/__init__.py
-      - src/uniexo/learning/config.py
-      - src/uniexo/predictor/__init__.py
-      - src/uniexo/predictor/config.py
-      - src/uniexo/coadapt/__init__.py
-      - src/uniexo/coadapt/config.py
-      - src/uniexo/envs/__init__.py
-      - src/uniexo/envs/exo/__init__.py
-      - src/uniexo/envs/exo/config.py
       - src/uniexo/errors.py
       - src/uniexo/io.py
       - src/uniexo/pipeline/__init__.py
@@ -145,6 +118,9 @@ stages:
         - src/uniexo/__init__.py
         - src/uniexo/artifacts.py
         - src/uniexo/config.py
+        - src/uniexo/sections/__init__.py
+        - src/uniexo/sections/env.py
+        - src/uniexo/sections/train_expert.py
         - src/uniexo/typed_config.py
         - src/uniexo/errors.py
         - src/uniexo/io.py
@@ -153,12 +129,6 @@ stages:
         - src/uniexo/pipeline/context.py
         - src/uniexo/pipeline/train_expert.py
         - src/uniexo/rl
-        - src/uniexo/learning/__init__.py
-        - src/uniexo/learning/config.py
-        - src/uniexo/predictor/__init__.py
-        - src/uniexo/predictor/config.py
-        - src/uniexo/coadapt/__init__.py
-        - src/uniexo/coadapt/config.py
         - src/uniexo/policies/__init__.py
         - src/uniexo/policies/expert.py
         - src/uniexo/envs
@@ -193,6 +163,9 @@ stages:
         - src/uniexo/__init__.py
         - src/uniexo/artifacts.py
         - src/uniexo/config.py
+        - src/uniexo/sections/__init__.py
+        - src/uniexo/sections/dagger.py
+        - src/uniexo/sections/env.py
         - src/uniexo/typed_config.py
         - src/uniexo/errors.py
         - src/uniexo/io.py
@@ -202,10 +175,6 @@ stages:
         - src/uniexo/pipeline/dagger.py
         - src/uniexo/pipeline/train_expert.py
         - src/uniexo/learning
-        - src/uniexo/predictor/__init__.py
-        - src/uniexo/predictor/config.py
-        - src/uniexo/coadapt/__init__.py
-        - src/uniexo/coadapt/config.py
         - src/uniexo/rl
         - src/uniexo/policies/__init__.py
         - src/uniexo/policies/expert.py
@@ -240,6 +209,10 @@ stages:
       - src/uniexo/__init__.py
       - src/uniexo/artifacts.py
       - src/uniexo/config.py
+      - src/uniexo/sections/__init__.py
+      - src/uniexo/sections/dagger.py
+      - src/uniexo/sections/env.py
+      - src/uniexo/sections/finetune.py
       - src/uniexo/typed_config.py
       - src/uniexo/errors.py
       - src/uniexo/io.py
@@ -250,10 +223,6 @@ stages:
       - src/uniexo/pipeline/train_expert.py
       - src/uniexo/learning/__init__.py
       - src/uniexo/learning/config.py
-      - src/uniexo/predictor/__init__.py
-      - src/uniexo/predictor/config.py
-      - src/uniexo/coadapt/__init__.py
-      - src/uniexo/coadapt/config.py
       - src/uniexo/rl
       - src/uniexo/policies/__init__.py
       - src/uniexo/policies/expert.py
@@ -291,6 +260,9 @@ stages:
       - src/uniexo/__init__.py
       - src/uniexo/artifacts.py
       - src/uniexo/config.py
+      - src/uniexo/sections/__init__.py
+      - src/uniexo/sections/env.py
+      - src/uniexo/sections/record_rollouts.py
       - src/uniexo/typed_config.py
       - src/uniexo/errors.py
       - src/uniexo/io.py
@@ -298,12 +270,7 @@ stages:
       - src/uniexo/pipeline/common.py
       - src/uniexo/pipeline/context.py
       - src/uniexo/pipeline/record_rollouts.py
-      - src/uniexo/learning/__init__.py
-      - src/uniexo/learning/config.py
       - src/uniexo/predictor/__init__.py
-      - src/uniexo/predictor/config.py
-      - src/uniexo/coadapt/__init__.py
-      - src/uniexo/coadapt/config.py
       - src/uniexo/predictor/rollouts.py
       - src/uniexo/predictor/targets.py
       - src/uniexo/rl
@@ -338,6 +305,7 @@ stages:
       - src/uniexo/__init__.py
       - src/uniexo/artifacts.py
       - src/uniexo/config.py
+      - src/uniexo/sections/__init__.py
       - src/uniexo/typed_config.py
       - src/uniexo/errors.py
       - src/uniexo/io.py
@@ -347,21 +315,9 @@ stages:
       - src/uniexo/pipeline/train_predictor.py
       - src/uniexo/eval/__init__.py
       - src/uniexo/eval/figures.py
-      - src/uniexo/learning/__init__.py
-      - src/uniexo/learning/config.py
       - src/uniexo/predictor
-      - src/uniexo/coadapt/__init__.py
-      - src/uniexo/coadapt/config.py
-      - src/uniexo/envs/__init__.py
-      - src/uniexo/envs/exo/__init__.py
-      - src/uniexo/envs/exo/config.py
       - src/uniexo/policies/__init__.py
       - src/uniexo/policies/exo_controller.py
-      - src/uniexo/rl/__init__.py
-      - src/uniexo/rl/config.py
-      - src/uniexo/model/__init__.py
-      - src/uniexo/model/myoleg.py
-      - src/uniexo/motion
       - artifacts/rollouts
     params:
       - profile
@@ -383,6 +339,8 @@ stages:
       - src/uniexo/__init__.py
       - src/uniexo/artifacts.py
       - src/uniexo/config.py
+      - src/uniexo/sections/__init__.py
+      - src/uniexo/sections/env.py
       - src/uniexo/typed_config.py
       - src/uniexo/errors.py
       - src/uniexo/io.py
@@ -393,10 +351,6 @@ stages:
       - src/uniexo/pipeline/finetune.py
       - src/uniexo/pipeline/train_expert.py
       - src/uniexo/coadapt
-      - src/uniexo/learning/__init__.py
-      - src/uniexo/learning/config.py
-      - src/uniexo/predictor/__init__.py
-      - src/uniexo/predictor/config.py
       - src/uniexo/rl
       - src/uniexo/policies/__init__.py
       - src/uniexo/policies/expert.py
@@ -430,6 +384,10 @@ stages:
       - src/uniexo/__init__.py
       - src/uniexo/artifacts.py
       - src/uniexo/config.py
+      - src/uniexo/sections/__init__.py
+      - src/uniexo/sections/env.py
+      - src/uniexo/sections/evaluate.py
+      - src/uniexo/sections/stitch.py
       - src/uniexo/typed_config.py
       - src/uniexo/errors.py
       - src/uniexo/io.py
@@ -438,12 +396,6 @@ stages:
       - src/uniexo/pipeline/common.py
       - src/uniexo/pipeline/context.py
       - src/uniexo/pipeline/evaluate.py
-      - src/uniexo/learning/__init__.py
-      - src/uniexo/learning/config.py
-      - src/uniexo/predictor/__init__.py
-      - src/uniexo/predictor/config.py
-      - src/uniexo/coadapt/__init__.py
-      - src/uniexo/coadapt/config.py
       - src/uniexo/rl
       - src/uniexo/policies/__init__.py
       - src/uniexo/policies/expert.py
@@ -501,6 +453,8 @@ stages:
       - src/uniexo/__init__.py
       - src/uniexo/artifacts.py
       - src/uniexo/config.py
+      - src/uniexo/sections/__init__.py
+      - src/uniexo/sections/export.py
       - src/uniexo/typed_config.py
       - src/uniexo/errors.py
       - src/uniexo/io.py
@@ -510,17 +464,6 @@ stages:
       - src/uniexo/pipeline/context.py
       - src/uniexo/pipeline/export.py
       - src/uniexo/export
-      - src/uniexo/learning/__init__.py
-      - src/uniexo/learning/config.py
-      - src/uniexo/predictor/__init__.py
-      - src/uniexo/predictor/config.py
-      - src/uniexo/coadapt/__init__.py
-      - src/uniexo/coadapt/config.py
-      - src/uniexo/envs/__init__.py
-      - src/uniexo/envs/exo/__init__.py
-      - src/uniexo/envs/exo/config.py
-      - src/uniexo/rl/__init__.py
-      - src/uniexo/rl/config.py
       - src/uniexo/policies/__init__.py
       - src/uniexo/policies/exo_controller.py
       - src/uniexo/model/__init__.py
@@ -547,6 +490,9 @@ stages:
       - src/uniexo/__init__.py
       - src/uniexo/artifacts.py
       - src/uniexo/config.py
+      - src/uniexo/sections/__init__.py
+      - src/uniexo/sections/deploy.py
+      - src/uniexo/sections/export.py
       - src/uniexo/typed_config.py
       - src/uniexo/errors.py
       - src/uniexo/io.py
@@ -557,17 +503,6 @@ stages:
       - src/uniexo/pipeline/deploy.py
       - src/uniexo/pipeline/export.py
       - src/uniexo/export
-      - src/uniexo/learning/__init__.py
-      - src/uniexo/learning/config.py
-      - src/uniexo/predictor/__init__.py
-      - src/uniexo/predictor/config.py
-      - src/uniexo/coadapt/__init__.py
-      - src/uniexo/coadapt/config.py
-      - src/uniexo/envs/__init__.py
-      - src/uniexo/envs/exo/__init__.py
-      - src/uniexo/envs/exo/config.py
-      - src/uniexo/rl/__init__.py
-      - src/uniexo/rl/config.py
       - src/uniexo/policies/__init__.py
       - src/uniexo/policies/exo_controller.py
       - src/uniexo/model/__init__.py

@@ -2,10 +2,11 @@ import textwrap
 
 import pytest
 
-from uniexo.config import Config, EnvConfig, load_config, resolve_profile
+from uniexo.config import Config, load_config, resolve_profile
 from uniexo.errors import InputError
 from uniexo.motion.retarget.config import RetargetConfig
 from uniexo.motion.synthetic import SyntheticConfig
+from uniexo.sections.env import EnvConfig
 
 
 def write(tmp_path, text):
@@ -182,7 +183,7 @@ def test_params_command_prints_the_typed_sections():
 
 
 def test_stitch_config_built_in_code_is_range_checked_too():
-    from uniexo.config import StitchConfig
+    from uniexo.sections.stitch import StitchConfig
 
     with pytest.raises(InputError) as info:
         StitchConfig(num_sequences=0)

@@ -16,7 +16,7 @@ LAYERS = {
     "model": 1, "motion": 1,
     "envs": 2, "policies": 2,
     "rl": 3, "learning": 3, "predictor": 3, "coadapt": 3,
-    "config": 4,
+    "config": 4, "sections": 4,
     "tracking": 5, "execution": 5, "dataset_inputs": 5, "eval": 5, "export": 5,
     "pipeline": 6,
     "cli": 7,

@@ -84,11 +84,11 @@ def stitch_cmd(
     blend_seconds: float = typer.Option(0.5),
 ) -> None:
     """Build transition sequences from retargeted clips (2-4 clips through a 1.5 s standing pose)."""
-    from uniexo.config import StitchConfig
     from uniexo.errors import InputError
     from uniexo.motion.schema import read_motion
     from uniexo.pipeline.common import check_writable
     from uniexo.pipeline.stitch import stitch_and_write
+    from uniexo.sections.stitch import StitchConfig
 
     try:
         check_writable(out)

@@ -4,29 +4,26 @@ from __future__ import annotations
 
 import ast
 import dataclasses
-import re
 from pathlib import Path
 
 import pytest
 
-from tests.pipeline.dvc_yaml import REPO, SRC, covered, import_closure, paths, stages
+from tests.pipeline.dvc_yaml import (
+    REPO,
+    SOURCE_PREFIXES,
+    SRC,
+    covered,
+    dep_problems,
+    entry_point,
+    import_closure,
+    paths,
+    stages,
+)
 from uniexo import artifacts
 from uniexo.config import Config
+from uniexo.pipeline.dvcfile import params_sections
 
-# Modules that cannot change what a stage writes, left out of its deps so that editing them does not
-# re-run hours of training: the MLflow logging (it only reports what the stage computed). What only they
-# import (provenance, for the run's commit tag) is left out with them.
-OUTPUT_NEUTRAL = {
-    SRC / "uniexo" / f for f in ("tracking.py", "execution.py", "dataset_inputs.py", "pipeline/dvcfile.py")
-}
-SOURCE_PREFIXES = ("stages/", "src/", "deploy/")  # deploy/: the Pi runtime the export and deploy stages use
 STAGES = stages()
-
-
-def _entry(stage: dict) -> Path:
-    script = re.search(r"(stages/\S+\.py)", stage["cmd"])
-    assert script, f"cmd {stage['cmd']!r} runs no stages/*.py entry point"
-    return REPO / script.group(1)
 
 
 def test_every_declared_output_and_input_is_an_artifacts_path():
@@ -57,18 +54,26 @@ def test_closure_helper_sees_imports_inside_functions(tmp_path):
 
 
 @pytest.mark.parametrize("name", sorted(STAGES))
-def test_deps_cover_the_import_closure_of_the_entry_point(name):
-    stage = STAGES[name]
-    deps = paths(stage, "deps")
-    entry = _entry(stage)
-    assert entry.relative_to(REPO).as_posix() in deps, f"{name}: its entry point is not a dep"
-    missing = sorted(
-        str(f.relative_to(REPO)) for f in import_closure(entry, OUTPUT_NEUTRAL) - OUTPUT_NEUTRAL if not covered(f, deps)
-    )
-    assert not missing, f"{name}: deps miss modules its entry point imports: {missing}"
+def test_deps_are_exactly_the_code_the_stage_runs(name):
+    """Missing: a change would not re-run the stage (stale outputs). Extra: a change re-runs it for nothing,
+    e.g. editing one section's config module must not re-run stages that never load that section."""
+    deps = paths(STAGES[name], "deps")
+    assert entry_point(STAGES[name]).relative_to(REPO).as_posix() in deps, f"{name}: its entry point is not a dep"
+    missing, needless = dep_problems(name, STAGES)
+    fix = "python -m tests.pipeline.dvc_yaml --write"
+    assert not missing, f"{name}: deps miss modules the stage runs: {missing} ({fix})"
+    assert not needless, f"{name}: deps list code it never runs (an edit re-runs it for nothing): {needless} ({fix})"
     for d in deps:
         if d.startswith(SOURCE_PREFIXES):
             assert (REPO / d).exists(), f"{name}: dep {d} does not exist"
+
+
+def test_a_section_module_is_a_dep_only_of_the_stages_that_load_it():
+    evaluate_config = "src/uniexo/sections/evaluate.py"
+    readers = {n for n in STAGES if "evaluate" in params_sections(n, REPO)}
+    assert readers == {"evaluate"}
+    for name, stage in STAGES.items():
+        assert covered(REPO / evaluate_config, paths(stage, "deps")) == (name in readers), name
 
 
 # -- params: what a body reads, statically ------------------------------------------------------
@@ -96,7 +101,7 @@ def _chain(node: ast.AST) -> list[str] | None:
 
 
 def _section_fields(dotted: str) -> set[str]:
-    obj = Config()
+    obj = Config()  # the whole of params.yaml
     for part in dotted.split("."):
         obj = getattr(obj, part)
     return {f"{dotted}.{f.name}" for f in dataclasses.fields(obj)} if dataclasses.is_dataclass(obj) else {dotted}
@@ -153,7 +158,7 @@ def test_params_are_exactly_the_keys_the_stage_reads(name):
     stage = STAGES[name]
     declared = [p if isinstance(p, str) else next(iter(p)) for p in stage.get("params", [])]
     assert "profile" in declared, f"{name}: every value may depend on the profile"
-    body = _body_module(_entry(stage))
+    body = _body_module(entry_point(stage))
     neutral = output_neutral_params(body)
     read = params_read(body, name.split("@")[0])
     assert not neutral & set(declared), (

@@ -10,7 +10,7 @@ from pathlib import Path
 from uniexo.errors import InputError, NonFiniteError, TimeBudgetReached
 from uniexo.io import remove_stale_temps
 from uniexo.pipeline.context import StageContext
-from uniexo.pipeline.dvcfile import artifact_deps, stage_outputs
+from uniexo.pipeline.dvcfile import artifact_deps, params_sections, stage_outputs
 
 EXIT_TIME_BUDGET = 3  # a training stage stopped at its max_minutes, state saved (exit 2: bad input, 1: failure)
 
@@ -27,7 +27,7 @@ def stage_main(name: str, body: Callable[[StageContext], None], params: str | Pa
         removed = [t for out in stage_outputs(stage) for t in remove_stale_temps(out)]
         if removed:  # a killed earlier run's half-written outputs (gigabytes for a DAgger round at paper sizes)
             print(f"[{stage}] removed {len(removed)} temp folder(s) a killed run left: {removed[0]} ...", flush=True)
-        cfg = load_config(params)
+        cfg = load_config(params, sections=params_sections(stage))  # only what it reads: see uniexo.sections
         section = getattr(cfg, name, None)
         logged = {"profile": cfg.profile, "seed": cfg.seed, **({name: section} if section is not None else {})}
         with StageRun(stage, params=logged, profile=cfg.profile) as run:

@@ -11,7 +11,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Any
 
-from uniexo.config import Config
 from uniexo.tracking import StageRun
 
 
@@ -20,7 +19,7 @@ class StageContext:
     stage: str  # DVC stage name as dvc shows it, e.g. "train_expert@walk" or "data"
     name: str  # "train_expert"
     item: str | None  # the foreach item ("walk", "2"), None for plain stages
-    cfg: Config  # the whole typed params
+    cfg: Any  # the typed params of the sections the stage reads (`uniexo.config.config_class`)
     section: Any  # getattr(cfg, name) or None
     run: StageRun  # the MLflow run: log_params / log_metrics(step=) / log_artifact / set_tags
 

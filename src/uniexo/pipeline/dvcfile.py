@@ -4,6 +4,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from uniexo.sections import SECTIONS
+
 
 def stages(root: str | Path = ".") -> dict[str, dict]:
     import yaml
@@ -47,3 +49,17 @@ def stage_outputs(stage: str, root: str | Path = ".") -> list[str]:
     except OSError:
         return []
     return [p for key in ("outs", "metrics", "plots") for p in paths(declared, key)]
+
+
+def params_sections(stage: str, root: str | Path = ".") -> tuple[str, ...] | None:
+    """The params.yaml sections `stage` reads: the first part of each of its dvc.yaml params keys, plus the
+    stage's own section (it may read output-neutral keys of it that dvc.yaml leaves out, e.g. worker counts).
+    None (every section) where no dvc.yaml declares the stage, e.g. a stage run by hand in a scratch folder."""
+    try:
+        declared = stages(root).get(stage)
+    except OSError:
+        declared = None
+    if declared is None:
+        return None
+    wanted = {p.split(".")[0] for p in paths(declared, "params")} | {stage.split("@")[0]}
+    return tuple(n for n in SECTIONS if n in wanted)

@@ -1,0 +1,36 @@
+"""Section `env`: the simulation every training stage shares."""
+
+from __future__ import annotations
+
+import re
+from dataclasses import dataclass, field
+
+from uniexo.errors import InputError
+from uniexo.typed_config import bounds
+
+_DEVICE = re.compile(r"cpu|cuda(:\d+)?")
+
+
+@dataclass
+class EnvConfig:
+    """The simulation every training stage shares (experts, DAgger, fine-tuning, rollouts)."""
+
+    num_envs: int = field(default=8192, metadata=bounds(ge=1))
+    device: str = "cuda:0"  # "cpu" (Warp's CPU device) or "cuda" / "cuda:N"
+    episode_length_s: float | None = field(default=None, metadata=bounds(gt=0))  # None: from the data
+
+    def validate(self) -> None:
+        if not _DEVICE.fullmatch(self.device):
+            raise InputError("env", f"expected cpu, cuda or cuda:N, got {self.device!r}", field="device")
+
+    def episode_length(self, longest_motion_s: float) -> float:
+        """The episode time limit: the set value, or (None) the longest clip or stitched sequence."""
+        if self.episode_length_s is not None:
+            return self.episode_length_s
+        if not longest_motion_s > 0:
+            raise InputError(
+                "env",
+                f"no motion to take the episode length from (longest {longest_motion_s} s)",
+                field="episode_length_s",
+            )
+        return float(longest_motion_s)
