@@ -37,6 +37,21 @@ data:
     run_speed: [2.2, 3.5]      # normative running (Cavanagh & Kram 1989; Novacheck 1998), not tuned to the paper's results
     turn_angle_deg: [45.0, 180.0]
     turn_radius: [0.8, 3.0]
+    stand_clip_seconds: [3.0, 5.0]   # used only for a skill clip_seconds_by_skill leaves out
+    fps: 100.0                 # the generator's frame rate (the retarget stage resamples to the policy's 100 Hz)
+    turn_speed: [0.7, 1.4]     # open: walking pace slowed for the turn
+    turn_left_fraction: 0.5    # open: left and right turns equally often
+    duty_factor: {walk: 0.60, turn: 0.60, backward: 0.63, run: 0.40}   # stance fraction: Perry & Burnfield 2010, Winter 1989, Novacheck 1998
+    duty_jitter: 0.01          # +- uniform per clip
+    cadence_jitter: 0.04       # +- relative, per clip, about the speed law
+    height: [1.55, 1.90]       # m, adult range
+    leg_scale: [0.96, 1.04]    # leg length relative to height-proportional
+    step_width: [0.09, 0.15]   # m between ankle joints, walking (running uses 0.6x)
+    stance_width: [0.16, 0.26] # m between ankle joints, standing
+    toe_out_deg: [3.0, 10.0]
+    path_drift_deg_per_m: 1.0  # max |curvature| of the "straight" clips
+    start_radius: 3.0          # m: start positions uniform in a disc
+    stand_sway: 0.006          # m rms antero-posterior pelvis sway while standing
 
 retarget:
   workers: 2

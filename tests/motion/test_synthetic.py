@@ -265,7 +265,7 @@ def test_generate_clip_records_its_parameters():
             {"duty_factor": {"walk": 0.45, "turn": 0.53, "backward": 0.51, "run": 0.45}},
             "data.synthetic.duty_factor.walk",
         ),
-        ({"turn_clip_seconds": (2.0, 3.0)}, "data.synthetic.turn_clip_seconds"),
+        ({"turn_clip_seconds": (2.0, 3.0), "clip_seconds_by_skill": {}}, "data.synthetic.turn_clip_seconds"),
         ({"clip_seconds_by_skill": {"run": (0.5, 1.0)}}, "data.synthetic.clip_seconds"),
         ({"fps": 0.0}, "data.synthetic.fps"),
     ],

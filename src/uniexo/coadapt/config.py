@@ -8,6 +8,7 @@ stays on, the critic's start, the omega scale, which torque the smoothness term 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import ClassVar
 
 from uniexo.envs.exo.config import ExoTaskConfig
 from uniexo.rl.config import GROUPS, ModelConfig, TrainConfig
@@ -22,9 +23,12 @@ class CoadaptConfig(TrainConfig):
     """Stage `coadapt`: PPO over both actors with one critic. `actor.*` is unused (the actors come from the
     fine-tuned policy and the predictor); `critic.*` builds the shared critic."""
 
+    UNUSED_FIELDS: ClassVar[tuple[str, ...]] = ("actor",)  # not in params.yaml: the actors come from earlier stages
+
     num_envs: int = field(default=2048, metadata=bounds(ge=1))  # paper: 2048 envs for co-adaptation
     exo_init_std: float = field(default=0.2, metadata=bounds(gt=0))  # open: see params.yaml
-    critic_warmup_iterations: int = field(default=0, metadata=bounds(ge=0))
+    iterations: int = field(default=2000, metadata=bounds(ge=1))  # open: see params.yaml
+    critic_warmup_iterations: int = field(default=50, metadata=bounds(ge=0))  # open: see params.yaml
     root_velocity_reward: bool = True  # open: the human keeps Eq. 4 as it was fine-tuned with
     exo: ExoTaskConfig = field(default_factory=ExoTaskConfig)
     critic: ModelConfig = field(default_factory=lambda: ModelConfig(obs_groups=CRITIC_GROUPS))

@@ -54,8 +54,10 @@ class TrainConfig:
     resume: bool = False  # continue from the last checkpoint of an interrupted run
     max_minutes: float | None = field(default=None, metadata=bounds(gt=0))  # wall-clock budget; None: none
     init_std: float = field(default=0.3, metadata=bounds(gt=0))  # open: excitations in [0, 1]; std 1 saturates them
-    precision: Literal["fp32", "tf32", "bf16"] = "fp32"  # bf16 = autocast matmuls, fp32 heads and losses
-    fused_optimizer: bool = False  # torch's fused Adam (CUDA)
+    # TF32 matmuls on a GPU (no effect on a CPU): bf16 autocast lowered the smoke curve (params.yaml); bf16 = autocast
+    # matmuls, fp32 heads and losses
+    precision: Literal["fp32", "tf32", "bf16"] = "tf32"
+    fused_optimizer: bool = True  # torch's fused Adam, on CUDA only (a CPU run keeps the plain one)
     actor: ModelConfig = field(default_factory=ModelConfig)
     critic: ModelConfig = field(default_factory=ModelConfig)  # open: same inputs as the actor (no privileged state)
     ppo: PpoConfig = field(default_factory=PpoConfig)

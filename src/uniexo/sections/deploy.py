@@ -14,4 +14,4 @@ class DeployConfig:
     host: str = ""  # the Pi; empty: plan and checks only, no network (CI). User and key: UNIEXO_PI_USER / _KEY
     port: int = field(default=22, metadata=bounds(ge=1, le=65535))
     device_config: str = ""  # a device.yaml to check and install on the Pi; empty: the one already there
-    hil_seconds: float = field(default=10.0, metadata=bounds(ge=0))  # walk + run through the runtime loop; 0: none
+    hil_seconds: float = field(default=60.0, metadata=bounds(ge=0))  # walk + run through the runtime loop; 0: none

@@ -27,15 +27,23 @@ class SyntheticConfig:
     results: its 53 / 45 / 51 % stance is the unified policy's outcome, an evaluation reference.
     """
 
+    # Table I's clip counts (params.yaml's paper profile; the smoke profile generates a handful)
     clips_per_skill: dict[str, int] = field(
-        default_factory=lambda: {"walk": 6, "turn": 4, "backward": 3, "run": 3, "stand": 2}
+        default_factory=lambda: {"walk": 476, "turn": 163, "backward": 118, "run": 163, "stand": 20}
     )
     clip_seconds: tuple[float, float] = (4.0, 6.0)  # walk, backward and run clips
     turn_clip_seconds: tuple[float, float] = (5.5, 8.0)  # lengthened where the turn needs it
     stand_clip_seconds: tuple[float, float] = (3.0, 5.0)
+    # overrides the three above per skill: lengths matching Table I's minutes per skill
     clip_seconds_by_skill: dict[str, tuple[float, float]] = field(
-        default_factory=dict
-    )  # overrides the three above per skill
+        default_factory=lambda: {
+            "walk": (3.9, 6.3),
+            "backward": (4.1, 6.5),
+            "run": (3.4, 5.4),
+            "turn": (5.5, 8.0),
+            "stand": (4.0, 6.0),
+        }
+    )
     fps: float = 100.0
     walk_speed: tuple[float, float] = (0.8, 1.8)  # slow to fast about the free 1.37 m/s (Perry & Burnfield 2010)
     backward_speed: tuple[float, float] = (0.5, 1.0)  # self-selected ~0.75 m/s (Laufer 2005)
