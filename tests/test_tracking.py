@@ -18,7 +18,7 @@ from pathlib import Path
 import pytest
 
 from uniexo import tracking
-from uniexo.tracking import PENDING_DIR, StageRun, pending, relog_pending
+from uniexo.tracking import PENDING_DIR, StageRun, pending, relog_pending, stage_run
 
 REPO = Path(__file__).resolve().parents[1]
 
@@ -160,7 +160,7 @@ def test_failure_mid_run_relog_replaces_the_half_run(tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
     uri = sqlite_uri(tmp_path)
     monkeypatch.setenv("MLFLOW_TRACKING_URI", uri)
-    real = tracking._log_metrics
+    real = stage_run._log_metrics
     calls = {"n": 0}
 
     def flaky(client, run_id, rows):
@@ -169,12 +169,12 @@ def test_failure_mid_run_relog_replaces_the_half_run(tmp_path, monkeypatch):
             raise ConnectionError("server went away")
         real(client, run_id, rows)
 
-    monkeypatch.setattr(tracking, "_log_metrics", flaky)
+    monkeypatch.setattr(stage_run, "_log_metrics", flaky)
     with StageRun("stitch", profile="smoke") as run:
         run.log_metrics({"a": 1.0})
         run.log_metrics({"b": 2.0})  # fails: from here on only the journal records
         run.log_metrics({"c": 3.0})
-    monkeypatch.setattr(tracking, "_log_metrics", real)
+    monkeypatch.setattr(stage_run, "_log_metrics", real)
     half = run.run_id
     assert run.offline and half and run.pending_path and run.pending_path.exists()
     _, found = runs(uri)
@@ -202,7 +202,7 @@ def test_relog_killed_midway_is_resumed_without_duplicates(tmp_path, monkeypatch
     monkeypatch.chdir(tmp_path)
     uri = sqlite_uri(tmp_path)
     monkeypatch.setenv("MLFLOW_TRACKING_URI", uri)
-    monkeypatch.setattr(tracking, "_client", lambda root=None: (_ for _ in ()).throw(ConnectionError("down")))
+    monkeypatch.setattr(stage_run, "_client", lambda root=None: (_ for _ in ()).throw(ConnectionError("down")))
     with StageRun("data", profile="smoke") as run:
         run.log_metrics({"clips": 5})
     monkeypatch.undo()
@@ -412,7 +412,7 @@ def test_one_corrupt_journal_does_not_block_the_others(tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
     uri = sqlite_uri(tmp_path)
     monkeypatch.setenv("MLFLOW_TRACKING_URI", uri)
-    monkeypatch.setattr(tracking, "_client", lambda root=None: (_ for _ in ()).throw(ConnectionError("down")))
+    monkeypatch.setattr(stage_run, "_client", lambda root=None: (_ for _ in ()).throw(ConnectionError("down")))
     for stage in ("data", "retarget"):
         with StageRun(stage, profile="smoke", execution=None) as run:
             run.log_metrics({"n": 1})

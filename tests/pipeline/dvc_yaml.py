@@ -90,9 +90,11 @@ def covered(path: Path, deps: list[str], root: Path = REPO) -> bool:
 # re-run hours of training: the MLflow logging (it only reports what the stage computed). What only they
 # import (provenance, for the run's commit tag) is left out with them.
 OUTPUT_NEUTRAL = {
-    SRC / "uniexo" / f for f in ("tracking.py", "execution.py", "dataset_inputs.py", "pipeline/dvcfile.py")
+    *(SRC / "uniexo" / "tracking").glob("*.py"),
+    *(SRC / "uniexo" / f for f in ("execution.py", "dataset_inputs.py", "pipeline/dvcfile.py")),
 }
 SOURCE_PREFIXES = ("stages/", "src/", "deploy/")  # deploy/: the Pi runtime the export and deploy stages use
+
 
 def entry_point(stage: dict) -> Path:
     script = re.search(r"(stages/\S+\.py)", stage["cmd"])
