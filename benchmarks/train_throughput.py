@@ -214,8 +214,10 @@ def main() -> None:
         venv.close()
         del env, venv
     print(f"\n{name} (code {commit})")
-    print(f"{'envs':>6} {'variant':>12} {'steps/s':>10} {'rollout s':>10} {'update s':>9} {'upd TFLOP/s':>12} "
-          f"{'of peak':>8} {'peak GiB':>9}")  # fmt: skip
+    print(
+        f"{'envs':>6} {'variant':>12} {'steps/s':>10} {'rollout s':>10} {'update s':>9} {'upd TFLOP/s':>12} "
+        f"{'of peak':>8} {'peak GiB':>9}"
+    )
     for r in records:
         share = f"{r['update_tflops'] / r['peak_tflops']:.0%}" if r["peak_tflops"] else "-"
         print(

@@ -12,15 +12,29 @@ PI = Path(__file__).resolve().parents[1] / "deploy" / "src" / "uniexo_pi"  # the
 
 # Lower numbers are lower layers; a module may import its own layer or below.
 LAYERS = {
-    "errors": 0, "typed_config": 0, "io": 0, "artifacts": 0, "provenance": 0,
-    "model": 1, "motion": 1,
-    "envs": 2, "policies": 2,
-    "rl": 3, "learning": 3, "predictor": 3, "coadapt": 3,
-    "config": 4, "sections": 4,
-    "tracking": 5, "execution": 5, "dataset_inputs": 5, "eval": 5, "export": 5,
+    "errors": 0,
+    "typed_config": 0,
+    "io": 0,
+    "artifacts": 0,
+    "provenance": 0,
+    "model": 1,
+    "motion": 1,
+    "envs": 2,
+    "policies": 2,
+    "rl": 3,
+    "learning": 3,
+    "predictor": 3,
+    "coadapt": 3,
+    "config": 4,
+    "sections": 4,
+    "tracking": 5,
+    "execution": 5,
+    "dataset_inputs": 5,
+    "eval": 5,
+    "export": 5,
     "pipeline": 6,
     "cli": 7,
-}  # fmt: skip
+}
 
 
 def import_graph(root: Path = SRC, package: str = "uniexo") -> dict[str, set[str]]:
@@ -48,8 +62,13 @@ def test_every_package_has_a_layer():
 
 
 def test_no_module_imports_a_higher_layer():
-    upward = sorted((m, d) for m, deps in import_graph().items() if m != "uniexo" for d in deps
-                    if LAYERS[_package(d)] > LAYERS[_package(m)])  # fmt: skip
+    upward = sorted(
+        (m, d)
+        for m, deps in import_graph().items()
+        if m != "uniexo"
+        for d in deps
+        if LAYERS[_package(d)] > LAYERS[_package(m)]
+    )
     assert not upward, f"imports against the layer order: {upward}"
 
 

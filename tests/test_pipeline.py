@@ -75,8 +75,17 @@ def test_stitched_sequences_are_continuous(smoke_repro):
 # One stage of each kind is re-run for the determinism check (the whole pipeline twice was ~10 min of CI):
 # the data generator, the stitcher, PPO from scratch, a DAgger round with the student acting, and the later
 # training stages where they exist.
-RERUN = ("data", "stitch", "train_expert@backward", "dagger@1", "train_predictor", "coadapt", "evaluate", "export",
-         "deploy")  # fmt: skip
+RERUN = (
+    "data",
+    "stitch",
+    "train_expert@backward",
+    "dagger@1",
+    "train_predictor",
+    "coadapt",
+    "evaluate",
+    "export",
+    "deploy",
+)
 
 
 def test_rerun_with_same_params_writes_identical_outputs(smoke_repro, tmp_path):
@@ -91,8 +100,13 @@ def test_rerun_with_same_params_writes_identical_outputs(smoke_repro, tmp_path):
     stages = [s for s in RERUN if s in dvc_stages(copy)]
     subprocess.run(
         ["dvc", "repro", "--force", "--single-item", *stages],
-        cwd=copy, env=env, capture_output=True, text=True, check=True, timeout=1500,
-    )  # fmt: skip
+        cwd=copy,
+        env=env,
+        capture_output=True,
+        text=True,
+        check=True,
+        timeout=1500,
+    )
 
     def outs(root):
         lock = yaml.safe_load((root / "dvc.lock").read_text())["stages"]
@@ -245,11 +259,20 @@ def test_evaluate_reports_every_table_and_figure_and_chromium_loads_them(smoke_r
     exo = json.loads((smoke_repro / "reports/metrics/exo.json").read_text())
     assert set(exo) == {"stage1", "stage2"}
     figures = {p.name for p in (smoke_repro / "reports/figures/evaluate").iterdir()}
-    assert {"gait_cycle.png", "muscle_activation.png", "push_robustness.png", "latent_lda.png", "exo_cycle.png",
-            "work_loops.png"} <= figures  # fmt: skip
+    assert {
+        "gait_cycle.png",
+        "muscle_activation.png",
+        "push_robustness.png",
+        "latent_lda.png",
+        "exo_cycle.png",
+        "work_loops.png",
+    } <= figures
     page = (smoke_repro / "reports/index.html").read_text()
-    assert "Walk (paper)" in page and "Profile <b>smoke</b>" in page and page.count("data:image/") == sum(
-        n.endswith((".png", ".gif")) for n in figures)  # fmt: skip
+    assert (
+        "Walk (paper)" in page
+        and "Profile <b>smoke</b>" in page
+        and page.count("data:image/") == sum(n.endswith((".png", ".gif")) for n in figures)
+    )
     client = MlflowClient(tracking_uri=f"sqlite:///{smoke_repro / 'mlflow.db'}")
     exp = client.get_experiment_by_name("uniexo")
     (run,) = client.search_runs([exp.experiment_id], "tags.`dvc.stage` = 'evaluate'")

@@ -65,8 +65,10 @@ def main() -> None:
 
     cfg = load_config(ROOT / "params.yaml")
     syn = dataclasses.replace(cfg.data.synthetic, clips_per_skill={"walk": args.synthetic})
-    sets = {"cmu": walks(args.source, cfg, cfg.seed, args.workers, test_fraction=args.real_test_fraction),
-            "syn": walks("synthetic", cfg, cfg.seed, args.workers, syn)}  # fmt: skip
+    sets = {
+        "cmu": walks(args.source, cfg, cfg.seed, args.workers, test_fraction=args.real_test_fraction),
+        "syn": walks("synthetic", cfg, cfg.seed, args.workers, syn),
+    }
     sets["syn"]["train"] = sets["syn"]["train"][: args.max_synthetic_train]
     sets["syn"]["test"] = sets["syn"]["test"][: args.max_synthetic_test]
     for name, splits in sets.items():

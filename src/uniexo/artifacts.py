@@ -284,6 +284,12 @@ def declared_paths(dagger_rounds: int = 4) -> set[str]:
         stage_metrics(s)
         for s in ("data", "retarget", "stitch", "finetune", "record_rollouts", "predictor", "coadapt", "evaluate")
     ]
-    evaluation = [*(eval_metrics(m) for m in EVAL_METRICS), eval_plots_dir(), eval_figures_dir(), report_html(),
-                  export_metrics(), deploy_report()]  # fmt: skip
+    evaluation = [
+        *(eval_metrics(m) for m in EVAL_METRICS),
+        eval_plots_dir(),
+        eval_figures_dir(),
+        report_html(),
+        export_metrics(),
+        deploy_report(),
+    ]
     return {p.as_posix() for p in (*fixed, *per_skill, *rounds, *reports, *evaluation)}

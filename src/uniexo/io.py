@@ -55,8 +55,11 @@ def atomic_path(path: str | Path) -> Iterator[Path]:
         if moved is not None and moved.exists() and not path.exists():
             os.replace(moved, path)  # the new folder did not arrive: the old one goes back
         if isinstance(e, OSError) and e.errno == errno.ENOSPC:
-            raise OSError(errno.ENOSPC, f"no space left on the device while writing {path} (nothing was written; "
-                          f"free space under {path.parent} and run the stage again)") from e  # fmt: skip
+            raise OSError(
+                errno.ENOSPC,
+                f"no space left on the device while writing {path} (nothing was written; "
+                f"free space under {path.parent} and run the stage again)",
+            ) from e
         raise
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
@@ -151,8 +154,11 @@ def read_checkpoint(path: str | Path, device: "Any" = "cpu", what: str = "checkp
         return torch.load(path, map_location=device, weights_only=True)
     except pickle.UnpicklingError as e:
         first = str(e).strip().splitlines()[-1] if str(e).strip() else type(e).__name__
-        raise InputError(path, f"refused to load this {what}: it holds objects other than tensors and plain data, "
-                         f"which loading would run as code ({first[:200]})") from None  # fmt: skip
+        raise InputError(
+            path,
+            f"refused to load this {what}: it holds objects other than tensors and plain data, "
+            f"which loading would run as code ({first[:200]})",
+        ) from None
     except (RuntimeError, EOFError, zipfile.BadZipFile, OSError, ValueError) as e:
         raise InputError(path, f"not a readable {what} (truncated or not written by torch.save): {e}") from None
 

@@ -23,11 +23,18 @@ def git_state(repo: Path | None = None) -> dict[str, Any]:
         return {"git_commit": os.environ[COMMIT_ENV], "git_dirty": None}
     cwd = str(repo or Path.cwd())
     try:
-        commit = subprocess.run(["git", "rev-parse", "HEAD"], cwd=cwd, capture_output=True, text=True, check=True,
-                                timeout=10).stdout.strip()  # fmt: skip
+        commit = subprocess.run(
+            ["git", "rev-parse", "HEAD"], cwd=cwd, capture_output=True, text=True, check=True, timeout=10
+        ).stdout.strip()
         excluded = [f":(exclude){p}" for p in PIPELINE_OUTPUTS]
-        status = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no", "--", ".", *excluded],
-                                cwd=cwd, capture_output=True, text=True, check=True, timeout=10).stdout  # fmt: skip
+        status = subprocess.run(
+            ["git", "status", "--porcelain", "--untracked-files=no", "--", ".", *excluded],
+            cwd=cwd,
+            capture_output=True,
+            text=True,
+            check=True,
+            timeout=10,
+        ).stdout
     except (OSError, subprocess.SubprocessError):
         return {"git_commit": "unknown", "git_dirty": None}
     return {"git_commit": commit, "git_dirty": bool(status.strip())}

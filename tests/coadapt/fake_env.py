@@ -33,15 +33,27 @@ def human_checkpoint(seed: int = 0, num_actions: int = 4) -> dict:
     dims = {g: SIZES[g] for g in HUMAN_GROUPS}
     obs = TensorDict({k: torch.randn(3, n) for k, n in dims.items()}, batch_size=[3])
     gaussian = {"class_name": "GaussianDistribution", "init_std": 0.3, "std_type": "scalar"}
-    kwargs = {"latent_dim": 3, "encoder_hidden_dims": (8,), "hidden_dims": (8, 8), "sample_latent": False,
-              "distribution_cfg": gaussian}  # fmt: skip
+    kwargs = {
+        "latent_dim": 3,
+        "encoder_hidden_dims": (8,),
+        "hidden_dims": (8, 8),
+        "sample_latent": False,
+        "distribution_cfg": gaussian,
+    }
     groups = {"actor": HUMAN_GROUPS, "critic": HUMAN_GROUPS}
-    model = UnifiedModel(obs, groups, "actor", num_actions,
-                         **{**kwargs, "distribution_cfg": dict(kwargs["distribution_cfg"])})  # fmt: skip
+    model = UnifiedModel(
+        obs, groups, "actor", num_actions, **{**kwargs, "distribution_cfg": dict(kwargs["distribution_cfg"])}
+    )
     model.update_normalization(obs)
-    return {"format": POLICY_FORMAT, "model_class": "uniexo.policies.unified:UnifiedModel", "model_kwargs": kwargs,
-            "obs_groups": groups, "obs_dims": dims, "num_actions": num_actions,
-            "actor_state_dict": model.state_dict()}  # fmt: skip
+    return {
+        "format": POLICY_FORMAT,
+        "model_class": "uniexo.policies.unified:UnifiedModel",
+        "model_kwargs": kwargs,
+        "obs_groups": groups,
+        "obs_dims": dims,
+        "num_actions": num_actions,
+        "actor_state_dict": model.state_dict(),
+    }
 
 
 def predictor(seed: int = 1) -> ExoController:
@@ -57,7 +69,10 @@ def tiny_config(iterations: int = 2):
     from uniexo.rl.config import ModelConfig, PpoConfig
 
     return CoadaptConfig(
-        num_steps_per_env=6, iterations=iterations, save_interval=1, num_envs=4,
+        num_steps_per_env=6,
+        iterations=iterations,
+        save_interval=1,
+        num_envs=4,
         critic=ModelConfig(hidden_dims=(16, 16), obs_groups=CRITIC_GROUPS),
         ppo=PpoConfig(num_learning_epochs=2, num_mini_batches=2, learning_rate=1e-3),
-    )  # fmt: skip
+    )

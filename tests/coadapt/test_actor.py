@@ -98,8 +98,15 @@ def test_one_ppo_update_trains_both_actors_and_the_shared_critic(warmup):
     from uniexo.rl.trainer import PpoTrainer
 
     start = joint_start(human_checkpoint(), predictor(), 0.2)
-    trainer = PpoTrainer(FakeCoadaptEnv(seed=1), tiny_config(), "cpu", seed=0, echo=lambda m: None, actor=start,
-                         critic_warmup_iterations=warmup)  # fmt: skip
+    trainer = PpoTrainer(
+        FakeCoadaptEnv(seed=1),
+        tiny_config(),
+        "cpu",
+        seed=0,
+        echo=lambda m: None,
+        actor=start,
+        critic_warmup_iterations=warmup,
+    )
     assert trainer.train_cfg["obs_groups"]["critic"] == ["proprio", "reference", "scan", "exo", "exo_state"]
     exo0 = [p.detach().clone() for p in trainer.alg.actor.exo.parameters()]
     human0 = [p.detach().clone() for p in trainer.alg.actor.human.parameters()]

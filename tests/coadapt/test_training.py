@@ -19,8 +19,15 @@ def _trainer(seed_env=3, warmup=1):
     from uniexo.rl.trainer import PpoTrainer
 
     start = joint_start(human_checkpoint(), predictor(), 0.2)
-    return PpoTrainer(FakeCoadaptEnv(seed=seed_env), tiny_config(4), "cpu", seed=7, echo=lambda m: None, actor=start,
-                      critic_warmup_iterations=warmup)  # fmt: skip
+    return PpoTrainer(
+        FakeCoadaptEnv(seed=seed_env),
+        tiny_config(4),
+        "cpu",
+        seed=7,
+        echo=lambda m: None,
+        actor=start,
+        critic_warmup_iterations=warmup,
+    )
 
 
 def _real_sized(cfg, num_envs: int = 4, warmup: int = 0):
@@ -78,9 +85,16 @@ def test_smoke_sizes_give_an_order_one_surrogate():
 def test_iteration_summary_splits_the_reward_and_takes_eta_plus():
     from uniexo.pipeline.coadapt import iteration_summary
 
-    m = {"reward/body_position": 0.4, "reward/upright": 0.1, "reward/exo_power": 0.05, "reward/exo_offload": 2.0,
-         "reward/exo_smoothness": -0.01, "exo/positive_work_j": 0.3, "exo/absolute_work_j": 0.4,
-         "mean_reward": 9.0}  # fmt: skip
+    m = {
+        "reward/body_position": 0.4,
+        "reward/upright": 0.1,
+        "reward/exo_power": 0.05,
+        "reward/exo_offload": 2.0,
+        "reward/exo_smoothness": -0.01,
+        "exo/positive_work_j": 0.3,
+        "exo/absolute_work_j": 0.4,
+        "mean_reward": 9.0,
+    }
     s = iteration_summary(m)
     assert s["mean_human_reward"] == pytest.approx(0.5) and s["mean_exo_reward"] == pytest.approx(2.04)
     assert s["eta_plus"] == pytest.approx(0.75)

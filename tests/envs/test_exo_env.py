@@ -30,8 +30,9 @@ def env():
     from uniexo.envs.imitation_env_cfg import ImitationTaskConfig
     from uniexo.policies.exo_controller import ExoControllerConfig
 
-    e = make_exo_env(ImitationTaskConfig(num_envs=2, device="cpu", seed=3), ExoTaskConfig(), ExoControllerConfig(),
-                     _clips())  # fmt: skip
+    e = make_exo_env(
+        ImitationTaskConfig(num_envs=2, device="cpu", seed=3), ExoTaskConfig(), ExoControllerConfig(), _clips()
+    )
     e.reset()
     yield e
     e.close()
@@ -93,8 +94,9 @@ def test_torque_is_clipped_then_filtered_in_the_loop_with_per_env_state(env):
     for _ in range(4):
         env.step(torch.cat([torch.full((2, 80), 0.1), m], dim=1))
         ctrl.append(env.sim.data.ctrl[:, term._ctrl_cols].clone())
-    expected = sosfilt(butter_lowpass_sos(ExoControllerConfig()), np.repeat(15 * np.clip(m.numpy(), -1, 1)[None], 4, 0),
-                       axis=0)  # fmt: skip
+    expected = sosfilt(
+        butter_lowpass_sos(ExoControllerConfig()), np.repeat(15 * np.clip(m.numpy(), -1, 1)[None], 4, 0), axis=0
+    )
     np.testing.assert_allclose(torch.stack(ctrl).numpy(), expected, rtol=1e-5, atol=1e-5)
     state = term.filter_state.clone()
     term.reset(torch.tensor([1]))  # a reset of env 1 clears its filter, not env 0's

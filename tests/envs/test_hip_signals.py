@@ -39,8 +39,10 @@ def _subtree(model, body):
 def _gravity_statics(model, data, joint):
     """What the hip must produce to hold its distal segments still: -axis . sum_b (c_b - anchor) x m_b g."""
     j = model.joint(joint).id
-    tau = sum(np.cross(data.xipos[b] - data.xanchor[j], model.body_mass[b] * model.opt.gravity)
-              for b in _subtree(model, int(model.jnt_bodyid[j])))  # fmt: skip
+    tau = sum(
+        np.cross(data.xipos[b] - data.xanchor[j], model.body_mass[b] * model.opt.gravity)
+        for b in _subtree(model, int(model.jnt_bodyid[j]))
+    )
     return -float(data.xaxis[j] @ tau)
 
 
@@ -148,8 +150,10 @@ def test_index_finds_the_entity_prefixed_model_and_rejects_a_hip_motor():
 
     model = load_myoleg_spec().compile()
     index = HipIndex.from_model(model)
-    assert [model.joint(int(j)).name for j in model.dof_jntid[index.dof_adr.numpy()]] == ["hip_flexion_l",
-                                                                                          "hip_flexion_r"]  # fmt: skip
+    assert [model.joint(int(j)).name for j in model.dof_jntid[index.dof_adr.numpy()]] == [
+        "hip_flexion_l",
+        "hip_flexion_r",
+    ]
     assert index.touch_adr.shape == (2, 2)
     spec = load_myoleg_spec()
     spec.add_actuator(name="hip_motor", target="hip_flexion_l", trntype=mujoco.mjtTrn.mjTRN_JOINT)

@@ -7,8 +7,10 @@ from pathlib import Path
 
 from tests.dashboard import rendered_dom
 
-PROBE = ("<script>window.addEventListener('load',()=>{for(const i of document.images){"
-         "i.setAttribute('data-ok',String(i.complete&&i.naturalWidth>0))}})</script></body>")  # fmt: skip
+PROBE = (
+    "<script>window.addEventListener('load',()=>{for(const i of document.images){"
+    "i.setAttribute('data-ok',String(i.complete&&i.naturalWidth>0))}})</script></body>"
+)
 
 
 def figures_loaded(page: Path, scratch: Path) -> list[bool]:

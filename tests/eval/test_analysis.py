@@ -56,8 +56,13 @@ def test_every_figure_draws_from_plain_arrays(tmp_path, walk):
     profiles = {g: np.sin(np.linspace(0, np.pi, 101)) ** 2 for g in analysis.MUSCLE_GROUPS}
     profiles["Ilio"] = None
     rng = np.random.default_rng(1)
-    exo = {"walk": {"stance": 0.6, "stage1": {"torque": np.sin(np.linspace(0, 6.3, 101)), "power": np.ones(101)},
-                    "stage2": None}}  # fmt: skip
+    exo = {
+        "walk": {
+            "stance": 0.6,
+            "stage1": {"torque": np.sin(np.linspace(0, 6.3, 101)), "power": np.ones(101)},
+            "stage2": None,
+        }
+    }
     loop = (np.linspace(-0.3, 0.4, 101), 10 * np.sin(np.linspace(0, 6.3, 101)))
     paths = [
         figures.plot_gait_cycles(gait, tmp_path / "gait.png"),

@@ -12,14 +12,32 @@ from uniexo.eval.rollout import EpisodeResult
 
 
 def _result(track: bool, upright: bool, coverage: float = 1.0, mpjpe: float = 30.0) -> EpisodeResult:
-    return EpisodeResult(clip="c", skill="walk", episode=0, frames=100, steps=100, terminated=not upright,
-                         coverage=coverage, mean_tracking_error_m=mpjpe / 1000, mean_world_error_m=0.1,
-                         max_world_error_m=0.2, track=track, upright=upright, mpjpe_mm=mpjpe)  # fmt: skip
+    return EpisodeResult(
+        clip="c",
+        skill="walk",
+        episode=0,
+        frames=100,
+        steps=100,
+        terminated=not upright,
+        coverage=coverage,
+        mean_tracking_error_m=mpjpe / 1000,
+        mean_world_error_m=0.1,
+        max_world_error_m=0.2,
+        track=track,
+        upright=upright,
+        mpjpe_mm=mpjpe,
+    )
 
 
 def test_jobs_cover_stages_pushes_and_sequences_once():
-    jobs = make_jobs({"walk": [0, 1], "run": [2]}, [3, 4], distilled_round=2, impulses=[0.0, 30.0],
-                     episodes_per_clip=1, push_episodes_per_clip=2)  # fmt: skip
+    jobs = make_jobs(
+        {"walk": [0, 1], "run": [2]},
+        [3, 4],
+        distilled_round=2,
+        impulses=[0.0, 30.0],
+        episodes_per_clip=1,
+        push_episodes_per_clip=2,
+    )
     keys = [(j.stage, j.clip, j.impulse, j.episode) for j in jobs]
     assert len(keys) == len(set(keys))  # impulse 0, episode 0 serves Table II and the push curve
     per_stage = 3 * (2 + 2)  # clips x (impulse 0: 2 episodes, impulse 30: 2 episodes)
@@ -67,8 +85,13 @@ def test_tables_average_episodes_then_skills():
     ]
     from dataclasses import replace
 
-    results = [_result(True, True), _result(False, True, 0.5), _result(False, False, 0.2), _result(False, False),
-               replace(_result(False, True), min_pelvis_height_m=0.9)]  # fmt: skip
+    results = [
+        _result(True, True),
+        _result(False, True, 0.5),
+        _result(False, False, 0.2),
+        _result(False, False),
+        replace(_result(False, True), min_pelvis_height_m=0.9),
+    ]
     table = stage_table(jobs, results, ["walk", "run"], episodes_per_clip=1)
     assert table["unified"]["walk"]["track_rate"] == 0.5 and table["unified"]["walk"]["coverage"] == 0.75
     assert table["unified"]["run"]["upright_rate"] == 0.0 and table["unified"]["run"]["episodes"] == 1

@@ -16,10 +16,12 @@ def _metrics(with_exo: bool) -> dict:
     human = {s: {k: dict(row) for k in ("walk", "turn", "backward", "run", "mean")} for s in paper.TABLE_II}
     metrics = {
         "human": {**human, "distilled_round": 3},
-        "robustness": {"push_upright_rate": {"unified": {"0": 1.0, "60": 0.25}},
-                       "stitched": {"no_fall_rate": 0.9, "track_rate": 0.5, "coverage": 0.8, "episodes": 10}},
+        "robustness": {
+            "push_upright_rate": {"unified": {"0": 1.0, "60": 0.25}},
+            "stitched": {"no_fall_rate": 0.9, "track_rate": 0.5, "coverage": 0.8, "episodes": 10},
+        },
         "gait": {"walk": {"cycles_policy": 3, "cycles_reference": 4, "stance_policy": 0.55, "stance_reference": 0.6}},
-    }  # fmt: skip
+    }
     if with_exo:
         m = {"p_plus_w": 6.0, "p_minus_w": 0.4, "eta_plus": 0.944, "steps": 100}
         metrics["exo"] = {"stage1": {"walk": m}, "stage2": {"walk": m}}
@@ -51,8 +53,9 @@ def test_tables_show_ours_beside_the_papers(figure_dir):
     assert page.count("data:image/") == 4 and "keyframes_walk.png" in page and "motion_walk.gif" in page
     without = build_report(cfg, _metrics(with_exo=False), figure_dir)
     assert "Not in this run" in without and "walk (ours)" not in without
-    assert build_report(cfg, _metrics(True), figure_dir, commit="x") == build_report(cfg, _metrics(True), figure_dir,
-                                                                                      commit="x")  # fmt: skip
+    assert build_report(cfg, _metrics(True), figure_dir, commit="x") == build_report(
+        cfg, _metrics(True), figure_dir, commit="x"
+    )
 
 
 @pytest.mark.skipif(chromium() is None, reason="Debian's chromium is not installed (.ci/run installs it)")

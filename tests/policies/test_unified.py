@@ -34,8 +34,15 @@ def test_paper_sizes():
     enc = [x for x in m.encoder if isinstance(x, nn.Linear)]
     dec = [x for x in m.decoder if isinstance(x, nn.Linear)]
     assert enc[0].in_features == 886 + 32 and [x.out_features for x in enc] == [1024, 512, 64]
-    assert dec[0].in_features == 471 + 117 + 32 and [x.out_features for x in dec] == [2048, 1536, 1024, 1024, 512,
-                                                                                        512, 80]  # fmt: skip
+    assert dec[0].in_features == 471 + 117 + 32 and [x.out_features for x in dec] == [
+        2048,
+        1536,
+        1024,
+        1024,
+        512,
+        512,
+        80,
+    ]
     for net, n in ((m.encoder, 2), (m.decoder, 6)):
         assert sum(isinstance(x, nn.LayerNorm) for x in net) == n and sum(isinstance(x, nn.SiLU) for x in net) == n
     assert m.is_recurrent and m.sample_latent and "obs_normalizer._mean" in m.state_dict()

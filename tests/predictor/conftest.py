@@ -16,9 +16,19 @@ def gait_rollout(rid: int = 0, steps: int = 300, hz: float = 1.0, skill="walk", 
     moment = 30.0 * np.sin(ph + 1.0)
     contact = np.cos(ph) < 0.2  # ~55 % stance, while the hip extends
     labels = np.array([skill] * steps) if isinstance(skill, str) else np.asarray(skill)
-    return Rollout(rollout=rid, item=f"clip_{rid}", source="clip", split=split, terminated=False, skill=labels,
-                   angle=angle, velocity=velocity, moment=moment, contact=contact,
-                   phase=np.full((steps, 2), np.nan))  # fmt: skip
+    return Rollout(
+        rollout=rid,
+        item=f"clip_{rid}",
+        source="clip",
+        split=split,
+        terminated=False,
+        skill=labels,
+        angle=angle,
+        velocity=velocity,
+        moment=moment,
+        contact=contact,
+        phase=np.full((steps, 2), np.nan),
+    )
 
 
 @pytest.fixture

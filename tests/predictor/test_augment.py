@@ -56,14 +56,22 @@ def test_randomize_is_seeded_changes_inputs_only_and_leaves_each_legs_own_timing
         np.testing.assert_array_equal(v1, v2)
     assert not np.allclose(one[0][0], other[0][0])
     assert np.abs(one[0][0] - rollout.angle).max() > 0.01  # inputs really change
-    off = RandomizationConfig(time_warp=0.0, angle_scale=0.0, angle_offset_std=0.0, other_leg_shift_std_s=0.0,
-                              bump_std=0.0, angle_noise_std=0.0, velocity_noise_std=0.0)  # fmt: skip
+    off = RandomizationConfig(
+        time_warp=0.0,
+        angle_scale=0.0,
+        angle_offset_std=0.0,
+        other_leg_shift_std_s=0.0,
+        bump_std=0.0,
+        angle_noise_std=0.0,
+        velocity_noise_std=0.0,
+    )
     for a, v in augment.randomize(rollout.angle, rollout.velocity, rollout.contact, off, np.random.default_rng(0)):
         np.testing.assert_allclose(a, rollout.angle, atol=1e-12)
         np.testing.assert_allclose(v, rollout.velocity, atol=1e-12)
     only_shift = RandomizationConfig(**{**off.__dict__, "other_leg_shift_std_s": 0.015})
-    (a_l, _), (a_r, _) = augment.randomize(rollout.angle, rollout.velocity, rollout.contact, only_shift,
-                                           np.random.default_rng(0))  # fmt: skip
+    (a_l, _), (a_r, _) = augment.randomize(
+        rollout.angle, rollout.velocity, rollout.contact, only_shift, np.random.default_rng(0)
+    )
     np.testing.assert_allclose(a_l[:, 0], rollout.angle[:, 0], atol=1e-12)  # leg l's own input: l unshifted
     np.testing.assert_allclose(a_r[:, 1], rollout.angle[:, 1], atol=1e-12)
     assert np.abs(a_l[:, 1] - rollout.angle[:, 1]).max() > 1e-4  # the other leg is shifted

@@ -31,8 +31,9 @@ class PoisonedEnv(FakeVecEnv):
 def test_a_nan_in_the_rollout_names_stage_iteration_and_tensor(tmp_path, what, tensor):
     from uniexo.rl.trainer import PpoTrainer
 
-    trainer = PpoTrainer(PoisonedEnv(what), tiny_config(iterations=6), "cpu", seed=0, name="train_expert@walk",
-                         echo=lambda m: None)  # fmt: skip
+    trainer = PpoTrainer(
+        PoisonedEnv(what), tiny_config(iterations=6), "cpu", seed=0, name="train_expert@walk", echo=lambda m: None
+    )
     with pytest.raises(NonFiniteError, match=rf"train_expert@walk: iteration 2 .*{tensor} is not finite"):
         trainer.learn(checkpoint_dir=tmp_path)
     assert trainer.iteration == 1 and not (tmp_path / "last.pt").exists()  # save_interval 2: nothing was written
@@ -41,8 +42,9 @@ def test_a_nan_in_the_rollout_names_stage_iteration_and_tensor(tmp_path, what, t
 def test_an_absurd_learning_rate_is_caught_at_the_update(tmp_path):
     from uniexo.rl.trainer import PpoTrainer
 
-    trainer = PpoTrainer(FakeVecEnv(seed=3), tiny_config(iterations=4), "cpu", seed=0, name="finetune",
-                         echo=lambda m: None)  # fmt: skip
+    trainer = PpoTrainer(
+        FakeVecEnv(seed=3), tiny_config(iterations=4), "cpu", seed=0, name="finetune", echo=lambda m: None
+    )
     with torch.no_grad():
         next(trainer.alg.actor.parameters()).fill_(float("inf"))
     with pytest.raises(NonFiniteError, match=r"finetune: iteration 1"):

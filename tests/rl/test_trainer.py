@@ -134,8 +134,15 @@ def test_actor_from_a_policy_checkpoint_and_critic_warmup(tmp_path):
     teacher = PpoTrainer(FakeVecEnv(seed=1), tiny_config(iterations=1), "cpu", seed=0, echo=lambda m: None)
     teacher.learn(1)
     state = torch.load(save_policy(teacher, tmp_path / "start.pt"), weights_only=True)
-    t = PpoTrainer(FakeVecEnv(seed=2), tiny_config(iterations=3), "cpu", seed=4, echo=lambda m: None, actor=state,
-                   critic_warmup_iterations=2)  # fmt: skip
+    t = PpoTrainer(
+        FakeVecEnv(seed=2),
+        tiny_config(iterations=3),
+        "cpu",
+        seed=4,
+        echo=lambda m: None,
+        actor=state,
+        critic_warmup_iterations=2,
+    )
     start_actor = torch.cat([p.detach().flatten().clone() for p in t.alg.actor.parameters()])
     assert torch.equal(start_actor, torch.cat([p.detach().flatten() for p in teacher.alg.actor.parameters()]))
     critic0 = torch.cat([p.detach().flatten().clone() for p in t.alg.critic.parameters()])
@@ -172,7 +179,14 @@ def test_one_env_mini_batches_of_a_recurrent_actor_are_an_error():
     from uniexo.rl.trainer import PpoTrainer
 
     with pytest.raises(InputError, match=r"ppo.num_mini_batches.*1 envs .*per mini-batch"):
-        PpoTrainer(FakeVecEnv(num_envs=2, num_actions=4), tiny_config(), "cpu", echo=lambda m: None,
-                   actor=human_checkpoint(), name="finetune")  # fmt: skip
-    PpoTrainer(FakeVecEnv(num_envs=4, num_actions=4), tiny_config(), "cpu", echo=lambda m: None,
-               actor=human_checkpoint())  # fmt: skip
+        PpoTrainer(
+            FakeVecEnv(num_envs=2, num_actions=4),
+            tiny_config(),
+            "cpu",
+            echo=lambda m: None,
+            actor=human_checkpoint(),
+            name="finetune",
+        )
+    PpoTrainer(
+        FakeVecEnv(num_envs=4, num_actions=4), tiny_config(), "cpu", echo=lambda m: None, actor=human_checkpoint()
+    )

@@ -165,8 +165,12 @@ def joint_start(human: dict, predictor: ExoController, exo_init_std: float, devi
     from tensordict import TensorDict
 
     human_groups = list(human["obs_groups"]["actor"])
-    spec = {"model_class": human["model_class"], "model_kwargs": human["model_kwargs"], "obs_groups": human_groups,
-            "num_actions": int(human["num_actions"])}  # fmt: skip
+    spec = {
+        "model_class": human["model_class"],
+        "model_kwargs": human["model_kwargs"],
+        "obs_groups": human_groups,
+        "num_actions": int(human["num_actions"]),
+    }
     cfg = predictor.cfg
     kwargs = {"human": spec, "exo": asdict(cfg), "distribution_cfg": exo_distribution_cfg(exo_init_std)}
     obs_dims = {**{g: int(human["obs_dims"][g]) for g in human_groups}, EXO_GROUP: NUM_LEGS * cfg.input_dim}
@@ -175,6 +179,11 @@ def joint_start(human: dict, predictor: ExoController, exo_init_std: float, devi
     actor = CoadaptActor(dummy, groups, "actor", spec["num_actions"] + NUM_LEGS, **copy.deepcopy(kwargs))
     actor.human.load_state_dict(human["actor_state_dict"])
     actor.exo.controller.load_state_dict(predictor.state_dict())
-    return {"model_class": MODEL_CLASS, "model_kwargs": kwargs, "obs_groups": groups, "obs_dims": obs_dims,
-            "num_actions": spec["num_actions"] + NUM_LEGS,
-            "actor_state_dict": {k: v.to(device) for k, v in actor.state_dict().items()}}  # fmt: skip
+    return {
+        "model_class": MODEL_CLASS,
+        "model_kwargs": kwargs,
+        "obs_groups": groups,
+        "obs_dims": obs_dims,
+        "num_actions": spec["num_actions"] + NUM_LEGS,
+        "actor_state_dict": {k: v.to(device) for k, v in actor.state_dict().items()},
+    }

@@ -38,8 +38,12 @@ class CoadaptConfig(TrainConfig):
 
         unknown = sorted(set(self.critic.obs_groups) - set(CRITIC_GROUPS))
         if unknown or not self.critic.obs_groups:
-            raise InputError(where, f"observation groups {list(self.critic.obs_groups)}: expected a non-empty subset "
-                             f"of {list(CRITIC_GROUPS)}", field="critic.obs_groups")  # fmt: skip
+            raise InputError(
+                where,
+                f"observation groups {list(self.critic.obs_groups)}: expected a non-empty subset "
+                f"of {list(CRITIC_GROUPS)}",
+                field="critic.obs_groups",
+            )
         # the base checks, with the critic's groups those the base knows (the actor's are not used here)
         from dataclasses import replace
 

@@ -42,15 +42,32 @@ def save_outputs(folder: str | Path, trainer, human: dict, predictor, tau_max: f
     counters = {"iteration": trainer.iteration, "total_steps": trainer.total_steps}
     with atomic_path(folder) as tmp:
         tmp.mkdir()
-        save_actor(tmp / "human.pt", actor.human, model_class=human["model_class"], model_kwargs=human["model_kwargs"],
-                   obs_groups=human["obs_groups"], obs_dims=human["obs_dims"], num_actions=human["num_actions"],
-                   source="coadapt", **counters)  # fmt: skip
-        meta = {"source": "coadapt", "exploration_std": actor.exo_std, "predictor_meta": dict(predictor.meta),
-                **counters}  # fmt: skip
+        save_actor(
+            tmp / "human.pt",
+            actor.human,
+            model_class=human["model_class"],
+            model_kwargs=human["model_kwargs"],
+            obs_groups=human["obs_groups"],
+            obs_dims=human["obs_dims"],
+            num_actions=human["num_actions"],
+            source="coadapt",
+            **counters,
+        )
+        meta = {
+            "source": "coadapt",
+            "exploration_std": actor.exo_std,
+            "predictor_meta": dict(predictor.meta),
+            **counters,
+        }
         save_checkpoint(tmp / "exo.pt", exo_controller(actor, tau_max), meta=meta)
-        state = {"format": CRITIC_FORMAT, "model_class": MODEL_CLASS, "config": asdict(trainer.cfg.critic),
-                 "obs_groups": list(trainer.train_cfg["obs_groups"]["critic"]),
-                 "obs_dims": {k: int(v.shape[-1]) for k, v in trainer.obs.items()},
-                 "critic_state_dict": critic.state_dict(), **counters}  # fmt: skip
+        state = {
+            "format": CRITIC_FORMAT,
+            "model_class": MODEL_CLASS,
+            "config": asdict(trainer.cfg.critic),
+            "obs_groups": list(trainer.train_cfg["obs_groups"]["critic"]),
+            "obs_dims": {k: int(v.shape[-1]) for k, v in trainer.obs.items()},
+            "critic_state_dict": critic.state_dict(),
+            **counters,
+        }
         torch.save(state, tmp / "critic.pt")
     return Path(folder)

@@ -149,8 +149,13 @@ def rng_state() -> dict[str, Any]:
 def _numpy_state_as_data(state: tuple) -> dict[str, Any]:
     """numpy's legacy RNG state as tensors and numbers (a checkpoint loads with `weights_only=True`)."""
     name, keys, pos, has_gauss, cached = state
-    return {"name": name, "keys": torch.from_numpy(keys.astype("int64")), "pos": int(pos),
-            "has_gauss": int(has_gauss), "cached": float(cached)}  # fmt: skip
+    return {
+        "name": name,
+        "keys": torch.from_numpy(keys.astype("int64")),
+        "pos": int(pos),
+        "has_gauss": int(has_gauss),
+        "cached": float(cached),
+    }
 
 
 def set_rng_state(state: dict[str, Any]) -> None:

@@ -97,8 +97,9 @@ def muscle_profiles(episodes: Sequence[Mapping], muscle_names: Sequence[str], sk
     return {g: mean[:, k] for k, g in enumerate(MUSCLE_GROUPS)}, len(per_cycle), stance_mean
 
 
-def latent_projection(latents: Sequence[np.ndarray], labels: Sequence[str], sequence: np.ndarray | None,
-                      directions: int = 3):  # fmt: skip
+def latent_projection(
+    latents: Sequence[np.ndarray], labels: Sequence[str], sequence: np.ndarray | None, directions: int = 3
+):
     """LDA of the per-frame latents (labelled by skill) onto min(directions, skills - 1) directions.
 
     Returns (points, frame labels, projected sequence or None, training accuracy), or None when fewer than

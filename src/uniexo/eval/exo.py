@@ -65,14 +65,15 @@ def evaluate_controllers(
             skill: {
                 **exo_power_metrics(np.concatenate([t for t, _ in parts]), np.concatenate([v for _, v in parts]), dt),
                 "steps": int(sum(len(t) for t, _ in parts)),
-            }  # fmt: skip
+            }
             for skill, parts in by_skill.items()
         }
     return metrics, traces
 
 
-def cycle_profiles(parts: Sequence[tuple[np.ndarray, np.ndarray, np.ndarray, list[tuple[int, int]]]],
-                   start: int) -> dict[str, np.ndarray] | None:  # fmt: skip
+def cycle_profiles(
+    parts: Sequence[tuple[np.ndarray, np.ndarray, np.ndarray, list[tuple[int, int]]]], start: int
+) -> dict[str, np.ndarray] | None:
     """Right-leg torque, power and hip angle averaged over every gait cycle of `parts` (tau, angle, vel, cycles
     of each episode) that starts after the first full window (`start`); None without such a cycle."""
     from uniexo.eval.metrics import resample_cycle

@@ -85,8 +85,13 @@ def plot_gait_cycles(per_skill: Mapping[str, Mapping], path: str | Path) -> Path
     return save(fig, path)
 
 
-def plot_muscles(profiles: Mapping[str, np.ndarray | None], emg_peaks: Mapping[str, Mapping], stance: float | None,
-                 path: str | Path, cycles: int = 0) -> Path:  # fmt: skip
+def plot_muscles(
+    profiles: Mapping[str, np.ndarray | None],
+    emg_peaks: Mapping[str, Mapping],
+    stance: float | None,
+    path: str | Path,
+    cycles: int = 0,
+) -> Path:
     """Fig. "gait cycle" (b): activation of each muscle group over the walking cycle, normalised to its peak,
     with the published EMG peak timing marked where a source gives one (`emg_peaks[name]["peak_pct"]`)."""
     plt = pyplot()
@@ -110,13 +115,20 @@ def plot_muscles(profiles: Mapping[str, np.ndarray | None], emg_peaks: Mapping[s
         ax.set_xlabel("gait cycle (%)", fontsize=8)
     for ax in list(axes.flat)[len(names) :]:
         ax.axis("off")
-    fig.suptitle(f"Muscle activation over the walking cycle (n={cycles} cycles, normalised per muscle); "
-                 "green dashed: published EMG peak timing", fontsize=10)  # fmt: skip
+    fig.suptitle(
+        f"Muscle activation over the walking cycle (n={cycles} cycles, normalised per muscle); "
+        "green dashed: published EMG peak timing",
+        fontsize=10,
+    )
     return save(fig, path)
 
 
-def plot_push(curves: Mapping[str, Mapping[str, float]], paper: Mapping[str, Mapping[str, float]],
-              path: str | Path, labels: Mapping[str, str] | None = None) -> Path:  # fmt: skip
+def plot_push(
+    curves: Mapping[str, Mapping[str, float]],
+    paper: Mapping[str, Mapping[str, float]],
+    path: str | Path,
+    labels: Mapping[str, str] | None = None,
+) -> Path:
     """Fig. "push": upright rate (%) of each stage against the push impulse (N s), the paper's points beside."""
     plt = pyplot()
     fig, ax = plt.subplots(figsize=(5.5, 3.6), constrained_layout=True)
@@ -137,8 +149,13 @@ def plot_push(curves: Mapping[str, Mapping[str, float]], paper: Mapping[str, Map
     return save(fig, path)
 
 
-def plot_latent(points: np.ndarray, labels: Sequence[str], sequence: np.ndarray | None, path: str | Path,
-                accuracy: float | None = None) -> Path:  # fmt: skip
+def plot_latent(
+    points: np.ndarray,
+    labels: Sequence[str],
+    sequence: np.ndarray | None,
+    path: str | Path,
+    accuracy: float | None = None,
+) -> Path:
     """Fig. "z-space": the latent projected by LDA on (up to) three directions, coloured by skill; one stitched
     sequence as a line coloured by time."""
     plt = pyplot()
@@ -172,8 +189,9 @@ def plot_exo_cycles(per_skill: Mapping[str, Mapping], path: str | Path) -> Path:
     Stage 2, peaks marked. `per_skill[skill][stage]` = {"torque": (101,), "power": (101,)} or None; "stance"."""
     plt = pyplot()
     skills = list(per_skill)
-    fig, axes = plt.subplots(2, max(len(skills), 1), figsize=(5 * max(len(skills), 1), 5.2), squeeze=False,
-                             constrained_layout=True)  # fmt: skip
+    fig, axes = plt.subplots(
+        2, max(len(skills), 1), figsize=(5 * max(len(skills), 1), 5.2), squeeze=False, constrained_layout=True
+    )
     x = np.linspace(0, 100, 101)
     styles = {"stage1": ("tab:gray", "Stage 1 (predictor)"), "stage2": ("tab:red", "Stage 2 (co-adapted)")}
     for c, skill in enumerate(skills):
@@ -212,8 +230,9 @@ def plot_work_loops(loops: Mapping[str, Mapping[str, tuple[np.ndarray, np.ndarra
     rows = list(loops)
     skills = list(dict.fromkeys(s for r in rows for s in loops[r]))
     size = (max(3.2 * len(skills), 6.4), 2.9 * max(len(rows), 1))  # wide enough for the title
-    fig, axes = plt.subplots(max(len(rows), 1), max(len(skills), 1), figsize=size, squeeze=False,
-                             constrained_layout=True)  # fmt: skip
+    fig, axes = plt.subplots(
+        max(len(rows), 1), max(len(skills), 1), figsize=size, squeeze=False, constrained_layout=True
+    )
     for r, row in enumerate(rows):
         for c, skill in enumerate(skills):
             ax = axes[r, c]

@@ -180,8 +180,11 @@ def stage_table(
     for stage in STAGES:
         rows = {}
         for skill in skills:
-            picked = [r for j, r in zip(jobs, results) if j.stage == stage and j.skill == skill and j.impulse == 0.0
-                      and j.episode < episodes_per_clip]  # fmt: skip
+            picked = [
+                r
+                for j, r in zip(jobs, results)
+                if j.stage == stage and j.skill == skill and j.impulse == 0.0 and j.episode < episodes_per_clip
+            ]
             if picked:
                 rows[skill] = _row(picked)
         if rows:
@@ -192,8 +195,9 @@ def stage_table(
     return table
 
 
-def push_curves(jobs: Sequence[Job], results: Sequence[EpisodeResult], impulses: Sequence[float],
-                episodes: int) -> dict[str, dict[str, float]]:  # fmt: skip
+def push_curves(
+    jobs: Sequence[Job], results: Sequence[EpisodeResult], impulses: Sequence[float], episodes: int
+) -> dict[str, dict[str, float]]:
     """Upright rate per stage at each impulse, over the four skills' test clips."""
     out: dict[str, dict[str, float]] = {}
     for stage in STAGES:

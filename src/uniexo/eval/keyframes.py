@@ -54,8 +54,13 @@ def render_in_subprocess(request: Path, out: Path, timeout_s: float = 600) -> tu
     errors = []
     for backend in gl_backends():
         env = {**os.environ, "MUJOCO_GL": backend, "PYOPENGL_PLATFORM": backend}
-        res = subprocess.run([sys.executable, "-m", "uniexo.eval.keyframes", str(request), str(out)], env=env,
-                             capture_output=True, text=True, timeout=timeout_s)  # fmt: skip
+        res = subprocess.run(
+            [sys.executable, "-m", "uniexo.eval.keyframes", str(request), str(out)],
+            env=env,
+            capture_output=True,
+            text=True,
+            timeout=timeout_s,
+        )
         if res.returncode == 0:
             return [Path(line) for line in res.stdout.split() if line.strip()], backend
         errors.append(f"{backend}: {res.stderr.strip().splitlines()[-1] if res.stderr.strip() else res.returncode}")
@@ -150,8 +155,9 @@ def render_request(request: Path, out: Path) -> list[Path]:
         gif = out / f"motion_{meta['animation']}.gif"
         with atomic_path(gif) as tmp:
             images = [Image.fromarray(f) for f in frames]
-            images[0].save(tmp, format="GIF", save_all=True, append_images=images[1:], duration=1000 // ANIMATION_FPS,
-                           loop=0)  # fmt: skip
+            images[0].save(
+                tmp, format="GIF", save_all=True, append_images=images[1:], duration=1000 // ANIMATION_FPS, loop=0
+            )
         written.append(gif)
         if shutil.which("ffmpeg"):
             import mediapy

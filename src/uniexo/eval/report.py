@@ -69,12 +69,14 @@ def table_ii(human: Mapping) -> str:
         cls = ' class="mean"' if skill == "mean" else ""
         rows.append(f'<tr{cls}><td class="l">{name} (ours)</td>' + "".join(f"<td>{v}</td>" for v in ours) + "</tr>")
         rows.append(f'<tr class="paper"><td class="l">{name} (paper)</td>' + "".join(f"<td>{v}</td>" for v in theirs))
-    return (f'<table><tr><th class="l" rowspan="2">Skill</th>{head}</tr><tr>{sub}</tr>{"".join(rows)}</table>'
-            "<p class=meta>Track., Upright and Cov. in %, MPJPE in mm. Track.: the world-frame error of the seven "
-            "tracked bodies stays below 0.5 m for the whole clip (an episode the 0.3 m deviation termination ended "
-            "early is not tracked). MPJPE: after pelvis alignment, averaged over the six non-pelvis bodies (the "
-            "pelvis's is zero by construction). Distilled: DAgger round "
-            f"{human.get('distilled_round', '?')} (the one fine-tuning started from).</p>")  # fmt: skip
+    return (
+        f'<table><tr><th class="l" rowspan="2">Skill</th>{head}</tr><tr>{sub}</tr>{"".join(rows)}</table>'
+        "<p class=meta>Track., Upright and Cov. in %, MPJPE in mm. Track.: the world-frame error of the seven "
+        "tracked bodies stays below 0.5 m for the whole clip (an episode the 0.3 m deviation termination ended "
+        "early is not tracked). MPJPE: after pelvis alignment, averaged over the six non-pelvis bodies (the "
+        "pelvis's is zero by construction). Distilled: DAgger round "
+        f"{human.get('distilled_round', '?')} (the one fine-tuning started from).</p>"
+    )
 
 
 def world_errors(human: Mapping) -> str:
@@ -94,9 +96,11 @@ def world_errors(human: Mapping) -> str:
 def table_iii(exo: Mapping | None) -> str:
     """Table III: P+/P- (W) of the right leg and eta+ (%) for Stage 1 and Stage 2, ours and the paper's."""
     if not exo:
-        return ("<p><b>Not in this run:</b> the exoskeleton controller stages (train_predictor, coadapt) have "
-                "not produced checkpoints, so Table III has no numbers of ours yet. The paper's values:</p>"
-                + _table_iii_rows({}))  # fmt: skip
+        return (
+            "<p><b>Not in this run:</b> the exoskeleton controller stages (train_predictor, coadapt) have "
+            "not produced checkpoints, so Table III has no numbers of ours yet. The paper's values:</p>"
+            + _table_iii_rows({})
+        )
     return _table_iii_rows(exo)
 
 
@@ -114,12 +118,18 @@ def _table_iii_rows(exo: Mapping) -> str:
                 cells.append(_pct(m["eta_plus"]) if m else "–")
             rows.append(f"<tr><td class=l>{skill} (ours)</td>" + "".join(f"<td>{c}</td>" for c in cells) + "</tr>")
         p = paper.TABLE_III[skill]
-        cells = [f"{p['stage1'][0]}/{p['stage1'][1]}", f"{p['stage2'][0]}/{p['stage2'][1]}", p["stage1"][2],
-                 p["stage2"][2]]  # fmt: skip
+        cells = [
+            f"{p['stage1'][0]}/{p['stage1'][1]}",
+            f"{p['stage2'][0]}/{p['stage2'][1]}",
+            p["stage1"][2],
+            p["stage2"][2],
+        ]
         rows.append(f'<tr class="paper"><td class=l>{skill} (paper)</td>' + "".join(f"<td>{c}</td>" for c in cells))
-    note = ("<p class=meta>S1/S2: Stage 1 (predictor) / Stage 2 (co-adapted). P+/P- (W): mean positive/negative "
-            "power of the right leg; η+ (%): positive-work fraction over both legs; on the unified policy's "
-            "push-free test-clip episodes.</p>")  # fmt: skip
+    note = (
+        "<p class=meta>S1/S2: Stage 1 (predictor) / Stage 2 (co-adapted). P+/P- (W): mean positive/negative "
+        "power of the right leg; η+ (%): positive-work fraction over both legs; on the unified policy's "
+        "push-free test-clip episodes.</p>"
+    )
     return f"<table>{head}{''.join(rows)}</table>{note}"
 
 
@@ -135,22 +145,33 @@ def robustness(rob: Mapping) -> str:
             rows.append(f"<tr><td class=l>{STAGE_LABELS[stage]} (ours)</td>" + "".join(f"<td>{c}</td>" for c in cells))
         pts = paper.PUSH_UPRIGHT[stage]
         cells = [f"{pts[f'{p:g}']:.1f}" if f"{p:g}" in pts else "" for p in levels]
-        rows.append(f'<tr class="paper"><td class=l>{STAGE_LABELS[stage]} (paper)</td>'
-                    + "".join(f"<td>{c}</td>" for c in cells))  # fmt: skip
-    return (f"<p>Stitched multi-skill sequences, unified policy: no fall in <b>{_pct(stitched.get('no_fall_rate'))} %"
-            f"</b> of {stitched.get('episodes', 0)} episodes (paper: {paper.NO_FALL_STITCHED} %); track "
-            f"{_pct(stitched.get('track_rate'))} %, coverage {_pct(stitched.get('coverage'))} %.</p>"
-            f"<p>Upright rate (%) under pelvis pushes:</p><table>{head}{''.join(rows)}</table>")  # fmt: skip
+        rows.append(
+            f'<tr class="paper"><td class=l>{STAGE_LABELS[stage]} (paper)</td>'
+            + "".join(f"<td>{c}</td>" for c in cells)
+        )
+    return (
+        f"<p>Stitched multi-skill sequences, unified policy: no fall in <b>{_pct(stitched.get('no_fall_rate'))} %"
+        f"</b> of {stitched.get('episodes', 0)} episodes (paper: {paper.NO_FALL_STITCHED} %); track "
+        f"{_pct(stitched.get('track_rate'))} %, coverage {_pct(stitched.get('coverage'))} %.</p>"
+        f"<p>Upright rate (%) under pelvis pushes:</p><table>{head}{''.join(rows)}</table>"
+    )
 
 
 def gait_table(gait: Mapping) -> str:
-    head = ("<tr><th class=l>Skill</th><th>cycles (policy)</th><th>cycles (reference)</th><th>stance, policy</th>"
-            "<th>stance, reference</th><th>stance (paper)</th></tr>")  # fmt: skip
+    head = (
+        "<tr><th class=l>Skill</th><th>cycles (policy)</th><th>cycles (reference)</th><th>stance, policy</th>"
+        "<th>stance, reference</th><th>stance (paper)</th></tr>"
+    )
     rows = []
     for skill, g in gait.items():
         ref_paper = paper.STANCE_FRACTION.get(skill)
-        cells = [g.get("cycles_policy", 0), g.get("cycles_reference", 0), _pct(g.get("stance_policy")),
-                 _pct(g.get("stance_reference")), _pct(ref_paper)]  # fmt: skip
+        cells = [
+            g.get("cycles_policy", 0),
+            g.get("cycles_reference", 0),
+            _pct(g.get("stance_policy")),
+            _pct(g.get("stance_reference")),
+            _pct(ref_paper),
+        ]
         rows.append(f"<tr><td class=l>{skill}</td>" + "".join(f"<td>{c}</td>" for c in cells) + "</tr>")
     return f"<table>{head}{''.join(rows)}</table><p class=meta>Stance in % of the right-foot gait cycle.</p>"
 
@@ -174,8 +195,11 @@ def figures_html(folder: Path, render_note: str) -> str:
             )
         elif caption is None:
             caption = f"The unified policy beside its reference ({p.name})."
-        body = (f'<video controls loop muted src="{_data_uri(p)}"></video>' if p.suffix == ".mp4"
-                else f'<img alt="{html.escape(p.name)}" src="{_data_uri(p)}">')  # fmt: skip
+        body = (
+            f'<video controls loop muted src="{_data_uri(p)}"></video>'
+            if p.suffix == ".mp4"
+            else f'<img alt="{html.escape(p.name)}" src="{_data_uri(p)}">'
+        )
         out.append(
             f"<figure>{body}<figcaption><b>{html.escape(p.name)}</b>: {html.escape(caption)}</figcaption></figure>"
         )
@@ -207,17 +231,32 @@ def checkpoints_table(rows: list[Mapping] | None) -> str:
     return f"<table>{head}{body}</table>"
 
 
-def build_report(cfg, metrics: Mapping, figures_dir: Path, render_note: str = "", commit: str = "unknown",
-                 checkpoints: list[Mapping] | None = None, device: str | None = None) -> str:  # fmt: skip
+def build_report(
+    cfg,
+    metrics: Mapping,
+    figures_dir: Path,
+    render_note: str = "",
+    commit: str = "unknown",
+    checkpoints: list[Mapping] | None = None,
+    device: str | None = None,
+) -> str:
     """The page as a string (see the module docstring)."""
     import dataclasses
 
     profile = cfg.profile
-    banner = (f'<div class="banner">Profile <b>{profile}</b>: ' + ("tiny training sizes for a CPU run in minutes; "
-              "the numbers test the pipeline, not the method, and are not comparable to the paper's."
-              if profile == "smoke" else "smaller networks and far fewer steps than the paper's, for one GPU in about "
-              "two hours (params.yaml says how far each value is from the paper's)." if profile == "fast"
-              else "the paper's sizes.") + "</div>")  # fmt: skip
+    banner = (
+        f'<div class="banner">Profile <b>{profile}</b>: '
+        + (
+            "tiny training sizes for a CPU run in minutes; "
+            "the numbers test the pipeline, not the method, and are not comparable to the paper's."
+            if profile == "smoke"
+            else "smaller networks and far fewer steps than the paper's, for one GPU in about "
+            "two hours (params.yaml says how far each value is from the paper's)."
+            if profile == "fast"
+            else "the paper's sizes."
+        )
+        + "</div>"
+    )
     params = json.dumps(dataclasses.asdict(cfg), indent=2, sort_keys=True, default=str)
     sections = [
         ("Table II: policy performance across the three training stages", table_ii(metrics.get("human", {}))),
@@ -230,20 +269,31 @@ def build_report(cfg, metrics: Mapping, figures_dir: Path, render_note: str = ""
         ("Params (resolved for this profile)", f"<pre>{html.escape(params)}</pre>"),
     ]
     body = "".join(f"<h2>{html.escape(t)}</h2>{c}" for t, c in sections)
-    return (f"<!DOCTYPE html><html lang=en><head><meta charset=utf-8><title>uniexo pipeline report ({profile})</title>"
-            f"<style>{STYLE}</style></head><body><h1>uniexo pipeline report</h1>"
-            f"<p class=meta>profile <b>{profile}</b> · git commit <code>{html.escape(commit)}</code> · seed "
-            f"{cfg.seed}" + (f" · device <b>{html.escape(device)}</b>" if device else "")
-            + f"</p>{banner}{body}</body></html>\n")  # fmt: skip
+    return (
+        f"<!DOCTYPE html><html lang=en><head><meta charset=utf-8><title>uniexo pipeline report ({profile})</title>"
+        f"<style>{STYLE}</style></head><body><h1>uniexo pipeline report</h1>"
+        f"<p class=meta>profile <b>{profile}</b> · git commit <code>{html.escape(commit)}</code> · seed "
+        f"{cfg.seed}"
+        + (f" · device <b>{html.escape(device)}</b>" if device else "")
+        + f"</p>{banner}{body}</body></html>\n"
+    )
 
 
-def write_report(path: Path, cfg, metrics: Mapping, figures_dir: Path, render_note: str = "",
-                 checkpoints: list[Mapping] | None = None, device: str | None = None) -> Path:  # fmt: skip
+def write_report(
+    path: Path,
+    cfg,
+    metrics: Mapping,
+    figures_dir: Path,
+    render_note: str = "",
+    checkpoints: list[Mapping] | None = None,
+    device: str | None = None,
+) -> Path:
     from uniexo.io import atomic_path
     from uniexo.provenance import describe
 
-    text = build_report(cfg, metrics, figures_dir, render_note, commit=describe(), checkpoints=checkpoints,
-                        device=device)  # fmt: skip
+    text = build_report(
+        cfg, metrics, figures_dir, render_note, commit=describe(), checkpoints=checkpoints, device=device
+    )
     with atomic_path(path) as tmp:
         tmp.write_text(text)
     return Path(path)

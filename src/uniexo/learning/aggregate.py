@@ -38,8 +38,13 @@ FORMAT = "uniexo-aggregate-1"
 MANIFEST = "manifest.json"
 OBS_PREFIX = "obs/"
 LABELS = ("teacher_actions", "skill_id", "dones")
-DTYPES = {"float16": torch.float16, "bfloat16": torch.bfloat16, "float32": torch.float32, "int64": torch.int64,
-          "bool": torch.bool}  # fmt: skip
+DTYPES = {
+    "float16": torch.float16,
+    "bfloat16": torch.bfloat16,
+    "float32": torch.float32,
+    "int64": torch.int64,
+    "bool": torch.bool,
+}
 _LABEL_DTYPES = {"teacher_actions": torch.float32, "skill_id": torch.int64, "dones": torch.bool}
 
 
@@ -87,8 +92,10 @@ def _prepare(flat: dict[str, torch.Tensor], obs_dtype: torch.dtype) -> dict[str,
         else:
             want_dims = 3 if k == "teacher_actions" else 2
             if v.dim() != want_dims:
-                raise ValueError(f"{k} must have {want_dims} dims [sequences, steps{', A' if want_dims == 3 else ''}], "
-                                 f"got shape {tuple(v.shape)}")  # fmt: skip
+                raise ValueError(
+                    f"{k} must have {want_dims} dims [sequences, steps{', A' if want_dims == 3 else ''}], "
+                    f"got shape {tuple(v.shape)}"
+                )
             out[k] = v.detach().to("cpu", _LABEL_DTYPES[k]).contiguous()
     return out
 
@@ -238,8 +245,9 @@ class AggregateSet:
             raise InputError(path, f"unreadable shard: {exc}") from exc
         if not isinstance(data, dict) or set(data) != set(self.fields):
             got = sorted(data) if isinstance(data, dict) else type(data).__name__
-            raise InputError(path, f"fields {got}, manifest {self.manifest_path} lists {sorted(self.fields)}",
-                             field="fields")  # fmt: skip
+            raise InputError(
+                path, f"fields {got}, manifest {self.manifest_path} lists {sorted(self.fields)}", field="fields"
+            )
         for k, spec in self.fields.items():
             v = data[k]
             want = (entry["sequences"], *spec["shape"])
@@ -304,8 +312,9 @@ def _read_manifest(path: Path) -> dict[str, Any]:
     fields = m.get("fields")
     if not isinstance(fields, dict):
         raise InputError(path, f"expected a mapping of field -> dtype and shape, got {fields!r}", field="fields")
-    missing = [k for k in LABELS if k not in fields] + ([] if any(k.startswith(OBS_PREFIX) for k in fields)
-                                                        else [OBS_PREFIX + "<group>"])  # fmt: skip
+    missing = [k for k in LABELS if k not in fields] + (
+        [] if any(k.startswith(OBS_PREFIX) for k in fields) else [OBS_PREFIX + "<group>"]
+    )
     if missing:
         raise InputError(path, f"missing fields {missing}", field="fields")
     for k, spec in fields.items():
@@ -337,6 +346,7 @@ def _read_manifest(path: Path) -> dict[str, Any]:
     if m.get("rounds") != counts:
         raise InputError(path, f"expected {counts} (the shards' sum), got {m.get('rounds')!r}", field="rounds")
     if m.get("total_sequences") != sum(counts.values()):
-        raise InputError(path, f"expected {sum(counts.values())}, got {m.get('total_sequences')!r}",
-                         field="total_sequences")  # fmt: skip
+        raise InputError(
+            path, f"expected {sum(counts.values())}, got {m.get('total_sequences')!r}", field="total_sequences"
+        )
     return m

@@ -89,8 +89,12 @@ def train_student(
             raise ValueError(f"aggregate set {aggregate.directory} yielded no batches")
         metrics = {"epoch": epoch, **{k: v / sequences for k, v in sums.items()}}
         metrics["action_mse"] = metrics["action_sq_error"] / action_dims
-        metrics.update(batches=batches, sequences=sequences, pairs=sequences * aggregate.sequence_length,
-                       seconds=time.perf_counter() - start)  # fmt: skip
+        metrics.update(
+            batches=batches,
+            sequences=sequences,
+            pairs=sequences * aggregate.sequence_length,
+            seconds=time.perf_counter() - start,
+        )
         check_finite(where, f"epoch {epoch}", student=student.parameters())
         history.append(metrics)
         if on_epoch is not None:

@@ -129,8 +129,9 @@ class UnifiedModel(MLPModel):
         active = list(obs_groups[obs_set])
         groups = [*self.encoder_groups, *self.decoder_groups]
         if not self.encoder_groups or not self.decoder_groups:
-            raise ValueError(f"encoder and decoder need at least one group each, got {self.encoder_groups} / "
-                             f"{self.decoder_groups}")  # fmt: skip
+            raise ValueError(
+                f"encoder and decoder need at least one group each, got {self.encoder_groups} / {self.decoder_groups}"
+            )
         if len(set(groups)) != len(groups):
             raise ValueError(f"encoder groups {self.encoder_groups} and decoder groups {self.decoder_groups} overlap")
         missing = [g for g in groups if g not in active]

@@ -40,8 +40,9 @@ def warp_times(n: int, rate_dev: float, freq_hz: float, phase: float, dt: float 
     return np.clip(w, 0.0, t[-1] if n else 0.0), 1.0 + rate_dev * np.cos(om * t + phase)
 
 
-def time_warp(angle: np.ndarray, velocity: np.ndarray, rate_dev: float, freq_hz: float, phase: float,
-              dt: float = DT) -> tuple[np.ndarray, np.ndarray]:  # fmt: skip
+def time_warp(
+    angle: np.ndarray, velocity: np.ndarray, rate_dev: float, freq_hz: float, phase: float, dt: float = DT
+) -> tuple[np.ndarray, np.ndarray]:
     """Both legs resampled at w(t); velocity times the local rate (see the module docstring)."""
     n = len(angle)
     t = _times(n, dt)
@@ -91,8 +92,14 @@ def stance_bump(n: int, runs: list[tuple[int, int]], amplitudes: np.ndarray, wid
     return out
 
 
-def randomize(angle: np.ndarray, velocity: np.ndarray, contact: np.ndarray, cfg: RandomizationConfig,
-              rng: np.random.Generator, dt: float = DT) -> list[tuple[np.ndarray, np.ndarray]]:  # fmt: skip
+def randomize(
+    angle: np.ndarray,
+    velocity: np.ndarray,
+    contact: np.ndarray,
+    cfg: RandomizationConfig,
+    rng: np.random.Generator,
+    dt: float = DT,
+) -> list[tuple[np.ndarray, np.ndarray]]:
     """One randomized variant of a rollout per leg j (that leg's own input: the other leg shifted for it):
     [(angle (T, 2), velocity (T, 2)) for j in (l, r)]."""
     n = len(angle)
@@ -102,8 +109,14 @@ def randomize(angle: np.ndarray, velocity: np.ndarray, contact: np.ndarray, cfg:
         runs = stance_runs(contact[:, j], lo, hi)
         velocity[:, j] += stance_bump(n, runs, rng.normal(0.0, cfg.bump_std, len(runs)), cfg.bump_width)
     if n >= 2:
-        angle, velocity = time_warp(angle, velocity, rng.uniform(-cfg.time_warp, cfg.time_warp),
-                                    rng.uniform(*cfg.time_warp_hz), rng.uniform(0, 2 * np.pi), dt)  # fmt: skip
+        angle, velocity = time_warp(
+            angle,
+            velocity,
+            rng.uniform(-cfg.time_warp, cfg.time_warp),
+            rng.uniform(*cfg.time_warp_hz),
+            rng.uniform(0, 2 * np.pi),
+            dt,
+        )
     scale = rng.uniform(1 - cfg.angle_scale, 1 + cfg.angle_scale, 2)
     angle, velocity = scale_offset(angle, velocity, scale, rng.normal(0.0, cfg.angle_offset_std, 2))
     out = []

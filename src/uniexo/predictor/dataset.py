@@ -27,8 +27,12 @@ def padded_windows(angle: np.ndarray, velocity: np.ndarray, cfg: ExoControllerCo
     return build_windows(np.pad(angle, pad, mode="edge"), np.pad(velocity, pad, mode="edge"), cfg)
 
 
-def rollout_windows(rollout: Rollout, cfg: ExoControllerConfig, randomization: RandomizationConfig | None = None,
-                    rng: np.random.Generator | None = None) -> np.ndarray:  # fmt: skip
+def rollout_windows(
+    rollout: Rollout,
+    cfg: ExoControllerConfig,
+    randomization: RandomizationConfig | None = None,
+    rng: np.random.Generator | None = None,
+) -> np.ndarray:
     """(T, 2, 122) windows of one rollout; with `randomization`, leg j's from its own randomized variant."""
     if randomization is None:
         return padded_windows(rollout.angle, rollout.velocity, cfg)
@@ -52,9 +56,13 @@ class WindowSet:
         return len(self.y)
 
 
-def window_set(rollouts: list[Rollout], targets: list[np.ndarray], cfg: ExoControllerConfig,
-               randomization: RandomizationConfig | None = None,
-               rng: np.random.Generator | None = None) -> WindowSet:  # fmt: skip
+def window_set(
+    rollouts: list[Rollout],
+    targets: list[np.ndarray],
+    cfg: ExoControllerConfig,
+    randomization: RandomizationConfig | None = None,
+    rng: np.random.Generator | None = None,
+) -> WindowSet:
     """All windows of `rollouts` with their (T, 2) `targets`; randomized afresh when `randomization` is given."""
     xs = [rollout_windows(r, cfg, randomization, rng).reshape(-1, cfg.input_dim) for r in rollouts]
     return WindowSet(

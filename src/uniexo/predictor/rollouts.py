@@ -83,14 +83,16 @@ def write_rollouts(root: Path, rollouts: list[Rollout]) -> dict[str, int]:
     empty = [r.rollout for r in rollouts if r.steps == 0]
     if empty:
         raise ValueError(f"rollouts {empty} have no steps")
-    episodes = pa.table({
-        "rollout": pa.array([r.rollout for r in rollouts], pa.int32()),
-        "item": pa.array([r.item for r in rollouts], pa.string()),
-        "source": pa.array([r.source for r in rollouts], pa.string()),
-        "split": pa.array([r.split for r in rollouts], pa.string()),
-        "steps": pa.array([r.steps for r in rollouts], pa.int32()),
-        "terminated": pa.array([r.terminated for r in rollouts], pa.bool_()),
-    })  # fmt: skip
+    episodes = pa.table(
+        {
+            "rollout": pa.array([r.rollout for r in rollouts], pa.int32()),
+            "item": pa.array([r.item for r in rollouts], pa.string()),
+            "source": pa.array([r.source for r in rollouts], pa.string()),
+            "split": pa.array([r.split for r in rollouts], pa.string()),
+            "steps": pa.array([r.steps for r in rollouts], pa.int32()),
+            "terminated": pa.array([r.terminated for r in rollouts], pa.bool_()),
+        }
+    )
     root.mkdir(parents=True, exist_ok=True)
     pq.write_table(episodes, episodes_file(root), compression="zstd")
     cat = lambda f: np.concatenate([f(r) for r in rollouts]) if rollouts else np.zeros(0)  # noqa: E731
@@ -100,8 +102,13 @@ def write_rollouts(root: Path, rollouts: list[Rollout]) -> dict[str, int]:
         "step": pa.array(cat(lambda r: np.arange(r.steps)).astype(np.int32)),
         "time_s": pa.array(cat(lambda r: np.arange(r.steps) / RATE_HZ).astype(np.float64)),
     }
-    fields = {"hip_angle": "angle", "hip_vel": "velocity", "hip_moment": "moment", "contact": "contact",
-              "gait_phase": "phase"}  # fmt: skip
+    fields = {
+        "hip_angle": "angle",
+        "hip_vel": "velocity",
+        "hip_moment": "moment",
+        "contact": "contact",
+        "gait_phase": "phase",
+    }
     for name, attr in fields.items():
         values = cat(lambda r: np.asarray(getattr(r, attr)).reshape(r.steps, 2)).reshape(-1, 2)
         values = values.astype(bool if name == "contact" else np.float32)
@@ -173,6 +180,6 @@ def read_rollouts(root: Path) -> list[Rollout]:
                 moment=pair("hip_moment"),
                 contact=pair("contact", bool),
                 phase=pair("gait_phase"),
-            )  # fmt: skip
+            )
         )
     return out

@@ -55,9 +55,10 @@ def normalisers(peaks: dict[str, float], stand_normaliser: str, where: str = "ro
     if "stand" in peaks:
         if stand_normaliser not in out:
             raise InputError(
-                where, f"no {stand_normaliser} rows in the training rollouts to normalise standing by",
+                where,
+                f"no {stand_normaliser} rows in the training rollouts to normalise standing by",
                 field="stand_normaliser",
-            )  # fmt: skip
+            )
         out["stand"] = out[stand_normaliser]
     unknown = sorted(set(peaks) - set(out))
     if unknown:
@@ -69,7 +70,8 @@ def normalised_target(moment: np.ndarray, skill: np.ndarray, sos: np.ndarray, di
     """(T, 2) raw moment and (T,) labels of one rollout -> (T, 2) low-passed moment / its skill's peak."""
     missing = sorted(set(np.unique(skill).tolist()) - set(divisor))
     if missing:
-        raise InputError("rollouts", f"no peak moment for skill labels {missing} (none in the training rollouts)",
-                         field="skill")  # fmt: skip
+        raise InputError(
+            "rollouts", f"no peak moment for skill labels {missing} (none in the training rollouts)", field="skill"
+        )
     scale = np.array([divisor[str(s)] for s in skill])
     return lowpass_zero_phase(moment, sos) / scale[:, None]

@@ -28,9 +28,14 @@ class FitResult:
     history: list[dict] = field(default_factory=list)  # per epoch: epoch, loss, seconds
 
 
-def fit(rollouts: list[Rollout], targets: list[np.ndarray], cfg: PredictorConfig, seed: int,
-        model_cfg: ExoControllerConfig = ExoControllerConfig(),
-        on_epoch: Callable[[dict], None] | None = None) -> FitResult:  # fmt: skip
+def fit(
+    rollouts: list[Rollout],
+    targets: list[np.ndarray],
+    cfg: PredictorConfig,
+    seed: int,
+    model_cfg: ExoControllerConfig = ExoControllerConfig(),
+    on_epoch: Callable[[dict], None] | None = None,
+) -> FitResult:
     """Train a fresh `ExoController` on the rollouts (see the module docstring)."""
     torch.manual_seed(seed)
     rng = np.random.default_rng(seed)
@@ -71,8 +76,9 @@ def fit(rollouts: list[Rollout], targets: list[np.ndarray], cfg: PredictorConfig
 def predict(model: ExoController, x: np.ndarray, batch: int = 65536) -> np.ndarray:
     """(N, 122) -> (N,) float64 output M on the CPU."""
     model = model.cpu().eval()
-    out = [model(torch.as_tensor(x[i : i + batch], dtype=torch.float32)).double().numpy()
-           for i in range(0, len(x), batch)]  # fmt: skip
+    out = [
+        model(torch.as_tensor(x[i : i + batch], dtype=torch.float32)).double().numpy() for i in range(0, len(x), batch)
+    ]
     return np.concatenate(out) if out else np.zeros(0)
 
 
@@ -98,8 +104,9 @@ def scores(pred: np.ndarray, ws: WindowSet) -> dict[str, dict[str, float]]:
     return out
 
 
-def evaluate(model: ExoController, rollouts: list[Rollout], targets: list[np.ndarray], cfg: PredictorConfig,
-             seed: int) -> dict[str, dict]:  # fmt: skip
+def evaluate(
+    model: ExoController, rollouts: list[Rollout], targets: list[np.ndarray], cfg: PredictorConfig, seed: int
+) -> dict[str, dict]:
     """Scores and smoothness on clean inputs and on randomized ones (one seeded draw), plus the target's own
     smoothness for scale: {"clean": {...}, "randomized": {...}}."""
     out = {}
@@ -107,6 +114,9 @@ def evaluate(model: ExoController, rollouts: list[Rollout], targets: list[np.nda
     for name, randomization in (("clean", None), ("randomized", cfg.randomization)):
         ws = window_set(rollouts, targets, mcfg, randomization, np.random.default_rng(seed))
         pred = predict(model, ws.x)
-        out[name] = {"skills": scores(pred, ws), "smoothness": smoothness(pred, ws),
-                     "target_smoothness": smoothness(ws.y.astype(np.float64), ws)}  # fmt: skip
+        out[name] = {
+            "skills": scores(pred, ws),
+            "smoothness": smoothness(pred, ws),
+            "target_smoothness": smoothness(ws.y.astype(np.float64), ws),
+        }
     return out

@@ -23,18 +23,39 @@ def expert_model_kwargs(cfg) -> dict[str, Any]:
     """Constructor arguments of the expert actor of a `TrainConfig` (what `rsl_rl_train_cfg` passes)."""
     a = cfg.actor
     gaussian = {"class_name": "GaussianDistribution", "init_std": cfg.init_std, "std_type": "scalar"}
-    return {"hidden_dims": tuple(a.hidden_dims), "activation": a.activation, "layer_norm": a.layer_norm,
-            "obs_normalization": a.obs_normalization, "distribution_cfg": gaussian}  # fmt: skip
+    return {
+        "hidden_dims": tuple(a.hidden_dims),
+        "activation": a.activation,
+        "layer_norm": a.layer_norm,
+        "obs_normalization": a.obs_normalization,
+        "distribution_cfg": gaussian,
+    }
 
 
-def save_actor(path: str | Path, actor, *, model_class: str, model_kwargs: dict, obs_groups: dict,
-               obs_dims: dict[str, int], num_actions: int, **extra: Any) -> Path:  # fmt: skip
+def save_actor(
+    path: str | Path,
+    actor,
+    *,
+    model_class: str,
+    model_kwargs: dict,
+    obs_groups: dict,
+    obs_dims: dict[str, int],
+    num_actions: int,
+    **extra: Any,
+) -> Path:
     """Atomically write one actor as a policy checkpoint."""
     from uniexo.io import atomic_path
 
-    state = {"format": POLICY_FORMAT, "model_class": model_class, "model_kwargs": model_kwargs,
-             "obs_groups": obs_groups, "obs_dims": obs_dims, "num_actions": int(num_actions),
-             "actor_state_dict": actor.state_dict(), **extra}  # fmt: skip
+    state = {
+        "format": POLICY_FORMAT,
+        "model_class": model_class,
+        "model_kwargs": model_kwargs,
+        "obs_groups": obs_groups,
+        "obs_dims": obs_dims,
+        "num_actions": int(num_actions),
+        "actor_state_dict": actor.state_dict(),
+        **extra,
+    }
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     with atomic_path(path) as tmp:
@@ -45,11 +66,19 @@ def save_actor(path: str | Path, actor, *, model_class: str, model_kwargs: dict,
 def save_policy(trainer, path: str | Path, **extra: Any) -> Path:
     """The trainer's expert actor (and its critic, for reference) as a policy checkpoint."""
     return save_actor(
-        path, trainer.alg.get_policy(), model_class=EXPERT_CLASS, model_kwargs=expert_model_kwargs(trainer.cfg),
-        obs_groups=trainer.train_cfg["obs_groups"], obs_dims={k: int(v.shape[-1]) for k, v in trainer.obs.items()},
-        num_actions=trainer.env.num_actions, config=asdict(trainer.cfg), iteration=trainer.iteration,
-        total_steps=trainer.total_steps, critic_state_dict=trainer.alg.critic.state_dict(), **extra,
-    )  # fmt: skip
+        path,
+        trainer.alg.get_policy(),
+        model_class=EXPERT_CLASS,
+        model_kwargs=expert_model_kwargs(trainer.cfg),
+        obs_groups=trainer.train_cfg["obs_groups"],
+        obs_dims={k: int(v.shape[-1]) for k, v in trainer.obs.items()},
+        num_actions=trainer.env.num_actions,
+        config=asdict(trainer.cfg),
+        iteration=trainer.iteration,
+        total_steps=trainer.total_steps,
+        critic_state_dict=trainer.alg.critic.state_dict(),
+        **extra,
+    )
 
 
 def build_actor(state: dict, device: str = "cpu"):

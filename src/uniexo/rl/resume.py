@@ -107,9 +107,13 @@ def resume_or_start(trainer, state_dir: str | Path, resume: bool, identity: dict
     state = trainer.read_state(last)  # read once: a paper-size state is hundreds of MB
     diffs = identity_differences(state.get("run_identity"), identity)
     if diffs:
-        raise InputError(last, "this training state belongs to another run, so resuming would hand on its weights "
-                         "as this run's: " + "; ".join(diffs) + ". Set resume: false to start afresh (the old "
-                         "state is then deleted)", field="resume")  # fmt: skip
+        raise InputError(
+            last,
+            "this training state belongs to another run, so resuming would hand on its weights "
+            "as this run's: " + "; ".join(diffs) + ". Set resume: false to start afresh (the old "
+            "state is then deleted)",
+            field="resume",
+        )
     trainer.load(last, state)
     log(f"resumed from {last} at iteration {trainer.iteration} (same config, inputs and code)")
     return state_dir

@@ -175,9 +175,12 @@ def check_mini_batches(alg, num_envs: int, num_steps: int, where: str) -> None:
     per_batch = num_envs // mb if recurrent else num_envs * num_steps // mb
     if per_batch < 2:
         unit = "envs (a recurrent actor's mini-batches split the envs)" if recurrent else "samples"
-        raise InputError(where, f"{num_envs} envs x {num_steps} steps in {mb} mini-batches: {per_batch} {unit} "
-                         f"per mini-batch; rsl_rl's PPO needs >= 2 (its ratio squeezes the batch axis)",
-                         field="ppo.num_mini_batches")  # fmt: skip
+        raise InputError(
+            where,
+            f"{num_envs} envs x {num_steps} steps in {mb} mini-batches: {per_batch} {unit} "
+            f"per mini-batch; rsl_rl's PPO needs >= 2 (its ratio squeezes the batch axis)",
+            field="ppo.num_mini_batches",
+        )
 
 
 class PpoTrainer:
@@ -258,8 +261,12 @@ class PpoTrainer:
                     try:
                         actions = self.alg.act(obs)
                     except ValueError:  # torch's distribution check on a NaN mean or std says nothing of NaN
-                        check_finite(self.name, f"iteration {self.iteration + 1}, step {step}",
-                                     observations=list(obs.values()), actor=self.alg.actor.parameters())  # fmt: skip
+                        check_finite(
+                            self.name,
+                            f"iteration {self.iteration + 1}, step {step}",
+                            observations=list(obs.values()),
+                            actor=self.alg.actor.parameters(),
+                        )
                         raise
                     obs, rewards, dones, extras = self.env.step(actions.to(self.env.device))
                     obs, rewards, dones = obs.to(self.device), rewards.to(self.device), dones.to(self.device)
@@ -268,14 +275,22 @@ class PpoTrainer:
                 self.alg.compute_returns(obs)
             self.obs = obs
             storage = self.alg.storage  # the check reads device values back: it also waits for the rollout (t1)
-            check_finite(self.name, f"iteration {self.iteration + 1} (rollout)",  # the cause first: inputs, then
-                         observations=list(storage.observations.values()), actions=storage.actions,  # what follows
-                         rewards=storage.rewards)  # fmt: skip
+            check_finite(
+                self.name,
+                f"iteration {self.iteration + 1} (rollout)",  # the cause first: inputs, then
+                observations=list(storage.observations.values()),
+                actions=storage.actions,  # what follows
+                rewards=storage.rewards,
+            )
             t1 = time.perf_counter()
             with self.autocast(), self._critic_only(self.iteration < self.critic_warmup_iterations):
                 losses = self.alg.update()
-            check_finite(self.name, f"iteration {self.iteration + 1} (update)", **{f"loss {k}": float(v)
-                         for k, v in losses.items()}, actor=self.alg.actor.parameters())  # fmt: skip
+            check_finite(
+                self.name,
+                f"iteration {self.iteration + 1} (update)",
+                **{f"loss {k}": float(v) for k, v in losses.items()},
+                actor=self.alg.actor.parameters(),
+            )
             _sync(self.device)
             t2 = time.perf_counter()
             self.iteration += 1

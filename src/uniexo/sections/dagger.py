@@ -24,6 +24,9 @@ class DaggerStageConfig(DaggerConfig):
 
     def validate(self) -> None:
         if self.rounds != DAGGER_STAGE_ROUNDS:
-            raise InputError("dagger", f"dvc.yaml runs rounds 0-{DAGGER_STAGE_ROUNDS - 1} (stages dagger@0..3, as the "
-                             f"paper); got {self.rounds}: change dvc.yaml's dagger foreach list with it",
-                             field="rounds")  # fmt: skip
+            raise InputError(
+                "dagger",
+                f"dvc.yaml runs rounds 0-{DAGGER_STAGE_ROUNDS - 1} (stages dagger@0..3, as the "
+                f"paper); got {self.rounds}: change dvc.yaml's dagger foreach list with it",
+                field="rounds",
+            )

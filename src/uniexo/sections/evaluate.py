@@ -24,5 +24,6 @@ class EvaluateConfig:
 
     def validate(self) -> None:
         if not self.push_impulses_ns or any(p < 0 for p in self.push_impulses_ns):
-            raise InputError("evaluate", f"non-negative impulses expected, got {self.push_impulses_ns}",
-                             field="push_impulses_ns")  # fmt: skip
+            raise InputError(
+                "evaluate", f"non-negative impulses expected, got {self.push_impulses_ns}", field="push_impulses_ns"
+            )

@@ -137,8 +137,15 @@ class ExoTorqueAction(ActionTerm):
         pass  # ctrl was written in process_actions; the torque holds over the substeps
 
     def reset(self, env_ids: torch.Tensor | slice | None = None) -> None:
-        for buf in (self._raw, self.command, self.filtered, self.delivered, self.prev_command, self.prev_delivered,
-                    self.filter_state):  # fmt: skip
+        for buf in (
+            self._raw,
+            self.command,
+            self.filtered,
+            self.delivered,
+            self.prev_command,
+            self.prev_delivered,
+            self.filter_state,
+        ):
             fill_rows(buf, env_ids, 0.0)
         # the history needs no reset: `windows` never reads samples older than the episode
 

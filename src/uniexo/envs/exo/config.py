@@ -48,9 +48,10 @@ class ExoTaskConfig:
     def validate(self, where: str = "coadapt.exo") -> "ExoTaskConfig":
         if len(self.hip_muscles) != NUM_HIP_MUSCLES or len(set(self.hip_muscles)) != NUM_HIP_MUSCLES:
             raise InputError(
-                where, f"expected {NUM_HIP_MUSCLES} distinct muscles (paper Eq. 9), got {len(set(self.hip_muscles))}",
+                where,
+                f"expected {NUM_HIP_MUSCLES} distinct muscles (paper Eq. 9), got {len(set(self.hip_muscles))}",
                 field="hip_muscles",
-            )  # fmt: skip
+            )
         return self
 
     def check_muscles(self, muscles: tuple[str, ...], where: str = "coadapt.exo") -> None:

@@ -70,9 +70,10 @@ def make_exo_env_cfg(
     task = exo_task(task, exo)
     if abs(controller.rate_hz * policy_dt(task) - 1.0) > 1e-6:
         raise InputError(
-            "exo controller config", f"rate {controller.rate_hz} Hz; the policy acts at {1 / policy_dt(task):g} Hz",
+            "exo controller config",
+            f"rate {controller.rate_hz} Hz; the policy acts at {1 / policy_dt(task):g} Hz",
             field="rate_hz",
-        )  # fmt: skip
+        )
     model = build_model(task.model)
     exo.check_muscles(muscle_names(model))
     cfg = make_imitation_env_cfg(task, clips)
@@ -83,24 +84,32 @@ def make_exo_env_cfg(
 
     def group(terms):
         return ObservationGroupCfg(
-            terms={k: ObservationTermCfg(func=f) for k, f in terms.items()}, concatenate_terms=True,
+            terms={k: ObservationTermCfg(func=f) for k, f in terms.items()},
+            concatenate_terms=True,
             enable_corruption=False,
-        )  # fmt: skip
+        )
 
     cfg.observations[EXO_GROUP] = group({"hip_windows": obs.hip_windows_obs})
     cfg.observations[EXO_STATE_GROUP] = group({"exo_state": obs.exo_state_obs})
     r = exo.rewards
     cfg.rewards.update(
         {
-            "exo_power": RewardTermCfg(func=rw.exo_power, weight=r.power, params={
-                "omega_scale": exo.omega_scale, "gain": r.power_gain, "regularizer": r.power_regularizer}),
+            "exo_power": RewardTermCfg(
+                func=rw.exo_power,
+                weight=r.power,
+                params={"omega_scale": exo.omega_scale, "gain": r.power_gain, "regularizer": r.power_regularizer},
+            ),
             "exo_offload": RewardTermCfg(func=rw.exo_offload, weight=r.offload, params={"alpha": r.offload_alpha}),
-            "exo_muscle_saving": RewardTermCfg(func=rw.exo_muscle_saving, weight=r.muscle_saving, params={
-                "columns": hip_muscle_columns(model, exo.hip_muscles), "alpha": r.muscle_saving_alpha}),
-            "exo_smoothness": RewardTermCfg(func=rw.exo_smoothness, weight=r.smoothness,
-                                            params={"torque": exo.smoothness_torque}),
+            "exo_muscle_saving": RewardTermCfg(
+                func=rw.exo_muscle_saving,
+                weight=r.muscle_saving,
+                params={"columns": hip_muscle_columns(model, exo.hip_muscles), "alpha": r.muscle_saving_alpha},
+            ),
+            "exo_smoothness": RewardTermCfg(
+                func=rw.exo_smoothness, weight=r.smoothness, params={"torque": exo.smoothness_torque}
+            ),
         }
-    )  # fmt: skip
+    )
     assert tuple(k for k in cfg.rewards if k.startswith("exo_")) == rw.TERMS
     return cfg
 
@@ -133,8 +142,10 @@ def make_exo_env(
 
     full = exo_task(task, exo)
     env = ExoImitationEnv(
-        make_exo_env_cfg(task, exo, controller, clips), device=task.device, model=build_model(full.model),
+        make_exo_env_cfg(task, exo, controller, clips),
+        device=task.device,
+        model=build_model(full.model),
         sync_free_resets=task.sync_free_resets,
-    )  # fmt: skip
+    )
     install_refresh(env.sim, task.refresh, defer=task.defer_refresh)
     return env

@@ -90,8 +90,13 @@ def _on_device(constants, device: str):
     """A copy of a dataclass of numpy arrays with float64 torch tensors on `device` instead."""
     from dataclasses import fields, replace
 
-    return replace(constants, **{f.name: torch.as_tensor(getattr(constants, f.name), dtype=torch.float64,
-                                                         device=device) for f in fields(constants)})  # fmt: skip
+    return replace(
+        constants,
+        **{
+            f.name: torch.as_tensor(getattr(constants, f.name), dtype=torch.float64, device=device)
+            for f in fields(constants)
+        },
+    )
 
 
 class ExoPoseSolver:
