@@ -118,6 +118,11 @@ stages:
         - src/uniexo/__init__.py
         - src/uniexo/artifacts.py
         - src/uniexo/config.py
+        - src/uniexo/training/__init__.py
+        - src/uniexo/training/clips.py
+        - src/uniexo/training/metrics.py
+        - src/uniexo/training/resume.py
+        - src/uniexo/training/task.py
         - src/uniexo/sections/__init__.py
         - src/uniexo/sections/env.py
         - src/uniexo/sections/train_expert.py
@@ -163,6 +168,11 @@ stages:
         - src/uniexo/__init__.py
         - src/uniexo/artifacts.py
         - src/uniexo/config.py
+        - src/uniexo/training/__init__.py
+        - src/uniexo/training/clips.py
+        - src/uniexo/training/dagger.py
+        - src/uniexo/training/student.py
+        - src/uniexo/training/task.py
         - src/uniexo/sections/__init__.py
         - src/uniexo/sections/dagger.py
         - src/uniexo/sections/env.py
@@ -173,7 +183,6 @@ stages:
         - src/uniexo/pipeline/common.py
         - src/uniexo/pipeline/context.py
         - src/uniexo/pipeline/dagger.py
-        - src/uniexo/pipeline/train_expert.py
         - src/uniexo/learning
         - src/uniexo/rl
         - src/uniexo/policies/__init__.py
@@ -182,9 +191,6 @@ stages:
         - src/uniexo/envs
         - src/uniexo/model
         - src/uniexo/motion
-        - src/uniexo/eval/__init__.py
-        - src/uniexo/eval/rollout.py
-        - src/uniexo/eval/metrics.py
         - artifacts/retarget/train.parquet
         - artifacts/experts/walk
         - artifacts/experts/turn
@@ -209,6 +215,11 @@ stages:
       - src/uniexo/__init__.py
       - src/uniexo/artifacts.py
       - src/uniexo/config.py
+      - src/uniexo/training/__init__.py
+      - src/uniexo/training/clips.py
+      - src/uniexo/training/metrics.py
+      - src/uniexo/training/resume.py
+      - src/uniexo/training/task.py
       - src/uniexo/sections/__init__.py
       - src/uniexo/sections/dagger.py
       - src/uniexo/sections/env.py
@@ -220,7 +231,6 @@ stages:
       - src/uniexo/pipeline/common.py
       - src/uniexo/pipeline/context.py
       - src/uniexo/pipeline/finetune.py
-      - src/uniexo/pipeline/train_expert.py
       - src/uniexo/learning/__init__.py
       - src/uniexo/learning/config.py
       - src/uniexo/rl
@@ -260,6 +270,8 @@ stages:
       - src/uniexo/__init__.py
       - src/uniexo/artifacts.py
       - src/uniexo/config.py
+      - src/uniexo/training/__init__.py
+      - src/uniexo/training/task.py
       - src/uniexo/sections/__init__.py
       - src/uniexo/sections/env.py
       - src/uniexo/sections/record_rollouts.py
@@ -339,6 +351,11 @@ stages:
       - src/uniexo/__init__.py
       - src/uniexo/artifacts.py
       - src/uniexo/config.py
+      - src/uniexo/training/__init__.py
+      - src/uniexo/training/clips.py
+      - src/uniexo/training/metrics.py
+      - src/uniexo/training/resume.py
+      - src/uniexo/training/task.py
       - src/uniexo/sections/__init__.py
       - src/uniexo/sections/env.py
       - src/uniexo/typed_config.py
@@ -348,8 +365,6 @@ stages:
       - src/uniexo/pipeline/common.py
       - src/uniexo/pipeline/context.py
       - src/uniexo/pipeline/coadapt.py
-      - src/uniexo/pipeline/finetune.py
-      - src/uniexo/pipeline/train_expert.py
       - src/uniexo/coadapt
       - src/uniexo/rl
       - src/uniexo/policies/__init__.py
@@ -359,9 +374,6 @@ stages:
       - src/uniexo/envs
       - src/uniexo/model
       - src/uniexo/motion
-      - src/uniexo/eval/__init__.py
-      - src/uniexo/eval/rollout.py
-      - src/uniexo/eval/metrics.py
       - artifacts/retarget/train.parquet
       - artifacts/stitch/sequences.parquet
       - artifacts/finetune
@@ -384,6 +396,8 @@ stages:
       - src/uniexo/__init__.py
       - src/uniexo/artifacts.py
       - src/uniexo/config.py
+      - src/uniexo/training/__init__.py
+      - src/uniexo/training/task.py
       - src/uniexo/sections/__init__.py
       - src/uniexo/sections/env.py
       - src/uniexo/sections/evaluate.py

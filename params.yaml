@@ -98,6 +98,15 @@ env:                                       # the simulation every training stage
   num_envs: {smoke: 2, paper: 8192}        # paper: 8192 parallel environments on one GPU
   device: {smoke: cpu, paper: "cuda:0"}    # smoke runs on Warp's CPU device
   episode_length_s: null                   # null: the longest clip or stitched sequence (~36 s; a fixed 20 s cut them)
+  termination_threshold_m: 0.3             # paper: an episode ends when the mean body position error exceeds 0.3 m (training; evaluation runs its own)
+  rewards:                                 # paper Eq. 1-5: [weight w, alpha] of r = w exp(-alpha err^2) per term, summed (Eq. 5)
+    body_position: [0.5, 200.0]            # paper Eq. 1
+    body_velocity: [0.05, 5.0]             # paper Eq. 1
+    joint_angle: [0.4, 20.0]               # paper Eq. 2
+    joint_velocity: [0.05, 1.0]            # paper Eq. 2
+    upright: [0.1, 3.0]                    # paper Eq. 3
+    muscle_energy: [0.05, 0.05]            # paper Eq. 3 (activation energy)
+    root_velocity: [0.2, 5.0]              # paper Eq. 4, fine-tuning and co-adaptation only
 
 train_expert:                # uniexo.config.TrainExpertConfig; paper Sec. III-A (PPO from scratch, one skill's clips)
   num_steps_per_env: {smoke: 8, fast: 24, paper: 50}        # paper: 8192 envs x 50 steps per iteration
@@ -217,6 +226,14 @@ predictor:                   # uniexo.predictor.config.PredictorConfig; paper Se
   eval_seed_offset: 1000                         # open: the held-out randomized inputs are drawn from seed + this
   device: {smoke: cpu, paper: "cuda:0"}          # where the MLP trains
   figure_seconds: 3.0                            # open: a few gait cycles per skill in the figure
+  controller:                # uniexo.policies.exo_controller.ExoControllerConfig: pi_e, which Stage 1 builds and its checkpoint carries on
+    window_s: 0.3                                # paper: 300 ms of hip kinematics
+    rate_hz: 100.0                               # paper: 100 Hz control and logging
+    hidden_dims: [256, 128]                      # paper: 256-128 MLP
+    activation: silu                             # paper: SiLU
+    tau_max: 15.0                                # paper: 15 N m in training and on the device; the one torque limit (co-adaptation's exo task, the export and the Pi take it from the Stage-1 checkpoint)
+    lowpass_hz: 6.0                              # paper: 6 Hz command low-pass
+    lowpass_order: 2                             # open: second-order Butterworth, causal
 
 evaluate:                    # uniexo.config.EvaluateConfig; paper "Results", Tables II-III (stage evaluate)
   num_envs: {smoke: 32, fast: 4096, paper: 8192}             # open: every stage, push level and clip side by side (CPU cost is per env-step)
@@ -254,7 +271,6 @@ coadapt:                     # uniexo.coadapt.config.CoadaptConfig; paper Sec. "
   precision: {smoke: fp32, paper: tf32}
   fused_optimizer: {smoke: false, paper: true}
   exo:                       # uniexo.envs.exo.config.ExoTaskConfig
-    tau_max: 15.0                                # paper: 15 N m in training
     omega_scale: 8.0                             # open: rad/s, omega_bar = clip(omega / 8, -1, 1); ~ the running hip peak
     smoothness_torque: command                   # Eq. 9: tau_bar = tau_exo / tau_max, the command before the 6 Hz filter (the filter would hide a jittery command)
     hip_muscles: [iliacus_l, psoas_l, recfem_l, sart_l, tfl_l, glmax1_l, glmax2_l, glmax3_l, bflh_l, semimem_l, semiten_l,

@@ -116,12 +116,12 @@ def main() -> None:
     import torch
 
     from uniexo.config import load_config
-    from uniexo.envs.imitation_env_cfg import ImitationTaskConfig, make_imitation_env
     from uniexo.envs.metrics import tracking_metrics
     from uniexo.eval.rollout import evaluate_policy
     from uniexo.motion.schema import read_motion
     from uniexo.rl.trainer import PpoTrainer
     from uniexo.rl.vecenv import TrainingVecEnv
+    from uniexo.training.task import build_env
 
     out, state_dir = Path(args.out), Path(args.state_dir)
     out.mkdir(parents=True, exist_ok=True)
@@ -130,6 +130,8 @@ def main() -> None:
     train, heldout = walk_clips(args.train), walk_clips(args.heldout)
     real_ids = {c.clip_id for p in (args.real or args.heldout[:1]) for c in read_motion(p)}
     longest = max(c.num_frames for c in train + heldout) / 100.0
+    # the stages' own task builder on the params' env section (rewards, termination), one episode length for both
+    env_cfg = dataclasses.replace(base.env, device=args.device, episode_length_s=longest)
     device = device_name(args.device)
     records_path = out / "fast_profile_search.json"
     records: list[dict] = []
@@ -137,9 +139,7 @@ def main() -> None:
         records = json.loads((state_dir / "fast_profile_search.json").read_text())
     print(f"[search] {len(train)} training walks, {len(heldout)} held-out ({len(real_ids)} real); {device}", flush=True)
     t = time.perf_counter()
-    eval_env = make_imitation_env(
-        ImitationTaskConfig(num_envs=len(heldout), device=args.device, episode_length_s=longest), heldout
-    )
+    eval_env = build_env(env_cfg, heldout, base.seed, num_envs=len(heldout))
     print(f"[search] eval env built in {time.perf_counter() - t:.0f} s", flush=True)
 
     def heldout_eval(trainer) -> dict:
@@ -178,7 +178,7 @@ def main() -> None:
             print(f"[search] best so far: {name}", flush=True)
         cfg, n = candidate_config(base.train_expert, name)
         t = time.perf_counter()
-        env = make_imitation_env(ImitationTaskConfig(num_envs=n, device=args.device, episode_length_s=longest), train)
+        env = build_env(env_cfg, train, base.seed, num_envs=n)
         trainer = PpoTrainer(
             TrainingVecEnv(env, metrics_fn=tracking_metrics), cfg, args.device, seed=base.seed, name=name
         )

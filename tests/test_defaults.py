@@ -62,3 +62,16 @@ def _with_default(init, **defaults):
         init(self, *args, **{**defaults, **kwargs})
 
     return patched
+
+
+def test_the_torque_limit_has_one_value():
+    """tau_max lives in params once (`predictor.controller.tau_max`); the model's and the exo action's own
+    defaults (used only where no controller is at hand, e.g. model tests) mirror it."""
+    from uniexo.envs.exo.actions import ExoTorqueActionCfg
+    from uniexo.envs.exo.config import ExoTaskConfig
+    from uniexo.model.assembly import ModelConfig
+
+    tau_max = load_config(PARAMS, overrides={"profile": "paper"}).predictor.controller.tau_max
+    assert ModelConfig().tau_max == tau_max
+    assert ExoTorqueActionCfg.__dataclass_fields__["tau_max"].default == tau_max
+    assert "tau_max" not in {f.name for f in dataclasses.fields(ExoTaskConfig)}

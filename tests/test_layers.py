@@ -32,6 +32,7 @@ LAYERS = {
     "dataset_inputs": 5,
     "eval": 5,
     "export": 5,
+    "training": 5,
     "pipeline": 6,
     "cli": 7,
 }

@@ -6,10 +6,14 @@ answers in well under a second.
 
 from __future__ import annotations
 
+import dataclasses
+import json
 from pathlib import Path
 from typing import Optional
 
 import typer
+
+from uniexo.errors import InputError
 
 app = typer.Typer(add_completion=False, no_args_is_help=True, help=__doc__.splitlines()[0])
 
@@ -25,11 +29,7 @@ def params_cmd(
     profile: Optional[str] = typer.Option(None, help="override the profile (smoke | paper)"),
 ) -> None:
     """Validate params.yaml and print the resolved configuration of the active profile."""
-    import dataclasses
-    import json
-
-    from uniexo.config import load_config
-    from uniexo.errors import InputError
+    from uniexo.config import load_config  # lazy: with typed_config ~8 ms (+12 %); --help must not pay for it
 
     try:
         cfg = load_config(path, overrides={"profile": profile} if profile else None)
@@ -49,10 +49,9 @@ def retarget_cmd(
     workers: int = typer.Option(2, help="processes (one clip each at a time)"),
 ) -> None:
     """Retarget motion files to MyoLeg (100 Hz) and write the motion and per-clip quality tables."""
-    from uniexo.errors import InputError
-    from uniexo.motion.retarget import RetargetConfig, retarget_files
-    from uniexo.pipeline.common import check_writable
-    from uniexo.pipeline.retarget import QUALITY_COLUMNS, write_retarget
+    from uniexo.motion.retarget import RetargetConfig, retarget_files  # lazy: scipy, mujoco, mink; --help must not pay
+    from uniexo.pipeline.common import check_writable  # lazy: loads uniexo.tracking (~15 ms); --help must not pay
+    from uniexo.pipeline.retarget import QUALITY_COLUMNS, write_retarget  # lazy: as pipeline.common
 
     try:
         check_writable(out)
@@ -84,11 +83,10 @@ def stitch_cmd(
     blend_seconds: float = typer.Option(0.5),
 ) -> None:
     """Build transition sequences from retargeted clips (2-4 clips through a 1.5 s standing pose)."""
-    from uniexo.errors import InputError
-    from uniexo.motion.schema import read_motion
-    from uniexo.pipeline.common import check_writable
-    from uniexo.pipeline.stitch import stitch_and_write
-    from uniexo.sections.stitch import StitchConfig
+    from uniexo.motion.schema import read_motion  # lazy: numpy (~120 ms); --help must not pay for it
+    from uniexo.pipeline.common import check_writable  # lazy: loads uniexo.tracking (~15 ms); --help must not pay
+    from uniexo.pipeline.stitch import stitch_and_write  # lazy: as pipeline.common
+    from uniexo.sections.stitch import StitchConfig  # lazy: loads typed_config (as uniexo.config in params)
 
     try:
         check_writable(out)
@@ -104,7 +102,7 @@ def relog_cmd(
     root: Path = typer.Option(Path("."), "--root", help="checkout whose .mlflow-pending/ to replay"),
 ) -> None:
     """Re-log stage runs saved in .mlflow-pending/ while MLflow was unreachable (to MLFLOW_TRACKING_URI)."""
-    from uniexo.tracking import RelogError, pending, relog_pending, tracking_uri
+    from uniexo.tracking import RelogError, pending, relog_pending, tracking_uri  # lazy: ~15 ms; --help must not pay
 
     waiting = len(pending(root))
     if not waiting:
@@ -133,10 +131,7 @@ def export_cmd(
     run_id: list[str] = typer.Option([], "--run-id", help="MLflow runs the checkpoint came from (repeatable)"),
 ) -> None:
     """Export the exoskeleton controller to an ONNX bundle (parity-checked) and register it."""
-    import json
-
-    from uniexo.errors import InputError
-    from uniexo.export.bundle import export_bundle, windows_from_motion
+    from uniexo.export.bundle import export_bundle, windows_from_motion  # lazy: torch; --help must not pay for it
 
     try:
         windows = windows_from_motion(motion) if motion else None
@@ -147,7 +142,7 @@ def export_cmd(
             "parity_max_abs_err": manifest["parity_max_abs_err"],
         }
         if register:  # an unreachable server: one warning line, the bundle stays written
-            from uniexo.export.registry import register_or_warn
+            from uniexo.export.registry import register_or_warn  # lazy: ~7 ms, needed only with --register
 
             info["registry"] = register_or_warn(out, source_run_ids=run_id, warn=lambda m: typer.echo(m, err=True))
     except InputError as exc:
@@ -166,8 +161,7 @@ def deploy_cmd(
     dry_run: bool = typer.Option(False, "--dry-run", help="print every command, run none"),
 ) -> None:
     """Flash a bundle and the Pi runtime over SSH; the Pi verifies sha256 before the service starts."""
-    from uniexo.errors import InputError
-    from uniexo.export.flash import FlashTarget, flash
+    from uniexo.export.flash import FlashTarget, flash  # lazy: ~10 ms of ssh/bundle code; --help must not pay
 
     try:
         target = FlashTarget.from_env(host, user, key, port=port)

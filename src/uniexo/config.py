@@ -79,7 +79,7 @@ def load_config(
 
     `sections` (None: all) are built and checked; the others are only checked to be known section names, so a
     stage neither imports nor validates the configs of sections it does not read."""
-    import yaml
+    import yaml  # lazy: yaml (~20 ms) would near double `import uniexo.config`, which cli --help also loads
 
     path = Path(path)
     if not path.exists():
@@ -107,7 +107,7 @@ def load_config(
 def _unique_key_loader():
     """PyYAML's safe loader refusing a key written twice in one mapping (YAML forbids it, DVC refuses it; PyYAML
     would keep the last silently)."""
-    import yaml
+    import yaml  # lazy: as in load_config
 
     class Loader(yaml.SafeLoader):
         pass

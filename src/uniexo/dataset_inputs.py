@@ -42,7 +42,7 @@ def md5(path: Path) -> str:
 
 def describe(path: Path) -> dict[str, str]:
     """The fields of an MLflow Dataset for one Parquet file (schema as MLflow's colspec, rows as profile)."""
-    import pyarrow.parquet as pq
+    import pyarrow.parquet as pq  # lazy: pyarrow is slow; pipeline.common imports this module via tracking
 
     meta = pq.ParquetFile(path)
     cols = [

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 
 
@@ -28,13 +29,11 @@ def check_finite(where: str, step: str, **values) -> None:
     """Raise `NonFiniteError` naming `where` (the stage), `step` (e.g. "iteration 12") and the first value that holds
     a NaN or an infinity. Values: floats, or torch tensors (one device read each), or iterables of tensors
     (a model's parameters)."""
-    import math
-
     for name, value in values.items():
         if isinstance(value, (int, float)):
             bad, total = (0 if math.isfinite(value) else 1), 1
         else:
-            import torch
+            import torch  # lazy: torch is slow to import and every stage imports uniexo.errors
 
             tensors = [value] if isinstance(value, torch.Tensor) else [t.detach() for t in value]
             bad = int(sum((~torch.isfinite(t)).sum() for t in tensors)) if tensors else 0

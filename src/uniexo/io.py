@@ -24,6 +24,8 @@ from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
+from uniexo.errors import InputError
+
 STALE_AGE_S = 24 * 3600.0  # a pid-less temp folder this old belongs to no running write
 _TEMP_WITH_PID = re.compile(r"\..+\.pid(\d+)-([0-9a-f]{8})\.[A-Za-z0-9_]+\.tmp")
 
@@ -140,12 +142,10 @@ def read_checkpoint(path: str | Path, device: "Any" = "cpu", what: str = "checkp
     A pickle that names any other object (a crafted file would run its code on load) is refused with an error
     naming the file; so are a truncated or foreign file and a missing one. Every checkpoint the pipeline writes
     holds plain data only, so each of its loads goes through here."""
-    import pickle
-    import zipfile
+    import pickle  # lazy: with torch, which imports both anyway; ~5 ms every stage's import of io need not pay
+    import zipfile  # lazy: as pickle
 
-    import torch
-
-    from uniexo.errors import InputError
+    import torch  # lazy: torch is slow to import and every stage imports uniexo.io
 
     path = Path(path)
     if not path.is_file():
@@ -165,10 +165,8 @@ def read_checkpoint(path: str | Path, device: "Any" = "cpu", what: str = "checkp
 
 def read_table(path: str | Path, what: str = "table") -> "Any":
     """`pyarrow.parquet.read_table`, with an error naming the file when it is missing or not Parquet."""
-    import pyarrow as pa
-    import pyarrow.parquet as pq
-
-    from uniexo.errors import InputError
+    import pyarrow as pa  # lazy: pyarrow is slow to import and every stage imports uniexo.io
+    import pyarrow.parquet as pq  # lazy: as pyarrow
 
     path = Path(path)
     if not path.exists():
@@ -185,7 +183,7 @@ def write_json(path: str | Path, data: Any) -> None:
 
 
 def _json_default(value: Any) -> Any:
-    import numpy as np
+    import numpy as np  # lazy: numpy (~120 ms) is not on the import path of uniexo.config / pipeline.common
 
     if isinstance(value, np.generic):
         return value.item()
@@ -198,7 +196,7 @@ def _json_default(value: Any) -> Any:
 
 def write_parquet(path: str | Path, table: "Any", metadata: dict[str, str] | None = None) -> None:
     """Write a pyarrow Table atomically, merging `metadata` into its schema metadata."""
-    import pyarrow.parquet as pq
+    import pyarrow.parquet as pq  # lazy: pyarrow is slow to import and every stage imports uniexo.io
 
     if metadata:
         merged = dict(table.schema.metadata or {})

@@ -10,6 +10,7 @@ import torch
 
 from uniexo.envs.exo import rewards as rw
 from uniexo.envs.exo.actions import exo_action
+from uniexo.policies.exo_controller import ExoControllerConfig
 
 pytestmark = pytest.mark.filterwarnings("ignore")
 
@@ -143,6 +144,7 @@ def test_eq9_terms_as_wired_are_the_pure_functions(env):
 
     env.reset()
     cfg = ExoTaskConfig()
+    tau_max = ExoControllerConfig().tau_max  # the env was built with this controller: its limit is the env's
     term = exo_action(env)
     moments = [[[0.5, -0.4], [1.5, 0.2]], [[0.5, -0.4], [1.5, 0.2]], [[0.2, 0.1], [-2.0, 0.2]]]  # a known sequence
     for m in moments:
@@ -152,11 +154,11 @@ def test_eq9_terms_as_wired_are_the_pure_functions(env):
     got = {k: env.reward_manager._step_reward[:, names.index(k)] for k in rw.TERMS}
     # Eq. 9's tau_bar is the normalised command clip(M, -1, 1), before the filter: by hand from the sequence
     command, prev = torch.tensor(moments[2]).clamp(-1, 1), torch.tensor(moments[1]).clamp(-1, 1)
-    torch.testing.assert_close(term.command / cfg.tau_max, command)
+    torch.testing.assert_close(term.command / tau_max, command)
     smooth = ((command - prev) ** 2).sum(-1)  # env 0: 0.3^2 + 0.5^2; env 1: 2^2 (1 -> -1)
     torch.testing.assert_close(smooth, torch.tensor([0.34, 4.0]))
     torch.testing.assert_close(got["exo_smoothness"], -4.0 * smooth)
-    delivered = term.delivered / cfg.tau_max  # the power that reaches the joint, regularised on the command
+    delivered = term.delivered / tau_max  # the power that reaches the joint, regularised on the command
     omega = rw.scaled_velocity(term.step_omega, cfg.omega_scale)
     torch.testing.assert_close(got["exo_power"], (0.3 * delivered * omega - 0.15 * command**2).sum(-1))
     torch.testing.assert_close(got["exo_offload"], 3.0 * rw.net_moment_offload(term.step_tau_muscle))

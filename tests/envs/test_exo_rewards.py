@@ -9,6 +9,7 @@ import torch
 
 from uniexo.envs.exo import rewards as rw
 from uniexo.envs.exo.config import ExoTaskConfig
+from uniexo.policies.exo_controller import ExoControllerConfig
 
 
 def test_assistance_power_by_hand_and_its_optimum_follows_the_velocity():
@@ -60,7 +61,8 @@ def test_paper_weights_and_the_22_hip_muscles():
     cfg = ExoTaskConfig()
     r = cfg.rewards
     assert (r.power, r.power_gain, r.power_regularizer, r.offload, r.offload_alpha) == (1.0, 0.3, 0.15, 3.0, 0.025)
-    assert (r.muscle_saving, r.muscle_saving_alpha, r.smoothness, cfg.tau_max) == (1.0, 4.0, -4.0, 15.0)
+    assert (r.muscle_saving, r.muscle_saving_alpha, r.smoothness) == (1.0, 4.0, -4.0)
+    assert ExoControllerConfig().tau_max == 15.0  # paper: 15 N m, the controller's limit the exo task takes
     assert len(cfg.hip_muscles) == 22 and {m[-2:] for m in cfg.hip_muscles} == {"_l", "_r"}
 
 

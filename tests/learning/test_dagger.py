@@ -74,8 +74,9 @@ def test_each_env_is_labelled_by_its_own_skills_expert():
     assert torch.equal(labels, (10.0 * skill + 1)[:, None].expand(8, 3))
     assert {k: sorted(v) for k, v in seen.items()} == {0: [1, 4], 1: [2, 7], 2: [0, 5, 6], 3: [3]}
 
-    plain = route_teacher_actions(skill, {"x": torch.arange(8.0)[:, None]}, {k: lambda o, k=k: o["x"] * k for k in
-                                                                             range(4)})  # fmt: skip
+    plain = route_teacher_actions(
+        skill, {"x": torch.arange(8.0)[:, None]}, {k: lambda o, k=k: o["x"] * k for k in range(4)}
+    )
     assert torch.equal(plain[:, 0], torch.arange(8.0) * skill)
     with pytest.raises(ValueError, match=r"skill ids \[3\] have no expert"):
         route_teacher_actions(skill, obs, {k: expert(k) for k in range(3)})

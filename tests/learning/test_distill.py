@@ -17,8 +17,12 @@ def _toy_rounds(n: int, r: int) -> dict:
     w_ref = torch.linspace(-1, 1, SIZES["reference"] * 2).reshape(SIZES["reference"], 2)
     w_prop = torch.linspace(1, -1, SIZES["proprio"] * 2).reshape(SIZES["proprio"], 2)
     teacher = torch.tanh(obs["reference"] @ w_ref) + 0.5 * obs["proprio"] @ w_prop  # the skill reaches a via ref
-    return {"obs": obs, "teacher_actions": teacher, "skill_id": torch.zeros(n, T, dtype=torch.long),
-            "dones": torch.rand(n, T, generator=g) < 0.1}  # fmt: skip
+    return {
+        "obs": obs,
+        "teacher_actions": teacher,
+        "skill_id": torch.zeros(n, T, dtype=torch.long),
+        "dones": torch.rand(n, T, generator=g) < 0.1,
+    }
 
 
 def _student(**kw):
@@ -26,8 +30,9 @@ def _student(**kw):
 
     torch.manual_seed(0)
     obs = TensorDict({k: torch.zeros(2, s) for k, s in SIZES.items()}, batch_size=[2])
-    return UnifiedModel(obs, {"actor": list(SIZES)}, "actor", 2, latent_dim=4, encoder_hidden_dims=(32,),
-                        hidden_dims=(32, 32), **kw)  # fmt: skip
+    return UnifiedModel(
+        obs, {"actor": list(SIZES)}, "actor", 2, latent_dim=4, encoder_hidden_dims=(32,), hidden_dims=(32, 32), **kw
+    )
 
 
 def test_eq7_falls_on_a_toy_aggregate(tmp_path):
@@ -93,5 +98,6 @@ def test_a_nan_teacher_label_or_an_absurd_learning_rate_stops_the_round(tmp_path
     student = _student()
     lr = 1e30 if poison == "lr" else 1e-3
     with pytest.raises(NonFiniteError, match=r"dagger@0: epoch \d+"):
-        train_student(student, AggregateSet(tmp_path / "r0"), epochs=3, batch_size=8, lr=lr, where="dagger@0",
-                      max_grad_norm=None)  # fmt: skip
+        train_student(
+            student, AggregateSet(tmp_path / "r0"), epochs=3, batch_size=8, lr=lr, where="dagger@0", max_grad_norm=None
+        )

@@ -40,8 +40,9 @@ def _ctx(name: str, **overrides):
     from uniexo.config import load_config
     from uniexo.pipeline.context import StageContext
 
-    cfg = load_config(REPO / "params.yaml", overrides={"export.register": False, "deploy.hil_seconds": 2.0,
-                                                       **overrides})  # fmt: skip
+    cfg = load_config(
+        REPO / "params.yaml", overrides={"export.register": False, "deploy.hil_seconds": 2.0, **overrides}
+    )
     return StageContext(stage=name, name=name, item=None, cfg=cfg, section=getattr(cfg, name), run=FakeRun())
 
 

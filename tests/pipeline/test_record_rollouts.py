@@ -37,8 +37,10 @@ def test_to_rollout_unpacks_the_hip_trace_and_labels_the_gait_phase():
 def test_summary_counts_rows_and_peaks_per_skill():
     from uniexo.pipeline.record_rollouts import summary, to_rollout
 
-    rs = [to_rollout(0, _result(100, [0] * 100), "clip", "train", 10),
-          to_rollout(1, _result(50, [3] * 50, terminated=False), "clip", "validation", 10)]  # fmt: skip
+    rs = [
+        to_rollout(0, _result(100, [0] * 100), "clip", "train", 10),
+        to_rollout(1, _result(50, [3] * 50, terminated=False), "clip", "validation", 10),
+    ]
     s = summary(rs)
     assert s["rollouts"] == 2 and s["rows"] == 150 and s["rows/validation"] == 50 and s["rollouts/clip"] == 2
     assert s["rows/skill/walk"] == 100 and s["rows/skill/run"] == 50 and s["terminated_fraction"] == 0.5

@@ -9,9 +9,14 @@ from tests.pipeline.dvc_yaml import SRC, stages
 
 
 def test_only_evaluate_depends_on_the_test_split():
-    readers = sorted({name.split("@")[0] for name, st in stages().items()
-                      if "artifacts/retarget/test.parquet" in [d if isinstance(d, str) else next(iter(d))
-                                                               for d in st.get("deps", [])]})  # fmt: skip
+    readers = sorted(
+        {
+            name.split("@")[0]
+            for name, st in stages().items()
+            if "artifacts/retarget/test.parquet"
+            in [d if isinstance(d, str) else next(iter(d)) for d in st.get("deps", [])]
+        }
+    )
     assert readers == ["evaluate"]
 
 

@@ -103,7 +103,7 @@ class Sidecar:
 
     @classmethod
     def from_json(cls, data: dict[str, Any], where: str) -> "Sidecar":
-        import numpy as np
+        import numpy as np  # lazy: `uniexo-pi verify` must need the stdlib alone (verify_bundle)
 
         def get(section: str, key: str) -> Any:
             try:

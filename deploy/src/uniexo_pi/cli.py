@@ -25,16 +25,17 @@ import uuid
 from datetime import datetime, timezone
 from pathlib import Path
 
+from uniexo_pi.errors import DeployError, MotorFault
+
 
 def _verify(args) -> int:
-    from uniexo_pi.bundle import load_bundle, verify_bundle
-    from uniexo_pi.errors import DeployError
+    from uniexo_pi.bundle import load_bundle, verify_bundle  # lazy: hashlib, json (~9 ms); --help must not pay
 
     try:
         manifest = verify_bundle(args.bundle)
         msg = {"bundle": str(args.bundle), "bundle_sha256": manifest["bundle_sha256"], "files": len(manifest["files"])}
         if args.selftest:
-            from uniexo_pi.policy import selftest  # here: numpy and onnxruntime; verifying needs the stdlib alone
+            from uniexo_pi.policy import selftest  # lazy: numpy, onnxruntime; verifying needs the stdlib alone
 
             msg["parity_max_abs_err"] = selftest(load_bundle(args.bundle, verify=False))
     except DeployError as exc:
@@ -50,8 +51,6 @@ EXIT_OK, EXIT_NOT_READY, EXIT_BAD_INPUT, EXIT_MOTOR_FAULT, EXIT_INTERNAL = 0, 1,
 def check_hardware_config(cfg, where: str) -> None:
     """`run` drives real units: the simulated backends exist for tests and the HIL replay, which
     build their sources themselves; accepted here they would be ignored or drive nothing."""
-    from uniexo_pi.errors import DeployError
-
     if cfg.imu.backend != "ble":
         raise DeployError(
             where,
@@ -67,8 +66,8 @@ def check_hardware_config(cfg, where: str) -> None:
 
 def build_sources(cfg):
     """IMU sources and motor links from the device config (the real hardware path)."""
-    from uniexo_pi.imu import BleLpms
-    from uniexo_pi.motor import MotorLink, open_bus
+    from uniexo_pi.imu import BleLpms  # lazy: numpy; `uniexo-pi verify` must need the stdlib alone
+    from uniexo_pi.motor import MotorLink, open_bus  # lazy: ~5 ms; only `run` drives motors
 
     check_hardware_config(cfg, "device config")
     imus = {}
@@ -100,7 +99,7 @@ def build_sources(cfg):
 
 
 def session_metadata(bundle, cfg, extra: dict[str, str]) -> dict[str, str]:
-    from dataclasses import asdict
+    from dataclasses import asdict  # lazy: dataclasses + inspect ~4 ms (+12 % on --help); `run` has them by now
 
     return {
         "bundle_sha256": bundle.sha256,
@@ -114,11 +113,10 @@ def session_metadata(bundle, cfg, extra: dict[str, str]) -> dict[str, str]:
 
 
 def _run(args) -> int:
-    from uniexo_pi.bundle import load_bundle
-    from uniexo_pi.config import load_config
-    from uniexo_pi.errors import DeployError, MotorFault
-    from uniexo_pi.log import SessionLog
-    from uniexo_pi.runtime import Runtime
+    from uniexo_pi.bundle import load_bundle  # lazy: as in _verify
+    from uniexo_pi.config import load_config  # lazy: ~8 ms (typing, inspect); only `run` reads a device config
+    from uniexo_pi.log import SessionLog  # lazy: numpy; `uniexo-pi verify` must need the stdlib alone
+    from uniexo_pi.runtime import Runtime  # lazy: numpy, onnxruntime; `uniexo-pi verify` must need the stdlib alone
 
     try:
         bundle = load_bundle(args.bundle)

@@ -14,6 +14,8 @@ from dataclasses import dataclass, field, fields, is_dataclass
 from pathlib import Path
 from typing import Any, get_type_hints
 
+import yaml
+
 from uniexo_pi.errors import DeployError
 
 
@@ -243,8 +245,6 @@ def config_from_dict(data: dict[str, Any] | None, where: str = "device config") 
 
 
 def load_config(path: str | Path) -> DeviceConfig:
-    import yaml
-
     path = Path(path)
     if not path.is_file():
         raise DeployError(path, "device config not found")

@@ -15,6 +15,7 @@ Both sources push raw bytes through the same
 
 from __future__ import annotations
 
+import asyncio
 import math
 import threading
 import time
@@ -207,11 +208,9 @@ class BleLpms:
             )
 
     def _run(self) -> None:
-        import asyncio
-
         async def main() -> None:
             if self._client_factory is None:
-                from bleak import BleakClient  # only the real IMU backend needs bleak
+                from bleak import BleakClient  # lazy: only the real IMU backend needs bleak
 
                 factory = BleakClient
             else:

@@ -93,8 +93,8 @@ class SessionLog:
         writer = None
         try:
             if self.fmt == "parquet":
-                import pyarrow as pa
-                import pyarrow.parquet as pq
+                import pyarrow as pa  # lazy: pyarrow is optional (the parquet extra) and slow
+                import pyarrow.parquet as pq  # lazy: as pyarrow
 
                 schema = pa.schema(
                     [pa.field(c, pa.int64() if c in INT_COLUMNS else pa.float64()) for c in COLUMNS],

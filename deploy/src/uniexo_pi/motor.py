@@ -120,7 +120,7 @@ def is_transient_send_error(exc: BaseException) -> bool:
 
 
 def open_bus(interface: str, channel: str, bitrate: int = 1_000_000):
-    import can
+    import can  # lazy: python-can ~0.1 s; the frame codecs and the runtime module load without it
 
     if interface == "virtual":
         return can.Bus(interface="virtual", channel=channel, receive_own_messages=False)
@@ -141,7 +141,7 @@ class MotorLink:
         send_retries: int = 3,
         send_retry_s: float = 0.001,
     ):
-        import can
+        import can  # lazy: python-can ~0.1 s; the frame codecs and the runtime module load without it
 
         # the config checks these with the key named; a link built by hand must not invert the clamp either
         if not (math.isfinite(kt_nm_per_a) and kt_nm_per_a > 0):
@@ -292,7 +292,7 @@ class SimulatedMotor:
         return None
 
     def _serve(self) -> None:
-        import can
+        import can  # lazy: python-can ~0.1 s; the frame codecs and the runtime module load without it
 
         while not self._stop.is_set():
             msg = self.bus.recv(timeout=0.01)

@@ -84,7 +84,7 @@ class OnnxPolicy:
     BATCH = 2
 
     def __init__(self, bundle: Bundle, threads: int = 1):
-        import onnxruntime as ort
+        import onnxruntime as ort  # lazy: onnxruntime ~35 ms; WindowBuffer and the controller module load without it
 
         opts = ort.SessionOptions()
         opts.intra_op_num_threads = threads

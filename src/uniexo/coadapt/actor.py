@@ -14,6 +14,7 @@ from typing import Any
 
 import torch
 from rsl_rl.utils import resolve_callable, unpad_trajectories
+from tensordict import TensorDict
 from torch import nn
 
 from uniexo.policies.exo_controller import ExoController, ExoControllerConfig
@@ -162,8 +163,6 @@ def exo_distribution_cfg(init_std: float) -> dict:
 def joint_start(human: dict, predictor: ExoController, exo_init_std: float, device: str = "cpu") -> dict:
     """A policy-checkpoint-like dict of the joint actor (what `PpoTrainer(actor=...)` takes), its weights the
     human checkpoint's actor and the predictor's; `human` is a policy checkpoint (`rl.checkpoint`) as loaded."""
-    from tensordict import TensorDict
-
     human_groups = list(human["obs_groups"]["actor"])
     spec = {
         "model_class": human["model_class"],

@@ -7,10 +7,11 @@ stays on, the critic's start, the omega scale, which torque the smoothness term 
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import ClassVar
 
 from uniexo.envs.exo.config import ExoTaskConfig
+from uniexo.errors import InputError
 from uniexo.rl.config import GROUPS, ModelConfig, TrainConfig
 from uniexo.typed_config import bounds
 
@@ -34,8 +35,6 @@ class CoadaptConfig(TrainConfig):
     critic: ModelConfig = field(default_factory=lambda: ModelConfig(obs_groups=CRITIC_GROUPS))
 
     def validate(self, where: str = "coadapt") -> "CoadaptConfig":
-        from uniexo.errors import InputError
-
         unknown = sorted(set(self.critic.obs_groups) - set(CRITIC_GROUPS))
         if unknown or not self.critic.obs_groups:
             raise InputError(
@@ -45,7 +44,6 @@ class CoadaptConfig(TrainConfig):
                 field="critic.obs_groups",
             )
         # the base checks, with the critic's groups those the base knows (the actor's are not used here)
-        from dataclasses import replace
 
         TrainConfig.validate(replace(self, critic=replace(self.critic, obs_groups=GROUPS)), where)
         self.exo.validate(f"{where}.exo")

@@ -14,13 +14,16 @@ from pathlib import Path
 
 import torch
 
+from uniexo.io import atomic_path
+from uniexo.policies.exo_controller import ExoController, save_checkpoint
+from uniexo.rl.checkpoint import save_actor
+from uniexo.rl.config import MODEL_CLASS
+
 CRITIC_FORMAT = "uniexo-coadapt-critic/1"
 
 
 def exo_controller(actor, tau_max: float):
     """The exo actor's network as a standalone `ExoController` (its mean M̂), with the stage's tau_max."""
-    from uniexo.policies.exo_controller import ExoController
-
     net = actor.exo.controller
     out = ExoController(replace(net.cfg, tau_max=float(tau_max)))
     out.load_state_dict({k: v.detach().cpu() for k, v in net.state_dict().items()})
@@ -33,11 +36,6 @@ def save_outputs(folder: str | Path, trainer, human: dict, predictor, tau_max: f
     `human`: the fine-tuned policy checkpoint the human actor started from; `predictor`: the Stage-1 checkpoint
     (`policies.exo_controller.Checkpoint`), named in the exo checkpoint's metadata.
     """
-    from uniexo.io import atomic_path
-    from uniexo.policies.exo_controller import save_checkpoint
-    from uniexo.rl.checkpoint import save_actor
-    from uniexo.rl.config import MODEL_CLASS
-
     actor, critic = trainer.alg.actor, trainer.alg.critic
     counters = {"iteration": trainer.iteration, "total_steps": trainer.total_steps}
     with atomic_path(folder) as tmp:

@@ -9,6 +9,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
+import mujoco
 import torch
 from mjlab.managers.action_manager import ActionTerm, ActionTermCfg
 
@@ -31,7 +32,6 @@ class MuscleExcitationAction(ActionTerm):
 
     def __init__(self, cfg: MuscleExcitationActionCfg, env: "ManagerBasedRlEnv"):
         super().__init__(cfg, env)
-        import mujoco
 
         mj = env.sim.mj_model
         ids = [i for i in range(mj.nu) if mj.actuator_dyntype[i] == mujoco.mjtDyn.mjDYN_MUSCLE]

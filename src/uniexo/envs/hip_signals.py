@@ -41,18 +41,21 @@ MuJoCo-Warp's `passive` first (its output is recomputed by the next physics step
 
 from __future__ import annotations
 
+import copy
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
+import mujoco
+import mujoco_warp as mjwarp
 import numpy as np
 import torch
+import warp as wp
 
 from uniexo.envs.layout import FOOT_SENSORS
 from uniexo.envs.physics import ensure_fresh
 from uniexo.model.myoleg import HIP_FLEXION_JOINTS
 
 if TYPE_CHECKING:
-    import mujoco
     from mjlab.envs import ManagerBasedRlEnv
 
 LEGS = ("l", "r")
@@ -71,8 +74,6 @@ class HipIndex:
     @staticmethod
     def from_model(model: "mujoco.MjModel", prefix: str = "", device: str | torch.device = "cpu") -> "HipIndex":
         """`prefix` is the entity's name prefix in an mjlab scene ("robot/"), "" for a bare MyoLeg."""
-        import mujoco
-
         joints = [model.joint(prefix + name) for name in HIP_FLEXION_JOINTS]
         for j in joints:
             if model.jnt_type[j.id] != mujoco.mjtJoint.mjJNT_HINGE:
@@ -120,9 +121,6 @@ class HipSignals:
 
 def refresh_passive(sim) -> None:
     """Recompute qfrc_passive at the current state of an mjlab `Simulation` (see the module docstring)."""
-    import mujoco_warp as mjwarp
-    import warp as wp
-
     ensure_fresh(sim)
     with wp.ScopedDevice(sim.wp_device):
         mjwarp.passive(sim.wp_model, sim.wp_data)
@@ -194,9 +192,6 @@ def inverse_dynamics_hip_moment(
     """(T, nq), (T, nv), (T, nv) -> (T, 2): qfrc_inverse + qfrc_passive at the hip flexion dofs, i.e. what the
     muscles and passive structures must produce for these accelerations given MuJoCo's (soft) contacts.
     `discrete`: `qacc` are one integrator step's (v_next - v) / timestep (mjENBL_INVDISCRETE)."""
-    import copy
-
-    import mujoco
 
     if discrete:
         model = copy.copy(model)

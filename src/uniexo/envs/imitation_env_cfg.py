@@ -99,21 +99,21 @@ def make_imitation_env_cfg(
     task: ImitationTaskConfig, clips: "Sequence[MotionClip] | None" = None
 ) -> "ManagerBasedRlEnvCfg":
     """The mjlab config of the imitation task; `clips` (already loaded) overrides `motion_files`."""
-    from mjlab.entity import EntityCfg
-    from mjlab.envs import ManagerBasedRlEnvCfg
-    from mjlab.managers.event_manager import EventTermCfg
-    from mjlab.managers.observation_manager import ObservationGroupCfg, ObservationTermCfg
-    from mjlab.managers.reward_manager import RewardTermCfg
-    from mjlab.managers.termination_manager import TerminationTermCfg
-    from mjlab.scene import SceneCfg
-    from mjlab.sim import MujocoCfg, SimulationCfg
+    from mjlab.entity import EntityCfg  # lazy: mjlab is slow; stages import this config
+    from mjlab.envs import ManagerBasedRlEnvCfg  # lazy: mjlab is slow; stages import this config
+    from mjlab.managers.event_manager import EventTermCfg  # lazy: mjlab is slow; stages import this config
+    from mjlab.managers.observation_manager import ObservationGroupCfg, ObservationTermCfg  # lazy: as above
+    from mjlab.managers.reward_manager import RewardTermCfg  # lazy: mjlab is slow; stages import this config
+    from mjlab.managers.termination_manager import TerminationTermCfg  # lazy: as above
+    from mjlab.scene import SceneCfg  # lazy: mjlab is slow; stages import this config
+    from mjlab.sim import MujocoCfg, SimulationCfg  # lazy: mjlab is slow; stages import this config
 
-    from uniexo.envs import events
-    from uniexo.envs import observations as obs
-    from uniexo.envs import rewards as rw
-    from uniexo.envs import terminations as term
-    from uniexo.envs.actions import MuscleExcitationActionCfg
-    from uniexo.envs.motion_command import MotionCommandCfg
+    from uniexo.envs import events  # lazy: loads torch/mjlab
+    from uniexo.envs import observations as obs  # lazy: loads torch/mjlab
+    from uniexo.envs import rewards as rw  # lazy: loads torch/mjlab
+    from uniexo.envs import terminations as term  # lazy: loads torch/mjlab
+    from uniexo.envs.actions import MuscleExcitationActionCfg  # lazy: loads torch/mjlab
+    from uniexo.envs.motion_command import MotionCommandCfg  # lazy: loads torch/mjlab
 
     task.check()
     check_layout()
@@ -205,8 +205,8 @@ def make_imitation_env_cfg(
 
 def make_imitation_env(task: ImitationTaskConfig, clips: "Sequence[MotionClip] | None" = None) -> "ImitationEnv":
     """Build the environment (first build on a fresh GPU machine compiles kernels for minutes)."""
-    from uniexo.envs.imitation_env import ImitationEnv
-    from uniexo.envs.physics import install_refresh
+    from uniexo.envs.imitation_env import ImitationEnv  # lazy: loads torch/mjlab
+    from uniexo.envs.physics import install_refresh  # lazy: loads warp and mujoco_warp
 
     env = ImitationEnv(make_imitation_env_cfg(task, clips), device=task.device, sync_free_resets=task.sync_free_resets)
     install_refresh(env.sim, task.refresh, defer=task.defer_refresh)

@@ -123,7 +123,7 @@ def group_slices() -> dict[str, slice]:
 
 def concat_groups(obs):
     """proprio | reference | scan of an env observation dict (mjlab groups): the 1474-value vector."""
-    import torch
+    import torch  # lazy: free (obs are tensors); the env config imports this module
 
     return torch.cat([obs[g] for g in GROUPS], dim=-1)
 

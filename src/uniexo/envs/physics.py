@@ -18,7 +18,12 @@ step clears the mark, because `mj_step` recomputes them itself.
 
 from __future__ import annotations
 
+import gc
 from typing import TYPE_CHECKING
+
+import mujoco_warp as mjwarp
+import warp as wp
+from mujoco_warp._src import forward as fw
 
 if TYPE_CHECKING:
     from collections.abc import Callable
@@ -29,9 +34,6 @@ if TYPE_CHECKING:
 def _velocities(m, d) -> None:
     """The actuator and tendon velocity kernels of `fwd_velocity`, without its passive forces and
     bias (rne) pass, which no observation reads (mujoco-warp 3.11 internals, pinned)."""
-    import warp as wp
-    from mujoco_warp._src import forward as fw
-
     wp.launch(
         fw._actuator_velocity,
         dim=(d.nworld, m.nu),
@@ -49,8 +51,6 @@ def _velocities(m, d) -> None:
 
 def kinematic_refresh_stages() -> "list[tuple[str, Callable]]":
     """The stages of `kinematic_refresh` in order, named (the benchmark times each)."""
-    import mujoco_warp as mjwarp
-
     return [
         ("fwd_kinematics", mjwarp.fwd_kinematics),
         ("transmission", mjwarp.transmission),
@@ -68,8 +68,6 @@ def kinematic_refresh(m, d) -> None:
 
 def capture_refresh(sim: "Simulation", refresh) -> "Callable[[], None]":
     """`refresh(m, d)` as one call: a captured CUDA graph on GPU, the kernels themselves on CPU."""
-    import warp as wp
-
     if not sim.use_cuda_graph:
 
         def run() -> None:
@@ -77,7 +75,6 @@ def capture_refresh(sim: "Simulation", refresh) -> "Callable[[], None]":
                 refresh(sim.wp_model, sim.wp_data)
 
         return run
-    import gc
 
     enabled = gc.isenabled()
     gc.disable()  # a collection during capture would record destructor calls into the graph

@@ -13,9 +13,14 @@ mjlab or a term adds later is saved without anyone remembering to add it here.
 
 from __future__ import annotations
 
+import random
 from typing import TYPE_CHECKING, Any
 
+import numpy as np
 import torch
+import warp as wp
+
+from uniexo.envs.physics import ensure_fresh
 
 if TYPE_CHECKING:
     from mjlab.envs import ManagerBasedRlEnv
@@ -117,8 +122,6 @@ def load_env_state_dict(env: "ManagerBasedRlEnv", state: dict[str, Any]) -> None
     if command is not None and hasattr(command, "version"):
         command.version += 1  # invalidates TrackingState's per-version cache
     env.sim.forward()  # derived quantities (deferred where the refresh is installed) ...
-    from uniexo.envs.physics import ensure_fresh
-
     # ... now: MuJoCo Warp's connect constraints (the exo's cuffs) read the com velocities of the previous forward
     # pass, so a restored state steps exactly only after one (tests/envs/test_exo_env.py, snapshot test)
     ensure_fresh(env.sim)
@@ -127,17 +130,11 @@ def load_env_state_dict(env: "ManagerBasedRlEnv", state: dict[str, Any]) -> None
 
 def sim_tensors(env: "ManagerBasedRlEnv") -> dict[str, torch.Tensor]:
     """Live torch views of the MuJoCo Warp fields in SIM_FIELDS (vector types get a trailing axis)."""
-    import warp as wp
-
     data = env.sim.wp_data
     return {f: wp.to_torch(getattr(data, f)) for f in SIM_FIELDS if getattr(data, f, None) is not None}
 
 
 def rng_state() -> dict[str, Any]:
-    import random
-
-    import numpy as np
-
     return {
         "torch": torch.get_rng_state(),
         "cuda": torch.cuda.get_rng_state_all() if torch.cuda.is_available() else [],
@@ -159,10 +156,6 @@ def _numpy_state_as_data(state: tuple) -> dict[str, Any]:
 
 
 def set_rng_state(state: dict[str, Any]) -> None:
-    import random
-
-    import numpy as np
-
     torch.set_rng_state(state["torch"])
     if state["cuda"] and torch.cuda.is_available():
         torch.cuda.set_rng_state_all(state["cuda"])

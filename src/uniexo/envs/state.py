@@ -13,6 +13,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
+import mujoco
 import torch
 
 from uniexo.envs import frames
@@ -139,7 +140,6 @@ class TrackingState:
             sid = mj.sensor(prefix + name).id
             touch.append(int(mj.sensor_adr[sid]))
         self.touch_adr = torch.tensor(touch, device=dev)
-        import mujoco
 
         muscles = [i for i in range(mj.nu) if mj.actuator_dyntype[i] == mujoco.mjtDyn.mjDYN_MUSCLE]
         self.muscle_ids = torch.tensor(muscles, device=dev)

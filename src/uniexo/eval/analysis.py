@@ -104,7 +104,7 @@ def latent_projection(
 
     Returns (points, frame labels, projected sequence or None, training accuracy), or None when fewer than
     two skills have frames (LDA needs two classes)."""
-    from sklearn.discriminant_analysis import LinearDiscriminantAnalysis
+    from sklearn.discriminant_analysis import LinearDiscriminantAnalysis  # lazy: ~1.5 s; evaluate imports us at top
 
     x = np.concatenate([np.asarray(z, dtype=np.float64) for z in latents]) if latents else np.zeros((0, 1))
     y = np.concatenate([[lab] * len(z) for z, lab in zip(latents, labels)]) if latents else np.zeros(0)

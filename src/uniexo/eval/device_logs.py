@@ -18,8 +18,14 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+import pandas as pd
+import pyarrow.parquet as pq
+from scipy.signal import find_peaks
 
 from uniexo.errors import InputError
+from uniexo.eval.figures import pyplot, save
+from uniexo.io import write_json
+from uniexo_pi.log import read_csv_metadata  # the runtime owns its log format
 
 log = logging.getLogger(__name__)
 
@@ -50,20 +56,14 @@ class Session:
 
 def read_device_log(path: str | Path) -> Session:
     """A session log (Parquet or CSV with `# key=value` metadata lines) and its metadata."""
-    import pandas as pd
-
     path = Path(path)
     if not path.is_file():
         raise InputError(path, "device log not found")
     if path.suffix == ".parquet":
-        import pyarrow.parquet as pq
-
         table = pq.read_table(path)
         meta = {k.decode(): v.decode() for k, v in (table.schema.metadata or {}).items() if not k.startswith(b"ARROW")}
         df = table.to_pandas()
     elif path.suffix == ".csv":
-        from uniexo_pi.log import read_csv_metadata  # the runtime owns its log format
-
         meta = {k: str(v) for k, v in read_csv_metadata(path).items()}
         df = pd.read_csv(path, comment="#")
     else:
@@ -85,8 +85,6 @@ def segment_strides(
     angle: np.ndarray, rate_hz: float, min_period_s: float = MIN_STRIDE_S, max_period_s: float = MAX_STRIDE_S
 ) -> list[tuple[int, int]]:
     """Strides of one leg as (start, end) sample indices between successive hip-flexion peaks."""
-    from scipy.signal import find_peaks
-
     a = np.asarray(angle, dtype=np.float64)
     ok = np.isfinite(a)
     if ok.sum() < rate_hz * min_period_s * 2:
@@ -164,8 +162,6 @@ def analyse_session(s: Session) -> SessionMetrics:
 
 def analyse_logs(paths: list[str | Path], out_dir: str | Path = "reports/device") -> dict[str, Any]:
     """Metrics of every session, grouped by (speed, condition), figures and metrics.json in `out_dir`."""
-    from uniexo.io import write_json
-
     if not paths:
         raise InputError("device logs", "no session logs given")
     out_dir = Path(out_dir)
@@ -214,8 +210,6 @@ def _stack(rs: list[SessionMetrics], leg: str, q: str) -> np.ndarray:
 
 def plot_speed_profiles(results: list[SessionMetrics], path: Path, leg: str = "r") -> None:
     """Torque and power over the gait cycle at each speed (mean +- 1 std), like the paper's Fig. exp1profile."""
-    from uniexo.eval.figures import pyplot, save
-
     plt = pyplot()
 
     fig, axes = plt.subplots(2, 1, figsize=(5, 5), sharex=True)
@@ -238,8 +232,6 @@ def plot_speed_profiles(results: list[SessionMetrics], path: Path, leg: str = "r
 
 def plot_phase_portraits(results: list[SessionMetrics], path: Path, leg: str = "r") -> None:
     """Hip angle vs angular velocity, mean cycle per speed, with and without assistance."""
-    from uniexo.eval.figures import pyplot, save
-
     plt = pyplot()
 
     fig, ax = plt.subplots(figsize=(5, 4))
@@ -264,8 +256,6 @@ def plot_phase_portraits(results: list[SessionMetrics], path: Path, leg: str = "
 
 def plot_work_loops(results: list[SessionMetrics], path: Path, leg: str = "r") -> None:
     """Torque against hip angle over the cycle (work loops) per speed, coloured by cycle phase."""
-    from uniexo.eval.figures import pyplot, save
-
     plt = pyplot()
 
     groups = _by_speed(results, condition_zero=False)

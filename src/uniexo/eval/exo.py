@@ -14,7 +14,7 @@ from collections.abc import Mapping, Sequence
 
 import numpy as np
 
-from uniexo.eval.metrics import exo_power_metrics
+from uniexo.eval.metrics import exo_power_metrics, resample_cycle
 from uniexo.model.myoleg import HIP_FLEXION_JOINTS, JOINT_NAMES
 
 HIP = [JOINT_NAMES.index(j) for j in HIP_FLEXION_JOINTS]  # (l, r), the controller's leg order
@@ -23,7 +23,11 @@ HIP = [JOINT_NAMES.index(j) for j in HIP_FLEXION_JOINTS]  # (l, r), the controll
 def controller_torque(checkpoint, angle: np.ndarray, vel: np.ndarray) -> np.ndarray:
     """Commanded torque (T, 2) N m of a controller `Checkpoint` on hip angle/velocity (T, 2) in (l, r) order;
     zero before the first full window (fewer samples than a window: all zero)."""
-    from uniexo.policies.exo_controller import build_windows, commanded_torque, predict_moment
+    from uniexo.policies.exo_controller import (  # lazy: torch; pipeline.evaluate imports this module
+        build_windows,
+        commanded_torque,
+        predict_moment,
+    )
 
     cfg = checkpoint.config
     angle = np.asarray(angle, dtype=np.float64)
@@ -76,8 +80,6 @@ def cycle_profiles(
 ) -> dict[str, np.ndarray] | None:
     """Right-leg torque, power and hip angle averaged over every gait cycle of `parts` (tau, angle, vel, cycles
     of each episode) that starts after the first full window (`start`); None without such a cycle."""
-    from uniexo.eval.metrics import resample_cycle
-
     rows = []
     for tau, angle, vel, cycles in parts:
         signals = np.stack([tau[:, 1], tau[:, 1] * vel[:, 1], angle[:, 1]], 1)

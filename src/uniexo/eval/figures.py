@@ -12,6 +12,8 @@ from pathlib import Path
 
 import numpy as np
 
+from uniexo.io import atomic_path
+
 POLICY, REFERENCE, EMG = "tab:red", "black", "tab:green"
 STAGE_COLOURS = {"experts": "tab:blue", "distilled": "tab:orange", "unified": "tab:red"}
 GAIT_JOINTS = (
@@ -23,18 +25,16 @@ GAIT_JOINTS = (
 
 def pyplot():
     """matplotlib's pyplot on the Agg backend: figures are files here (CI and the GPU host have no display)."""
-    import matplotlib
+    import matplotlib  # lazy: matplotlib is slow; pipeline.evaluate/train_predictor import this module
 
     matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    import matplotlib.pyplot as plt  # lazy: after matplotlib.use, which must come first
 
     return plt
 
 
 def save(fig, path: str | Path, dpi: int = 100) -> Path:
     """Write `fig` as PNG atomically (no timestamp in the file: reruns write the same bytes)."""
-    from uniexo.io import atomic_path
-
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     with atomic_path(path) as tmp:

@@ -20,8 +20,9 @@ from dataclasses import dataclass
 import numpy as np
 import torch
 
+from uniexo.envs.state import TrackingState
 from uniexo.eval.metrics import UPRIGHT_PELVIS_HEIGHT_M, rate
-from uniexo.eval.rollout import EpisodeResult
+from uniexo.eval.rollout import EpisodeResult, evaluate_policy
 
 STAGES = ("experts", "distilled", "unified")  # Table II's column groups, in its order
 STAGE_LABELS = {"experts": "Single-skill experts", "distilled": "Distilled (DAgger)", "unified": "Unified"}
@@ -88,8 +89,6 @@ def set_push_impulses(env, impulses: torch.Tensor) -> None:
 def recorders(env, policy: RoutedPolicy, latent_of: str = "unified") -> dict[str, Callable]:
     """Per-frame signals the figures read: joint angles/velocities (28), tracked-body positions (7, 3) and the
     robot's qpos (root + 28 joints, for rendering) without the env origin, activations (80), the latent."""
-    from uniexo.envs.state import TrackingState
-
     cmd = env.command_manager.get_term("motion")
     root = torch.arange(cmd.root_qadr, cmd.root_qadr + 7, device=env.device)
     qpos_idx = torch.cat([root, cmd.qpos_adr])
@@ -111,8 +110,6 @@ def recorders(env, policy: RoutedPolicy, latent_of: str = "unified") -> dict[str
 
 def run_jobs(env, policy: RoutedPolicy, jobs: Sequence[Job], log=None) -> list[EpisodeResult]:
     """Every job's episode (in job order), routed and pushed per env."""
-    from uniexo.eval.rollout import evaluate_policy
-
     n = env.num_envs
 
     def on_batch(idx: range) -> None:

@@ -21,6 +21,10 @@ from pathlib import Path
 
 import numpy as np
 
+from uniexo.io import atomic_path
+from uniexo.model.assembly import ModelConfig, build_model
+from uniexo.model.myoleg import JOINT_NAMES, joint_qpos_indices
+
 ANIMATION_FPS = 25  # every 4th frame of the 100 Hz rollout
 
 
@@ -74,10 +78,7 @@ class PoseRenderer:
     """MyoLeg (no exoskeleton) drawn at given poses from the right side of the walking direction."""
 
     def __init__(self, size: int):
-        import mujoco
-
-        from uniexo.model.assembly import ModelConfig, build_model
-        from uniexo.model.myoleg import JOINT_NAMES, joint_qpos_indices
+        import mujoco  # lazy: mujoco is slow; pipeline.evaluate imports this module
 
         self.model = build_model(ModelConfig(exo_enabled=False))
         self.data = mujoco.MjData(self.model)
@@ -92,7 +93,7 @@ class PoseRenderer:
         self.pelvis = self.model.body("pelvis").id
 
     def __call__(self, pose: np.ndarray, azimuth: float) -> np.ndarray:
-        import mujoco
+        import mujoco  # lazy: mujoco is slow; pipeline.evaluate imports this module
 
         self.data.qpos[self.root_adr : self.root_adr + 7] = pose[:7]
         self.data.qpos[self.joint_adr] = pose[7:]
@@ -120,7 +121,7 @@ def side_azimuth(quat_wxyz: np.ndarray) -> float:
 
 
 def _label(image: np.ndarray, text: str) -> np.ndarray:
-    from PIL import Image, ImageDraw
+    from PIL import Image, ImageDraw  # lazy: ~20 ms; only the render subprocess draws (pipeline.evaluate imports us)
 
     im = Image.fromarray(image)
     ImageDraw.Draw(im).text((4, 3), text, fill=(0, 0, 0))
@@ -128,9 +129,7 @@ def _label(image: np.ndarray, text: str) -> np.ndarray:
 
 
 def render_request(request: Path, out: Path) -> list[Path]:
-    from PIL import Image
-
-    from uniexo.io import atomic_path
+    from PIL import Image  # lazy: as in _label
 
     data = np.load(request)
     meta = json.loads(str(data["meta"]))
@@ -160,7 +159,7 @@ def render_request(request: Path, out: Path) -> list[Path]:
             )
         written.append(gif)
         if shutil.which("ffmpeg"):
-            import mediapy
+            import mediapy  # lazy: ~0.5 s, only where ffmpeg exists
 
             mp4 = out / f"motion_{meta['animation']}.mp4"
             with atomic_path(mp4) as tmp:

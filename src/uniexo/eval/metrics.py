@@ -28,6 +28,9 @@ from __future__ import annotations
 import numpy as np
 
 from uniexo.errors import InputError
+from uniexo.model.myoleg import TRACKED_BODIES
+from uniexo.motion.gait_events import foot_down, gait_events
+from uniexo.motion.skeleton import NUM_SMPL_JOINTS, SMPL_INDEX
 
 TRACK_THRESHOLD_M = 0.5  # paper, Table II note (Track.): global tracked-body error
 COVERAGE_THRESHOLD_M = 0.3  # paper, Table II note (Cov.)
@@ -155,9 +158,6 @@ def exo_power_metrics(tau: np.ndarray, omega: np.ndarray, dt: float, leg: int = 
 def foot_joints(body_pos: np.ndarray) -> np.ndarray:
     """An SMPL-layout (T, 24, 3) array holding only the foot joints (talus as ankle, toes as foot) of
     tracked-body positions (T, 7, 3), the input `uniexo.motion.gait_events` reads."""
-    from uniexo.model.myoleg import TRACKED_BODIES
-    from uniexo.motion.skeleton import NUM_SMPL_JOINTS, SMPL_INDEX
-
     body = np.asarray(body_pos, dtype=np.float64)
     joints = np.zeros((body.shape[0], NUM_SMPL_JOINTS, 3))
     for side, s in (("left", "l"), ("right", "r")):
@@ -169,8 +169,6 @@ def foot_joints(body_pos: np.ndarray) -> np.ndarray:
 def gait_cycles(body_pos: np.ndarray, fps: float) -> tuple[list[tuple[int, int]], np.ndarray, list[float]]:
     """Right-foot cycles of a motion: (start, end) frames of each stride, the right foot's contact mask (T,),
     and each stride's stance fraction (first frame of the stride up to the right foot's toe-off)."""
-    from uniexo.motion.gait_events import foot_down, gait_events
-
     joints = foot_joints(body_pos)
     if len(joints) < 3:
         return [], np.zeros(len(joints), bool), []

@@ -10,6 +10,7 @@ from pathlib import Path
 
 import numpy as np
 
+from uniexo.eval.figures import pyplot, save
 from uniexo.model.myoleg import JOINT_NAMES, TRACKED_BODIES
 from uniexo.motion.gait_events import gait_events, stance_fractions
 from uniexo.motion.schema import FPS, MotionClip
@@ -66,8 +67,6 @@ def gait_cycle_summary(clips: list[MotionClip]) -> dict[str, dict]:
 
 
 def plot_gait_cycles(summary: dict[str, dict], path: str | Path) -> Path:
-    from uniexo.eval.figures import pyplot, save
-
     plt = pyplot()
 
     path = Path(path)

@@ -9,6 +9,7 @@ rerun with the same inputs writes the same bytes.
 from __future__ import annotations
 
 import base64
+import dataclasses
 import html
 import json
 from collections.abc import Mapping
@@ -16,6 +17,8 @@ from pathlib import Path
 
 from uniexo.eval import paper
 from uniexo.eval.human import STAGE_LABELS, STAGES
+from uniexo.io import atomic_path
+from uniexo.provenance import describe
 
 SKILL_ROWS = ("walk", "turn", "backward", "run")
 FIGURES = {  # file -> caption, in the paper's order; anything else in the folder follows
@@ -241,8 +244,6 @@ def build_report(
     device: str | None = None,
 ) -> str:
     """The page as a string (see the module docstring)."""
-    import dataclasses
-
     profile = cfg.profile
     banner = (
         f'<div class="banner">Profile <b>{profile}</b>: '
@@ -288,9 +289,6 @@ def write_report(
     checkpoints: list[Mapping] | None = None,
     device: str | None = None,
 ) -> Path:
-    from uniexo.io import atomic_path
-    from uniexo.provenance import describe
-
     text = build_report(
         cfg, metrics, figures_dir, render_note, commit=describe(), checkpoints=checkpoints, device=device
     )

@@ -183,8 +183,10 @@ def evaluate_policy(
             )
         if log is not None:
             done, elapsed = b // n + 1, time.perf_counter() - t0
-            log(f"batch {done}/{batches}: {len(results)}/{len(jobs)} episodes, {elapsed:.1f} s, "
-                f"ETA {elapsed / done * (batches - done):.0f} s")  # fmt: skip
+            log(
+                f"batch {done}/{batches}: {len(results)}/{len(jobs)} episodes, {elapsed:.1f} s, "
+                f"ETA {elapsed / done * (batches - done):.0f} s"
+            )
     return results
 
 

@@ -12,24 +12,29 @@ from __future__ import annotations
 
 import json
 import logging
+import warnings
 from dataclasses import asdict
 from pathlib import Path
 from typing import Any
 
 import numpy as np
+import onnxruntime as ort
 import torch
 
 from uniexo.errors import InputError
+from uniexo.export.hil import hip_kinematics_from_motion
 from uniexo.io import atomic_path
 from uniexo.policies.exo_controller import (
     LEGS,
     WINDOW_LAYOUT,
     ExoController,
+    ExoControllerConfig,
     build_windows,
     butter_lowpass_sos,
     load_checkpoint,
     predict_moment,
 )
+from uniexo.provenance import git_state as state
 
 # The bundle format belongs to the runtime that reads it (deploy/): one definition of the
 # format, the file hashes and the bundle hash for both sides.
@@ -43,8 +48,6 @@ ONNX_INPUT, ONNX_OUTPUT, OPSET = "window", "moment", 17
 
 def git_state(repo: Path | None = None) -> dict[str, Any]:
     """The commit the bundle came from (`uniexo.provenance`: the pipeline's own outputs do not count as dirty)."""
-    from uniexo.provenance import git_state as state
-
     return state(repo or Path(__file__).resolve().parents[3])
 
 
@@ -65,8 +68,6 @@ def synthetic_parity_windows(model: ExoController, n_per_speed: int = 64, seed: 
 
 def export_onnx(model: ExoController, path: Path) -> None:
     """The MLP alone (normalised 122 -> M); the normalisation travels in the sidecar."""
-    import warnings
-
     mlp = _MlpOnly(model).eval()
     dummy = torch.zeros(2, model.cfg.input_dim)
     with warnings.catch_warnings():
@@ -94,8 +95,6 @@ class _MlpOnly(torch.nn.Module):
 
 def onnx_moments(onnx_path: Path, windows: np.ndarray, mean: np.ndarray, std: np.ndarray) -> np.ndarray:
     """What the device computes: float32 normalisation with the sidecar's numbers, then onnxruntime."""
-    import onnxruntime as ort
-
     sess = ort.InferenceSession(str(onnx_path), providers=["CPUExecutionProvider"])
     x = (windows.astype(np.float32) - mean.astype(np.float32)) / std.astype(np.float32)
     return np.asarray(sess.run([ONNX_OUTPUT], {ONNX_INPUT: x})[0], dtype=np.float64)
@@ -201,9 +200,6 @@ def export_bundle(
 
 def windows_from_motion(path: str | Path, cfg=None, max_windows: int = 2000, seed: int = 0) -> np.ndarray:
     """Network inputs (N, 122) from the hip flexion of retargeted clips (both legs' rows)."""
-    from uniexo.export.hil import hip_kinematics_from_motion
-    from uniexo.policies.exo_controller import ExoControllerConfig
-
     cfg = cfg or ExoControllerConfig()
     rows = []
     for _clip_id, angle, vel in hip_kinematics_from_motion(path):

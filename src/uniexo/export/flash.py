@@ -27,6 +27,9 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from uniexo.errors import InputError
+from uniexo.export.registry import registry_version, resolve_bundle
+from uniexo_pi.bundle import verify_bundle
+from uniexo_pi.errors import BundleIntegrityError
 
 log = logging.getLogger(__name__)
 
@@ -151,8 +154,6 @@ def flash(
     dry_run: bool = False,
     echo=print,
 ) -> dict[str, object]:
-    from uniexo.export.registry import resolve_bundle
-
     run = Runner(dry_run, echo)
     work = Path(tempfile.mkdtemp(prefix="uniexo-flash-"))
     try:
@@ -165,8 +166,6 @@ def flash(
             manifest = _verify_local(bundle)
             bhash = manifest["bundle_sha256"]
         else:  # dry run of a registry URI: the version must exist; nothing downloaded
-            from uniexo.export.registry import registry_version
-
             mv = registry_version(str(bundle_ref))
             bundle, bhash = Path(f"<download of {bundle_ref}>"), mv.tags.get("bundle_sha256") or "<bundle_sha256>"
             run.echo(f"[dry-run] resolve {bundle_ref} via the MLflow registry (version {mv.version} exists)")
@@ -229,9 +228,6 @@ def flash(
 
 def _verify_local(bundle: Path) -> dict:
     """The Pi's own check (`uniexo_pi.bundle.verify_bundle`), before anything leaves this machine."""
-    from uniexo_pi.bundle import verify_bundle
-    from uniexo_pi.errors import BundleIntegrityError
-
     try:
         return verify_bundle(bundle)
     except BundleIntegrityError as exc:

@@ -18,6 +18,16 @@ from typing import Any
 import numpy as np
 
 from uniexo.errors import InputError
+from uniexo.model.myoleg import JOINT_NAMES, NUM_JOINTS, TRACKED_BODIES
+from uniexo.motion.schema import FPS, MotionClip, read_motion
+from uniexo.policies.exo_controller import build_windows, commanded_torque, load_checkpoint, predict_moment
+from uniexo_pi.bundle import load_bundle
+from uniexo_pi.config import config_from_dict
+from uniexo_pi.imu import SimulatedLpms
+from uniexo_pi.kinematics import synthesize_imu_streams
+from uniexo_pi.log import SessionLog
+from uniexo_pi.motor import MotorLink, SimulatedMotor, open_bus
+from uniexo_pi.runtime import RealClock, Runtime, SimClock
 
 log = logging.getLogger(__name__)
 
@@ -27,8 +37,6 @@ DEFAULT_MOTION = Path("artifacts/retarget/train.parquet")
 
 def hip_kinematics_from_clips(clips) -> Iterator[tuple[str, str, np.ndarray, np.ndarray]]:
     """(clip_id, skill, angle (T, 2), vel (T, 2)) per MotionClip, legs in (l, r) order."""
-    from uniexo.model.myoleg import JOINT_NAMES
-
     idx = [JOINT_NAMES.index(c) for c in HIP_COLS]
     for c in clips:
         skill = str(c.skill[0]) if len(c.skill) else ""
@@ -36,17 +44,12 @@ def hip_kinematics_from_clips(clips) -> Iterator[tuple[str, str, np.ndarray, np.
 
 
 def hip_kinematics_from_motion(path: str | Path) -> Iterator[tuple[str, np.ndarray, np.ndarray]]:
-    from uniexo.motion.schema import read_motion
-
     for clip_id, _skill, a, v in hip_kinematics_from_clips(read_motion(path)):
         yield clip_id, a, v
 
 
 def synthetic_gait_clips(walk_s: float = 30.0, run_s: float = 30.0, seed: int = 0) -> list:
     """MotionClips of sinusoidal hip flexion: walking (0.9 Hz strides) then running (1.4 Hz)."""
-    from uniexo.model.myoleg import JOINT_NAMES, NUM_JOINTS, TRACKED_BODIES
-    from uniexo.motion.schema import FPS, MotionClip
-
     rng = np.random.default_rng(seed)
     clips = []
     for skill, seconds, f, amp, off in (("walk", walk_s, 0.9, 0.42, 0.15), ("run", run_s, 1.4, 0.6, 0.3)):
@@ -89,8 +92,6 @@ def replay_kinematics(
     `motion` (a retarget Parquet; default artifacts/retarget/train.parquet when it exists):
     clips of skill walk, then run, concatenated up to the requested durations.
     """
-    from uniexo.motion.schema import read_motion
-
     path = Path(motion) if motion is not None else (DEFAULT_MOTION if DEFAULT_MOTION.exists() else None)
     if path is None:
         clips, source = synthetic_gait_clips(walk_s, run_s), "synthetic"
@@ -140,14 +141,6 @@ def replay(
     on_tick=None,
 ) -> ReplayResult:
     """Run the Pi runtime over the kinematics; torque goes to simulated motors, rows to `log_path`."""
-    from uniexo_pi.bundle import load_bundle
-    from uniexo_pi.config import config_from_dict
-    from uniexo_pi.imu import SimulatedLpms
-    from uniexo_pi.kinematics import synthesize_imu_streams
-    from uniexo_pi.log import SessionLog
-    from uniexo_pi.motor import MotorLink, SimulatedMotor, open_bus
-    from uniexo_pi.runtime import RealClock, Runtime, SimClock
-
     angle, vel = np.asarray(angle, dtype=np.float64), np.asarray(vel, dtype=np.float64)
     data: dict[str, Any] = {
         "imu": {"backend": "sim"},
@@ -202,8 +195,6 @@ def offline_command(checkpoint: str | Path, log_df) -> dict[str, np.ndarray]:
     from zero state at the first full window, exactly the chain the device runs when no safety
     limit binds. Returns {"index": log rows, "moment": (K, 2), "tau": (K, 2)}.
     """
-    from uniexo.policies.exo_controller import build_windows, commanded_torque, load_checkpoint, predict_moment
-
     ck = load_checkpoint(checkpoint)
     a = log_df[["hip_angle_l", "hip_angle_r"]].to_numpy()
     v = log_df[["hip_vel_l", "hip_vel_r"]].to_numpy()

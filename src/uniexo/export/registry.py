@@ -12,11 +12,13 @@ from __future__ import annotations
 
 import json
 import logging
+import sys
 import tempfile
 from pathlib import Path
 from typing import Any
 
 from uniexo.errors import InputError
+from uniexo.tracking import _client, _describe, _experiment_id, tracking_uri
 
 log = logging.getLogger(__name__)
 
@@ -32,10 +34,8 @@ def register_bundle(
     source_run_ids: list[str] | None = None,
 ) -> dict[str, Any]:
     """Log the bundle and create a registry version; returns {name, version, run_id, uri, bundle_sha256}."""
-    import mlflow
-    from mlflow.exceptions import MlflowException
-
-    from uniexo.tracking import _client, _experiment_id
+    import mlflow  # lazy: mlflow (~1.5 s); flash resolves local bundle paths through this module
+    from mlflow.exceptions import MlflowException  # lazy: as mlflow
 
     bundle_dir = Path(bundle_dir)
     manifest = json.loads((bundle_dir / "manifest.json").read_text())
@@ -92,10 +92,6 @@ def register_or_warn(
 ) -> dict[str, Any] | None:
     """`register_bundle`, but a tracking failure is one warning line and None: the bundle on disk is
     the export's output (written and verified before this), the registry entry is bookkeeping."""
-    import sys
-
-    from uniexo.tracking import _describe, tracking_uri
-
     try:
         return register_bundle(bundle_dir, source_run_ids=source_run_ids)
     except Exception as exc:  # noqa: BLE001 - any tracking failure (as in the stages' StageRun)
@@ -119,9 +115,7 @@ def parse_model_uri(ref: str) -> tuple[str, str]:
 def registry_version(ref: str):
     """The registry entry of `models:/NAME/VERSION` (nothing downloaded): a clear error when the
     version does not exist, a different one when the registry cannot be reached."""
-    from mlflow.exceptions import MlflowException
-
-    from uniexo.tracking import _client, _describe
+    from mlflow.exceptions import MlflowException  # lazy: as mlflow
 
     name, version = parse_model_uri(ref)
     client = _client()
@@ -145,7 +139,7 @@ def resolve_bundle(ref: str | Path, dst: str | Path | None = None) -> Path:
         if not (p / "manifest.json").is_file():
             raise InputError(p, "not a bundle directory (no manifest.json); pass a bundle path or models:/NAME/VERSION")
         return p
-    import mlflow
+    import mlflow  # lazy: mlflow (~1.5 s); flash resolves local bundle paths through this module
 
     name, version = parse_model_uri(ref_s)
     mv = registry_version(ref_s)

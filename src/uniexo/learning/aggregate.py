@@ -33,6 +33,7 @@ from typing import Any
 import torch
 
 from uniexo.errors import InputError
+from uniexo.io import atomic_path
 
 FORMAT = "uniexo-aggregate-1"
 MANIFEST = "manifest.json"
@@ -116,8 +117,6 @@ def _link_or_copy(src: Path, dst: Path) -> None:
 
 
 def _write_manifest(directory: Path, manifest: dict[str, Any]) -> None:
-    from uniexo.io import atomic_path
-
     with atomic_path(directory / MANIFEST) as tmp:
         tmp.write_text(json.dumps(manifest, indent=1) + "\n")
 
@@ -171,8 +170,6 @@ def append_round(
             raise ValueError(f"round {round_index} must come after the set's last round {last}")
     else:
         manifest = {"format": FORMAT, "sequence_length": int(steps), "fields": fields, "shards": []}
-
-    from uniexo.io import atomic_path
 
     order = torch.randperm(n, generator=torch.Generator().manual_seed(seed + 7919 * round_index))
     for i, start in enumerate(range(0, n, shard_sequences)):

@@ -96,7 +96,7 @@ class ModelConfig:
 
 
 def _set_options(spec: "mujoco.MjSpec", cfg: ModelConfig) -> None:
-    import mujoco
+    import mujoco  # lazy: mujoco is slow; the env config (light) imports this module
 
     opt = spec.option
     opt.timestep = cfg.timestep

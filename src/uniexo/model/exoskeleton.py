@@ -101,7 +101,7 @@ class HipFrame:
 
 def hip_frames(model: "mujoco.MjModel") -> dict[str, HipFrame]:
     """Hip flexion axes of a compiled MyoLeg, expressed in the pelvis frame, keyed by side."""
-    from scipy.spatial.transform import Rotation
+    from scipy.spatial.transform import Rotation  # lazy: scipy is slow; the env config (light) imports this module
 
     out = {}
     for s in SIDES:
@@ -118,7 +118,7 @@ def hip_frames(model: "mujoco.MjModel") -> dict[str, HipFrame]:
 
 def _axis_quat(z_dir: np.ndarray) -> np.ndarray:
     """MuJoCo quaternion rotating local +z onto `z_dir` (for cylinders/capsules along an axis)."""
-    from scipy.spatial.transform import Rotation
+    from scipy.spatial.transform import Rotation  # lazy: scipy is slow; the env config (light) imports this module
 
     z_dir = np.asarray(z_dir, float) / np.linalg.norm(z_dir)
     rot, _ = Rotation.align_vectors([z_dir], [[0.0, 0.0, 1.0]])
@@ -127,7 +127,7 @@ def _axis_quat(z_dir: np.ndarray) -> np.ndarray:
 
 def _exo_joint(body: "mujoco.MjsBody", name: str, jtype, axis, damping: float) -> None:
     """An unlimited exo joint at the body origin (the cuff connect bounds it), damped, no armature."""
-    import mujoco
+    import mujoco  # lazy: mujoco is slow; the env config (light) imports this module
 
     j = body.add_joint()
     j.name = name
@@ -141,7 +141,7 @@ def _exo_joint(body: "mujoco.MjsBody", name: str, jtype, axis, damping: float) -
 
 
 def _geom(body: "mujoco.MjsBody", name: str, gtype, size, pos, mass: float, rgba, quat=None) -> None:
-    import mujoco
+    import mujoco  # lazy: mujoco is slow; the env config (light) imports this module
 
     g = body.add_geom()
     g.name = name
@@ -175,7 +175,7 @@ def add_exoskeleton(
     frames). Requires the pelvis frame to be OpenSim's (x anterior, y up, z right), which holds for
     myo-sim's MyoLeg.
     """
-    import mujoco
+    import mujoco  # lazy: mujoco is slow; the env config (light) imports this module
 
     pelvis = spec.body("pelvis")
     if pelvis is None:
@@ -337,7 +337,7 @@ class ExoSideKinematics:
 
 def exo_kinematics(model: "mujoco.MjModel") -> dict[str, ExoSideKinematics]:
     """Extract the per-side chain constants from a compiled model that carries the exo."""
-    import mujoco
+    import mujoco  # lazy: mujoco is slow; the env config (light) imports this module
 
     data = mujoco.MjData(model)
     mujoco.mj_kinematics(model, data)
@@ -367,7 +367,7 @@ def exo_kinematics(model: "mujoco.MjModel") -> dict[str, ExoSideKinematics]:
 
 def _xp(x):
     if type(x).__module__.startswith("torch"):
-        import torch
+        import torch  # lazy: free here (x is a torch tensor); this module must not load torch
 
         return torch
     return np
@@ -418,7 +418,7 @@ def strap_points_in_pelvis(
 
 def set_exo_pose(model: "mujoco.MjModel", data: "mujoco.MjData") -> None:
     """Set the exo joints of `data` to match its human pose (in place; runs mj_kinematics)."""
-    import mujoco
+    import mujoco  # lazy: mujoco is slow; the env config (light) imports this module
 
     kin = exo_kinematics(model)
     mujoco.mj_kinematics(model, data)

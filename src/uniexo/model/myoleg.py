@@ -58,7 +58,7 @@ HIP_FLEXION_JOINTS = ("hip_flexion_l", "hip_flexion_r")
 
 def load_myoleg_spec() -> "mujoco.MjSpec":
     """A fresh, editable MjSpec of MyoLeg from the installed myo-sim package."""
-    import myo_sim
+    import myo_sim  # lazy: myo_sim loads mujoco; the env config (light) imports this module
 
     return myo_sim.load_spec("myolegs")
 
@@ -86,7 +86,7 @@ def knee_coupling_polynomials(model: "mujoco.MjModel") -> dict[str, tuple[str, n
 
     MuJoCo's joint equality reads q1 = c0 + c1*q2 + c2*q2^2 + c3*q2^3 + c4*q2^4.
     """
-    import mujoco
+    import mujoco  # lazy: mujoco is slow; the env config (light) imports this module
 
     out: dict[str, tuple[str, np.ndarray]] = {}
     for i in range(model.neq):
@@ -118,7 +118,7 @@ NUM_MUSCLES = 80
 
 def muscle_names(model: "mujoco.MjModel") -> tuple[str, ...]:
     """Names of the model's muscle actuators in actuator order (MyoLeg's 80 come first)."""
-    import mujoco
+    import mujoco  # lazy: mujoco is slow; the env config (light) imports this module
 
     return tuple(
         model.actuator(i).name for i in range(model.nu) if model.actuator_gaintype[i] == mujoco.mjtGain.mjGAIN_MUSCLE

@@ -13,6 +13,11 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 import numpy as np
+from PIL import Image
+
+from uniexo.io import atomic_path
+from uniexo.model.exoskeleton import set_exo_pose
+from uniexo.model.myoleg import coupled_knee_values, knee_coupling_polynomials
 
 if TYPE_CHECKING:
     import mujoco
@@ -53,9 +58,7 @@ def stride_pose(model: "mujoco.MjModel", data: "mujoco.MjData", height: float = 
     Sets `data` in place; knee coupled coordinates follow their polynomials and the exo joints (if
     any) are solved to match the thighs, so the picture shows a consistent state.
     """
-    import mujoco
-
-    from uniexo.model.myoleg import coupled_knee_values, knee_coupling_polynomials
+    import mujoco  # lazy: MUJOCO_GL must be set (select_gl_backend) before mujoco is first imported
 
     mujoco.mj_resetData(model, data)
     pose = {
@@ -75,8 +78,6 @@ def stride_pose(model: "mujoco.MjModel", data: "mujoco.MjData", height: float = 
         data.qpos[model.jnt_qposadr[model.joint(coupled).id]] = coupled_knee_values(q, coeffs)
     data.qpos[2] = height
     if any(model.joint(i).name.startswith("exo_") for i in range(model.njnt)):
-        from uniexo.model.exoskeleton import set_exo_pose
-
         set_exo_pose(model, data)
     mujoco.mj_forward(model, data)
 
@@ -89,7 +90,7 @@ def render_views(
     height: int = 960,
 ) -> dict[str, np.ndarray]:
     """RGB images (height, width, 3) of `data` from each view, keyed by view name."""
-    import mujoco
+    import mujoco  # lazy: MUJOCO_GL must be set (select_gl_backend) before mujoco is first imported
 
     model.vis.global_.offwidth = max(model.vis.global_.offwidth, width)
     model.vis.global_.offheight = max(model.vis.global_.offheight, height)
@@ -109,10 +110,6 @@ def render_views(
 
 
 def save_png(image: np.ndarray, path: Path) -> None:
-    from PIL import Image
-
-    from uniexo.io import atomic_path
-
     path.parent.mkdir(parents=True, exist_ok=True)
     with atomic_path(path) as tmp:
         Image.fromarray(image).save(tmp, format="PNG")

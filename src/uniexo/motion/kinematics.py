@@ -17,6 +17,9 @@ from uniexo.model.myoleg import (
     joint_qpos_indices,
     myoleg_model,
 )
+from uniexo.motion.schema import MotionClip
+from uniexo.motion.skeleton import SMPL_INDEX
+from uniexo.motion.transforms import quat_to_matrix
 
 SIDES = ("l", "r")  # suffixes of MyoLeg's left and right bodies and joints
 
@@ -84,7 +87,7 @@ def fk_trajectory(model, qpos: np.ndarray, bodies=None) -> tuple[np.ndarray, np.
     The one per-frame forward-kinematics loop of the motion code (retargeting, quality, stitching,
     the synthetic reference): `mj_kinematics` only, no velocities or contacts.
     """
-    import mujoco
+    import mujoco  # lazy: mujoco is slow; the retarget section config imports this package
 
     qpos = np.asarray(qpos, dtype=np.float64)
     if qpos.ndim != 2 or qpos.shape[1] != model.nq:
@@ -111,8 +114,6 @@ def rot6d(mat: np.ndarray) -> np.ndarray:
 def geom_frames(model, geoms: np.ndarray, body_pos: np.ndarray, body_mat: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """World positions (..., n, 3) and rotations (..., n, 3, 3) of `geoms` from the frames of their
     bodies (..., n, 3) / (..., n, 3, 3), i.e. from `fk_trajectory(model, qpos, model.geom_bodyid[geoms])`."""
-    from uniexo.motion.transforms import quat_to_matrix
-
     geoms = np.asarray(geoms, dtype=np.int64)
     local = quat_to_matrix(model.geom_quat[geoms])  # (n, 3, 3) geom in its body
     pos = body_pos + np.einsum("...nij,nj->...ni", body_mat, model.geom_pos[geoms])
@@ -180,8 +181,6 @@ def complete_motion(
 ):
     """A MotionClip from a configuration trajectory: FK positions and orientations, finite-difference
     velocities. The one place reference orientations are computed (the env only loads them)."""
-    from uniexo.motion.schema import MotionClip
-
     dt = 1.0 / fps
     body_pos, body_rot6d = body_frames(root_pos, root_quat, q)
     T = root_pos.shape[0]
@@ -203,8 +202,6 @@ def complete_motion(
 
 def smpl_heading(joints: np.ndarray) -> np.ndarray:
     """Facing yaw (rad) per frame of SMPL-layout joints: forward = (left hip - right hip) x up."""
-    from uniexo.motion.skeleton import SMPL_INDEX
-
     left = joints[:, SMPL_INDEX["left_hip"]] - joints[:, SMPL_INDEX["right_hip"]]
     fwd = np.cross(left, np.array([0.0, 0.0, 1.0]))
     return np.arctan2(fwd[:, 1], fwd[:, 0])

@@ -10,8 +10,13 @@ from __future__ import annotations
 from pathlib import Path
 
 from uniexo.errors import InputError
+from uniexo.motion.bvh import load_bvh
 from uniexo.motion.clip import SourceClip
+from uniexo.motion.manifest import manifest_label
+from uniexo.motion.myoskeleton import is_myoskeleton_npz, load_myoskeleton
+from uniexo.motion.npz import read_npz
 from uniexo.motion.skills import ALL_LABELS
+from uniexo.motion.smpl_npz import is_smpl_npz, load_smpl_npz
 
 FORMATS = ("bvh", "smpl_npz", "myoskeleton")
 
@@ -25,10 +30,6 @@ def detect_format(path: str | Path) -> str:
     if head.lstrip().startswith(b"HIERARCHY") or path.suffix.lower() == ".bvh":
         return "bvh"
     if head.startswith(b"PK") or path.suffix.lower() == ".npz":
-        from uniexo.motion.myoskeleton import is_myoskeleton_npz
-        from uniexo.motion.npz import read_npz
-        from uniexo.motion.smpl_npz import is_smpl_npz
-
         files = list(read_npz(path))
         if is_smpl_npz(files):
             return "smpl_npz"
@@ -57,8 +58,6 @@ def skill_from_label(text: str) -> str | None:
 
 def skill_from_manifest(path: str | Path) -> str | None:
     """The skill a MANIFEST.tsv in the file's folder or one of its two parents gives it."""
-    from uniexo.motion.manifest import manifest_label
-
     path = Path(path).resolve()
     raw = manifest_label(path, path.parents[min(2, len(path.parents) - 1)])
     return skill_from_label(raw) if raw else None
@@ -81,18 +80,12 @@ def load_source(path: str | Path, skill: str | None = None, clip_id: str | None 
         raise InputError(path, f"skill label {skill!r} is not one of {ALL_LABELS}", field="skill")
     clip_id = clip_id or path.stem
     if fmt == "bvh":
-        from uniexo.motion.bvh import load_bvh
-
         joints, fps, meta = load_bvh(path, unit=options.get("unit"))
         clips = [SourceClip(clip_id, skill, fps, "bvh", str(path), joints=joints, meta=meta)]
     elif fmt == "smpl_npz":
-        from uniexo.motion.smpl_npz import load_smpl_npz
-
         joints, fps, meta = load_smpl_npz(path)
         clips = [SourceClip(clip_id, skill, fps, "smpl_npz", str(path), joints=joints, meta=meta)]
     else:
-        from uniexo.motion.myoskeleton import load_myoskeleton
-
         trajs = load_myoskeleton(path, yaw_offset=float(options.get("yaw_offset", 0.0)))
         clips = [
             SourceClip(

@@ -7,6 +7,7 @@ error (lost data), never silently dropped.
 
 from __future__ import annotations
 
+import csv
 from pathlib import Path
 
 from uniexo.errors import InputError
@@ -14,8 +15,6 @@ from uniexo.errors import InputError
 
 def manifest_rows(path: Path) -> list[tuple[int, str, str]]:
     """(line number, file, raw skill label) of each row of a manifest (tab-separated, with a header)."""
-    import csv
-
     if not path.exists():
         raise InputError(
             path, "real-data folders need a manifest labelling every clip (columns: file, skill)", field="data.manifest"

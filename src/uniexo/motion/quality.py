@@ -18,6 +18,7 @@ from uniexo.motion.kinematics import (
     myoleg_qpos,
     segment_angle,
 )
+from uniexo.motion.resample import resample_positions
 
 RESIDUAL_BODIES = ("pelvis", "talus_l", "talus_r", "toes_l", "toes_r")
 FEET = ("talus_l", "talus_r", "toes_l", "toes_r")
@@ -172,7 +173,6 @@ def clip_quality(
         )
     else:
         col = {n: i for i, n in enumerate(JOINT_NAMES)}
-        from uniexo.motion.resample import resample_positions
 
         err = np.concatenate(
             [

@@ -63,7 +63,7 @@ SCHEMA_VERSION = "2"
 
 
 def arrow_schema():
-    import pyarrow as pa
+    import pyarrow as pa  # lazy: pyarrow is slow; stages and env configs import this module
 
     cols = [
         pa.field("clip_id", pa.string()),
@@ -124,7 +124,7 @@ class MotionClip:
 
 def to_table(clips: list[MotionClip]):
     """Concatenate clips into one Arrow table in the retarget schema."""
-    import pyarrow as pa
+    import pyarrow as pa  # lazy: pyarrow is slow; stages and env configs import this module
 
     schema = arrow_schema()
     if not clips:
@@ -227,13 +227,13 @@ def _version(table) -> str:
 
 
 def read_motion(path: str | Path) -> list[MotionClip]:
-    from uniexo.io import read_table
+    from uniexo.io import read_table  # lazy: io (socket, tempfile: ~10 ms) would add 10 % to the env config
 
     return from_table(read_table(path, "motion table"), where=str(path))
 
 
 def write_motion(path: str | Path, clips: list[MotionClip], metadata: dict[str, str] | None = None) -> None:
-    from uniexo.io import write_parquet
+    from uniexo.io import write_parquet  # lazy: as read_table
 
     for c in clips:
         c.check(str(path))

@@ -10,8 +10,10 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
+import pyarrow as pa
 
 from uniexo.errors import InputError
+from uniexo.io import read_table
 from uniexo.motion.clip import SourceClip
 from uniexo.motion.skeleton import SMPL_JOINT_NAMES
 
@@ -19,8 +21,6 @@ POSITION_COLS = [f"j_{j}_{a}" for j in SMPL_JOINT_NAMES for a in "xyz"]
 
 
 def positions_table(clips: list[SourceClip]):
-    import pyarrow as pa
-
     clips = [c for c in clips if c.joints is not None]
     cols: dict[str, pa.Array] = {
         "clip_id": pa.array([c.clip_id for c in clips for _ in range(c.num_frames)], pa.string()),
@@ -37,8 +37,6 @@ def positions_table(clips: list[SourceClip]):
 
 
 def angles_table(clips: list[SourceClip]):
-    import pyarrow as pa
-
     clips = [c for c in clips if c.joint_angles is not None]
     names = sorted({n for c in clips for n in c.joint_angles})
     cols: dict[str, pa.Array] = {
@@ -62,8 +60,6 @@ def angles_table(clips: list[SourceClip]):
 
 def read_source_clips(directory: str | Path, manifest) -> list[SourceClip]:
     """Rebuild SourceClips from the data stage's tables and its manifest (a pandas DataFrame)."""
-    from uniexo.io import read_table
-
     directory = Path(directory)
     out: dict[str, SourceClip] = {}
     meta = {r.clip_id: r for r in manifest.itertuples()}

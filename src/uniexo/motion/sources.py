@@ -9,23 +9,19 @@ least the columns `file` and `skill`) that labels each one. Skill labels are the
 from __future__ import annotations
 
 from pathlib import Path
-from typing import TYPE_CHECKING
 
 from uniexo.errors import InputError
 from uniexo.motion.clip import SourceClip
+from uniexo.motion.loaders import load_source, skill_from_label
 from uniexo.motion.manifest import manifest_label, missing_manifest_files, read_manifest
 from uniexo.motion.skills import ALL_LABELS
-
-if TYPE_CHECKING:
-    from uniexo.motion.synthetic import SyntheticConfig
+from uniexo.motion.synthetic import SyntheticConfig, generate_clips
 
 CLIP_SUFFIXES = (".bvh", ".npz")
 
 
 def collect_real_clips(folder: Path, manifest_name: str, on_bad_clip: str) -> tuple[list[SourceClip], list[dict]]:
     """Load every clip file under `folder` (recursively) that the manifest labels."""
-    from uniexo.motion.loaders import load_source, skill_from_label
-
     if not folder.is_dir():
         raise InputError(folder, "data.source is neither 'synthetic' nor an existing folder", field="data.source")
     manifests = {folder: read_manifest(folder, manifest_name)}
@@ -60,7 +56,5 @@ def collect_clips(
     source: str, manifest_name: str, synthetic: SyntheticConfig, on_bad_clip: str, seed: int
 ) -> tuple[list[SourceClip], list[dict]]:
     if source == "synthetic":
-        from uniexo.motion.synthetic import generate_clips
-
         return [c.validate() for c in generate_clips(synthetic, seed)], []
     return collect_real_clips(Path(source), manifest_name, on_bad_clip)

@@ -10,9 +10,12 @@ velocity and the joint configuration are continuous at every junction.
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
+import pyarrow as pa
+from scipy.spatial.transform import Rotation, Slerp
 
 from uniexo.errors import InputError
 from uniexo.model.myoleg import (
@@ -120,8 +123,6 @@ def _blend(pos0, vel0, quat0, q0, qd0, pos1_z, vel1, quat1, q1, qd1, n: int, dt:
     why the next clip is placed afterwards); height and joints follow cubic Hermite curves, so
     position and velocity are continuous at both ends.
     """
-    from scipy.spatial.transform import Rotation, Slerp
-
     s = smoothstep(np.arange(n + 1) / n)
     vel = (1 - s)[:, None] * vel0[:2] + s[:, None] * vel1[:2]
     xy = pos0[:2] + np.vstack([np.zeros(2), np.cumsum(0.5 * (vel[1:] + vel[:-1]) * dt, axis=0)])
@@ -267,8 +268,4 @@ def stitch_sequences(
 
 def provenance_table(provenance: list[Segment]):
     """Sequence-to-clip provenance as an Arrow table (one row per segment)."""
-    import dataclasses
-
-    import pyarrow as pa
-
     return pa.Table.from_pylist([dataclasses.asdict(p) for p in provenance])

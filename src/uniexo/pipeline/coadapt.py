@@ -19,15 +19,20 @@ from __future__ import annotations
 import math
 
 from uniexo import artifacts
+from uniexo.errors import InputError
+from uniexo.io import write_json
 from uniexo.pipeline.context import StageContext
-from uniexo.pipeline.train_expert import TIMING_KEYS, resume_or_start
+from uniexo.training.clips import unified_set
+from uniexo.training.metrics import final_train_metrics
+from uniexo.training.resume import resume_or_start
+from uniexo.training.task import build_task
 
 EXO_PREFIX = "reward/exo_"
 
 
 def iteration_summary(m: dict[str, float]) -> dict[str, float]:
     """eta+ and the exo / human shares of the per-step reward of one iteration's metrics (`PpoTrainer.history`)."""
-    from uniexo.envs.exo.rewards import positive_work_fraction
+    from uniexo.envs.exo.rewards import positive_work_fraction  # slow import (mjlab, torch)
 
     rewards = {k: v for k, v in m.items() if k.startswith("reward/")}
     return {
@@ -37,25 +42,35 @@ def iteration_summary(m: dict[str, float]) -> dict[str, float]:
     }
 
 
-def build_coadapt(sec, env_cfg, seed: int, human: dict, predictor, motions, *, name: str = "coadapt",
-                  log_metrics=None, echo=print, num_envs: int | None = None,
-                  critic_warmup_iterations: int | None = None):  # fmt: skip
+def build_coadapt(
+    sec,
+    env_cfg,
+    seed: int,
+    human: dict,
+    predictor,
+    motions,
+    *,
+    name: str = "coadapt",
+    log_metrics=None,
+    echo=print,
+    num_envs: int | None = None,
+    critic_warmup_iterations: int | None = None,
+):
     """The exo-on task on `motions` and the multi-agent PPO trainer of `coadapt` params `sec` (the stage and the
     benchmark share it): (TrainingVecEnv, PpoTrainer). `human`: the fine-tuned policy checkpoint; `predictor`: the
     Stage-1 `policies.exo_controller.Checkpoint`; `log_metrics(m, it)` gets each iteration's metrics together with
     `iteration_summary` and the exo's exploration std."""
-    from uniexo.coadapt.actor import joint_start
-    from uniexo.envs.exo.env_cfg import make_exo_env
-    from uniexo.envs.exo.rewards import exo_metrics
-    from uniexo.envs.imitation_env_cfg import ImitationTaskConfig
-    from uniexo.envs.metrics import tracking_metrics
-    from uniexo.rl.trainer import PpoTrainer
-    from uniexo.rl.vecenv import TrainingVecEnv
+    from uniexo.coadapt.actor import joint_start  # slow import (rsl_rl, torch)
+    from uniexo.envs.exo.env_cfg import make_exo_env  # slow import (mjlab, torch)
+    from uniexo.envs.exo.rewards import exo_metrics  # slow import (mjlab, torch)
+    from uniexo.envs.metrics import tracking_metrics  # slow import (mjlab, torch)
+    from uniexo.rl.trainer import PpoTrainer  # slow import (rsl_rl, torch)
+    from uniexo.rl.vecenv import TrainingVecEnv  # slow import (mjlab, torch)
 
-    longest = max(c.num_frames for c in motions) / 100.0
-    task = ImitationTaskConfig(num_envs=num_envs or sec.num_envs, device=env_cfg.device, seed=seed,
-                               episode_length_s=env_cfg.episode_length(longest),
-                               root_velocity_reward=sec.root_velocity_reward)  # fmt: skip
+    # the coadapt params size the task (paper: 2048 envs), not the env params' num_envs
+    task = build_task(
+        env_cfg, motions, seed, num_envs=num_envs or sec.num_envs, root_velocity_reward=sec.root_velocity_reward
+    )
     omega_scale = sec.exo.omega_scale
 
     def metrics(env) -> dict:
@@ -69,17 +84,24 @@ def build_coadapt(sec, env_cfg, seed: int, human: dict, predictor, motions, *, n
             log_metrics({**m, **iteration_summary(m), "exo_action_std": trainer.alg.actor.exo_std}, it)
 
     warmup = sec.critic_warmup_iterations if critic_warmup_iterations is None else critic_warmup_iterations
-    trainer = PpoTrainer(venv, sec, env_cfg.device, seed=seed, name=name, actor=joint_start(human, predictor.model,
-                         sec.exo_init_std), critic_warmup_iterations=warmup, log_metrics=log, echo=echo)  # fmt: skip
+    trainer = PpoTrainer(
+        venv,
+        sec,
+        env_cfg.device,
+        seed=seed,
+        name=name,
+        actor=joint_start(human, predictor.model, sec.exo_init_std),
+        critic_warmup_iterations=warmup,
+        log_metrics=log,
+        echo=echo,
+    )
     return venv, trainer
 
 
 def load_actors(human_path, predictor_path):
     """The fine-tuned policy checkpoint (a dict) and the Stage-1 predictor checkpoint, or a clear InputError."""
-
-    from uniexo.errors import InputError
-    from uniexo.policies.exo_controller import load_checkpoint
-    from uniexo.rl.checkpoint import read_policy
+    from uniexo.policies.exo_controller import load_checkpoint  # slow import (torch)
+    from uniexo.rl.checkpoint import read_policy  # slow import (torch)
 
     for path, stage in ((human_path, "finetune"), (predictor_path, "train_predictor")):
         if not path.exists():
@@ -88,9 +110,7 @@ def load_actors(human_path, predictor_path):
 
 
 def run_coadapt(ctx: StageContext) -> None:
-    from uniexo.coadapt.export import save_outputs
-    from uniexo.io import write_json
-    from uniexo.pipeline.finetune import unified_set
+    from uniexo.coadapt.export import save_outputs  # slow import (torch)
 
     sec, env_cfg = ctx.section, ctx.cfg.env
     human, predictor = load_actors(artifacts.finetune_checkpoint(), artifacts.predictor_checkpoint())
@@ -98,20 +118,37 @@ def run_coadapt(ctx: StageContext) -> None:
         f"actors: the unified policy ({artifacts.finetune_checkpoint()}) and the Stage-1 predictor "
         f"({artifacts.predictor_checkpoint()}, a {predictor.config.window_samples}-sample window per leg)"
     )
-    motions, summary = unified_set(ctx)
-    ctx.log(f"unified set: {summary['set/clips/items']} clips + {summary['set/sequences/items']} sequences; "
-            f"{sec.num_envs} envs on {env_cfg.device}, exo on (tau_max {sec.exo.tau_max:g} N m)")  # fmt: skip
-    venv, trainer = build_coadapt(sec, env_cfg, ctx.cfg.seed, human, predictor, motions, name=ctx.stage,
-                                  log_metrics=lambda m, it: ctx.run.log_metrics(m, step=it),
-                                  echo=lambda line: print(line, flush=True))  # fmt: skip
-    inputs = [artifacts.finetune_checkpoint(), artifacts.predictor_checkpoint(), artifacts.retarget_train(),
-              artifacts.stitch_sequences()]  # fmt: skip
-    history = trainer.learn(checkpoint_dir=resume_or_start(ctx, trainer, inputs))
+    motions, summary = unified_set(artifacts.retarget_train(), artifacts.stitch_sequences(), artifacts.SKILLS)
+    ctx.log(
+        f"unified set: {summary['set/clips/items']} clips + {summary['set/sequences/items']} sequences; "
+        f"{sec.num_envs} envs on {env_cfg.device}, exo on (tau_max {predictor.config.tau_max:g} N m, Stage 1's)"
+    )
+    venv, trainer = build_coadapt(
+        sec,
+        env_cfg,
+        ctx.cfg.seed,
+        human,
+        predictor,
+        motions,
+        name=ctx.stage,
+        log_metrics=lambda m, it: ctx.run.log_metrics(m, step=it),
+        echo=lambda line: print(line, flush=True),
+    )
+    inputs = [
+        artifacts.finetune_checkpoint(),
+        artifacts.predictor_checkpoint(),
+        artifacts.retarget_train(),
+        artifacts.stitch_sequences(),
+    ]
+    state_dir = artifacts.training_state_dir(ctx.stage)
+    history = trainer.learn(
+        checkpoint_dir=resume_or_start(trainer, state_dir, ctx.stage, sec, env_cfg, ctx.cfg.seed, inputs, ctx.log)
+    )
     venv.close()
-    save_outputs(artifacts.coadapt_dir(), trainer, human, predictor, tau_max=sec.exo.tau_max)
+    save_outputs(artifacts.coadapt_dir(), trainer, human, predictor, tau_max=predictor.config.tau_max)
 
     per_iteration = [{"iteration": int(m["iteration"]), **iteration_summary(m)} for m in history]
-    final = {f"train/{k}": v for k, v in history[-1].items() if k not in ("iteration", "total_steps", *TIMING_KEYS)}
+    final = final_train_metrics(history)
     metrics = {
         "iterations": trainer.iteration,
         "total_steps": trainer.total_steps,
@@ -125,6 +162,8 @@ def run_coadapt(ctx: StageContext) -> None:
     ctx.run.log_metrics({k: v for k, v in metrics.items() if isinstance(v, (int, float)) and not math.isnan(v)})
     for path in (artifacts.coadapt_human_checkpoint(), artifacts.coadapt_exo_checkpoint()):
         ctx.run.log_artifact(path, "checkpoint")
-    ctx.log(f"{trainer.iteration} iterations, {trainer.total_steps} steps; eta+ {metrics['eta_plus_initial']:.3f} -> "
-            f"{metrics['eta_plus']:.3f}, exo reward {metrics['mean_exo_reward']:.3f}, "
-            f"human reward {metrics['mean_human_reward']:.3f} per step")  # fmt: skip
+    ctx.log(
+        f"{trainer.iteration} iterations, {trainer.total_steps} steps; eta+ {metrics['eta_plus_initial']:.3f} -> "
+        f"{metrics['eta_plus']:.3f}, exo reward {metrics['mean_exo_reward']:.3f}, "
+        f"human reward {metrics['mean_human_reward']:.3f} per step"
+    )

@@ -55,8 +55,13 @@ def run_data(ctx: StageContext) -> None:
         ctx.cfg.seed,
     )
     train = manifest.index[manifest.split == "train"]  # the validation clips are carved from the training clips
-    carved = split_clips(list(manifest.skill[train]), list(manifest.heading_change_deg[train]),
-                         list(manifest.duration_s[train]), d.validation_fraction, ctx.cfg.seed + 1)  # fmt: skip
+    carved = split_clips(
+        list(manifest.skill[train]),
+        list(manifest.heading_change_deg[train]),
+        list(manifest.duration_s[train]),
+        d.validation_fraction,
+        ctx.cfg.seed + 1,
+    )
     manifest.loc[train, "split"] = ["validation" if s == "test" else "train" for s in carved]
     with atomic_path(artifacts.data_dir()) as tmp:
         tmp.mkdir()

@@ -39,11 +39,19 @@ def hil_check(bundle: Path, seconds: float, checkpoint: Path) -> dict:
         df = pq.read_table(res.log_path).to_pandas()
     ref = offline_command(checkpoint, df)
     idx = ref["index"]
-    err = max(float(np.abs(df[f"moment_{leg}"].to_numpy()[idx] - ref["moment"][:, j]).max()) for j, leg in
-              enumerate("lr"))  # fmt: skip
-    out = {"seconds": seconds, "source": Path(source).as_posix(), "ticks": res.stats.ticks, "fault": res.stats.fault,
-           "missed_deadlines": res.stats.missed_deadlines, "windows_compared": len(idx),
-           "moment_max_abs_err": err, "passed": res.stats.fault is None and err <= MOMENT_TOLERANCE}  # fmt: skip
+    err = max(
+        float(np.abs(df[f"moment_{leg}"].to_numpy()[idx] - ref["moment"][:, j]).max()) for j, leg in enumerate("lr")
+    )
+    out = {
+        "seconds": seconds,
+        "source": Path(source).as_posix(),
+        "ticks": res.stats.ticks,
+        "fault": res.stats.fault,
+        "missed_deadlines": res.stats.missed_deadlines,
+        "windows_compared": len(idx),
+        "moment_max_abs_err": err,
+        "passed": res.stats.fault is None and err <= MOMENT_TOLERANCE,
+    }
     if not out["passed"]:
         raise InputError(bundle, f"HIL replay failed: fault {res.stats.fault}, moment error {err:.3g}", field="hil")
     return out
@@ -97,13 +105,20 @@ def run_deploy(ctx: StageContext) -> None:
         "hil": hil_check(bundle, sec.hil_seconds, checkpoint_of()) if sec.hil_seconds > 0 else None,
         "device_config": device_config_check(sec.device_config),
     }
-    ctx.log(f"pre-flash checks passed: {checks['files']} files verified, parity {parity:.2g}, HIL "
-            f"{'skipped' if checks['hil'] is None else str(checks['hil']['ticks']) + ' ticks'}")  # fmt: skip
+    ctx.log(
+        f"pre-flash checks passed: {checks['files']} files verified, parity {parity:.2g}, HIL "
+        f"{'skipped' if checks['hil'] is None else str(checks['hil']['ticks']) + ' ticks'}"
+    )
     plan_target = FlashTarget(host=sec.host or PLAN_HOST, port=sec.port)
     plan = flash(bundle, plan_target, device_config=sec.device_config or None, dry_run=True, echo=lambda _: None)
     commands = [portable(c) for c in plan["commands"]]
-    report = {"mode": "plan" if not sec.host else "flash", "host": sec.host, "bundle_sha256": manifest["bundle_sha256"],
-              "checks": checks, "plan": {"host": plan_target.host, "commands": commands}}  # fmt: skip
+    report = {
+        "mode": "plan" if not sec.host else "flash",
+        "host": sec.host,
+        "bundle_sha256": manifest["bundle_sha256"],
+        "checks": checks,
+        "plan": {"host": plan_target.host, "commands": commands},
+    }
     if sec.host:
         target = FlashTarget.from_env(sec.host, port=sec.port)
         ctx.log(f"flashing bundle {manifest['bundle_sha256'][:12]} onto {target.dest}")
@@ -117,5 +132,7 @@ def run_deploy(ctx: StageContext) -> None:
     ctx.run.log_metrics({"selftest_parity_max_abs_err": parity, "plan_commands": len(commands), **hil})
     ctx.run.set_tags({"deploy.mode": report["mode"], "bundle_sha256": manifest["bundle_sha256"]})
     ctx.run.log_artifact(artifacts.deploy_report(), "deploy")
-    ctx.log(f"{report['mode']}: {len(commands)} commands in {artifacts.deploy_report()}" +
-            (f"; flashed {sec.host}" if sec.host else "; no network touched (deploy.host is empty)"))  # fmt: skip
+    ctx.log(
+        f"{report['mode']}: {len(commands)} commands in {artifacts.deploy_report()}"
+        + (f"; flashed {sec.host}" if sec.host else "; no network touched (deploy.host is empty)")
+    )

@@ -14,8 +14,8 @@
 
 from __future__ import annotations
 
-import dataclasses
 import math
+import tempfile
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -23,8 +23,14 @@ from pathlib import Path
 import numpy as np
 
 from uniexo import artifacts
+from uniexo.envs.imitation_env_cfg import make_imitation_env
 from uniexo.errors import InputError
+from uniexo.eval import analysis, exo, figures, keyframes, paper
+from uniexo.eval.metrics import gait_cycles
+from uniexo.io import atomic_path, write_json
+from uniexo.motion.schema import FPS, read_motion
 from uniexo.pipeline.context import StageContext
+from uniexo.training.task import build_task
 
 GAIT_FIGURE_SKILLS = ("walk", "run", "backward")  # paper Fig. "gait cycle" (a)
 EVALUATED_STAGES = (*(f"train_expert@{s}" for s in artifacts.SKILLS), "finetune")
@@ -59,7 +65,7 @@ def load_policies(device: str, skills=artifacts.SKILLS):
     """{route key: actor} of the experts of `skills` (those with test clips), the distilled student fine-tuning
     started from and the unified policy; that student's DAgger round; and what each actor was trained for
     (`checkpoint_row`, for the report)."""
-    from uniexo.rl.checkpoint import load_actor
+    from uniexo.rl.checkpoint import load_actor  # slow import (torch)
 
     for path in [*(artifacts.expert_checkpoint(s) for s in skills), artifacts.finetune_checkpoint()]:
         if not Path(path).exists():
@@ -92,14 +98,14 @@ def checkpoint_row(name: str, path, counters: dict) -> dict:
 def device_label(device: str) -> str:
     """The accelerator's name for the report (a CUDA device), or the device string."""
     if device.startswith("cuda"):
-        import torch
+        import torch  # slow import
 
         return f"{device}: {torch.cuda.get_device_name(torch.device(device))}"
     return device
 
 
 def _csv(path: Path, columns: dict[str, np.ndarray | list]) -> Path:
-    import pandas as pd
+    import pandas as pd  # slow import
 
     pd.DataFrame(columns).to_csv(path, index=False, float_format="%.6g")
     return path
@@ -130,26 +136,34 @@ def heldout_sequences(ctx: StageContext, test: list) -> list:
     """Transition sequences stitched from the *test* clips (`evaluate.heldout_sequences` of them, the stitch stage's
     rules): the no-fall rate is measured on motion no training stage saw. Empty when there are fewer test clips than
     `stitch.clips_min` (or `heldout_sequences` is 0)."""
-    from uniexo.motion.stitch import stitch_sequences
+    from uniexo.motion.stitch import stitch_sequences  # slow import (scipy)
 
     n, clips_min, clips_max = ctx.section.heldout_sequences, ctx.cfg.stitch.clips_min, ctx.cfg.stitch.clips_max
     if len(test) < clips_min or n == 0:
         ctx.log(f"{len(test)} test clips: too few to stitch held-out sequences; no no-fall rate")
         return []
-    seqs, _, worst = stitch_sequences(test, n, clips_min, min(clips_max, len(test)), ctx.cfg.stitch.stand_seconds,
-                                      ctx.cfg.stitch.blend_seconds, ctx.cfg.seed + 7)  # fmt: skip
-    ctx.log(f"{len(seqs)} held-out sequences stitched from the test clips "
-            f"(worst junction jump {1000 * worst['max_junction_jump_m']:.1f} mm)")  # fmt: skip
+    seqs, _, worst = stitch_sequences(
+        test,
+        n,
+        clips_min,
+        min(clips_max, len(test)),
+        ctx.cfg.stitch.stand_seconds,
+        ctx.cfg.stitch.blend_seconds,
+        ctx.cfg.seed + 7,
+    )
+    ctx.log(
+        f"{len(seqs)} held-out sequences stitched from the test clips "
+        f"(worst junction jump {1000 * worst['max_junction_jump_m']:.1f} mm)"
+    )
     return seqs
 
 
 def rollout(ctx: StageContext) -> Rollout:
     """Every stage, push level, test clip and stitched sequence in one batched rollout (`eval.human`)."""
-    import torch
+    import torch  # slow import
 
-    from uniexo.envs.imitation_env_cfg import ImitationTaskConfig, make_imitation_env
-    from uniexo.eval import human
-    from uniexo.motion.schema import read_motion
+    from uniexo.envs.state import TrackingState  # slow import (mjlab, torch)
+    from uniexo.eval import human  # slow import (torch)
 
     t0 = time.perf_counter()
     sec, env_cfg = ctx.section, ctx.cfg.env
@@ -161,26 +175,33 @@ def rollout(ctx: StageContext) -> Rollout:
     skill_clips = {s: [i for i, c in enumerate(test) if str(c.skill[0]) == s] for s in artifacts.SKILLS}
     skill_clips = {s: v for s, v in skill_clips.items() if v}
     policies, distilled_round, checkpoints = load_policies(env_cfg.device, list(skill_clips))
-    jobs = human.make_jobs(skill_clips, [], distilled_round, sec.push_impulses_ns, sec.episodes_per_clip,
-                           sec.push_episodes_per_clip)  # fmt: skip
-    longest = max(c.num_frames for c in library + sequences) / 100.0
-    task = ImitationTaskConfig(num_envs=min(sec.num_envs, len(jobs)), device=env_cfg.device, seed=ctx.cfg.seed,
-                               episode_length_s=env_cfg.episode_length(longest),
-                               push_impulse_ns=max(max(sec.push_impulses_ns), 1.0))  # fmt: skip
-    ctx.log(f"{len(jobs)} episodes: {len(test)} test clips x 3 stages x {len(sec.push_impulses_ns)} push levels and "
-            f"{len(sequences)} stitched sequences, {task.num_envs} envs on {env_cfg.device}; the distilled policy is "
-            f"DAgger round {distilled_round}")  # fmt: skip
+    jobs = human.make_jobs(
+        skill_clips, [], distilled_round, sec.push_impulses_ns, sec.episodes_per_clip, sec.push_episodes_per_clip
+    )
+    episodes = library + sequences  # both envs' episodes fit the longest test clip or held-out sequence
+    push = max(max(sec.push_impulses_ns), 1.0)
+    task = build_task(env_cfg, episodes, ctx.cfg.seed, num_envs=min(sec.num_envs, len(jobs)), push_impulse_ns=push)
+    ctx.log(
+        f"{len(jobs)} episodes: {len(test)} test clips x 3 stages x {len(sec.push_impulses_ns)} push levels and "
+        f"{len(sequences)} stitched sequences, {task.num_envs} envs on {env_cfg.device}; the distilled policy is "
+        f"DAgger round {distilled_round}"
+    )
     env = make_imitation_env(task, library)
     mj = env.sim.mj_model
-    from uniexo.envs.state import TrackingState
-
     muscles = [mj.actuator(int(i)).name.split("/")[-1] for i in TrackingState.of(env).muscle_ids.tolist()]
     torch.manual_seed(ctx.cfg.seed)
     results = human.run_jobs(env, human.RoutedPolicy(policies), jobs, log=ctx.log)
     env.close()
     if sequences:  # falls are counted, not deviations: the sequences run without the 0.3 m termination
         seq_jobs = human.make_jobs({}, range(len(sequences)), None, [], 1, 1)
-        seq_task = dataclasses.replace(task, num_envs=min(sec.num_envs, len(seq_jobs)), termination_threshold_m=1e9)
+        seq_task = build_task(
+            env_cfg,
+            episodes,
+            ctx.cfg.seed,
+            num_envs=min(sec.num_envs, len(seq_jobs)),
+            push_impulse_ns=push,
+            termination_threshold_m=1e9,
+        )
         seq_env = make_imitation_env(seq_task, sequences)
         results += human.run_jobs(seq_env, human.RoutedPolicy(policies), seq_jobs, log=ctx.log)
         seq_env.close()
@@ -192,7 +213,7 @@ def rollout(ctx: StageContext) -> Rollout:
 
 def human_figures(sec, ev: Rollout, gait: dict, muscles: tuple, push: dict, lda, fig_dir: Path, plot_dir: Path) -> None:
     """The gait-cycle, muscle, push and latent figures (PNG) and the data behind each (CSV)."""
-    from uniexo.eval import analysis, figures, human, paper
+    from uniexo.eval import human  # slow import (torch)
 
     x = np.linspace(0, 100, 101)
     nan = np.full(101, np.nan)
@@ -224,10 +245,9 @@ def human_figures(sec, ev: Rollout, gait: dict, muscles: tuple, push: dict, lda,
 
 
 def run_evaluate(ctx: StageContext) -> None:
-    from uniexo.eval import analysis, human
-    from uniexo.eval.report import write_report
-    from uniexo.io import atomic_path, write_json
-    from uniexo.policies.exo_controller import load_checkpoint
+    from uniexo.eval import human  # slow import (torch)
+    from uniexo.eval.report import write_report  # slow import (torch)
+    from uniexo.policies.exo_controller import load_checkpoint  # slow import (torch)
 
     sec = ctx.section
     ev = rollout(ctx)
@@ -266,7 +286,7 @@ def run_evaluate(ctx: StageContext) -> None:
                 "frames": sum(len(z) for z in latents),
                 "directions": int(lda[0].shape[1]) if lda else 0,
             }
-        ),  # fmt: skip
+        ),
     }
     metrics["exo"] = clean(exo_metrics)
     for name, value in metrics.items():
@@ -274,8 +294,15 @@ def run_evaluate(ctx: StageContext) -> None:
     exo_rows = [
         checkpoint_row(f"exo/{k}", p, load_checkpoint(p).meta) for k, p in exo_checkpoints().items() if p.exists()
     ]
-    html = write_report(artifacts.report_html(), ctx.cfg, metrics, artifacts.eval_figures_dir(), render_note,
-                        checkpoints=ev.checkpoints + exo_rows, device=device_label(ctx.cfg.env.device))  # fmt: skip
+    html = write_report(
+        artifacts.report_html(),
+        ctx.cfg,
+        metrics,
+        artifacts.eval_figures_dir(),
+        render_note,
+        checkpoints=ev.checkpoints + exo_rows,
+        device=device_label(ctx.cfg.env.device),
+    )
 
     linked = ctx.run.link_runs([*EVALUATED_STAGES, f"dagger@{ev.distilled_round}", *exo_stages(exo_metrics)])
     ctx.run.log_metrics({k: v for name, value in metrics.items() for k, v in flat(name, value).items()})
@@ -285,8 +312,10 @@ def run_evaluate(ctx: StageContext) -> None:
     ctx.run.log_artifact(html, "report")
     unified = table.get("unified", {}).get("mean", {})
     track, upright = (unified.get(k, math.nan) for k in ("track_rate", "upright_rate"))
-    ctx.log(f"{len(jobs)} episodes in {ev.seconds:.1f} s; unified: track {track:.3f}, upright {upright:.3f}; "
-            f"runs evaluated {sorted(linked)}; {html}")  # fmt: skip
+    ctx.log(
+        f"{len(jobs)} episodes in {ev.seconds:.1f} s; unified: track {track:.3f}, upright {upright:.3f}; "
+        f"runs evaluated {sorted(linked)}; {html}"
+    )
 
 
 def exo_checkpoints() -> dict[str, Path]:
@@ -307,10 +336,7 @@ def evaluate_exo(ctx: StageContext, episodes: list[dict]):
 def exo_tables_and_figures(paths: dict[str, Path], episodes: list[dict], log=print):
     """(metrics {controller: {skill: P+/P-/eta+}}, {figure name: draw(fig_dir, plot_dir)}) for `paths`
     {"stage1"|"stage2": ExoController checkpoint}."""
-    from uniexo.eval import exo, figures
-    from uniexo.eval.metrics import gait_cycles
-    from uniexo.motion.schema import FPS
-    from uniexo.policies.exo_controller import load_checkpoint
+    from uniexo.policies.exo_controller import load_checkpoint  # slow import (torch)
 
     controllers = {name: load_checkpoint(p) for name, p in paths.items()}
     metrics, traces = exo.evaluate_controllers(controllers, episodes, dt=1.0 / FPS)
@@ -328,8 +354,13 @@ def exo_tables_and_figures(paths: dict[str, Path], episodes: list[dict], log=pri
             ]
             profiles[skill][name] = exo.cycle_profiles(parts, ck.config.window_samples - 1)
     for name, per_skill in metrics.items():
-        log(f"{name}: " + ", ".join(f"{s} P+ {m['p_plus_w']:.2f} W, P- {m['p_minus_w']:.2f} W, eta+ {m['eta_plus']:.3f}"
-                                   for s, m in per_skill.items()))  # fmt: skip
+        log(
+            f"{name}: "
+            + ", ".join(
+                f"{s} P+ {m['p_plus_w']:.2f} W, P- {m['p_minus_w']:.2f} W, eta+ {m['eta_plus']:.3f}"
+                for s, m in per_skill.items()
+            )
+        )
     x = np.linspace(0, 100, 101)
 
     def cycle_figure(fig_dir: Path, plot_dir: Path) -> None:
@@ -365,10 +396,6 @@ def exo_tables_and_figures(paths: dict[str, Path], episodes: list[dict], log=pri
 def render_motion(ctx: StageContext, test, traced, fig_dir: Path) -> tuple[list[Path], str]:
     """Key frames of the unified policy on the first test clip of each skill beside its reference, and the walk
     clip animated; rendered in a child process (`eval.keyframes`). Returns (files, backend or why none)."""
-    import tempfile
-
-    from uniexo.eval import keyframes
-
     sec = ctx.section
     kf, animation = {}, None
     for j, r in traced:

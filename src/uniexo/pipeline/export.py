@@ -15,8 +15,10 @@ from uniexo import artifacts
 from uniexo.errors import InputError
 from uniexo.pipeline.context import StageContext
 
-CONTROLLERS = {"coadapt": ("coadapt", artifacts.coadapt_exo_checkpoint), "predictor": ("train_predictor",
-               artifacts.predictor_checkpoint)}  # fmt: skip
+CONTROLLERS = {
+    "coadapt": ("coadapt", artifacts.coadapt_exo_checkpoint),
+    "predictor": ("train_predictor", artifacts.predictor_checkpoint),
+}
 
 
 def run_export(ctx: StageContext) -> None:
@@ -49,11 +51,14 @@ def run_export(ctx: StageContext) -> None:
         ctx.run.log_artifact(artifacts.export_bundle() / name, "bundle")
     registered = None
     if sec.register:
-        registered = register_or_warn(artifacts.export_bundle(), source_run_ids=sorted(source.values()),
-                                      warn=lambda m: print(m, flush=True))  # fmt: skip
+        registered = register_or_warn(
+            artifacts.export_bundle(), source_run_ids=sorted(source.values()), warn=lambda m: print(m, flush=True)
+        )
     if registered:
         ctx.run.set_tags({"registry_uri": registered["uri"]})
         ctx.run.log_metrics({"registry_version": registered["version"]})
     where = registered["uri"] if registered else "not registered"
-    ctx.log(f"bundle {manifest['bundle_sha256'][:12]} at {artifacts.export_bundle()}, parity max abs err "
-            f"{manifest['parity_max_abs_err']:.2g}; registry: {where}")  # fmt: skip
+    ctx.log(
+        f"bundle {manifest['bundle_sha256'][:12]} at {artifacts.export_bundle()}, parity max abs err "
+        f"{manifest['parity_max_abs_err']:.2g}; registry: {where}"
+    )

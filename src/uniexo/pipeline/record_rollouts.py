@@ -16,18 +16,25 @@ rollouts, mj_inverse on (qpos, qvel, central-difference qacc) of every frame, ra
 
 from __future__ import annotations
 
+import time
 from dataclasses import dataclass
 
 import numpy as np
 
 from uniexo import artifacts
+from uniexo.envs.imitation_env_cfg import make_imitation_env
 from uniexo.errors import InputError
+from uniexo.io import atomic_path, write_json
+from uniexo.motion.schema import read_motion
+from uniexo.motion.skills import ALL_LABELS
 from uniexo.pipeline.context import StageContext
+from uniexo.predictor.rollouts import Rollout, write_rollouts
+from uniexo.predictor.targets import lowpass_sos, lowpass_zero_phase
+from uniexo.training.task import build_task
 
 
 def rollout_items():
     """(clip, source, split) of everything the policy is rolled out on, in a fixed order."""
-    from uniexo.motion.schema import read_motion
 
     def four_skills(path):
         return [c for c in read_motion(path) if set(c.skill.tolist()) <= set(artifacts.SKILLS)]
@@ -43,9 +50,9 @@ def rollout_items():
 def hip_record(env):
     """The per-frame recorder for `evaluate_policy`: the hip signals as one (N, 8) tensor, columns angle (l, r),
     velocity (l, r), moment (l, r), contact (l, r) as 0/1."""
-    import torch
+    import torch  # slow import
 
-    from uniexo.envs.hip_signals import read_hip_signals
+    from uniexo.envs.hip_signals import read_hip_signals  # slow import (torch)
 
     s = read_hip_signals(env)
     return torch.cat([s.angle, s.velocity, s.moment, s.contact.to(s.angle.dtype)], dim=1)
@@ -53,31 +60,38 @@ def hip_record(env):
 
 def state_record(env):
     """(N, nq + nv) simulation state, for the inverse-dynamics comparison."""
-    import torch
+    import torch  # slow import
 
     d = env.sim.data
     return torch.cat([d.qpos[:], d.qvel[:]], dim=1)  # [:] unwraps mjlab's TorchArray
 
 
 def to_rollout(k: int, result, source: str, split: str, min_swing_steps: int):
-    import torch
+    import torch  # slow import
 
-    from uniexo.envs.hip_signals import gait_phase
-    from uniexo.motion.skills import ALL_LABELS
-    from uniexo.predictor.rollouts import Rollout
+    from uniexo.envs.hip_signals import gait_phase  # slow import (torch)
 
     hip = np.asarray(result.traces["hip"], dtype=np.float64)
     contact = hip[:, 6:8] > 0.5
     phase = gait_phase(torch.from_numpy(contact), min_swing_steps).numpy()
-    return Rollout(rollout=k, item=result.clip, source=source, split=split, terminated=result.terminated,
-                   skill=np.array([ALL_LABELS[int(s)] for s in result.traces["skill"]]), angle=hip[:, 0:2],
-                   velocity=hip[:, 2:4], moment=hip[:, 4:6], contact=contact, phase=phase)  # fmt: skip
+    return Rollout(
+        rollout=k,
+        item=result.clip,
+        source=source,
+        split=split,
+        terminated=result.terminated,
+        skill=np.array([ALL_LABELS[int(s)] for s in result.traces["skill"]]),
+        angle=hip[:, 0:2],
+        velocity=hip[:, 2:4],
+        moment=hip[:, 4:6],
+        contact=contact,
+        phase=phase,
+    )
 
 
 def inverse_dynamics_check(model, results, rollouts, count: int, prefix: str = "robot/") -> dict[str, float]:
     """Forward-simulation net moment vs mj_inverse on `count` rollouts spread over the set (interior frames)."""
-    from uniexo.envs.hip_signals import HipIndex, central_difference, inverse_dynamics_hip_moment
-    from uniexo.predictor.targets import lowpass_sos, lowpass_zero_phase
+    from uniexo.envs.hip_signals import HipIndex, central_difference, inverse_dynamics_hip_moment  # slow: torch
 
     index = HipIndex.from_model(model, prefix=prefix)
     usable = [k for k, r in enumerate(rollouts) if r.steps >= 5]
@@ -149,27 +163,24 @@ class Recording:
     rollout_s: float
 
 
-def record(items, sec, env_cfg, seed: int, checkpoint, log, episodes_per_clip: int = 1,
-           with_state: bool = False) -> Recording:  # fmt: skip
+def record(
+    items, sec, env_cfg, seed: int, checkpoint, log, episodes_per_clip: int = 1, with_state: bool = False
+) -> Recording:
     """Roll the policy at `checkpoint` out deterministically from frame 0 on `items` ((clip, kind, split) as
     `rollout_items` gives them), `episodes_per_clip` each, recording the hip signals (and the full state with
     `with_state`): the stage's rollouts."""
-    import time
-
-    from uniexo.envs.imitation_env_cfg import ImitationTaskConfig, make_imitation_env
-    from uniexo.eval.rollout import evaluate_policy
-    from uniexo.rl.checkpoint import load_actor
+    from uniexo.eval.rollout import evaluate_policy  # slow import (torch)
+    from uniexo.rl.checkpoint import load_actor  # slow import (torch)
 
     clips = [c for c, _, _ in items]
-    limit = env_cfg.episode_length(max(c.num_frames for c in clips) / 100.0)
-    if sec.max_seconds is not None:
-        limit = min(limit, sec.max_seconds)
     jobs = len(items) * episodes_per_clip
     num_envs = min(sec.num_envs, jobs)
-    log(f"{len(items)} items ({sum(s == 'test' for _, _, s in items)} held out) x {episodes_per_clip} episodes, "
-        f"{num_envs} envs on {env_cfg.device}, up to {limit:.1f} s each")  # fmt: skip
-    task = ImitationTaskConfig(num_envs=num_envs, device=env_cfg.device, seed=seed, episode_length_s=limit,
-                               termination_threshold_m=0.3)  # fmt: skip
+    task = build_task(env_cfg, clips, seed, num_envs=num_envs, max_episode_s=sec.max_seconds)  # 0.3 m termination
+    limit = task.episode_length_s
+    log(
+        f"{len(items)} items ({sum(s == 'test' for _, _, s in items)} held out) x {episodes_per_clip} episodes, "
+        f"{num_envs} envs on {env_cfg.device}, up to {limit:.1f} s each"
+    )
     t0 = time.perf_counter()
     env = make_imitation_env(task, clips)
     policy, state = load_actor(checkpoint, env_cfg.device)
@@ -199,13 +210,18 @@ def record(items, sec, env_cfg, seed: int, checkpoint, log, episodes_per_clip: i
 
 
 def run_record_rollouts(ctx: StageContext) -> None:
-    from uniexo.eval.rollout import summarize
-    from uniexo.io import atomic_path, write_json
-    from uniexo.predictor.rollouts import write_rollouts
+    from uniexo.eval.rollout import summarize  # slow import (torch)
 
     sec = ctx.section
-    rec = record(rollout_items(), sec, ctx.cfg.env, ctx.cfg.seed, artifacts.finetune_checkpoint(), ctx.log,
-                 with_state=sec.inverse_dynamics_rollouts > 0)  # fmt: skip
+    rec = record(
+        rollout_items(),
+        sec,
+        ctx.cfg.env,
+        ctx.cfg.seed,
+        artifacts.finetune_checkpoint(),
+        ctx.log,
+        with_state=sec.inverse_dynamics_rollouts > 0,
+    )
     rollouts, results, model, state = rec.rollouts, rec.results, rec.mj_model, rec.policy_state
     ctx.log(f"recorded {sum(r.steps for r in rollouts)} frames from {len(rollouts)} rollouts")
     with atomic_path(artifacts.rollouts()) as tmp:
@@ -225,5 +241,5 @@ def run_record_rollouts(ctx: StageContext) -> None:
             f"({100 * metrics['inverse_dynamics/relative_rms_difference']:.0f} %)"
             if "inverse_dynamics/rms_difference_nm" in metrics
             else ""
-        )  # fmt: skip
+        )
     )

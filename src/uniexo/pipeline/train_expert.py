@@ -9,60 +9,22 @@ run can continue with `train_expert.resume: true`.
 
 from __future__ import annotations
 
-from pathlib import Path
-
 from uniexo import artifacts
 from uniexo.errors import InputError
+from uniexo.io import write_json
 from uniexo.pipeline.context import StageContext
-
-TIMING_KEYS = ("steps_per_s", "rollout_s", "update_s")  # per-iteration wall-clock metrics of the trainer
-
-
-def resume_or_start(ctx: StageContext, trainer, inputs: "list[Path]") -> Path:
-    """The stage's training-state folder, after resuming from its last checkpoint when `resume` asks for it and the
-    state is this run's (same params section, env, seed, `inputs` and training code: `rl.resume`); a fresh run
-    deletes an old state, so that a later `resume: true` cannot pick it up."""
-    from uniexo.rl.resume import resume_or_start as resume_run
-    from uniexo.rl.resume import run_identity
-
-    config = {"stage": ctx.stage, "section": ctx.section, "env": ctx.cfg.env, "seed": ctx.cfg.seed}
-    identity = run_identity(config, inputs)
-    return resume_run(trainer, artifacts.training_state_dir(ctx.stage), ctx.section.resume, identity, ctx.log)
-
-
-def skill_clips(path, skill: str, where: str, required: bool = True):
-    """The clips of `path` whose every frame carries `skill` (an expert sees its own skill only); none is an error
-    unless not `required`."""
-    from uniexo.motion.schema import read_motion
-
-    clips = [c for c in read_motion(path) if set(c.skill.tolist()) == {skill}]
-    if not clips and required:
-        raise InputError(path, f"no {skill} clips to train on ({where})", field="skill")
-    return clips
-
-
-def build_env(ctx: StageContext, clips, num_envs: int | None = None):
-    """The imitation task of Sec. II-C on `clips`, sized and placed by the shared `env` params."""
-    from uniexo.envs.imitation_env_cfg import ImitationTaskConfig, make_imitation_env
-
-    env_cfg = ctx.cfg.env
-    longest = max(c.num_frames for c in clips) / 100.0
-    task = ImitationTaskConfig(
-        num_envs=num_envs or env_cfg.num_envs,
-        device=env_cfg.device,
-        episode_length_s=env_cfg.episode_length(longest),
-        seed=ctx.cfg.seed,
-    )
-    return make_imitation_env(task, clips)
+from uniexo.training.clips import skill_clips
+from uniexo.training.metrics import TIMING_KEYS
+from uniexo.training.resume import resume_or_start
+from uniexo.training.task import build_env
 
 
 def run_train_expert(ctx: StageContext) -> None:
-    from uniexo.envs.metrics import tracking_metrics
-    from uniexo.eval.rollout import evaluate_policy, summarize
-    from uniexo.io import write_json
-    from uniexo.rl.checkpoint import load_actor, save_policy
-    from uniexo.rl.trainer import PpoTrainer
-    from uniexo.rl.vecenv import TrainingVecEnv
+    from uniexo.envs.metrics import tracking_metrics  # slow import (mjlab, torch)
+    from uniexo.eval.rollout import evaluate_policy, summarize  # slow import (torch)
+    from uniexo.rl.checkpoint import load_actor, save_policy  # slow import (torch)
+    from uniexo.rl.trainer import PpoTrainer  # slow import (rsl_rl, torch)
+    from uniexo.rl.vecenv import TrainingVecEnv  # slow import (mjlab, torch)
 
     skill = ctx.item
     if skill not in artifacts.SKILLS:
@@ -75,7 +37,7 @@ def run_train_expert(ctx: StageContext) -> None:
         f"{len(train)} {skill} training clips, {sum(c.num_frames for c in train) / 6000:.2f} min; "
         f"{ctx.cfg.env.num_envs} envs on {ctx.cfg.env.device}"
     )
-    venv = TrainingVecEnv(build_env(ctx, train), metrics_fn=tracking_metrics)
+    venv = TrainingVecEnv(build_env(ctx.cfg.env, train, ctx.cfg.seed), metrics_fn=tracking_metrics)
     trainer = PpoTrainer(
         venv,
         sec,
@@ -85,7 +47,11 @@ def run_train_expert(ctx: StageContext) -> None:
         log_metrics=lambda m, it: ctx.run.log_metrics(m, step=it),
         echo=lambda line: print(line, flush=True),
     )
-    history = trainer.learn(checkpoint_dir=resume_or_start(ctx, trainer, [artifacts.retarget_train()]))
+    state_dir = artifacts.training_state_dir(ctx.stage)
+    inputs = [artifacts.retarget_train()]
+    history = trainer.learn(
+        checkpoint_dir=resume_or_start(trainer, state_dir, ctx.stage, sec, ctx.cfg.env, ctx.cfg.seed, inputs, ctx.log)
+    )
     checkpoint = save_policy(trainer, artifacts.expert_checkpoint(skill), skill=skill, profile=ctx.cfg.profile)
     venv.close()
 
@@ -95,7 +61,7 @@ def run_train_expert(ctx: StageContext) -> None:
     if held:
         actor, _ = load_actor(checkpoint, ctx.cfg.env.device)
         episodes = len(held) * sec.eval_episodes_per_clip
-        eval_env = build_env(ctx, held, num_envs=min(ctx.cfg.env.num_envs, episodes))
+        eval_env = build_env(ctx.cfg.env, held, ctx.cfg.seed, num_envs=min(ctx.cfg.env.num_envs, episodes))
         results = evaluate_policy(eval_env, actor, episodes_per_clip=sec.eval_episodes_per_clip)
         eval_env.close()
     else:

@@ -11,6 +11,7 @@ normalisation constants as JSON, metrics, and a figure of predicted against targ
 
 from __future__ import annotations
 
+import time
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -18,7 +19,11 @@ import numpy as np
 
 from uniexo import artifacts
 from uniexo.errors import InputError
+from uniexo.eval.figures import save as save_figure
+from uniexo.io import atomic_path, write_json
 from uniexo.pipeline.context import StageContext
+from uniexo.predictor.rollouts import read_rollouts
+from uniexo.predictor.targets import lowpass_sos, lowpass_zero_phase, normalised_target, normalisers, skill_peaks
 
 
 def flat_scores(prefix: str, ev: dict) -> dict[str, float]:
@@ -47,15 +52,14 @@ def figure_rollouts(rollouts, skills=artifacts.SKILLS):
 
 def plot_predictions(panels: dict[str, dict], path: Path, seconds: float, trained_with_dr: bool) -> Path:
     """One panel per skill: target, prediction on clean and on randomized inputs (left leg), touchdowns marked."""
-    import matplotlib
+    import matplotlib  # slow import
 
     matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    import matplotlib.pyplot as plt  # slow import, after choosing the headless backend
 
-    from uniexo.eval.figures import save as save_figure
-
-    fig, axes = plt.subplots(len(artifacts.SKILLS), 1, figsize=(9, 2.2 * len(artifacts.SKILLS)), sharex=True,
-                             constrained_layout=True)  # fmt: skip
+    fig, axes = plt.subplots(
+        len(artifacts.SKILLS), 1, figsize=(9, 2.2 * len(artifacts.SKILLS)), sharex=True, constrained_layout=True
+    )
     for ax, skill in zip(axes, artifacts.SKILLS):
         p = panels.get(skill)
         if p is None:
@@ -73,8 +77,9 @@ def plot_predictions(panels: dict[str, dict], path: Path, seconds: float, traine
         ax.set_title(f"{p['item']} ({p['split']}, {p['steps']} frames)", fontsize=8, loc="left")
     axes[0].legend(fontsize=7, loc="upper right")
     axes[-1].set_xlabel("time (s); dotted: left-foot touchdowns")
-    fig.suptitle(f"Stage-1 predictor {'with' if trained_with_dr else 'without'} domain randomization: "
-                 "normalised hip moment")  # fmt: skip
+    fig.suptitle(
+        f"Stage-1 predictor {'with' if trained_with_dr else 'without'} domain randomization: normalised hip moment"
+    )
     return save_figure(fig, path, dpi=100)
 
 
@@ -90,15 +95,13 @@ class FittedPredictor:
     meta: dict
 
 
-def fit_predictor(train, held, sec, seed: int, *, where: str, profile: str, log=print,
-                  on_epoch=None) -> FittedPredictor:  # fmt: skip
+def fit_predictor(
+    train, held, sec, seed: int, *, where: str, profile: str, log=print, on_epoch=None
+) -> FittedPredictor:
     """The stage's fit: normalised 6 Hz targets from the training rollouts'
     per-skill peaks, the per-leg controller fitted on `train` and scored on `train` (clean) and `held`."""
-    import time
-
-    from uniexo.predictor.dataset import WINDOW_PADDING
-    from uniexo.predictor.targets import lowpass_sos, lowpass_zero_phase, normalised_target, normalisers, skill_peaks
-    from uniexo.predictor.train import evaluate, fit
+    from uniexo.predictor.dataset import WINDOW_PADDING  # slow import (torch)
+    from uniexo.predictor.train import evaluate, fit  # slow import (torch)
 
     if not train:
         raise InputError(where, "no training rollouts (split train)", field="split")
@@ -111,9 +114,11 @@ def fit_predictor(train, held, sec, seed: int, *, where: str, profile: str, log=
 
     train_y = targets(train)
     rows = sum(r.steps for r in train)
-    log(f"{len(train)} training rollouts ({rows} frames, {2 * rows} windows), {len(held)} held out; "
+    log(
+        f"{len(train)} training rollouts ({rows} frames, {2 * rows} windows), {len(held)} held out; "
         f"randomization {'on' if sec.domain_randomization else 'off'}; peaks (N*m) "
-        + ", ".join(f"{k} {v:.1f}" for k, v in sorted(peaks.items())))  # fmt: skip
+        + ", ".join(f"{k} {v:.1f}" for k, v in sorted(peaks.items()))
+    )
     t0 = time.perf_counter()
 
     def progress(row: dict) -> None:
@@ -125,29 +130,38 @@ def fit_predictor(train, held, sec, seed: int, *, where: str, profile: str, log=
     result = fit(train, train_y, sec, seed=seed, on_epoch=progress)
     model = result.model
     eval_seed = seed + sec.eval_seed_offset
-    metrics: dict[str, float] = {"epochs": sec.epochs, "final_loss": result.history[-1]["loss"],
-                                 "train/rollouts": len(train), "train/windows": 2 * rows, "val/rollouts": len(held),
-                                 "domain_randomization": float(sec.domain_randomization)}  # fmt: skip
+    metrics: dict[str, float] = {
+        "epochs": sec.epochs,
+        "final_loss": result.history[-1]["loss"],
+        "train/rollouts": len(train),
+        "train/windows": 2 * rows,
+        "val/rollouts": len(held),
+        "domain_randomization": float(sec.domain_randomization),
+    }
     metrics.update({f"peak_moment_nm/{k}": v for k, v in sorted(divisor.items())})
     metrics.update(flat_scores("train", {"clean": evaluate(model, train, train_y, sec, eval_seed)["clean"]}))
     if held:
         metrics.update(flat_scores("val", evaluate(model, held, targets(held), sec, eval_seed)))
     # no MLflow run id in the meta: a re-run with the same params must write the same file
-    meta = {"stage": "train_predictor", "domain_randomization": sec.domain_randomization,
-            "skill_peaks_nm": {k: float(v) for k, v in sorted(divisor.items())},
-            "target_lowpass_hz": sec.target_lowpass_hz, "target_filter_order": sec.target_filter_order,
-            "target_zero_phase": True, "window_padding": WINDOW_PADDING, "seed": seed, "epochs": sec.epochs,
-            "profile": profile}  # fmt: skip
+    meta = {
+        "stage": "train_predictor",
+        "domain_randomization": sec.domain_randomization,
+        "skill_peaks_nm": {k: float(v) for k, v in sorted(divisor.items())},
+        "target_lowpass_hz": sec.target_lowpass_hz,
+        "target_filter_order": sec.target_filter_order,
+        "target_zero_phase": True,
+        "window_padding": WINDOW_PADDING,
+        "seed": seed,
+        "epochs": sec.epochs,
+        "profile": profile,
+    }
     return FittedPredictor(model, result.history, divisor, sos, metrics, meta)
 
 
 def run_train_predictor(ctx: StageContext) -> None:
-    from uniexo.io import atomic_path, write_json
-    from uniexo.policies.exo_controller import save_checkpoint
-    from uniexo.predictor.dataset import rollout_windows
-    from uniexo.predictor.rollouts import read_rollouts
-    from uniexo.predictor.targets import normalised_target
-    from uniexo.predictor.train import predict
+    from uniexo.policies.exo_controller import save_checkpoint  # slow import (torch)
+    from uniexo.predictor.dataset import rollout_windows  # slow import (torch)
+    from uniexo.predictor.train import predict  # slow import (torch)
 
     sec = ctx.cfg.predictor
     seed = ctx.cfg.seed
@@ -171,11 +185,17 @@ def run_train_predictor(ctx: StageContext) -> None:
     with atomic_path(artifacts.predictor_dir()) as tmp:
         tmp.mkdir()
         save_checkpoint(tmp / "model.pt", model, meta=meta)
-        write_json(tmp / "normalisation.json", {
-            "input_mean": model.obs_mean.tolist(), "input_std": model.obs_std.tolist(),
-            "skill_peaks_nm": meta["skill_peaks_nm"], "stand_normaliser": sec.stand_normaliser,
-            "target_lowpass_hz": sec.target_lowpass_hz, "target_filter_order": sec.target_filter_order,
-        })  # fmt: skip
+        write_json(
+            tmp / "normalisation.json",
+            {
+                "input_mean": model.obs_mean.tolist(),
+                "input_std": model.obs_std.tolist(),
+                "skill_peaks_nm": meta["skill_peaks_nm"],
+                "stand_normaliser": sec.stand_normaliser,
+                "target_lowpass_hz": sec.target_lowpass_hz,
+                "target_filter_order": sec.target_filter_order,
+            },
+        )
 
     panels = {}
     for skill, r in figure_rollouts(held + train).items():
@@ -183,8 +203,15 @@ def run_train_predictor(ctx: StageContext) -> None:
         clean = predict(model, rollout_windows(r, model.cfg)[:, 0])
         noisy = predict(model, rollout_windows(r, model.cfg, sec.randomization, np.random.default_rng(eval_seed))[:, 0])
         td = r.phase[:, 0] == 0.0  # the recorded gait phase restarts at each touchdown
-        panels[skill] = {"target": target, "clean": clean, "randomized": noisy, "touchdown": td, "item": r.item,
-                         "split": r.split, "steps": r.steps}  # fmt: skip
+        panels[skill] = {
+            "target": target,
+            "clean": clean,
+            "randomized": noisy,
+            "touchdown": td,
+            "item": r.item,
+            "split": r.split,
+            "steps": r.steps,
+        }
     figure = plot_predictions(panels, artifacts.predictor_figure(), sec.figure_seconds, sec.domain_randomization)
     write_json(artifacts.predictor_metrics(), metrics)
     ctx.run.log_metrics(metrics)
@@ -193,7 +220,9 @@ def run_train_predictor(ctx: StageContext) -> None:
     ctx.run.log_artifact(artifacts.predictor_normalisation(), "checkpoint")
     ctx.run.log_artifact(figure, "figures")
     val = {k: v for k, v in metrics.items() if k.startswith("val/") and k.endswith("/all/r2")}
-    ctx.log(f"final loss {metrics['final_loss']:.4f}; held-out R^2 "
-            + (", ".join(f"{k.split('/')[1]} {v:.3f}" for k, v in val.items()) or "n/a")
-            + f"; smoothness clean {metrics.get('val/smoothness/clean', float('nan')):.4f}, "
-            f"randomized {metrics.get('val/smoothness/randomized', float('nan')):.4f} per step")  # fmt: skip
+    ctx.log(
+        f"final loss {metrics['final_loss']:.4f}; held-out R^2 "
+        + (", ".join(f"{k.split('/')[1]} {v:.3f}" for k, v in val.items()) or "n/a")
+        + f"; smoothness clean {metrics.get('val/smoothness/clean', float('nan')):.4f}, "
+        f"randomized {metrics.get('val/smoothness/randomized', float('nan')):.4f} per step"
+    )

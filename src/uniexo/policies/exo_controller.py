@@ -22,6 +22,7 @@ import torch
 from torch import nn
 
 from uniexo.errors import InputError
+from uniexo.io import atomic_path, read_checkpoint
 from uniexo.typed_config import bounds, build
 
 LEGS = ("l", "r")
@@ -113,14 +114,14 @@ def build_windows(angle: np.ndarray, vel: np.ndarray, cfg: ExoControllerConfig =
 
 def butter_lowpass_sos(cfg: ExoControllerConfig = ExoControllerConfig()) -> np.ndarray:
     """Causal Butterworth low-pass of the command as second-order sections (n_sections, 6)."""
-    from scipy.signal import butter
+    from scipy.signal import butter  # lazy: scipy.signal (~1 s); the predictor section config imports this module
 
     return butter(cfg.lowpass_order, cfg.lowpass_hz, btype="low", fs=cfg.rate_hz, output="sos")
 
 
 def commanded_torque(moment: np.ndarray, cfg: ExoControllerConfig = ExoControllerConfig()) -> np.ndarray:
     """tau_cmd = lowpass(tau_max * clip(M, -1, 1)) along axis 0, filter state starting at zero."""
-    from scipy.signal import sosfilt
+    from scipy.signal import sosfilt  # lazy: as in butter_lowpass_sos
 
     tau = cfg.tau_max * np.clip(np.asarray(moment, dtype=np.float64), -1.0, 1.0)
     return sosfilt(butter_lowpass_sos(cfg), tau, axis=0)
@@ -142,8 +143,6 @@ class Checkpoint:
 
 def save_checkpoint(path: str | Path, model: ExoController, meta: dict[str, Any] | None = None) -> None:
     """The one checkpoint format every controller stage writes (predictor, co-adaptation)."""
-    from uniexo.io import atomic_path
-
     payload = {
         "format": CHECKPOINT_FORMAT,
         "state_dict": {k: v.detach().cpu() for k, v in model.state_dict().items()},
@@ -155,8 +154,6 @@ def save_checkpoint(path: str | Path, model: ExoController, meta: dict[str, Any]
 
 
 def load_checkpoint(path: str | Path) -> Checkpoint:
-    from uniexo.io import read_checkpoint
-
     path = Path(path)
     payload = read_checkpoint(path, "cpu", what="exo controller checkpoint")
     if not isinstance(payload, dict):

@@ -32,6 +32,7 @@ is not normalised. The module knows the observation groups only by name (`obs_gr
 from __future__ import annotations
 
 import copy
+import warnings
 from pathlib import Path
 from typing import NamedTuple
 
@@ -41,6 +42,7 @@ from rsl_rl.models import MLPModel
 from rsl_rl.utils import unpad_trajectories
 from torch import nn
 
+from uniexo.io import atomic_path
 from uniexo.policies.expert import layer_norm_mlp
 
 LATENT_DIM = 32  # paper: z in R^32
@@ -296,10 +298,6 @@ class _OnnxUnifiedModel(nn.Module):
 
 def export_onnx(model: UnifiedModel, path: str | Path, opset: int = ONNX_OPSET) -> Path:
     """Write the deterministic step (`as_onnx`) to `path` atomically, batch size dynamic."""
-    import warnings
-
-    from uniexo.io import atomic_path
-
     onnx_model = model.as_onnx().eval()
     path = Path(path)
     with atomic_path(path) as tmp, warnings.catch_warnings():

@@ -13,6 +13,7 @@ from dataclasses import dataclass, field
 from typing import Literal
 
 from uniexo.errors import InputError
+from uniexo.policies.exo_controller import ExoControllerConfig
 from uniexo.typed_config import bounds
 
 
@@ -56,3 +57,6 @@ class PredictorConfig:
     eval_seed_offset: int = field(default=1000, metadata=bounds(ge=0))  # held-out randomized inputs: seed + this
     device: str = "cuda:0"  # the fit's device ("cpu" in smoke)
     figure_seconds: float = field(default=3.0, metadata=bounds(gt=0))  # a few gait cycles per skill in the figure
+    # pi_e itself (window, MLP, tau_max, command filter): Stage 1 builds it, its checkpoint carries it on to
+    # co-adaptation (the exo task's torque limit), the export and the device
+    controller: ExoControllerConfig = field(default_factory=ExoControllerConfig)

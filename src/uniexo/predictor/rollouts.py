@@ -35,6 +35,7 @@ from pathlib import Path
 import numpy as np
 
 from uniexo.errors import InputError
+from uniexo.io import read_table
 
 LEGS = ("l", "r")
 SIGNALS = ("hip_angle", "hip_vel", "hip_moment", "contact", "gait_phase")
@@ -76,8 +77,8 @@ def episodes_file(root: Path) -> Path:
 
 def write_rollouts(root: Path, rollouts: list[Rollout]) -> dict[str, int]:
     """Write `rollouts` under `root` (a fresh folder); returns the row count per skill partition."""
-    import pyarrow as pa
-    import pyarrow.parquet as pq
+    import pyarrow as pa  # lazy: pyarrow is slow; record_rollouts/train_predictor import this module
+    import pyarrow.parquet as pq  # lazy: as pyarrow
 
     root = Path(root)
     empty = [r.rollout for r in rollouts if r.steps == 0]
@@ -127,8 +128,6 @@ def write_rollouts(root: Path, rollouts: list[Rollout]) -> dict[str, int]:
 
 def read_rollouts(root: Path) -> list[Rollout]:
     """Every rollout under `root`, its steps in order; InputError naming the file on a foreign layout."""
-    from uniexo.io import read_table
-
     root = Path(root)
     ep_path, steps = episodes_file(root), steps_dir(root)
     if not ep_path.exists() or not steps.is_dir():

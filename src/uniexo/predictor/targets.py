@@ -18,7 +18,7 @@ SKILLS = ("walk", "turn", "backward", "run")
 
 
 def lowpass_sos(cutoff_hz: float, order: int, rate_hz: float = 100.0) -> np.ndarray:
-    from scipy.signal import butter
+    from scipy.signal import butter  # lazy: scipy.signal (~1 s); record_rollouts/train_predictor import this module
 
     if not 0 < cutoff_hz < rate_hz / 2:
         raise InputError("predictor", f"{cutoff_hz} Hz; expected in (0, {rate_hz / 2})", field="target_lowpass_hz")
@@ -27,7 +27,7 @@ def lowpass_sos(cutoff_hz: float, order: int, rate_hz: float = 100.0) -> np.ndar
 
 def lowpass_zero_phase(x: np.ndarray, sos: np.ndarray) -> np.ndarray:
     """Forward-backward filter along axis 0 (odd-extension padding shortened for short rollouts)."""
-    from scipy.signal import sosfiltfilt
+    from scipy.signal import sosfiltfilt  # lazy: as in lowpass_sos
 
     x = np.asarray(x, dtype=np.float64)
     if len(x) < 2:

@@ -16,7 +16,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import torch
 
-from uniexo.policies.exo_controller import ExoController, ExoControllerConfig
+from uniexo.policies.exo_controller import ExoController
 from uniexo.predictor.config import PredictorConfig
 from uniexo.predictor.dataset import WindowSet, window_set
 from uniexo.predictor.rollouts import Rollout
@@ -33,10 +33,10 @@ def fit(
     targets: list[np.ndarray],
     cfg: PredictorConfig,
     seed: int,
-    model_cfg: ExoControllerConfig = ExoControllerConfig(),
     on_epoch: Callable[[dict], None] | None = None,
 ) -> FitResult:
-    """Train a fresh `ExoController` on the rollouts (see the module docstring)."""
+    """Train a fresh `ExoController` (`cfg.controller`: window, MLP, tau_max, filter) on the rollouts."""
+    model_cfg = cfg.controller
     torch.manual_seed(seed)
     rng = np.random.default_rng(seed)
     gen = torch.Generator().manual_seed(seed)

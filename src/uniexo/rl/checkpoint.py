@@ -14,6 +14,11 @@ from pathlib import Path
 from typing import Any
 
 import torch
+from rsl_rl.utils import resolve_callable
+from tensordict import TensorDict
+
+from uniexo.errors import InputError
+from uniexo.io import atomic_path, read_checkpoint
 
 POLICY_FORMAT = "uniexo-policy-2"
 EXPERT_CLASS = "uniexo.policies.expert:ExpertModel"
@@ -44,8 +49,6 @@ def save_actor(
     **extra: Any,
 ) -> Path:
     """Atomically write one actor as a policy checkpoint."""
-    from uniexo.io import atomic_path
-
     state = {
         "format": POLICY_FORMAT,
         "model_class": model_class,
@@ -83,9 +86,6 @@ def save_policy(trainer, path: str | Path, **extra: Any) -> Path:
 
 def build_actor(state: dict, device: str = "cpu"):
     """A fresh actor of the class and sizes a policy checkpoint names (weights not loaded)."""
-    from rsl_rl.utils import resolve_callable
-    from tensordict import TensorDict
-
     dummy = TensorDict({k: torch.zeros(1, n, device=device) for k, n in state["obs_dims"].items()}, batch_size=[1])
     kwargs = dict(state["model_kwargs"])
     if "distribution_cfg" in kwargs:
@@ -96,9 +96,6 @@ def build_actor(state: dict, device: str = "cpu"):
 
 def read_policy(path: str | Path, device: str = "cpu") -> dict:
     """A policy checkpoint's contents (plain data and tensors only: `uniexo.io.read_checkpoint`), format checked."""
-    from uniexo.errors import InputError
-    from uniexo.io import read_checkpoint
-
     state = read_checkpoint(path, device, what="policy checkpoint")
     if not isinstance(state, dict) or state.get("format") != POLICY_FORMAT or "actor_state_dict" not in state:
         raise InputError(path, f"not a uniexo policy checkpoint (expected format {POLICY_FORMAT})", field="format")

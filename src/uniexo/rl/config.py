@@ -6,9 +6,10 @@ in params.yaml.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import asdict, dataclass, field
 from typing import Literal
 
+from uniexo.errors import InputError
 from uniexo.typed_config import bounds, check_ranges
 
 GROUPS = ("proprio", "reference", "scan")  # the env's observation groups (uniexo.envs.layout.GROUPS)
@@ -63,8 +64,6 @@ class TrainConfig:
     ppo: PpoConfig = field(default_factory=PpoConfig)
 
     def validate(self, where: str = "train config") -> "TrainConfig":
-        from uniexo.errors import InputError
-
         check_ranges(self, where)  # the declared bounds, also for a config built in code
         check_ranges(self.ppo, where, prefix="ppo")
         for name, model in (("actor", self.actor), ("critic", self.critic)):
@@ -87,7 +86,6 @@ MODEL_CLASS = "uniexo.policies.expert:ExpertModel"
 
 def rsl_rl_train_cfg(cfg: TrainConfig, seed: int) -> dict:
     """The train dict rsl_rl's `PPO.construct_algorithm` reads (it pops keys: build a new one per call)."""
-    from dataclasses import asdict
 
     def model(m: ModelConfig, distribution: dict | None) -> dict:
         d = {

@@ -11,6 +11,8 @@ from __future__ import annotations
 import os
 from dataclasses import dataclass
 
+import torch
+
 
 @dataclass(frozen=True)
 class DistInfo:
@@ -38,8 +40,6 @@ def from_environment() -> DistInfo:
 
 def init(device: str) -> tuple[DistInfo, str]:
     """Start the process group under torchrun; returns the info and this rank's device."""
-    import torch
-
     info = from_environment()
     if not info.is_distributed:
         return info, device

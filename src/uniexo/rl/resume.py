@@ -20,7 +20,16 @@ from typing import Any
 from uniexo.errors import InputError
 
 SCHEDULE_KEYS = frozenset({"iterations", "save_interval", "resume", "max_minutes"})  # how long, not what
-CODE_PACKAGES = ("rl", "envs", "policies", "model", "coadapt", "learning", "motion")  # what a training run executes
+CODE_PACKAGES = (
+    "rl",
+    "envs",
+    "policies",
+    "model",
+    "coadapt",
+    "learning",
+    "motion",
+    "training",
+)  # what a training run executes
 STATE_FILE = "last.pt"
 
 

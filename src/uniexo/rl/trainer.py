@@ -26,16 +26,21 @@ from __future__ import annotations
 
 import contextlib
 import math
+import random
 import time
 from collections.abc import Callable
 from dataclasses import asdict
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import torch
+from rsl_rl.algorithms import PPO
 from tensordict import TensorDict
 
-from uniexo.errors import check_finite
+from uniexo.envs.snapshot import rng_state, set_rng_state
+from uniexo.errors import InputError, TimeBudgetReached, check_finite
+from uniexo.io import atomic_path, read_checkpoint
 from uniexo.rl import distributed
 from uniexo.rl.config import TrainConfig, rsl_rl_train_cfg
 
@@ -168,8 +173,6 @@ def check_mini_batches(alg, num_envs: int, num_steps: int, where: str) -> None:
     shape [T, 1, 1], squeezed to [T] against [T, 1], which broadcasts to a [T, T] matrix of ratios between
     different steps (exp of differences of summed 80-dim log-densities: surrogate losses of 1e3-1e9). The
     configuration avoids it (fewer mini-batches); this makes the bad one an error instead of silent garbage."""
-    from uniexo.errors import InputError
-
     mb = alg.num_mini_batches
     recurrent = alg.actor.is_recurrent or alg.critic.is_recurrent
     per_batch = num_envs // mb if recurrent else num_envs * num_steps // mb
@@ -202,8 +205,6 @@ class PpoTrainer:
         groups and weights; e.g. the distilled student for fine-tuning) instead of a fresh `cfg.actor`.
         `critic_warmup_iterations`: the first iterations update the critic only (actor frozen, learning rate fixed),
         so a fresh critic does not push a pretrained actor around with random advantages."""
-        from rsl_rl.algorithms import PPO
-
         cfg.validate()
         self.dist, device = distributed.init(device)
         self.env, self.cfg, self.device, self.seed, self.name = env, cfg, device, seed, name
@@ -332,8 +333,6 @@ class PpoTrainer:
         return self.history
 
     def _stop_for_budget(self, total: int, checkpoint_dir: str | Path | None) -> None:
-        from uniexo.errors import TimeBudgetReached
-
         state = Path(checkpoint_dir) / "last.pt" if checkpoint_dir is not None else None
         if state is not None and self.dist.is_main:
             self.save(state)
@@ -360,8 +359,6 @@ class PpoTrainer:
     # -- checkpoints ------------------------------------------------------------------------------
 
     def state_dict(self) -> dict[str, Any]:
-        from uniexo.envs.snapshot import rng_state
-
         state = {
             "format": CHECKPOINT_FORMAT,
             "iteration": self.iteration,
@@ -383,8 +380,6 @@ class PpoTrainer:
         return state
 
     def save(self, path: str | Path) -> Path:
-        from uniexo.io import atomic_path
-
         path = Path(path)
         path.parent.mkdir(parents=True, exist_ok=True)
         with atomic_path(path) as tmp:
@@ -394,8 +389,6 @@ class PpoTrainer:
     def read_state(self, path: str | Path) -> dict[str, Any]:
         """A checkpoint written by `save`, read once (tensors and plain data only) and its format checked; its
         `run_identity` says which run it belongs to (`rl.resume`)."""
-        from uniexo.io import read_checkpoint
-
         state = read_checkpoint(path, self.device, what="training state")
         if not isinstance(state, dict) or state.get("format") != CHECKPOINT_FORMAT:
             found = state.get("format") if isinstance(state, dict) else type(state).__name__
@@ -405,8 +398,6 @@ class PpoTrainer:
     def load(self, path: str | Path, state: dict[str, Any] | None = None) -> None:
         """Restore a checkpoint written by `save` (resume): models, optimiser, RNG, env, counters. `state`: the
         file's contents when the caller has read them already (`read_state`)."""
-        from uniexo.envs.snapshot import set_rng_state
-
         state = self.read_state(path) if state is None else state
         self.alg.load(state["alg"], None, strict=True)
         self.alg.learning_rate = state["learning_rate"]
@@ -423,10 +414,6 @@ class PpoTrainer:
 
 
 def _seed_everything(seed: int) -> None:
-    import random
-
-    import numpy as np
-
     random.seed(seed)
     np.random.seed(seed)
     torch.manual_seed(seed)

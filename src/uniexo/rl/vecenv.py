@@ -14,6 +14,8 @@ from collections.abc import Callable
 import torch
 from mjlab.rl import RslRlVecEnvWrapper
 
+from uniexo.envs.snapshot import env_state_dict, load_env_state_dict
+
 
 class TrainingVecEnv(RslRlVecEnvWrapper):
     def __init__(
@@ -35,13 +37,9 @@ class TrainingVecEnv(RslRlVecEnvWrapper):
         return obs, rew, dones, extras
 
     def state_dict(self) -> dict:
-        from uniexo.envs.snapshot import env_state_dict
-
         return env_state_dict(self.unwrapped)
 
     def load_state_dict(self, state: dict) -> None:
-        from uniexo.envs.snapshot import load_env_state_dict
-
         load_env_state_dict(self.unwrapped, state)
 
 

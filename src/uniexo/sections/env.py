@@ -5,6 +5,7 @@ from __future__ import annotations
 import re
 from dataclasses import dataclass, field
 
+from uniexo.envs.imitation_env_cfg import RewardConfig
 from uniexo.errors import InputError
 from uniexo.typed_config import bounds
 
@@ -18,6 +19,8 @@ class EnvConfig:
     num_envs: int = field(default=8192, metadata=bounds(ge=1))
     device: str = "cuda:0"  # "cpu" (Warp's CPU device) or "cuda" / "cuda:N"
     episode_length_s: float | None = field(default=None, metadata=bounds(gt=0))  # None: from the data
+    termination_threshold_m: float = field(default=0.3, metadata=bounds(gt=0))  # paper: mean body error > 0.3 m ends
+    rewards: RewardConfig = field(default_factory=RewardConfig)  # paper Eq. 1-5: (weight, alpha) per term
 
     def validate(self) -> None:
         if not _DEVICE.fullmatch(self.device):

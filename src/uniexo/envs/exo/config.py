@@ -1,4 +1,7 @@
-"""What the exo-on task takes: tau_max, the omega scale, Eq. 9's weights and the hip muscles it averages.
+"""What the exo-on task takes: the omega scale, Eq. 9's weights and the hip muscles it averages.
+
+The torque limit tau_max is the controller's (`policies.exo_controller.ExoControllerConfig`, from params'
+`predictor.controller` through the Stage-1 checkpoint), so training, export and the device share one value.
 
 Paper values are the defaults (Sec. "Stage 2", Eq. 8-9); the choices the paper leaves open carry a
 reason here and in params.yaml.
@@ -35,7 +38,8 @@ class ExoRewardConfig:
 class ExoTaskConfig:
     """The exo-on task on top of the imitation task (`ImitationTaskConfig`)."""
 
-    tau_max: float = field(default=15.0, metadata=bounds(gt=0))  # N m, paper: tau_max in training
+    # tau_max is the controller's (`predictor.controller.tau_max`, carried by the Stage-1 checkpoint): one limit
+    # for the trained torque, the exported controller and the device
     # omega_bar = clip(omega / omega_scale, -1, 1). Open: 8 rad/s is about the peak hip flexion velocity of
     # running (walking peaks near 3 rad/s), so only the fastest swings saturate; the stage logs the clipped share.
     omega_scale: float = field(default=8.0, metadata=bounds(gt=0))

@@ -20,12 +20,21 @@ from dataclasses import replace
 from typing import TYPE_CHECKING
 
 import torch
+from mjlab.managers.observation_manager import ObservationGroupCfg, ObservationTermCfg
+from mjlab.managers.reward_manager import RewardTermCfg
 
-from uniexo.envs.exo.actions import ACTION_NAME
+from uniexo.envs.exo import observations as obs
+from uniexo.envs.exo import rewards as rw
+from uniexo.envs.exo.actions import ACTION_NAME, ExoTorqueActionCfg
 from uniexo.envs.exo.config import ExoTaskConfig
+from uniexo.envs.exo.pose import ExoPoseSolver
 from uniexo.envs.imitation_env import ImitationEnv
 from uniexo.envs.imitation_env_cfg import ROBOT, ImitationTaskConfig, make_imitation_env_cfg, policy_dt
+from uniexo.envs.physics import install_refresh
 from uniexo.errors import InputError
+from uniexo.model.assembly import build_model
+from uniexo.model.myoleg import muscle_names
+from uniexo.policies.exo_controller import butter_lowpass_sos
 
 if TYPE_CHECKING:
     from mjlab.envs import ManagerBasedRlEnvCfg
@@ -37,15 +46,13 @@ EXO_GROUP = "exo"
 EXO_STATE_GROUP = "exo_state"
 
 
-def exo_task(task: ImitationTaskConfig, exo: ExoTaskConfig) -> ImitationTaskConfig:
-    """The imitation task on the model with the exo compiled in, its motors limited to tau_max."""
-    return replace(task, model=replace(task.model, exo_enabled=True, tau_max=exo.tau_max))
+def exo_task(task: ImitationTaskConfig, tau_max: float) -> ImitationTaskConfig:
+    """The imitation task on the model with the exo compiled in, its motors limited to the controller's tau_max."""
+    return replace(task, model=replace(task.model, exo_enabled=True, tau_max=tau_max))
 
 
 def hip_muscle_columns(model, muscles: Sequence[str]) -> tuple[int, ...]:
     """Places of `muscles` among the model's muscle actuators (actuator order, as the activations)."""
-    from uniexo.model.myoleg import muscle_names
-
     names = muscle_names(model)
     return tuple(names.index(m) for m in muscles)
 
@@ -57,17 +64,7 @@ def make_exo_env_cfg(
     clips: "Sequence[MotionClip] | None" = None,
 ) -> "ManagerBasedRlEnvCfg":
     """The mjlab config of the exo-on task. `controller` (the predictor's config) fixes the window and the filter."""
-    from mjlab.managers.observation_manager import ObservationGroupCfg, ObservationTermCfg
-    from mjlab.managers.reward_manager import RewardTermCfg
-
-    from uniexo.envs.exo import observations as obs
-    from uniexo.envs.exo import rewards as rw
-    from uniexo.envs.exo.actions import ExoTorqueActionCfg
-    from uniexo.model.assembly import build_model
-    from uniexo.model.myoleg import muscle_names
-    from uniexo.policies.exo_controller import butter_lowpass_sos
-
-    task = exo_task(task, exo)
+    task = exo_task(task, controller.tau_max)
     if abs(controller.rate_hz * policy_dt(task) - 1.0) > 1e-6:
         raise InputError(
             "exo controller config",
@@ -79,7 +76,7 @@ def make_exo_env_cfg(
     cfg = make_imitation_env_cfg(task, clips)
     sos = tuple(tuple(float(v) for v in row) for row in butter_lowpass_sos(controller))
     cfg.actions[ACTION_NAME] = ExoTorqueActionCfg(
-        entity_name=ROBOT, tau_max=exo.tau_max, sos=sos, window_samples=controller.window_samples
+        entity_name=ROBOT, tau_max=controller.tau_max, sos=sos, window_samples=controller.window_samples
     )
 
     def group(terms):
@@ -120,7 +117,6 @@ class ExoImitationEnv(ImitationEnv):
     def __init__(self, cfg: "ManagerBasedRlEnvCfg", device: str, model, sync_free_resets: bool = True, **kwargs):
         """`model`: the compiled exo model (no entity prefix) the pose solver takes its constants from."""
         super().__init__(cfg, device, sync_free_resets=sync_free_resets, **kwargs)
-        from uniexo.envs.exo.pose import ExoPoseSolver
 
         self.exo_pose = ExoPoseSolver(model, self.sim.mj_model, f"{ROBOT}/", self.device)
 
@@ -137,10 +133,7 @@ def make_exo_env(
     clips: "Sequence[MotionClip] | None" = None,
 ) -> ExoImitationEnv:
     """Build the exo-on env (the first build on a fresh GPU machine compiles kernels for minutes)."""
-    from uniexo.envs.physics import install_refresh
-    from uniexo.model.assembly import build_model
-
-    full = exo_task(task, exo)
+    full = exo_task(task, controller.tau_max)
     env = ExoImitationEnv(
         make_exo_env_cfg(task, exo, controller, clips),
         device=task.device,

@@ -13,16 +13,13 @@ tensor indexing (no device sync).
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-from typing import TYPE_CHECKING
+from dataclasses import dataclass, fields, replace
 
+import mujoco
 import numpy as np
 import torch
 
 from uniexo.model import exoskeleton as exo
-
-if TYPE_CHECKING:
-    import mujoco
 
 HIP_JOINTS = ("hip_flexion", "hip_adduction", "hip_rotation")
 VELOCITY_STEP_S = 1e-4  # central-difference step of the exo joint velocities (float64: error ~1e-8)
@@ -41,8 +38,6 @@ class FemurChain:
 
 def femur_chain(model: "mujoco.MjModel", side: str, prefix: str = "") -> FemurChain:
     """The chain pelvis -> femur_<side> of a compiled model; its joints must be the three hip hinges."""
-    import mujoco
-
     body = model.body(f"{prefix}femur_{side}")
     if model.body(int(body.parentid[0])).name != f"{prefix}pelvis":
         raise ValueError(f"femur_{side} is not a child of the pelvis")
@@ -88,8 +83,6 @@ def femur_in_pelvis(chain: FemurChain, q: torch.Tensor) -> tuple[torch.Tensor, t
 
 def _on_device(constants, device: str):
     """A copy of a dataclass of numpy arrays with float64 torch tensors on `device` instead."""
-    from dataclasses import fields, replace
-
     return replace(
         constants,
         **{

@@ -4,6 +4,7 @@ low-passed, planted toes found and kept planted."""
 from __future__ import annotations
 
 import numpy as np
+from scipy.spatial.transform import Rotation
 
 from uniexo.errors import InputError
 from uniexo.motion.retarget.config import RetargetConfig
@@ -17,7 +18,7 @@ def lowpass(x: np.ndarray, fps: float, cutoff_hz: float) -> np.ndarray:
     Raw marker data jitters by 2-4 mm a frame (CMU 16_15): summed over a stance phase that is
     centimetres of apparent sliding, and the policy would be asked to track it.
     """
-    from scipy.signal import butter, sosfiltfilt
+    from scipy.signal import butter, sosfiltfilt  # lazy: ~0.5 s; the retarget section config loads this package
 
     if cutoff_hz <= 0 or len(x) < 16:
         return x
@@ -29,7 +30,7 @@ def planted_points(toe: np.ndarray, fps: float, band: float = 0.005, max_speed: 
     """Frames (bool, T) where a toe joint (T, 3) is planted: within `band` of its lowest height
     over the surrounding second and moving slower than `max_speed` horizontally (smoothed over
     0.1 s, so marker jitter does not hide it). Local, so a tilted floor does not hide a stance."""
-    from scipy.ndimage import minimum_filter1d, uniform_filter1d
+    from scipy.ndimage import minimum_filter1d, uniform_filter1d  # lazy: ~50 ms; as scipy.signal in lowpass
 
     w = max(3, int(round(fps)))
     low = toe[:, 2] <= minimum_filter1d(toe[:, 2], w, mode="nearest") + band
@@ -79,8 +80,6 @@ def level_joints(joints: np.ndarray, fps: float, cfg: RetargetConfig) -> tuple[n
     2.8 m walk): a single floor height then leaves later steps floating or sunk, and stance
     detection by height finds only the first steps.
     """
-    from scipy.spatial.transform import Rotation
-
     if not cfg.level_ground:
         return joints, 0.0
     n, _ = ground_plane(joints, fps)

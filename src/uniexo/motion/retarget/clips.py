@@ -20,7 +20,9 @@ from uniexo.model.myoleg import (
     myoleg_model,
 )
 from uniexo.motion.clip import SourceClip
-from uniexo.motion.kinematics import fk_trajectory, myoleg_qpos
+from uniexo.motion.kinematics import complete_motion, fk_trajectory, myoleg_qpos
+from uniexo.motion.loaders import load_source
+from uniexo.motion.quality import clip_quality
 from uniexo.motion.resample import resample_positions, resample_quats
 from uniexo.motion.retarget.config import RetargetConfig
 from uniexo.motion.retarget.geometry import SIDES, MyoLegGeometry, myoleg_geometry, set_knee_coordinates
@@ -35,9 +37,6 @@ log = logging.getLogger("uniexo.motion.retarget")
 
 def retarget_clip(clip: SourceClip, cfg: RetargetConfig = RetargetConfig()) -> tuple[MotionClip, dict]:
     """One source clip -> (MyoLeg MotionClip at cfg.fps, per-clip quality row)."""
-    from uniexo.motion.kinematics import complete_motion
-    from uniexo.motion.quality import clip_quality
-
     clip.validate()
     geom = myoleg_geometry()
     if clip.joints is not None:
@@ -111,7 +110,7 @@ def retarget_clips(
     skipped: list of (clip path/id, message) for clips that failed with on_bad_clip="skip";
     with "error" the first failure raises InputError naming the file.
     """
-    import pandas as pd
+    import pandas as pd  # lazy: pandas (~0.3 s); the retarget section config imports this package
 
     if on_bad_clip not in ("error", "skip"):
         raise InputError("retarget", f"on_bad_clip must be 'error' or 'skip', got {on_bad_clip!r}", field="on_bad_clip")
@@ -167,8 +166,6 @@ def retarget_files(
     the file, or an entry of `skipped` with on_bad_clip="skip". Clip ids are the file stems,
     made unique with the parent folder's name where two files share a stem.
     """
-    from uniexo.motion.loaders import load_source
-
     paths = [Path(p) for p in paths]
     stems = Counter(p.stem for p in paths)
     clips: list[SourceClip] = []

@@ -48,7 +48,7 @@ class RetargetConfig:
 
     def validate(self) -> None:
         """Cross-field rules and the solver name (a wrong one would otherwise fail every clip)."""
-        import qpsolvers
+        import qpsolvers  # lazy: ~15 ms; this is the retarget section's config module
 
         if self.solver not in qpsolvers.available_solvers:
             raise InputError(

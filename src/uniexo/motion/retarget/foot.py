@@ -15,7 +15,7 @@ def foot_heading(foot: np.ndarray, fps: float, sigma_s: float = 0.05, forward: n
     the foot stands near vertical its direction is a few mm of marker noise and the neighbouring
     frames decide. sigma_s = 0 and no `forward` give the raw heading of each vector.
     """
-    from scipy.ndimage import gaussian_filter1d
+    from scipy.ndimage import gaussian_filter1d  # lazy: ~50 ms; the retarget section config loads this package
 
     xy = foot[:, :2].copy()
     if forward is not None:

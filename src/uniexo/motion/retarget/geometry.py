@@ -37,7 +37,7 @@ def set_knee_coordinates(qpos: np.ndarray, qadr: dict, knee: dict, polys: dict) 
 
 @lru_cache(maxsize=1)
 def myoleg_geometry() -> MyoLegGeometry:
-    import mujoco
+    import mujoco  # lazy: mujoco is slow; the retarget section config imports this package
 
     model = myoleg_model()
     data = mujoco.MjData(model)

@@ -44,8 +44,8 @@ def ik_model(coupled_limit_margin: float, joint_limit_margin: float):
 @lru_cache(maxsize=1)
 def _ik_terms():
     """mink task/limit classes of this retargeter (defined lazily: mink takes ~1 s to import)."""
-    import mink
-    import mujoco
+    import mink  # lazy: mink (and mujoco) are slow; the retarget section config imports this package
+    import mujoco  # lazy: mujoco is slow; the retarget section config imports this package
 
     class PointsTask(mink.Task):
         """World positions of body origins plus, per foot, a level-sole row, in one task.
@@ -124,7 +124,7 @@ def _ik_terms():
 
 def sole_axes(model) -> dict:
     """Per foot, the calcn body's lateral axis (in its own frame) that is horizontal at qpos0's flat sole."""
-    import mujoco
+    import mujoco  # lazy: mujoco is slow; the retarget section config imports this package
 
     data = mujoco.MjData(model)
     mujoco.mj_kinematics(model, data)
@@ -142,7 +142,7 @@ class _Solver:
     POINT_BODIES = IK_BODIES[1:] + tuple(f"tibia_{s}" for s in SIDES)
 
     def __init__(self, cfg: RetargetConfig):
-        import mink
+        import mink  # lazy: mink (and mujoco) are slow; the retarget section config imports this package
 
         self.mink, self.cfg = mink, cfg
         self.model = ik_model(cfg.coupled_limit_margin, cfg.joint_limit_margin)
