@@ -108,6 +108,7 @@ def test_export_picks_the_controller_and_deploy_plans_offline(workdir, no_networ
 def test_deploy_with_a_host_flashes_as_make_deploy_does(workdir, monkeypatch):
     from uniexo import artifacts
     from uniexo.export import flash as flash_module
+    from uniexo.pipeline import deploy as deploy_module
     from uniexo.pipeline.deploy import run_deploy
     from uniexo.pipeline.export import run_export
 
@@ -121,7 +122,7 @@ def test_deploy_with_a_host_flashes_as_make_deploy_does(workdir, monkeypatch):
             return real(bundle, target, device_config=device_config, dry_run=True, echo=echo)
         return {"host": target.host, "remote_bundle": "/home/pi/uniexo/bundles/x", "unit": "u", "commands": []}
 
-    monkeypatch.setattr(flash_module, "flash", fake_flash)
+    monkeypatch.setattr(deploy_module, "flash", fake_flash)  # where the stage looks it up
     monkeypatch.setenv("UNIEXO_PI_USER", "pi")
     run_deploy(_ctx("deploy", **{"deploy.host": "pi5.local"}))
     assert calls == [("pi5.local", None, True), ("pi5.local", "pi", False)]  # the plan, then the flash (env user)

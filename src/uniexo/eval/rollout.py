@@ -17,6 +17,7 @@ angles, activations, a policy's latent) at the same frames, returned per episode
 from __future__ import annotations
 
 import math
+import time
 from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass, field
 
@@ -24,6 +25,7 @@ import numpy as np
 import torch
 
 from uniexo.eval.metrics import episode_metrics_from_errors, frame_errors
+from uniexo.motion.skills import ALL_LABELS
 
 PROGRESS_STEPS = 500  # a progress line this often inside a batch (a paper-size clip is ~3600 steps)
 
@@ -70,7 +72,10 @@ def _frame_signals(env) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
     """(world error, pelvis-aligned error, pelvis height) of every env's body against the reference frame it is
     at: the frame before the command's (reset and every step advance the reference past the body, see
     `start_on_clips`), i.e. the frame training's reward and termination compared it with."""
-    from uniexo.envs.state import TrackingState, reference_errors
+    from uniexo.envs.state import (  # lazy: envs.state loads warp and mjlab (~5 s); the metrics helpers here must not
+        TrackingState,
+        reference_errors,
+    )
 
     state = TrackingState.of(env)
     cmd = state.command
@@ -103,11 +108,8 @@ def evaluate_policy(
     are placed on a batch's clips, before its first step (env i holds job range[i]: per-env pushes, routes).
     `log` gets a progress line every `PROGRESS_STEPS` steps and at the end of each batch, with an ETA.
     """
-    import time
 
-    from tensordict import TensorDict
-
-    from uniexo.motion.skills import ALL_LABELS
+    from tensordict import TensorDict  # lazy: tensordict is slow to import, and only the batched rollout needs it
 
     cmd = env.command_manager.get_term("motion")
     lib = cmd.library

@@ -3,22 +3,23 @@
 from __future__ import annotations
 
 import sys
+import tempfile
 import time
 from collections.abc import Callable
 from pathlib import Path
 
+from uniexo.config import load_config
 from uniexo.errors import InputError, NonFiniteError, TimeBudgetReached
 from uniexo.io import remove_stale_temps
 from uniexo.pipeline.context import StageContext
 from uniexo.pipeline.dvcfile import artifact_deps, params_sections, stage_outputs
+from uniexo.tracking import StageRun
 
 EXIT_TIME_BUDGET = 3  # a training stage stopped at its max_minutes, state saved (exit 2: bad input, 1: failure)
 
 
 def stage_main(name: str, body: Callable[[StageContext], None], params: str | Path = "params.yaml") -> None:
     """Run `body(ctx)` as DVC stage `name` (item from `sys.argv[1]`); bad input exits 2 with one line."""
-    from uniexo.config import load_config
-    from uniexo.tracking import StageRun
 
     item = sys.argv[1] if len(sys.argv) > 1 else None
     stage = f"{name}@{item}" if item is not None else name
@@ -52,7 +53,6 @@ def stage_main(name: str, body: Callable[[StageContext], None], params: str | Pa
 
 def check_writable(folder: Path, field: str = "--out") -> None:
     """Fail before the work, not after it: files must be creatable in `folder` (or its nearest existing parent)."""
-    import tempfile
 
     probe = Path(folder).absolute()
     while not probe.exists():

@@ -6,11 +6,17 @@ import numpy as np
 
 from uniexo import artifacts
 from uniexo.errors import InputError
+from uniexo.io import atomic_path, write_json
+from uniexo.motion.split import split_clips
 from uniexo.pipeline.context import StageContext
 
 
 def clip_summary(clip) -> dict:
-    from uniexo.motion.kinematics import model_heading, net_heading_change, smpl_heading
+    from uniexo.motion.kinematics import (  # lazy: mujoco (~0.4 s)
+        model_heading,
+        net_heading_change,
+        smpl_heading,
+    )
 
     yaw = smpl_heading(clip.joints) if clip.joints is not None else model_heading(clip.root_quat)
     return {
@@ -27,14 +33,12 @@ def clip_summary(clip) -> dict:
 
 
 def run_data(ctx: StageContext) -> None:
-    import pandas as pd
-    import pyarrow as pa
-    import pyarrow.parquet as pq
+    import pandas as pd  # lazy: pandas and pyarrow are slow to import
+    import pyarrow as pa  # lazy: as pandas
+    import pyarrow.parquet as pq  # lazy: as pandas
 
-    from uniexo.io import atomic_path, write_json
-    from uniexo.motion.source_store import angles_table, positions_table
-    from uniexo.motion.sources import collect_clips
-    from uniexo.motion.split import split_clips
+    from uniexo.motion.source_store import angles_table, positions_table  # lazy: pyarrow and pandas (~0.2 s)
+    from uniexo.motion.sources import collect_clips  # lazy: the clip loaders (~1.1 s)
 
     d = ctx.section
     ctx.log(f"collecting clips from {d.source!r}")

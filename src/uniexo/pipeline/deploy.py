@@ -15,12 +15,23 @@ UNIEXO_PI_USER / UNIEXO_PI_KEY). Everything goes to reports/deploy.json.
 from __future__ import annotations
 
 import re
+import sys
 import tempfile
 from pathlib import Path
 
+import numpy as np
+
 from uniexo import artifacts
 from uniexo.errors import InputError
+from uniexo.export.flash import FlashTarget, flash
+from uniexo.io import write_json
 from uniexo.pipeline.context import StageContext
+from uniexo.pipeline.export import CONTROLLERS
+from uniexo_pi.bundle import load_bundle, verify_bundle
+from uniexo_pi.cli import check_hardware_config
+from uniexo_pi.config import load_config
+from uniexo_pi.errors import DeployError
+from uniexo_pi.policy import selftest
 
 PLAN_HOST = "pi.invalid"  # the plan's placeholder host (RFC 2606: never resolves)
 MOMENT_TOLERANCE = 1e-5  # the export's parity tolerance: runtime and training side compute the same network
@@ -28,10 +39,13 @@ MOMENT_TOLERANCE = 1e-5  # the export's parity tolerance: runtime and training s
 
 def hil_check(bundle: Path, seconds: float, checkpoint: Path) -> dict:
     """Replay walk then run validation-clip kinematics through the runtime; its moments against the offline network."""
-    import numpy as np
-    import pyarrow.parquet as pq
+    import pyarrow.parquet as pq  # lazy: pyarrow is slow to import
 
-    from uniexo.export.hil import offline_command, replay, replay_kinematics
+    from uniexo.export.hil import (  # lazy: the HIL replay loads torch (~1.7 s)
+        offline_command,
+        replay,
+        replay_kinematics,
+    )
 
     angle, vel, _, source = replay_kinematics(artifacts.retarget_validation(), walk_s=seconds / 2, run_s=seconds / 2)
     with tempfile.TemporaryDirectory(prefix="uniexo-hil-") as tmp:
@@ -61,9 +75,6 @@ def device_config_check(path: str) -> dict | None:
     """The device.yaml to install, validated as `uniexo-pi run` will read it (real IMUs and motors only)."""
     if not path:
         return None
-    from uniexo_pi.cli import check_hardware_config
-    from uniexo_pi.config import load_config
-    from uniexo_pi.errors import DeployError
 
     try:
         cfg = load_config(path)
@@ -76,19 +87,12 @@ def device_config_check(path: str) -> dict | None:
 def portable(command: str) -> str:
     """A plan command without what differs between runs and checkouts (the temporary build folder, this
     Python, the checkout's path), so a rerun anywhere writes the same report."""
-    import sys
 
     command = re.sub(r"/\S*uniexo-flash-[^/\s]+", "<work>", command).replace(sys.executable, "<python>")
     return command.replace(str(Path.cwd().resolve()) + "/", "").replace(str(Path.cwd().resolve()), ".")
 
 
 def run_deploy(ctx: StageContext) -> None:
-    from uniexo.export.flash import FlashTarget, flash
-    from uniexo.io import write_json
-    from uniexo.pipeline.export import CONTROLLERS
-    from uniexo_pi.bundle import load_bundle, verify_bundle
-    from uniexo_pi.errors import DeployError
-    from uniexo_pi.policy import selftest
 
     sec = ctx.section
     bundle = artifacts.export_bundle()

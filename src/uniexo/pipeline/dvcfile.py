@@ -4,11 +4,12 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import yaml
+
 from uniexo.sections import SECTIONS
 
 
 def stages(root: str | Path = ".") -> dict[str, dict]:
-    import yaml
 
     raw = yaml.safe_load((Path(root) / "dvc.yaml").read_text())["stages"]
     out: dict[str, dict] = {}

@@ -13,6 +13,8 @@ from __future__ import annotations
 
 from uniexo import artifacts
 from uniexo.errors import InputError
+from uniexo.export.registry import register_or_warn
+from uniexo.io import write_json
 from uniexo.pipeline.context import StageContext
 
 CONTROLLERS = {
@@ -22,9 +24,10 @@ CONTROLLERS = {
 
 
 def run_export(ctx: StageContext) -> None:
-    from uniexo.export.bundle import export_bundle, windows_from_motion
-    from uniexo.export.registry import register_or_warn
-    from uniexo.io import write_json
+    from uniexo.export.bundle import (  # lazy: the bundle writer loads torch and onnx (~1.8 s)
+        export_bundle,
+        windows_from_motion,
+    )
 
     sec = ctx.section
     stage, checkpoint_of = CONTROLLERS[sec.controller]

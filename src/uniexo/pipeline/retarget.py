@@ -8,6 +8,10 @@ from __future__ import annotations
 from pathlib import Path
 
 from uniexo import artifacts
+from uniexo.errors import InputError
+from uniexo.eval.motion_report import gait_cycle_summary, plot_gait_cycles
+from uniexo.io import atomic_path, write_json, write_parquet
+from uniexo.motion.schema import write_motion
 from uniexo.pipeline.context import StageContext
 
 # Params the stage reads that cannot change its outputs (tests/motion checks 1 and 2 workers agree):
@@ -29,10 +33,7 @@ def write_retarget(out: Path, motions, quality, split_of: dict[str, str] | None 
     The one output layout of retargeting, for the stage (with the data stage's split) and for
     `uniexo retarget` (without); `quality.parquet` in both. Returns the files written.
     """
-    import pyarrow as pa
-
-    from uniexo.io import write_parquet
-    from uniexo.motion.schema import write_motion
+    import pyarrow as pa  # lazy: pyarrow is slow to import; a bad-input exit must not wait for it
 
     out = Path(out)
     written = []
@@ -50,12 +51,10 @@ def write_retarget(out: Path, motions, quality, split_of: dict[str, str] | None 
 
 
 def run_retarget(ctx: StageContext) -> None:
-    import pandas as pd
+    import pandas as pd  # lazy: pandas is slow to import; a bad-input exit must not wait for it
 
-    from uniexo.errors import InputError
-    from uniexo.io import atomic_path, write_json
-    from uniexo.motion.retarget import retarget_clips
-    from uniexo.motion.source_store import read_source_clips
+    from uniexo.motion.retarget import retarget_clips  # lazy: the IK engine loads mujoco and mink (~0.5 s)
+    from uniexo.motion.source_store import read_source_clips  # lazy: pyarrow and pandas (~0.2 s)
 
     manifest_path = artifacts.data_manifest()
     if not manifest_path.exists():
@@ -77,7 +76,6 @@ def run_retarget(ctx: StageContext) -> None:
     for skill, g in quality.groupby("skill"):
         if "ik_residual_feet_mm_mean" in g:
             metrics[f"{skill}/ik_residual_feet_mm_mean"] = float(g["ik_residual_feet_mm_mean"].mean())
-    from uniexo.eval.motion_report import gait_cycle_summary, plot_gait_cycles
 
     summary = gait_cycle_summary([m for m in motions if split_of.get(m.clip_id) == "train"])
     for skill, sk in summary.items():

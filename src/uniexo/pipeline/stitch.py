@@ -10,15 +10,18 @@ from collections.abc import Callable
 from pathlib import Path
 
 from uniexo import artifacts
+from uniexo.errors import InputError
+from uniexo.io import atomic_path, write_json, write_parquet
+from uniexo.motion.schema import read_motion, to_table
 from uniexo.pipeline.context import StageContext
 
 
 def stitch_and_write(clips, s, seed: int, out: Path, progress: Callable[[int, int], None] | None = None):
     """Stitch `clips` with StitchConfig `s` and write `out/{sequences,provenance}.parquet` -> (seqs, worst)."""
-    from uniexo.errors import InputError
-    from uniexo.io import write_parquet
-    from uniexo.motion.schema import to_table
-    from uniexo.motion.stitch import provenance_table, stitch_sequences
+    from uniexo.motion.stitch import (  # lazy: scipy (~0.5 s); a bad-input exit must not wait for it
+        provenance_table,
+        stitch_sequences,
+    )
 
     seqs, provenance, worst = stitch_sequences(
         clips, s.num_sequences, s.clips_min, s.clips_max, s.stand_seconds, s.blend_seconds, seed, progress
@@ -37,8 +40,6 @@ def stitch_and_write(clips, s, seed: int, out: Path, progress: Callable[[int, in
 
 
 def run_stitch(ctx: StageContext) -> None:
-    from uniexo.io import atomic_path, write_json
-    from uniexo.motion.schema import read_motion
 
     clips = read_motion(artifacts.retarget_train())
 
