@@ -257,26 +257,16 @@ def main() -> None:
 
 
 def save_actor_parts(trainer, path: Path) -> None:
-    """The actor alone (`rl.checkpoint`), in parts of <= 15 MiB beside `path`."""
+    """The policy checkpoint as the experts stage writes it (`rl.checkpoint.save_policy`), in parts of <= 15 MiB
+    beside `path`."""
     import tempfile
 
     from parts import split
 
-    from uniexo.rl.checkpoint import EXPERT_CLASS, expert_model_kwargs, save_actor
+    from uniexo.rl.checkpoint import save_policy
 
     with tempfile.TemporaryDirectory() as tmp:
-        full = save_actor(
-            Path(tmp) / path.name,
-            trainer.alg.get_policy(),
-            model_class=EXPERT_CLASS,
-            model_kwargs=expert_model_kwargs(trainer.cfg),
-            obs_groups=trainer.train_cfg["obs_groups"],
-            obs_dims={k: int(v.shape[-1]) for k, v in trainer.obs.items()},
-            num_actions=trainer.env.num_actions,
-            iteration=trainer.iteration,
-            total_steps=trainer.total_steps,
-            skill="walk",
-        )
+        full = save_policy(trainer, Path(tmp) / path.name, skill="walk")  # the experts stage's own format
         print(f"[search] actor (iteration {trainer.iteration}) in {len(split(full, path.parent))} parts", flush=True)
 
 

@@ -206,3 +206,13 @@ def test_a_key_written_twice_is_refused_as_dvc_refuses_it(tmp_path):
     with pytest.raises(InputError, match=r"duplicate key 'seed' \(line 3\)") as info:
         load_config(write(tmp_path, "profile: smoke\nseed: 0\nseed: 1\n"))
     assert str(tmp_path / "params.yaml") in str(info.value)
+
+
+def test_resolved_params_are_the_whole_file_at_its_profile(tmp_path):
+    from uniexo.config import resolved_params
+    from uniexo.sections import SECTIONS
+
+    p = tmp_path / "params.yaml"
+    p.write_text("profile: paper\nenv:\n  num_envs: {smoke: 2, paper: 8192}\nseed: 1\n")
+    assert resolved_params(p) == {"profile": "paper", "env": {"num_envs": 8192}, "seed": 1}
+    assert set(resolved_params()) == {"profile", "seed", *SECTIONS}  # the real file, every section: what a report shows

@@ -79,17 +79,8 @@ def load_config(
 
     `sections` (None: all) are built and checked; the others are only checked to be known section names, so a
     stage neither imports nor validates the configs of sections it does not read."""
-    import yaml  # lazy: yaml (~20 ms) would near double `import uniexo.config`, which cli --help also loads
-
     path = Path(path)
-    if not path.exists():
-        raise InputError(path, "params file not found (run from the repository root)")
-    try:
-        raw = yaml.load(path.read_text(), Loader=_unique_key_loader()) or {}
-    except yaml.YAMLError as exc:
-        raise InputError(path, f"not valid YAML: {exc}") from exc
-    if not isinstance(raw, dict):
-        raise InputError(path, "top level must be a mapping of sections")
+    raw = _read(path)
     for key, value in (overrides or {}).items():
         set_dotted(raw, key, value)
     profile = raw.get("profile", "smoke")
@@ -104,10 +95,32 @@ def load_config(
     return build(cls, wanted, profile=profile, where=str(path))
 
 
+def resolved_params(path: str | Path = DEFAULT_PARAMS) -> dict[str, Any]:
+    """The whole params file as written, each `{smoke: A, paper: B}` resolved to its profile: what a report shows
+    without importing every section's config module (every field is written there: tests/test_defaults.py)."""
+    raw = _read(Path(path))
+    return resolve_profile(raw, raw.get("profile", "smoke"))
+
+
+def _read(path: Path) -> dict[str, Any]:
+    """params.yaml as a mapping, or an InputError naming the file."""
+    import yaml  # lazy: yaml (~20 ms) would near double `import uniexo.config`, which cli --help also loads
+
+    if not path.exists():
+        raise InputError(path, "params file not found (run from the repository root)")
+    try:
+        raw = yaml.load(path.read_text(), Loader=_unique_key_loader()) or {}
+    except yaml.YAMLError as exc:
+        raise InputError(path, f"not valid YAML: {exc}") from exc
+    if not isinstance(raw, dict):
+        raise InputError(path, "top level must be a mapping of sections")
+    return raw
+
+
 def _unique_key_loader():
     """PyYAML's safe loader refusing a key written twice in one mapping (YAML forbids it, DVC refuses it; PyYAML
     would keep the last silently)."""
-    import yaml  # lazy: as in load_config
+    import yaml  # lazy: as in _read
 
     class Loader(yaml.SafeLoader):
         pass

@@ -242,8 +242,9 @@ def build_report(
     commit: str = "unknown",
     checkpoints: list[Mapping] | None = None,
     device: str | None = None,
+    params: Mapping | None = None,
 ) -> str:
-    """The page as a string (see the module docstring)."""
+    """The page as a string (see the module docstring); `params`: the resolved params shown (None: `cfg`'s)."""
     profile = cfg.profile
     banner = (
         f'<div class="banner">Profile <b>{profile}</b>: '
@@ -258,7 +259,8 @@ def build_report(
         )
         + "</div>"
     )
-    params = json.dumps(dataclasses.asdict(cfg), indent=2, sort_keys=True, default=str)
+    shown = dataclasses.asdict(cfg) if params is None else params
+    params = json.dumps(shown, indent=2, sort_keys=True, default=str)
     sections = [
         ("Table II: policy performance across the three training stages", table_ii(metrics.get("human", {}))),
         ("Tracking error: pelvis-aligned against world frame (mm)", world_errors(metrics.get("human", {}))),
@@ -288,9 +290,10 @@ def write_report(
     render_note: str = "",
     checkpoints: list[Mapping] | None = None,
     device: str | None = None,
+    params: Mapping | None = None,
 ) -> Path:
     text = build_report(
-        cfg, metrics, figures_dir, render_note, commit=describe(), checkpoints=checkpoints, device=device
+        cfg, metrics, figures_dir, render_note, commit=describe(), checkpoints=checkpoints, device=device, params=params
     )
     with atomic_path(path) as tmp:
         tmp.write_text(text)

@@ -23,6 +23,7 @@ from pathlib import Path
 import numpy as np
 
 from uniexo import artifacts
+from uniexo.config import resolved_params
 from uniexo.envs.imitation_env_cfg import make_imitation_env
 from uniexo.errors import InputError
 from uniexo.eval import analysis, exo, figures, keyframes, paper
@@ -302,6 +303,7 @@ def run_evaluate(ctx: StageContext) -> None:
         render_note,
         checkpoints=ev.checkpoints + exo_rows,
         device=device_label(ctx.cfg.env.device),
+        params=resolved_params(),  # the whole file: the stage itself loads only the sections it reads
     )
 
     linked = ctx.run.link_runs([*EVALUATED_STAGES, f"dagger@{ev.distilled_round}", *exo_stages(exo_metrics)])
