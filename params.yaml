@@ -108,7 +108,7 @@ env:                                       # the simulation every training stage
     muscle_energy: [0.05, 0.05]            # paper Eq. 3 (activation energy)
     root_velocity: [0.2, 5.0]              # paper Eq. 4, fine-tuning and co-adaptation only
 
-train_expert:                # uniexo.config.TrainExpertConfig; paper Sec. III-A (PPO from scratch, one skill's clips)
+train_expert:                # uniexo.sections.train_expert.TrainExpertConfig; paper Sec. III-A (PPO from scratch, one skill's clips)
   num_steps_per_env: {smoke: 8, fast: 24, paper: 50}        # paper: 8192 envs x 50 steps per iteration
   iterations: {smoke: 3, fast: 700, paper: 10000}           # paper: 2.9-4.9e9 env steps per expert = 7k-12k iterations
   save_interval: {smoke: 2, fast: 25, paper: 100}          # checkpoint (atomic) every N iterations and at the end
@@ -145,7 +145,7 @@ train_expert:                # uniexo.config.TrainExpertConfig; paper Sec. III-A
     use_clipped_value_loss: true                 # open: rsl_rl's default
     normalize_advantage_per_mini_batch: false    # open: rsl_rl's default (whole-batch normalisation)
 
-dagger:                      # uniexo.config.DaggerStageConfig; paper Sec. III-B, Eq. 7 (stages dagger@0..3)
+dagger:                      # uniexo.sections.dagger.DaggerStageConfig; paper Sec. III-B, Eq. 7 (stages dagger@0..3)
   rounds: 4                                      # paper: rounds 0-3 (round 0 experts act, beta = 1; then the student)
   sequence_length: {smoke: 10, paper: 30}        # paper: 30-step sequences, one per env and round
   envs_per_skill: {smoke: 2, fast: 4096, paper: 8192}        # paper: 4 skills x 8192 envs x 30 steps = 983,040 pairs per round
@@ -166,7 +166,7 @@ dagger:                      # uniexo.config.DaggerStageConfig; paper Sec. III-B
   selection_action_noise: 0.1                    # open: excitation noise std used to pick the fine-tuning round
   student_std: experts                           # open: the student's action std = the experts' learned std (mean per action), not their initial 0.3: Eq. 7 never trains it and PPO fine-tuning starts from it
 
-finetune:                    # uniexo.config.FinetuneConfig; paper Sec. III-C: PPO with the expert hyper-parameters
+finetune:                    # uniexo.sections.finetune.FinetuneConfig; paper Sec. III-C: PPO with the expert hyper-parameters
   num_steps_per_env: {smoke: 8, fast: 24, paper: 50}        # paper: the experts' 8192 x 50
   iterations: {smoke: 2, fast: 900, paper: 8000}            # paper: 8000 iterations (26.7 h)
   save_interval: {smoke: 1, fast: 25, paper: 100}
@@ -197,7 +197,7 @@ finetune:                    # uniexo.config.FinetuneConfig; paper Sec. III-C: P
     use_clipped_value_loss: true
     normalize_advantage_per_mini_batch: false
 
-record_rollouts:             # uniexo.config.RecordRolloutsConfig; paper Sec. II-E: the unified policy on the four skills
+record_rollouts:             # uniexo.sections.record_rollouts.RecordRolloutsConfig; paper Sec. II-E: the unified policy on the four skills
   num_envs: {smoke: 24, paper: 1024}             # open: envs per batch (smoke: every item at once; CPU cost is per step)
   max_seconds: {smoke: 1.5, paper: null}         # open: null rolls every clip and sequence to its end; smoke caps it
   min_swing_s: 0.1                               # open: a touchdown follows >= 100 ms off the ground (chatter is shorter)
@@ -235,7 +235,7 @@ predictor:                   # uniexo.predictor.config.PredictorConfig; paper Se
     lowpass_hz: 6.0                              # paper: 6 Hz command low-pass
     lowpass_order: 2                             # open: second-order Butterworth, causal
 
-evaluate:                    # uniexo.config.EvaluateConfig; paper "Results", Tables II-III (stage evaluate)
+evaluate:                    # uniexo.sections.evaluate.EvaluateConfig; paper "Results", Tables II-III (stage evaluate)
   num_envs: {smoke: 32, fast: 4096, paper: 8192}             # open: every stage, push level and clip side by side (CPU cost is per env-step)
   episodes_per_clip: 1                           # open: deterministic policy from frame 0, so repeats are identical
   push_episodes_per_clip: {smoke: 1, fast: 2, paper: 5}   # open: pushes come at random phases and directions, so repeats differ
@@ -246,12 +246,12 @@ evaluate:                    # uniexo.config.EvaluateConfig; paper "Results", Ta
   lda_directions: 3                              # paper: the three LDA directions that best separate the four skills
   heldout_sequences: {smoke: 2, fast: 20, paper: 60}       # open: transition sequences stitched from the test clips for the no-fall rate (the paper's count is not given)
 
-export:                      # uniexo.config.ExportConfig; the controller as the device bundle (stage export)
+export:                      # uniexo.sections.export.ExportConfig; the controller as the device bundle (stage export)
   controller: coadapt                            # paper: the co-adapted (Stage 2) controller; predictor: the Stage-1 one
   parity_windows: 2000                           # open: test-clip windows onnxruntime must reproduce (max abs error 1e-5)
   register: true                                 # open: each export is a version of uniexo-exo-controller in MLflow
 
-deploy:                      # uniexo.config.DeployConfig; flashing the Pi (stage deploy, as `make deploy`)
+deploy:                      # uniexo.sections.deploy.DeployConfig; flashing the Pi (stage deploy, as `make deploy`)
   host: ""                                       # open: empty plans only (CI, no network); a host flashes it
   port: 22
   device_config: ""                              # open: a device.yaml to validate and install; empty: the Pi's own
