@@ -40,7 +40,8 @@ def config_class(sections: tuple[str, ...] | None = None) -> type:
             ("profile", Profile, field(default="smoke")),
             ("seed", int, field(default=0, metadata=bounds(ge=0))),  # numpy's seeds are non-negative
         ]
-        fields += [(n, section_class(n), field(default_factory=section_class(n))) for n in names]
+        classes = {n: section_class(n) for n in names}
+        fields += [(n, cls, field(default_factory=cls)) for n, cls in classes.items()]
 
         def __getattr__(self, name: str):  # only called for attributes that do not exist
             if name in SECTIONS:
@@ -91,7 +92,8 @@ def load_config(
     if unknown:
         raise InputError(path, f"unknown key (known keys here: {sorted(known)})", field=unknown[0])
     cls = config_class(sections)
-    wanted = {k: v for k, v in raw.items() if k in TOP_LEVEL or k in {f.name for f in dataclass_fields(cls)}}
+    names = {f.name for f in dataclass_fields(cls)}  # the top-level keys and the sections asked for
+    wanted = {k: v for k, v in raw.items() if k in names}
     return build(cls, wanted, profile=profile, where=str(path))
 
 

@@ -20,7 +20,6 @@ EXIT_TIME_BUDGET = 3  # a training stage stopped at its max_minutes, state saved
 
 def stage_main(name: str, body: Callable[[StageContext], None], params: str | Path = "params.yaml") -> None:
     """Run `body(ctx)` as DVC stage `name` (item from `sys.argv[1]`); bad input exits 2 with one line."""
-
     item = sys.argv[1] if len(sys.argv) > 1 else None
     stage = f"{name}@{item}" if item is not None else name
     t0 = time.perf_counter()

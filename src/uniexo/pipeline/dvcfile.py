@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import copy
+import functools
 from pathlib import Path
 
 import yaml
@@ -10,8 +12,16 @@ from uniexo.sections import SECTIONS
 
 
 def stages(root: str | Path = ".") -> dict[str, dict]:
+    """Every stage of `root`'s dvc.yaml by the name dvc shows (a copy: callers may change it)."""
+    path = Path(root, "dvc.yaml").resolve()
+    stat = path.stat()
+    return copy.deepcopy(_parse(path, stat.st_mtime_ns, stat.st_size))
 
-    raw = yaml.safe_load((Path(root) / "dvc.yaml").read_text())["stages"]
+
+@functools.lru_cache(maxsize=4)
+def _parse(path: Path, mtime_ns: int, size: int) -> dict[str, dict]:
+    """dvc.yaml expanded, read once per version of the file (a stage run asks for its outputs, params and inputs)."""
+    raw = yaml.safe_load(path.read_text())["stages"]
     out: dict[str, dict] = {}
     for name, stage in raw.items():
         if "foreach" not in stage:
@@ -29,6 +39,14 @@ def stages(root: str | Path = ".") -> dict[str, dict]:
     return out
 
 
+def declared(stage: str, root: str | Path = ".") -> dict | None:
+    """`stage` as dvc.yaml declares it, None if there is no dvc.yaml or it lacks the stage."""
+    try:
+        return stages(root).get(stage)
+    except OSError:
+        return None
+
+
 def paths(stage: dict, key: str) -> list[str]:
     """Paths of one section (`deps`, `outs`, `metrics`, `plots`), with or without per-path options."""
     return [p if isinstance(p, str) else next(iter(p)) for p in stage.get(key, [])]
@@ -36,31 +54,21 @@ def paths(stage: dict, key: str) -> list[str]:
 
 def artifact_deps(stage: str, root: str | Path = ".") -> list[str]:
     """The deps of `stage` that are pipeline artifacts (not source code), [] if dvc.yaml lacks it."""
-    try:
-        declared = stages(root).get(stage)
-    except OSError:
-        return []
-    return [p for p in paths(declared or {}, "deps") if p.startswith("artifacts/")]
+    return [p for p in paths(declared(stage, root) or {}, "deps") if p.startswith("artifacts/")]
 
 
 def stage_outputs(stage: str, root: str | Path = ".") -> list[str]:
     """Every path `stage` writes (outs, metrics, plots), [] if dvc.yaml lacks it."""
-    try:
-        declared = stages(root).get(stage) or {}
-    except OSError:
-        return []
-    return [p for key in ("outs", "metrics", "plots") for p in paths(declared, key)]
+    found = declared(stage, root) or {}
+    return [p for key in ("outs", "metrics", "plots") for p in paths(found, key)]
 
 
 def params_sections(stage: str, root: str | Path = ".") -> tuple[str, ...] | None:
     """The params.yaml sections `stage` reads: the first part of each of its dvc.yaml params keys, plus the
     stage's own section (it may read output-neutral keys of it that dvc.yaml leaves out, e.g. worker counts).
     None (every section) where no dvc.yaml declares the stage, e.g. a stage run by hand in a scratch folder."""
-    try:
-        declared = stages(root).get(stage)
-    except OSError:
-        declared = None
-    if declared is None:
+    found = declared(stage, root)
+    if found is None:
         return None
-    wanted = {p.split(".")[0] for p in paths(declared, "params")} | {stage.split("@")[0]}
+    wanted = {p.split(".")[0] for p in paths(found, "params")} | {stage.split("@")[0]}
     return tuple(n for n in SECTIONS if n in wanted)
