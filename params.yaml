@@ -117,6 +117,7 @@ train_expert:                # uniexo.sections.train_expert.TrainExpertConfig; p
   init_std: 0.3                                  # open: excitations live in [0, 1]; std 1 would saturate the clamp
   precision: {smoke: fp32, paper: tf32}          # TF32 matmuls: bf16 autocast lowered the smoke curve in 3 of 3 seeds (benchmarks/results/precision_curves.json)
   fused_optimizer: {smoke: false, paper: true}   # torch's fused Adam (CUDA only)
+  compile: false   # open: torch.compile of the layer stacks; off until a GPU run shows it pays back (benchmarks/train_throughput.py ours+compile)
   eval_episodes_per_clip: 1                      # deterministic policy from frame 0: one episode per held-out clip
   actor:
     hidden_dims: {smoke: [64, 64], fast: [512, 256, 128], paper: [2048, 1536, 1024, 1024, 512, 512]}   # paper (KINESIS sizes)
@@ -176,6 +177,7 @@ finetune:                    # uniexo.sections.finetune.FinetuneConfig; paper Se
   init_std: 0.3                                  # unused: the action std comes with the student
   precision: {smoke: fp32, paper: tf32}
   fused_optimizer: {smoke: false, paper: true}
+  compile: false   # open: as train_expert
   critic:                                        # open: a fresh critic of the experts' size, same inputs
     hidden_dims: {smoke: [64, 64], fast: [512, 256, 128], paper: [2048, 1536, 1024, 1024, 512, 512]}
     activation: silu
@@ -270,6 +272,7 @@ coadapt:                     # uniexo.coadapt.config.CoadaptConfig; paper Sec. "
   init_std: 0.3                                  # unused: the human's action std comes with the fine-tuned policy
   precision: {smoke: fp32, paper: tf32}
   fused_optimizer: {smoke: false, paper: true}
+  compile: false   # open: as train_expert
   exo:                       # uniexo.envs.exo.config.ExoTaskConfig
     omega_scale: 8.0                             # open: rad/s, omega_bar = clip(omega / 8, -1, 1); ~ the running hip peak
     smoothness_torque: command                   # Eq. 9: tau_bar = tau_exo / tau_max, the command before the 6 Hz filter (the filter would hide a jittery command)

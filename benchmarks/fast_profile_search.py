@@ -42,6 +42,10 @@ CANDIDATES: dict[str, tuple[tuple[int, ...], int, int, int, int]] = {
     "mlp512_s50_e10": ((512, 256, 128), 8192, 50, 10, 4),
     "mlp1024_s24_e5_16k": ((1024, 512, 256), 16384, 24, 5, 4),
     "smoke": ((64, 64), 32, 8, 2, 2),  # the CPU dry run's
+    # CPU-sized candidates (2 cores, ~240 steps/s): what the CPU can show while no GPU comes
+    "cpu_mlp64_s24_e5": ((64, 64), 32, 24, 5, 4),
+    "cpu_mlp256_s24_e5": ((256, 128, 64), 32, 24, 5, 4),
+    "cpu_mlp64_s24_e5_64env": ((64, 64), 64, 24, 5, 4),
 }
 DEFAULT_CONFIGS = ["paper", "mlp1024_s24_e5", "mlp512_s24_e5", "mlp512_s24_e5_16k"]
 
@@ -80,7 +84,7 @@ def plot(records: list[dict], path: Path, title: str) -> None:
     for ax, label in zip(
         axes, ("mean episode length (steps)", "held-out coverage, real CMU walks", "held-out coverage, all walks")
     ):
-        ax.set_xlabel("GPU-minutes of training")
+        ax.set_xlabel("minutes of training (on the device in the title)")
         ax.set_ylabel(label)
         ax.grid(alpha=0.3)
     axes[0].legend(fontsize=7)

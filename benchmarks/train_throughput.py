@@ -9,14 +9,20 @@ iterations after `--warmup`. Variants, in the same process and on the same env:
   precision, so every record names what it timed;
 - `rsl_rl`: rsl_rl's own `OnPolicyRunner.learn` as it comes (fp32, TF32 off), same model class, same env;
 - `rsl_rl@tf32`: the same with TF32 matmuls on (the one line a user would add): the fair baseline for `ours`
-  at TF32.
+  at TF32;
+- `+compile` after an `ours` variant (`ours+compile`, `ours@bf16+compile`): the params' `compile` switched on
+  (torch.compile of the layer stacks, `rl.trainer.compile_models`); its compile time falls in the warm-up.
+
+`--profile-update FILE` also runs torch's profiler over one update of each `ours` variant at the first env count
+and writes its operator table (device time first), so what the update spends its time on (matmuls, LayerNorm,
+SiLU, Adam, copies) is on record beside the totals.
 
 Each record also holds the update's FLOPs (forward + backward of actor and critic over every epoch's samples,
 2 x in x out per linear layer and sample, backward = 2 x forward) and the card's dense peak at that precision,
-so the update's achieved TFLOP/s stands beside its physical limit. Targets (issue 28), one H100 at 8192 envs
+so the update's achieved TFLOP/s stands beside its physical limit (`update_floor_s`: the FLOPs at the dense peak). Targets (issue 28), one H100 at 8192 envs
 with the paper networks: >= 1.2e5 policy steps/s including the update and >= 1.5x `rsl_rl@tf32` in the same
 run. Prints a table and writes records with device, num_envs, variant, precision, policy_steps_per_s,
-rollout_s, update_s, update_tflops, peak_tflops, peak_gpu_mem_gib.
+rollout_s, update_s, update_tflops, peak_tflops, update_floor_s, peak_gpu_mem_gib.
 
   python benchmarks/train_throughput.py --device cuda:0 --num-envs 2048 4096 8192 16384 --out results.json
   python benchmarks/train_throughput.py --device cpu --num-envs 4 --profile smoke --iterations 1   # CPU check
@@ -36,6 +42,8 @@ sys.path.insert(0, str(ROOT / "src"))
 
 from machine import code_commit, device_name, sync  # noqa: E402
 
+from uniexo.config import load_config  # noqa: E402
+
 
 def load_clips(motion: str | None, skill: str):
     if motion:
@@ -47,12 +55,6 @@ def load_clips(motion: str | None, skill: str):
     from uniexo.motion.synthetic.reference import synthetic_clip
 
     return [synthetic_clip(f"walk_{i}", 4.0, speed=0.9 + 0.1 * i, skill="walk") for i in range(8)]
-
-
-def train_config(profile: str):
-    from uniexo.config import load_config
-
-    return load_config(ROOT / "params.yaml", overrides={"profile": profile}).train_expert
 
 
 # dense tensor-core peaks (TFLOP/s) of the SXM cards by precision; fp32 = the CUDA cores (TF32 off)
@@ -71,13 +73,28 @@ def update_flops(cfg, obs_dim: int, num_actions: int, samples: int) -> float:
     return 3.0 * (actor + critic) * samples * cfg.ppo.num_learning_epochs
 
 
+VARIANTS = [
+    "ours",
+    "ours@fp32",
+    "ours@tf32",
+    "ours@bf16",
+    "ours+compile",
+    "ours@tf32+compile",
+    "ours@bf16+compile",
+    "rsl_rl",
+    "rsl_rl@tf32",
+]
+
+
 def variant_config(cfg, variant: str):
-    """(config, precision) of a variant name: `ours` the params' precision, `<who>@<precision>` that one."""
+    """(config, precision) of a variant name: `ours` the params' precision, `<who>@<precision>` that one,
+    `+compile` with the layer stacks compiled."""
     import dataclasses
 
-    who, _, precision = variant.partition("@")
+    name, plus, _ = variant.partition("+compile")
+    who, _, precision = name.partition("@")
     precision = precision or (cfg.precision if who == "ours" else "fp32")
-    return dataclasses.replace(cfg, precision=precision), precision
+    return dataclasses.replace(cfg, precision=precision, compile=bool(plus) or cfg.compile), precision
 
 
 def peak_mem_gib(device: str) -> tuple[float, float]:
@@ -89,7 +106,7 @@ def peak_mem_gib(device: str) -> tuple[float, float]:
     return torch.cuda.max_memory_allocated() / 2**30, (total - free) / 2**30
 
 
-def run_ours(venv, cfg, device, warmup, iterations, precision):
+def run_ours(venv, cfg, device, warmup, iterations, precision, profile_to: Path | None = None):
     import torch
 
     from uniexo.rl.trainer import PpoTrainer
@@ -101,7 +118,25 @@ def run_ours(venv, cfg, device, warmup, iterations, precision):
     timed = trainer.history[warmup:]
     rollout = sum(h["rollout_s"] for h in timed) / len(timed)
     update = sum(h["update_s"] for h in timed) / len(timed)
+    if profile_to is not None:
+        profile_update(trainer, device, profile_to)
     return rollout, update
+
+
+def profile_update(trainer, device: str, path: Path) -> None:
+    """torch's profiler over one more update (on the last rollout): its operator table, device time first."""
+    import torch
+    from torch.profiler import ProfilerActivity, profile
+
+    cuda = device.startswith("cuda")
+    activities = [ProfilerActivity.CPU, *([ProfilerActivity.CUDA] if cuda else [])]
+    with profile(activities=activities) as prof, trainer.autocast():
+        trainer.alg.update()
+        if cuda:
+            torch.cuda.synchronize()
+    key = "self_cuda_time_total" if cuda else "self_cpu_time_total"
+    path.write_text(prof.key_averages().table(sort_by=key, row_limit=25))
+    print(f"[bench] update profile -> {path}", flush=True)
 
 
 def run_rsl_rl(venv, cfg, device, warmup, iterations, precision):
@@ -150,8 +185,8 @@ def main() -> None:
     ap.add_argument(
         "--variants",
         nargs="+",
-        default=["ours", "ours@bf16", "rsl_rl", "rsl_rl@tf32"],
-        choices=["ours", "ours@fp32", "ours@tf32", "ours@bf16", "rsl_rl", "rsl_rl@tf32"],
+        default=["ours", "ours@bf16", "ours+compile", "rsl_rl", "rsl_rl@tf32"],
+        choices=VARIANTS,
     )
     ap.add_argument("--profile", default="paper", choices=["smoke", "fast", "paper"], help="the params' sizes")
     ap.add_argument(
@@ -161,27 +196,37 @@ def main() -> None:
     ap.add_argument("--iterations", type=int, default=3)
     ap.add_argument("--motion", default=None, help="a retargeted motion table (default: synthetic walks)")
     ap.add_argument("--out", default=None)
+    ap.add_argument("--profile-update", default=None, help="write each ours variant's update profile here (a prefix)")
     args = ap.parse_args()
 
-    from uniexo.envs.imitation_env_cfg import ImitationTaskConfig, make_imitation_env
+    import dataclasses
+
     from uniexo.envs.metrics import tracking_metrics
     from uniexo.rl.vecenv import TrainingVecEnv
+    from uniexo.training.task import build_env
 
-    cfg = train_config(args.profile)
+    params = load_config(ROOT / "params.yaml", overrides={"profile": args.profile}, sections=["env", "train_expert"])
+    cfg = params.train_expert
+    env_cfg = dataclasses.replace(params.env, device=args.device, episode_length_s=20.0)
     clips = load_clips(args.motion, "walk")
     name, commit = device_name(args.device), code_commit()
     records = []
     for n in args.num_envs:
         t = time.perf_counter()
-        env = make_imitation_env(ImitationTaskConfig(num_envs=n, device=args.device, episode_length_s=20.0), clips)
+        env = build_env(env_cfg, clips, params.seed, num_envs=n)  # the stages' task builder, the params' env
         venv = TrainingVecEnv(env, metrics_fn=tracking_metrics)
         print(f"[bench] {n} envs built in {time.perf_counter() - t:.1f} s", flush=True)
         for variant in args.variants:
             if variant.startswith("rsl_rl") and args.baseline_envs is not None and n not in args.baseline_envs:
                 continue
             vcfg, precision = variant_config(cfg, variant)
-            run = run_ours if variant.startswith("ours") else run_rsl_rl
-            rollout, update = run(venv, vcfg, args.device, args.warmup, args.iterations, precision)
+            if variant.startswith("ours"):
+                profile_to = None
+                if args.profile_update and n == args.num_envs[0]:
+                    profile_to = Path(f"{args.profile_update}.{variant.replace('@', '_').replace('+', '_')}.txt")
+                rollout, update = run_ours(venv, vcfg, args.device, args.warmup, args.iterations, precision, profile_to)
+            else:
+                rollout, update = run_rsl_rl(venv, vcfg, args.device, args.warmup, args.iterations, precision)
             steps = n * cfg.num_steps_per_env
             torch_peak, device_used = peak_mem_gib(args.device)
             obs_dim = sum(int(v.shape[-1]) for v in venv.get_observations().values())
@@ -193,6 +238,7 @@ def main() -> None:
                 "num_envs": n,
                 "variant": variant,
                 "precision": precision,
+                "compiled": vcfg.compile,
                 "profile": args.profile,
                 "steps_per_iteration": steps,
                 "policy_steps_per_s": steps / (rollout + update),
@@ -200,6 +246,7 @@ def main() -> None:
                 "update_s": update,
                 "update_tflops": flops / update / 1e12,
                 "peak_tflops": PEAK_TFLOPS[card][precision] if card else None,
+                "update_floor_s": flops / (PEAK_TFLOPS[card][precision] * 1e12) if card else None,
                 "peak_gpu_mem_gib": torch_peak,
                 "device_mem_used_gib": device_used,
                 "iterations_timed": args.iterations,
@@ -215,14 +262,15 @@ def main() -> None:
         del env, venv
     print(f"\n{name} (code {commit})")
     print(
-        f"{'envs':>6} {'variant':>12} {'steps/s':>10} {'rollout s':>10} {'update s':>9} {'upd TFLOP/s':>12} "
-        f"{'of peak':>8} {'peak GiB':>9}"
+        f"{'envs':>6} {'variant':>18} {'steps/s':>10} {'rollout s':>10} {'update s':>9} {'floor s':>8} "
+        f"{'upd TFLOP/s':>12} {'of peak':>8} {'peak GiB':>9}"
     )
     for r in records:
         share = f"{r['update_tflops'] / r['peak_tflops']:.0%}" if r["peak_tflops"] else "-"
+        floor = f"{r['update_floor_s']:.2f}" if r["update_floor_s"] else "-"
         print(
-            f"{r['num_envs']:>6} {r['variant']:>12} {r['policy_steps_per_s']:>10,.0f} {r['rollout_s']:>10.2f} "
-            f"{r['update_s']:>9.2f} {r['update_tflops']:>12.1f} {share:>8} {r['peak_gpu_mem_gib']:>9.1f}"
+            f"{r['num_envs']:>6} {r['variant']:>18} {r['policy_steps_per_s']:>10,.0f} {r['rollout_s']:>10.2f} "
+            f"{r['update_s']:>9.2f} {floor:>8} {r['update_tflops']:>12.3f} {share:>8} {r['peak_gpu_mem_gib']:>9.1f}"
         )
     for n in args.num_envs:
         by = {r["variant"]: r for r in records if r["num_envs"] == n}

@@ -17,6 +17,8 @@ nvidia-smi --query-gpu=name,driver_version,memory.total --format=csv,noheader | 
 if [ "${SKIP_THROUGHPUT:-0}" != 1 ]; then
   timeout "${THROUGHPUT_TIMEOUT:-330}" python3 benchmarks/train_throughput.py --device cuda:0 \
     --num-envs ${NUM_ENVS:-2048 4096 8192 16384} --baseline-envs ${BASELINE_ENVS:-8192} \
+    --variants ${VARIANTS:-ours ours@bf16 ours+compile rsl_rl rsl_rl@tf32} --profile ${PROFILE:-paper} \
+    --profile-update "$OUT/update_profile" \
     --motion $DATA/cmu/train.parquet --warmup 1 --iterations ${ITERS:-2} --out "$OUT/train_throughput.json" 2>&1 \
     | grep -v "^\[INFO\]\|Model: \|^  (\|^    (\|^)" | tee "$OUT/train_throughput.log"
 fi

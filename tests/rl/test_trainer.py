@@ -190,3 +190,22 @@ def test_one_env_mini_batches_of_a_recurrent_actor_are_an_error():
     PpoTrainer(
         FakeVecEnv(num_envs=4, num_actions=4), tiny_config(), "cpu", echo=lambda m: None, actor=human_checkpoint()
     )
+
+
+def test_compiled_networks_train_as_eager_and_keep_checkpoint_keys(tmp_path):
+    """`compile`: the same seed gives the same weights as eager (to float tolerance: fused kernels round
+    differently), the layer stacks are compiled, and the checkpoint loads into an eager trainer."""
+    from uniexo.rl.trainer import PpoTrainer
+
+    eager = PpoTrainer(FakeVecEnv(seed=3), tiny_config(), "cpu", seed=7, echo=lambda m: None)
+    eager.learn(2)
+    cfg = tiny_config()
+    cfg.compile = True
+    compiled = PpoTrainer(FakeVecEnv(seed=3), cfg, "cpu", seed=7, echo=lambda m: None)
+    assert compiled.alg.actor.mlp._compiled_call_impl is not None  # nn.Module.compile, in place
+    compiled.learn(2)
+    assert torch.allclose(_params(eager), _params(compiled), atol=1e-4)
+    compiled.save(tmp_path / "c.pt")
+    again = PpoTrainer(FakeVecEnv(seed=3), tiny_config(), "cpu", seed=7, echo=lambda m: None)
+    again.load(tmp_path / "c.pt")  # same keys: no `_orig_mod.` prefix
+    assert torch.equal(_params(again), _params(compiled))

@@ -230,6 +230,8 @@ class PpoTrainer:
         if cfg.fused_optimizer and str(device).startswith("cuda"):
             params = [p for g in self.alg.optimizer.param_groups for p in g["params"]]
             self.alg.optimizer = torch.optim.Adam(params, lr=self.alg.learning_rate, fused=True)
+        if cfg.compile:
+            compile_models(self.alg)
         self.obs = obs
         self.iteration = 0  # iterations completed
         self.stats = EpisodeStats(env.num_envs, device)
@@ -411,6 +413,17 @@ class PpoTrainer:
         if hidden is not None:
             self.alg.actor.reset(hidden_state=hidden.to(self.device).clone())
         set_rng_state(state["rng"])
+
+
+def compile_models(alg) -> None:
+    """torch.compile each network's layer stacks in place (`nn.Module.compile`: state-dict keys unchanged, so a
+    compiled run's checkpoints load anywhere): the expert's `mlp`, the unified policy's `encoder` and `decoder`.
+    Only those: the normaliser updates its statistics and the distribution samples, which a graph would only
+    break around."""
+    for model in (alg.actor, alg.critic):
+        for stack in model.children():
+            if isinstance(stack, torch.nn.Sequential):
+                stack.compile()
 
 
 def _seed_everything(seed: int) -> None:
