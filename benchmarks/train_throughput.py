@@ -19,10 +19,11 @@ SiLU, Adam, copies) is on record beside the totals.
 
 Each record also holds the update's FLOPs (forward + backward of actor and critic over every epoch's samples,
 2 x in x out per linear layer and sample, backward = 2 x forward) and the card's dense peak at that precision,
-so the update's achieved TFLOP/s stands beside its physical limit (`update_floor_s`: the FLOPs at the dense peak). Targets (issue 28), one H100 at 8192 envs
-with the paper networks: >= 1.2e5 policy steps/s including the update and >= 1.5x `rsl_rl@tf32` in the same
-run. Prints a table and writes records with device, num_envs, variant, precision, policy_steps_per_s,
-rollout_s, update_s, update_tflops, peak_tflops, update_floor_s, peak_gpu_mem_gib.
+so the update's achieved TFLOP/s stands beside its physical limit (`update_floor_s`: the FLOPs at the dense
+peak). Targets (issue 28), one H100 at 8192 envs with the paper networks: >= 1.2e5 policy steps/s including the
+update and >= 1.5x `rsl_rl@tf32` in the same run. Prints a table and writes records with device, num_envs,
+variant, precision, policy_steps_per_s, rollout_s, update_s, update_tflops, peak_tflops, update_floor_s,
+peak_gpu_mem_gib.
 
   python benchmarks/train_throughput.py --device cuda:0 --num-envs 2048 4096 8192 16384 --out results.json
   python benchmarks/train_throughput.py --device cpu --num-envs 4 --profile smoke --iterations 1   # CPU check
