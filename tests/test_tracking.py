@@ -202,7 +202,7 @@ def test_relog_killed_midway_is_resumed_without_duplicates(tmp_path, monkeypatch
     monkeypatch.chdir(tmp_path)
     uri = sqlite_uri(tmp_path)
     monkeypatch.setenv("MLFLOW_TRACKING_URI", uri)
-    monkeypatch.setattr(stage_run, "_client", lambda root=None: (_ for _ in ()).throw(ConnectionError("down")))
+    monkeypatch.setattr(stage_run, "tracking_client", lambda root=None: (_ for _ in ()).throw(ConnectionError("down")))
     with StageRun("data", profile="smoke") as run:
         run.log_metrics({"clips": 5})
     monkeypatch.undo()
@@ -210,8 +210,8 @@ def test_relog_killed_midway_is_resumed_without_duplicates(tmp_path, monkeypatch
     monkeypatch.setenv("MLFLOW_TRACKING_URI", uri)
     journal = run.pending_path
     # Simulate a relog process that created its run and then died (its PID no longer exists).
-    client = tracking._client()
-    exp = tracking._experiment_id(client)
+    client = tracking.tracking_client()
+    exp = tracking.experiment_id(client)
     half = client.create_run(exp).info.run_id
     data = json.loads(journal.read_text())
     data["relog_attempts"] = [half]
@@ -412,7 +412,7 @@ def test_one_corrupt_journal_does_not_block_the_others(tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
     uri = sqlite_uri(tmp_path)
     monkeypatch.setenv("MLFLOW_TRACKING_URI", uri)
-    monkeypatch.setattr(stage_run, "_client", lambda root=None: (_ for _ in ()).throw(ConnectionError("down")))
+    monkeypatch.setattr(stage_run, "tracking_client", lambda root=None: (_ for _ in ()).throw(ConnectionError("down")))
     for stage in ("data", "retarget"):
         with StageRun(stage, profile="smoke", execution=None) as run:
             run.log_metrics({"n": 1})

@@ -4,7 +4,7 @@ A bundle is logged as the artifacts of an MLflow run (the caller's active run, o
 experiment "export") and registered as a new version of `uniexo-exo-controller`, tagged with the
 bundle hash, the git commit and the runs whose checkpoints it came from. Flashing accepts either
 a bundle directory or such a URI. Every call goes through the stages' tracking client
-(`uniexo.tracking._client`: the project's tracking URI, short HTTP retries), so an unreachable
+(`uniexo.tracking.tracking_client`: the project's tracking URI, short HTTP retries), so an unreachable
 server costs seconds, not minutes of retries.
 """
 
@@ -18,7 +18,7 @@ from pathlib import Path
 from typing import Any
 
 from uniexo.errors import InputError
-from uniexo.tracking import _client, _describe, _experiment_id, tracking_uri
+from uniexo.tracking import describe_error, experiment_id, tracking_client, tracking_uri
 
 log = logging.getLogger(__name__)
 
@@ -40,12 +40,12 @@ def register_bundle(
     bundle_dir = Path(bundle_dir)
     manifest = json.loads((bundle_dir / "manifest.json").read_text())
     run_ids = sorted({*(source_run_ids or []), *manifest.get("source", {}).get("run_ids", [])})
-    client = _client()
+    client = tracking_client()
     active = mlflow.active_run()
     if active is not None:  # the caller's run
         run_id, artifact_uri, own = active.info.run_id, active.info.artifact_uri, False
     else:
-        run = client.create_run(_experiment_id(client, experiment), run_name=f"export-{manifest['bundle_sha256'][:12]}")
+        run = client.create_run(experiment_id(client, experiment), run_name=f"export-{manifest['bundle_sha256'][:12]}")
         run_id, artifact_uri, own = run.info.run_id, run.info.artifact_uri, True
     status = "FAILED"
     try:
@@ -97,7 +97,7 @@ def register_or_warn(
     except Exception as exc:  # noqa: BLE001 - any tracking failure (as in the stages' StageRun)
         msg = (
             f"uniexo export: warning: registering the bundle in the MLflow registry at {tracking_uri()} failed "
-            f"({_describe(exc)}); the bundle at {bundle_dir} is written and verified; run the export again to "
+            f"({describe_error(exc)}); the bundle at {bundle_dir} is written and verified; run the export again to "
             "register it once the server is back."
         )
         (warn or (lambda m: print(m, file=sys.stderr, flush=True)))(msg)
@@ -118,16 +118,16 @@ def registry_version(ref: str):
     from mlflow.exceptions import MlflowException  # lazy: as mlflow
 
     name, version = parse_model_uri(ref)
-    client = _client()
+    client = tracking_client()
     try:
         return client.get_model_version(name, version)
     except MlflowException as exc:
         if exc.error_code in ("RESOURCE_DOES_NOT_EXIST", "NOT_FOUND"):
             raise InputError(ref, f"no such registry version at {client.tracking_uri}") from exc
-        raise InputError(ref, f"the model registry at {client.tracking_uri} failed ({_describe(exc)})") from exc
+        raise InputError(ref, f"the model registry at {client.tracking_uri} failed ({describe_error(exc)})") from exc
     except Exception as exc:  # noqa: BLE001 - connection errors surface as requests/urllib3 exceptions
         raise InputError(
-            ref, f"the model registry at {client.tracking_uri} cannot be reached ({_describe(exc)})"
+            ref, f"the model registry at {client.tracking_uri} cannot be reached ({describe_error(exc)})"
         ) from exc
 
 

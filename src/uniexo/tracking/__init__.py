@@ -14,12 +14,9 @@ Modules: `stage_run` (the run a stage opens), `journal` (its local record and th
 `views` (UI links and the saved runs view), `runs` (parent and dead runs), `batch` (params, metrics, inputs).
 """
 
-# `x as x`: private, but re-exported for uniexo.export.registry (the same client, experiment and one-line errors).
-from uniexo.tracking.client import _client as _client
-from uniexo.tracking.client import _describe as _describe
-from uniexo.tracking.client import tracking_uri
-from uniexo.tracking.experiment import EXPERIMENT, EXPERIMENT_KIND, experiment_name
-from uniexo.tracking.experiment import _experiment_id as _experiment_id
+# the client, experiment and one-line errors the stages use, also for the registry (uniexo.export.registry)
+from uniexo.tracking.client import describe_error, tracking_client, tracking_uri
+from uniexo.tracking.experiment import EXPERIMENT, EXPERIMENT_KIND, experiment_id, experiment_name
 from uniexo.tracking.journal import PENDING_DIR, Journal, pending, save_pending
 from uniexo.tracking.relog import RelogError, relog_pending
 from uniexo.tracking.runs import fail_dead_runs
@@ -53,7 +50,9 @@ __all__ = [
     "Journal",
     "RelogError",
     "StageRun",
+    "describe_error",
     "ensure_runs_view",
+    "experiment_id",
     "experiment_name",
     "fail_dead_runs",
     "pending",
@@ -62,6 +61,7 @@ __all__ = [
     "runs_view_tag",
     "runs_view_url",
     "save_pending",
+    "tracking_client",
     "tracking_uri",
     "ui_base",
 ]

@@ -1,6 +1,6 @@
 """The tracking server: where it is, a client that gives up fast, and one line for why a call failed.
 
-Every other module reaches MLflow through `_client`, so a dead server costs seconds and its failure is
+Every other module reaches MLflow through `tracking_client`, so a dead server costs seconds and its failure is
 reported in words a user can act on, not MLflow's whole URL dump.
 """
 
@@ -19,7 +19,7 @@ def tracking_uri(root: Path | None = None) -> str:
     return f"sqlite:///{(root / 'mlflow.db').resolve()}"
 
 
-def _client(root: Path | None = None):
+def tracking_client(root: Path | None = None):
     # A dead server should cost seconds, not minutes of retries: keep MLflow's HTTP retries short
     # unless the user chose otherwise.
     os.environ.setdefault("MLFLOW_HTTP_REQUEST_MAX_RETRIES", "2")
@@ -44,7 +44,7 @@ _CAUSES = (  # what MLflow's long exception texts boil down to, first match wins
 )
 
 
-def _describe(exc: BaseException) -> str:
+def describe_error(exc: BaseException) -> str:
     """One short line for an exception: its type and the root cause, not MLflow's whole URL dump."""
     text = str(exc)
     for marker, cause in _CAUSES:

@@ -21,7 +21,7 @@ def experiment_name() -> str:
     return os.environ.get("MLFLOW_EXPERIMENT_NAME") or EXPERIMENT
 
 
-def _experiment_id(client, name: str | None = None) -> str:
+def experiment_id(client, name: str | None = None) -> str:
     name = name or experiment_name()
     exp = client.get_experiment_by_name(name)
     if exp is not None:

@@ -13,8 +13,8 @@ from pathlib import Path
 from typing import Any
 
 from uniexo.tracking.batch import _log_inputs, _log_metrics, _log_params
-from uniexo.tracking.client import _client, _describe, tracking_uri
-from uniexo.tracking.experiment import _experiment_id
+from uniexo.tracking.client import describe_error, tracking_client, tracking_uri
+from uniexo.tracking.experiment import experiment_id
 from uniexo.tracking.journal import PENDING_DIR, _rel, pending
 from uniexo.tracking.runs import _parent_run
 
@@ -79,8 +79,8 @@ def relog_pending(root: Path | None = None, corrupt: list[tuple[Path, str]] | No
                 corrupt.append((aside, str(exc)))
             continue
         try:
-            client = client or _client(root)
-            exp_id = _experiment_id(client, data.get("experiment") or None)
+            client = client or tracking_client(root)
+            exp_id = experiment_id(client, data.get("experiment") or None)
             tags = dict(data["tags"], **{"uniexo.relogged_from": path.name})
             if data.get("execution"):
                 tags["mlflow.parentRunId"] = _parent_run(client, exp_id, data["execution"], data["start_ms"])
@@ -115,7 +115,7 @@ def relog_pending(root: Path | None = None, corrupt: list[tuple[Path, str]] | No
                     pass
             claimed.rename(path)
             raise RelogError(
-                f"re-logging {_rel(path)} to {tracking_uri(root)} failed ({_describe(exc)}); "
+                f"re-logging {_rel(path)} to {tracking_uri(root)} failed ({describe_error(exc)}); "
                 f"{len(run_ids)} run(s) re-logged, {len(pending(root))} still pending",
                 run_ids,
             ) from exc

@@ -16,8 +16,8 @@ from uniexo import dataset_inputs, provenance
 from uniexo.config import to_flat_dict
 from uniexo.execution import current_execution, process_start
 from uniexo.tracking.batch import _is_number, _log_inputs, _log_metrics, _log_params, _param_str
-from uniexo.tracking.client import _client, _describe, _now_ms, tracking_uri
-from uniexo.tracking.experiment import _experiment_id, experiment_name
+from uniexo.tracking.client import _now_ms, describe_error, tracking_client, tracking_uri
+from uniexo.tracking.experiment import experiment_id, experiment_name
 from uniexo.tracking.journal import PENDING_DIR, Journal, _rel, save_pending
 from uniexo.tracking.runs import _parent_run, _process_tags, fail_dead_runs
 from uniexo.tracking.views import UI_RUNS_VIEW, runs_view_url, ui_base
@@ -89,7 +89,7 @@ class StageRun:
                 f"the run is saved in {_rel(self.pending_path)}; re-log it with `uniexo relog` once the server is back"
             )
         except Exception as err:  # noqa: BLE001 - e.g. a full disk: say so, still do not fail the stage
-            saved = f"and saving it to {PENDING_DIR}/ failed too ({_describe(err)}): this run's tracking is lost"
+            saved = f"and saving it to {PENDING_DIR}/ failed too ({describe_error(err)}): this run's tracking is lost"
         outcome = "the stage's outputs are intact" if exc_type is None else "the stage itself failed too"
         print(
             f"uniexo {self.journal.stage}: warning: MLflow tracking at {where} failed ({self.journal.errors[0]}); "
@@ -116,8 +116,8 @@ class StageRun:
         return runs_view_url(self.journal.tracking_uri, self._experiment_id)
 
     def _start(self) -> None:
-        self._client = _client()
-        exp_id = self._experiment_id = _experiment_id(self._client, self.journal.experiment)
+        self._client = tracking_client()
+        exp_id = self._experiment_id = experiment_id(self._client, self.journal.experiment)
         fail_dead_runs(self._client, exp_id)
         if self.journal.execution:
             self.parent_run_id = _parent_run(self._client, exp_id, self.journal.execution, self.journal.start_ms)
@@ -135,7 +135,7 @@ class StageRun:
             fn()
         except Exception as exc:  # noqa: BLE001 - any tracking failure must not fail the stage
             self.offline = True
-            self.journal.errors.append(_describe(exc))
+            self.journal.errors.append(describe_error(exc))
 
     # -- logging --------------------------------------------------------------------------
     def log_params(self, params: dict[str, Any]) -> None:
