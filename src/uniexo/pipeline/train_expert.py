@@ -14,7 +14,7 @@ from uniexo.errors import InputError
 from uniexo.io import write_json
 from uniexo.pipeline.context import StageContext
 from uniexo.training.clips import skill_clips
-from uniexo.training.metrics import TIMING_KEYS
+from uniexo.training.metrics import TIMING_KEYS, final_train_metrics
 from uniexo.training.resume import resume_or_start
 from uniexo.training.task import build_env
 
@@ -67,11 +67,10 @@ def run_train_expert(ctx: StageContext) -> None:
     else:
         ctx.log(f"no {skill} validation clip (a skill of one training clip keeps it): no held-out check")
     heldout = summarize(results)
-    final = history[-1]
     metrics = {
         "iterations": trainer.iteration,
         "total_steps": trainer.total_steps,
-        **{f"train/{k}": v for k, v in final.items() if k not in ("iteration", "total_steps")},
+        **final_train_metrics(history, timing=True),
         **{f"heldout/{k}": v for k, v in heldout.items()},
     }
     # Wall-clock numbers go to MLflow only: the DVC metrics file must be the same on a re-run (same seed).
