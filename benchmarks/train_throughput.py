@@ -239,6 +239,10 @@ def main() -> None:
                 "num_envs": n,
                 "variant": variant,
                 "precision": precision,
+                # TF32 is a CUDA matmul mode: on a CPU a tf32 variant computes in fp32 (bf16 autocast works there)
+                "precision_effective": "fp32"
+                if precision == "tf32" and not args.device.startswith("cuda")
+                else precision,
                 "compiled": vcfg.compile,
                 "profile": args.profile,
                 "steps_per_iteration": steps,
@@ -278,7 +282,10 @@ def main() -> None:
         for ours in [v for v in by if v.startswith("ours")]:
             for base in [v for v in by if v.startswith("rsl_rl")]:
                 speedup = by[ours]["policy_steps_per_s"] / by[base]["policy_steps_per_s"]
-                print(f"{n} envs: {ours} ({by[ours]['precision']}) / {base} ({by[base]['precision']}) = {speedup:.2f}x")
+                print(
+                    f"{n} envs: {ours} ({by[ours]['precision_effective']}) / {base} "
+                    f"({by[base]['precision_effective']}) = {speedup:.2f}x"
+                )
     if args.out:
         Path(args.out).write_text(json.dumps(records, indent=2))
 
