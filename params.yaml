@@ -6,8 +6,10 @@
 # Profiles: smoke = CPU, 2 cores, minutes (CI); paper = the paper's sizes (one GPU, ~150 GPU-hours);
 # fast = one GPU and ~2 hours for the chain. The fast values are PROVISIONAL: they are the candidate
 # `mlp512_s24_e5` of benchmarks/fast_profile_search.py (512-256-128 MLPs, 24 steps per env, 5 epochs, 8192 envs)
-# with iteration counts estimated for ~15 GPU-minutes an expert; that search has not yet run on a GPU (no device
-# machine could be started in the sessions of 2026-12-14 to 2026-12-18), so no value here is measured yet.
+# with iteration counts estimated for ~15 GPU-minutes an expert; that search has not run on a GPU (no device
+# machine could be started in the sessions of 2026-12-14 to 2026-12-18), so no value here is measured. On the CPU,
+# four CPU-sized candidates did not learn in 9 minutes each (benchmarks/results/fast_profile_search_cpu.json),
+# which says nothing of these GPU sizes.
 profile: smoke
 seed: 0
 
