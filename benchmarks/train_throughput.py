@@ -33,6 +33,7 @@ from __future__ import annotations
 
 import argparse
 import copy
+import dataclasses
 import json
 import sys
 import time
@@ -90,8 +91,6 @@ VARIANTS = [
 def variant_config(cfg, variant: str):
     """(config, precision) of a variant name: `ours` the params' precision, `<who>@<precision>` that one,
     `+compile` with the layer stacks compiled."""
-    import dataclasses
-
     name, plus, _ = variant.partition("+compile")
     who, _, precision = name.partition("@")
     precision = precision or (cfg.precision if who == "ours" else "fp32")
@@ -199,8 +198,6 @@ def main() -> None:
     ap.add_argument("--out", default=None)
     ap.add_argument("--profile-update", default=None, help="write each ours variant's update profile here (a prefix)")
     args = ap.parse_args()
-
-    import dataclasses
 
     from uniexo.envs.metrics import tracking_metrics
     from uniexo.rl.vecenv import TrainingVecEnv

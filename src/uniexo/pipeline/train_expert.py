@@ -14,7 +14,7 @@ from uniexo.errors import InputError
 from uniexo.io import write_json
 from uniexo.pipeline.context import StageContext
 from uniexo.training.clips import skill_clips
-from uniexo.training.metrics import TIMING_KEYS, final_train_metrics
+from uniexo.training.metrics import final_train_metrics
 from uniexo.training.resume import resume_or_start
 from uniexo.training.task import build_env
 
@@ -67,14 +67,11 @@ def run_train_expert(ctx: StageContext) -> None:
     else:
         ctx.log(f"no {skill} validation clip (a skill of one training clip keeps it): no held-out check")
     heldout = summarize(results)
-    metrics = {
-        "iterations": trainer.iteration,
-        "total_steps": trainer.total_steps,
-        **final_train_metrics(history, timing=True),
-        **{f"heldout/{k}": v for k, v in heldout.items()},
-    }
+    counters = {"iterations": trainer.iteration, "total_steps": trainer.total_steps}
+    heldout_metrics = {f"heldout/{k}": v for k, v in heldout.items()}
     # Wall-clock numbers go to MLflow only: the DVC metrics file must be the same on a re-run (same seed).
-    reproducible = {k: v for k, v in metrics.items() if k.removeprefix("train/") not in TIMING_KEYS}
+    metrics = {**counters, **final_train_metrics(history, timing=True), **heldout_metrics}
+    reproducible = {**counters, **final_train_metrics(history), **heldout_metrics}
     write_json(
         artifacts.expert_metrics(skill),
         {

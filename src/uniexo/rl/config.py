@@ -59,8 +59,8 @@ class TrainConfig:
     # matmuls, fp32 heads and losses
     precision: Literal["fp32", "tf32", "bf16"] = "tf32"
     fused_optimizer: bool = True  # torch's fused Adam, on CUDA only (a CPU run keeps the plain one)
-    # torch.compile of the actor's and critic's MLPs (LayerNorm + SiLU fused), in place so checkpoints keep their
-    # keys; off until a GPU run shows its compile time pays back within a stage's budget
+    # torch.compile of the actor's and critic's layer stacks (LayerNorm + SiLU fused), in place so checkpoints keep
+    # their keys; off until a GPU run shows its compile time pays back within a stage's budget
     compile: bool = False
     actor: ModelConfig = field(default_factory=ModelConfig)
     critic: ModelConfig = field(default_factory=ModelConfig)  # open: same inputs as the actor (no privileged state)
