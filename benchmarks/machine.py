@@ -34,13 +34,16 @@ def device_name(device: str) -> str:
 
 def code_commit() -> str | None:
     """The checkout's short commit (`uniexo.provenance.git_state`: UNIEXO_COMMIT first, since a copied checkout,
-    the GPU host's, may carry a `.git` older than its files)."""
+    the GPU host's, may carry a `.git` older than its files), `-dirty` when the sources differ from it, so a record
+    never names a commit that lacks the code it ran."""
     from uniexo.provenance import COMMIT_ENV, git_state
 
-    commit = git_state(ROOT)["git_commit"]
+    state = git_state(ROOT)
+    commit = state["git_commit"]
     if commit == "unknown":
         return None
-    return commit if os.environ.get(COMMIT_ENV) else commit[:7]
+    short = commit if os.environ.get(COMMIT_ENV) else commit[:7]
+    return short + ("-dirty" if state["git_dirty"] else "")
 
 
 def sync(device: str) -> None:
