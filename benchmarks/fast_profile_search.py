@@ -33,34 +33,58 @@ sys.path.insert(0, str(ROOT / "benchmarks" / "gpu"))
 from machine import code_commit, device_name  # noqa: E402
 
 PAPER_NET = (2048, 1536, 1024, 1024, 512, 512)
-# name -> (hidden dims of actor and critic, envs, steps per env, epochs, mini-batches)
-CANDIDATES: dict[str, tuple[tuple[int, ...], int, int, int, int]] = {
+# name -> (hidden dims of actor and critic, envs, steps per env, epochs, mini-batches[, learning rate, schedule]);
+# without the last two the params' PPO (paper: 5e-5 adapted to a KL of 0.01)
+CANDIDATES: dict[str, tuple] = {
     "paper": (PAPER_NET, 8192, 50, 10, 4),
     "mlp1024_s24_e5": ((1024, 512, 256), 8192, 24, 5, 4),
     "mlp512_s24_e5": ((512, 256, 128), 8192, 24, 5, 4),
     "mlp512_s24_e5_16k": ((512, 256, 128), 16384, 24, 5, 4),
     "mlp512_s50_e10": ((512, 256, 128), 8192, 50, 10, 4),
     "mlp1024_s24_e5_16k": ((1024, 512, 256), 16384, 24, 5, 4),
+    # the CPU probe's learner (issue 33: 64-64, 24 steps, 5 epochs, a fixed 5e-4 learned where the collapsed
+    # adaptive rate did not), at GPU envs
+    "mlp64_s24_e5_lr5e-4": ((64, 64), 8192, 24, 5, 4, 5e-4, "fixed"),
+    "mlp512_s24_e5_lr5e-4": ((512, 256, 128), 8192, 24, 5, 4, 5e-4, "fixed"),
     "smoke": ((64, 64), 32, 8, 2, 2),  # the CPU dry run's
     # CPU-sized candidates (2 cores, ~240 steps/s): what the CPU can show while no GPU comes
     "cpu_mlp64_s24_e5": ((64, 64), 32, 24, 5, 4),
     "cpu_mlp256_s24_e5": ((256, 128, 64), 32, 24, 5, 4),
     "cpu_mlp64_s24_e5_64env": ((64, 64), 64, 24, 5, 4),
 }
-DEFAULT_CONFIGS = ["paper", "mlp1024_s24_e5", "mlp512_s24_e5", "mlp512_s24_e5_16k"]
+DEFAULT_CONFIGS = ["paper", "mlp512_s24_e5", "mlp512_s24_e5_lr5e-4", "mlp64_s24_e5_lr5e-4"]
 
 
 def candidate_config(base, name: str):
     """The `train_expert` config with candidate `name`'s sizes; returns (config, num_envs)."""
-    hidden, envs, steps, epochs, mb = CANDIDATES[name]
+    hidden, envs, steps, epochs, mb, *schedule = CANDIDATES[name]
+    ppo = dataclasses.replace(base.ppo, num_learning_epochs=epochs, num_mini_batches=mb)
+    if schedule:
+        ppo = dataclasses.replace(ppo, learning_rate=schedule[0], schedule=schedule[1])
     cfg = dataclasses.replace(
         base,
         num_steps_per_env=steps,
         actor=dataclasses.replace(base.actor, hidden_dims=hidden),
         critic=dataclasses.replace(base.critic, hidden_dims=hidden),
-        ppo=dataclasses.replace(base.ppo, num_learning_epochs=epochs, num_mini_batches=mb),
+        ppo=ppo,
     )
     return cfg, envs
+
+
+def candidate_params(name: str) -> list[str]:
+    """Candidate `name` as the `dvc exp run -S` settings of the train_expert stage (`benchmarks/gpu/set_params.py`)."""
+    hidden, envs, steps, epochs, mb, *schedule = CANDIDATES[name]
+    out = [
+        f"env.num_envs={envs}",
+        f"train_expert.num_steps_per_env={steps}",
+        f"train_expert.actor.hidden_dims=[{','.join(map(str, hidden))}]",
+        f"train_expert.critic.hidden_dims=[{','.join(map(str, hidden))}]",
+        f"train_expert.ppo.num_learning_epochs={epochs}",
+        f"train_expert.ppo.num_mini_batches={mb}",
+    ]
+    if schedule:
+        out += [f"train_expert.ppo.learning_rate={schedule[0]}", f"train_expert.ppo.schedule={schedule[1]}"]
+    return out
 
 
 def walk_clips(paths):
@@ -206,6 +230,8 @@ def main() -> None:
             "num_steps_per_env": cfg.num_steps_per_env,
             "num_learning_epochs": cfg.ppo.num_learning_epochs,
             "num_mini_batches": cfg.ppo.num_mini_batches,
+            "schedule": cfg.ppo.schedule,
+            "initial_learning_rate": cfg.ppo.learning_rate,
             "train_clips": len(train),
             "heldout_clips": len(heldout),
             "heldout_real_clips": len(real_ids),
@@ -238,6 +264,8 @@ def main() -> None:
                 "steps": trainer.total_steps,
                 "mean_episode_length": mean("mean_episode_length"),
                 "mean_reward": mean("mean_reward"),
+                "termination_rate": mean("termination_rate"),
+                "kl": sum(x["kl"] for x in trainer.history[start_it:]) / max(len(trainer.history[start_it:]), 1),
                 "steps_per_s": trainer.history[-1]["steps_per_s"],
                 "learning_rate": trainer.alg.learning_rate,
                 "action_std": trainer.history[-1]["action_std"],

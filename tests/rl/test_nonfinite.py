@@ -12,7 +12,7 @@ from uniexo.errors import NonFiniteError, check_finite
 class PoisonedEnv(FakeVecEnv):
     """Turns its reward (or observation) to NaN from step `at` on."""
 
-    def __init__(self, what: str, at: int = 8):
+    def __init__(self, what: str, at: int = 8 + 6):  # 8 steps after the normaliser warm-up's rollout (6 steps)
         super().__init__(seed=3)
         self.what, self.at, self.steps = what, at, 0
 
@@ -37,6 +37,17 @@ def test_a_nan_in_the_rollout_names_stage_iteration_and_tensor(tmp_path, what, t
     with pytest.raises(NonFiniteError, match=rf"train_expert@walk: iteration 2 .*{tensor} is not finite"):
         trainer.learn(checkpoint_dir=tmp_path)
     assert trainer.iteration == 1 and not (tmp_path / "last.pt").exists()  # save_interval 2: nothing was written
+
+
+def test_a_nan_in_the_normaliser_warm_up_is_caught_there(tmp_path):
+    from uniexo.rl.trainer import PpoTrainer
+
+    trainer = PpoTrainer(
+        PoisonedEnv("observation", at=3), tiny_config(iterations=6), "cpu", seed=0, name="s", echo=lambda m: None
+    )
+    with pytest.raises(NonFiniteError, match=r"s: observation-normaliser warm-up: normalizers is not finite"):
+        trainer.learn(checkpoint_dir=tmp_path)
+    assert trainer.iteration == 0 and not (tmp_path / "last.pt").exists()
 
 
 def test_an_absurd_learning_rate_is_caught_at_the_update(tmp_path):

@@ -157,8 +157,9 @@ def test_actor_from_a_policy_checkpoint_and_critic_warmup(tmp_path):
 
 
 def test_replay_meter_sees_what_moves_the_first_ratio():
-    """ReplayMeter: 0 where the update replays the rollout exactly; rsl_rl's actor normaliser, learning during the
-    rollout, moves PPO's importance ratio before any gradient step."""
+    """ReplayMeter: 0 where the update replays the rollout exactly, with or without the observation normalisers
+    (they learn between iterations, `DeferredNormalization`); a normaliser learning during the rollout (rsl_rl's
+    per-step update, restored here) moves PPO's importance ratio before any gradient step."""
     from dataclasses import replace
 
     from uniexo.rl.trainer import PpoTrainer
@@ -168,8 +169,45 @@ def test_replay_meter_sees_what_moves_the_first_ratio():
         cfg = replace(cfg, actor=replace(cfg.actor, obs_normalization=normalised))
         t = PpoTrainer(FakeVecEnv(), cfg, "cpu", seed=0, echo=lambda m: None)
         t.learn()
-        ratios = [m["replay_log_ratio"] for m in t.history]
-        assert all(r > 1e-3 for r in ratios) if normalised else ratios == [0.0, 0.0]
+        assert [m["replay_log_ratio"] for m in t.history] == [0.0, 0.0]
+        if normalised:  # the warm-up's rollout and the two iterations' rollouts, 6 steps x 4 envs each
+            assert t.normalizer_warmed and int(t.alg.actor.obs_normalizer.count) == 3 * 6 * 4
+    t = PpoTrainer(FakeVecEnv(), tiny_config(iterations=2), "cpu", seed=0, echo=lambda m: None)
+    per_step = t.normalization.updates[0]  # rsl_rl's own update_normalization, as it was before the fix
+    t.alg.actor.update_normalization = per_step
+    t.learn()
+    assert all(m["replay_log_ratio"] > 1e-3 for m in t.history)
+
+
+def test_first_update_of_an_unchanged_policy_has_no_kl_and_the_rate_stays_off_its_floor():
+    """The learning-rate collapse: with rsl_rl's normaliser learning during the rollout from mean 0 / std 1, the
+    first update's KL is far above the target before any step, and the adaptive schedule falls to its 1e-5 floor.
+    With the normalisers deferred, a zero learning-rate update (the policy cannot move) measures a KL of 0."""
+    from dataclasses import replace
+
+    from uniexo.rl.trainer import PpoTrainer
+
+    def trainer(lr: float, env_scale: float = 50.0):
+        cfg = tiny_config(iterations=3)
+        cfg = replace(cfg, ppo=replace(cfg.ppo, learning_rate=lr, schedule="adaptive", desired_kl=0.01))
+        env = FakeVecEnv(seed=5)
+        for v in env.state.values():  # raw observations far from mean 0 / std 1 (forces in N)
+            v.mul_(env_scale).add_(env_scale)
+        t = PpoTrainer(env, cfg, "cpu", seed=0, echo=lambda m: None)
+        return t
+
+    frozen = trainer(lr=1e-12)
+    frozen.learn(1)
+    assert frozen.history[0]["kl"] == pytest.approx(0.0, abs=1e-9)
+    learning = trainer(lr=1e-3)
+    learning.learn(3)
+    assert min(m["learning_rate"] for m in learning.history) > 1e-5
+    # the same run with rsl_rl's per-step normaliser learning (the old behaviour) collapses: the check can fail
+    old = trainer(lr=1e-3)
+    old.normalizer_warmed = True  # no warm-up, as before
+    old.alg.actor.update_normalization = old.normalization.updates[0]
+    old.learn(3)
+    assert old.history[0]["kl"] > 0.02 and old.history[-1]["learning_rate"] < learning.history[-1]["learning_rate"]
 
 
 def test_one_env_mini_batches_of_a_recurrent_actor_are_an_error():

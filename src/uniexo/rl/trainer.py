@@ -7,6 +7,9 @@ gradient averaging. What this loop adds:
 - precision: TF32 matmuls, or bf16 autocast of the network passes (the models end in a float32
   cast, so distributions, ratios and losses stay float32), and torch's fused Adam;
 - a check that a recurrent actor's mini-batches hold >= 2 envs (`check_mini_batches`);
+- the observation normalisers learn between iterations, not during the rollout (`DeferredNormalization`), after a
+  warm-up rollout that fits them before the first update, so the update replays the rollout under the statistics
+  its actions were drawn with;
 - the replay check of each update (`ReplayMeter`: PPO's importance ratio before its first step, exactly 1 when
   the update replays the rollout's distribution);
 - episode statistics kept on the device (rsl_rl's logger reads the done ids back every step, a
@@ -167,6 +170,38 @@ class ReplayMeter:
         return value
 
 
+class DeferredNormalization:
+    """The actor's and critic's empirical observation normalisers learn from each rollout after its PPO update
+    instead of at every rollout step.
+
+    rsl_rl's `PPO.process_env_step` updates them after every env step, so the update evaluates the stored actions
+    under other input statistics than they were drawn with: from a fresh normaliser (mean 0, std 1) the first
+    updates' KL was 29.5, 5.5, 0.9 on the imitation task, and the adaptive schedule (lr / 1.5 per mini-batch while
+    KL > 2 x target) reached its 1e-5 floor inside the first iteration and never left it. Deferred, the update
+    replays the rollout exactly (`ReplayMeter` reads 0) and the KL measures the optimiser's steps alone. The
+    normalisers learn from the rollout's stored observations (those the actions were drawn on, where rsl_rl's
+    saw the post-step ones: the same samples but the first and the last) in one batch: the running mean and
+    variance are those of per-step batches up to rounding.
+
+    `warm_up` fits them on one rollout of the untrained policy before the first update (rl_games seeds its
+    normaliser with about one epoch of samples for the same reason): without it the first rollout is drawn on raw
+    inputs (forces in N, lengths in m) and the second on normalised ones. A model whose normaliser does not learn
+    (a frozen one: `policies.unified` `freeze_obs_normalization`, the co-adaptation actor) is left as it is."""
+
+    def __init__(self, alg):
+        self.updates = []
+        for model in (alg.actor, alg.critic):
+            self.updates.append(model.update_normalization)
+            model.update_normalization = lambda obs: None  # rsl_rl's per-step call does nothing now
+
+    def learn(self, obs: TensorDict) -> None:
+        """Learn from a batch of observations ([N, ...] or [T, N, ...])."""
+        if obs.batch_dims > 1:
+            obs = obs.flatten(0, obs.batch_dims - 1)
+        for update in self.updates:
+            update(obs)
+
+
 def check_mini_batches(alg, num_envs: int, num_steps: int, where: str) -> None:
     """Each mini-batch must hold >= 2 samples along the batch axis. rsl_rl's PPO takes the ratio as
     exp(log_prob - torch.squeeze(old_log_prob)): a recurrent mini-batch of ONE env has old log-probabilities of
@@ -227,6 +262,8 @@ class PpoTrainer:
         check_mini_batches(self.alg, env.num_envs, cfg.num_steps_per_env, name)
         self.kl = KlMeter(self.alg.actor)
         self.replay = ReplayMeter(self.alg)
+        self.normalization = DeferredNormalization(self.alg)
+        self.normalizer_warmed = False  # a resumed run's normalisers are warm (`load`)
         if cfg.fused_optimizer and str(device).startswith("cuda"):
             params = [p for g in self.alg.optimizer.param_groups for p in g["params"]]
             self.alg.optimizer = torch.optim.Adam(params, lr=self.alg.learning_rate, fused=True)
@@ -255,6 +292,9 @@ class PpoTrainer:
         budget_s = None if self.cfg.max_minutes is None else 60.0 * self.cfg.max_minutes
         self.alg.train_mode()
         batch = self.cfg.num_steps_per_env * self.env.num_envs * self.dist.world_size
+        if self.iteration < total and not self.normalizer_warmed:
+            self._warm_up_normalization()
+            self.total_steps += batch
         while self.iteration < total:
             t0 = time.perf_counter()
             self.stats.clear()
@@ -288,6 +328,8 @@ class PpoTrainer:
             t1 = time.perf_counter()
             with self.autocast(), self._critic_only(self.iteration < self.critic_warmup_iterations):
                 losses = self.alg.update()
+            with torch.inference_mode():
+                self.normalization.learn(self.alg.storage.observations)  # the next rollout acts under what this saw
             check_finite(
                 self.name,
                 f"iteration {self.iteration + 1} (update)",
@@ -334,6 +376,26 @@ class PpoTrainer:
                 self._stop_for_budget(total, checkpoint_dir)  # the next iteration would run past the budget
         return self.history
 
+    def _warm_up_normalization(self) -> None:
+        """One rollout of the untrained policy, stored nowhere, that the normalisers learn from (see
+        `DeferredNormalization`); the env goes on from where it ends (its episodes continue)."""
+        with torch.inference_mode(), self.autocast():
+            obs = self.obs
+            for _ in range(self.cfg.num_steps_per_env):
+                actions = self.alg.actor(obs, stochastic_output=True)
+                obs, _rewards, dones, _extras = self.env.step(actions.to(self.env.device))
+                obs, dones = obs.to(self.device), dones.to(self.device)
+                self.alg.actor.reset(dones)
+                self.alg.critic.reset(dones)
+                self.normalization.learn(obs)
+        check_finite(  # a NaN observation would poison the normalisers for the whole run
+            self.name,
+            "observation-normaliser warm-up",
+            normalizers=[*self.alg.actor.buffers(), *self.alg.critic.buffers()],
+        )
+        self.obs = obs
+        self.normalizer_warmed = True  # each rank keeps its own normalisers, as rsl_rl's do
+
     def _stop_for_budget(self, total: int, checkpoint_dir: str | Path | None) -> None:
         state = Path(checkpoint_dir) / "last.pt" if checkpoint_dir is not None else None
         if state is not None and self.dist.is_main:
@@ -376,6 +438,7 @@ class PpoTrainer:
             "obs_groups": self.train_cfg["obs_groups"],
             "actor_hidden": self.alg.actor.get_hidden_state(),  # a recurrent actor's carried state (e.g. z_{t-1})
             "run_identity": self.run_identity,
+            "normalizer_warmed": self.normalizer_warmed,
         }
         if hasattr(self.env, "state_dict"):
             state["env"] = self.env.state_dict()
@@ -409,6 +472,7 @@ class PpoTrainer:
             self.env.load_state_dict(state["env"])
         self.obs = TensorDict({k: v.to(self.device) for k, v in state["obs"].items()}, batch_size=[self.env.num_envs])
         self.stats.load_state_dict(state["stats"])
+        self.normalizer_warmed = bool(state.get("normalizer_warmed", True))
         hidden = state.get("actor_hidden")
         if hidden is not None:
             self.alg.actor.reset(hidden_state=hidden.to(self.device).clone())
