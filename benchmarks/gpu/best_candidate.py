@@ -38,7 +38,12 @@ def main() -> None:
     _, envs, steps, *_ = CANDIDATES[name]
     iterations = max(1, int(0.9 * args.minutes * 60 * (sum(rates) / len(rates)) / (envs * steps)))
     print(f"best candidate {name}: {iterations} iterations", file=sys.stderr)
-    print(" ".join([*candidate_params(name), f"train_expert.iterations={iterations}", f"train_expert.save_interval={max(1, iterations // 4)}", f"train_expert.max_minutes={args.minutes * 1.5:g}"]))
+    budget = [
+        f"train_expert.iterations={iterations}",
+        f"train_expert.save_interval={max(1, iterations // 4)}",
+        f"train_expert.max_minutes={args.minutes * 1.5:g}",
+    ]
+    print(" ".join([*candidate_params(name), *budget]))
 
 
 if __name__ == "__main__":
