@@ -101,6 +101,8 @@ env:                                       # the simulation every training stage
   device: {smoke: cpu, paper: "cuda:0"}    # smoke runs on Warp's CPU device
   episode_length_s: null                   # null: the longest clip or stitched sequence (~36 s; a fixed 20 s cut them)
   termination_threshold_m: 0.3             # paper: an episode ends when the mean body position error exceeds 0.3 m (training; evaluation runs its own)
+  cpu_engine: mujoco                       # open: on the CPU device the substeps run in C MuJoCo, threaded (benchmarks/results/env_throughput_cpu_engines.json); warp: Warp's serial CPU kernels
+  cpu_threads: null                        # open: the C engine's threads; null: the machine's cores
   rewards:                                 # paper Eq. 1-5: [weight w, alpha] of r = w exp(-alpha err^2) per term, summed (Eq. 5)
     body_position: [0.5, 200.0]            # paper Eq. 1
     body_velocity: [0.05, 5.0]             # paper Eq. 1

@@ -8,6 +8,8 @@ the raw rate (in policy steps, i.e. raw physics steps/s / decimation).
 
   python benchmarks/env_throughput.py --device cuda:0 --nworld 1024 4096 8192 --out results.json
   python benchmarks/env_throughput.py --device cpu --nworld 2 4 --steps 5 --warmup 2   # smoke
+  python benchmarks/env_throughput.py --device cpu --nworld 32 64 --engines warp mujoco --threads 1 2 --no-raw \
+      --out benchmarks/results/env_throughput_cpu_engines.json   # the CPU engines and the C engine's threads
 
 Also writes a per-component profile at the largest size (physics substeps, post-step refresh,
 observations, rewards, terminations) and the peak constraint/contact counts against njmax/nconmax.
@@ -66,14 +68,21 @@ VARIANTS = {
 
 
 def task_config(
-    n: int, device: str, refresh: str = "kinematic", integrator: str | None = None, variant: str = "default"
+    n: int,
+    device: str,
+    refresh: str = "kinematic",
+    integrator: str | None = None,
+    variant: str = "default",
+    engine: tuple[str, int | None] = ("mujoco", None),
 ):
-    """The task's defaults, optionally with another integrator or a `VARIANTS` entry."""
+    """The task's defaults, optionally with another integrator, a `VARIANTS` entry or CPU engine (name, threads)."""
     import dataclasses
 
     from uniexo.envs.imitation_env_cfg import ImitationTaskConfig
 
-    task = ImitationTaskConfig(num_envs=n, device=device, refresh=refresh, **VARIANTS[variant])
+    task = ImitationTaskConfig(
+        num_envs=n, device=device, refresh=refresh, cpu_engine=engine[0], cpu_threads=engine[1], **VARIANTS[variant]
+    )
     if integrator is not None:
         task.model = dataclasses.replace(task.model, integrator=integrator)
     return task
@@ -91,6 +100,7 @@ def bench_env(
     torch_profile: Path | None = None,
     trace_syncs: int = 0,
     variant: str = "default",
+    engine: tuple[str, int | None] = ("mujoco", None),
 ) -> dict:
     import torch
 
@@ -98,8 +108,9 @@ def bench_env(
     from uniexo.envs.physics import ensure_fresh
 
     t0 = time.perf_counter()
-    task = task_config(n, device, refresh, integrator, variant)
+    task = task_config(n, device, refresh, integrator, variant, engine)
     env = make_imitation_env(task, clips)
+    c_engine = getattr(env.sim, "cpu_engine", None)
     env.reset()
     build_s = time.perf_counter() - t0
     gen = torch.Generator(device=device).manual_seed(0)
@@ -131,6 +142,9 @@ def bench_env(
     rec = {
         "nworld": n,
         "variant": variant,
+        "engine": "mujoco-warp" if device.startswith("cuda") else ("c-mujoco" if c_engine else "warp-cpu"),
+        "cpu_threads": c_engine.threads if c_engine else None,
+        "diverged_worlds": c_engine.diverged if c_engine else None,
         "defer_refresh": task.defer_refresh,
         "sync_free_resets": task.sync_free_resets,
         "refresh": refresh,
@@ -317,7 +331,12 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--raw-reps", type=int, default=10)
     ap.add_argument("--no-raw", action="store_true")
     ap.add_argument("--out", type=Path, default=None, help="results JSON (list of records), rewritten after each size")
+    ap.add_argument("--engines", nargs="+", default=["mujoco"], help="CPU engines to time: mujoco (C) and/or warp")
+    ap.add_argument("--threads", type=int, nargs="+", default=[0], help="the C engine's threads (0: the cores)")
     args = ap.parse_args(argv)
+    engines = [
+        (e, t or None) for e in args.engines for t in (args.threads if e == "mujoco" else [0])
+    ]  # on CUDA the engine is MuJoCo Warp whatever is named
 
     import torch
 
@@ -333,18 +352,18 @@ def main(argv: list[str] | None = None) -> int:
         modes = list(args.refresh) + (
             ["full"] if args.compare_full_at_largest and n == largest and "full" not in args.refresh else []
         )
-        variants = [(mode, None, raw, "default") for mode in modes]
+        variants = [(mode, None, raw, "default", eng) for mode in modes for eng in engines]
         if args.alt_integrator and n == largest:
             raw_e = (
                 {}
                 if args.no_raw
                 else bench_raw(n, args.device, clips, args.raw_graph_steps, args.raw_reps, args.alt_integrator)
             )
-            variants.append(("kinematic", args.alt_integrator, raw_e, "default"))
+            variants.append(("kinematic", args.alt_integrator, raw_e, "default", engines[0]))
         if n == largest:
-            variants += [("kinematic", None, raw, v) for v in args.variants]
-        for mode, integ, raw, variant in variants:
-            base = mode == "kinematic" and integ is None
+            variants += [("kinematic", None, raw, v, engines[0]) for v in args.variants]
+        for mode, integ, raw, variant, eng in variants:
+            base = mode == "kinematic" and integ is None and eng == engines[0]
             tp = args.torch_profile if (n == largest and base and variant == "default") else None
             first_default = n == min(args.nworld) and base and variant == "default"
             ts = args.trace_syncs if (first_default or variant != "default") else 0
@@ -358,11 +377,12 @@ def main(argv: list[str] | None = None) -> int:
                     mode,
                     args.steps,
                     args.warmup,
-                    profile=(n == largest and variant == "default"),
+                    profile=(n == largest and variant == "default" and integ is None),
                     integrator=integ,
                     torch_profile=tp,
                     trace_syncs=ts,
                     variant=variant,
+                    engine=eng,
                 ),
                 **raw,
             }
@@ -376,12 +396,13 @@ def main(argv: list[str] | None = None) -> int:
                 args.out.write_text(json.dumps(records, indent=2) + "\n")
     print(f"\n{name}")
     print(
-        f"{'nworld':>7} {'variant':>16} {'refresh':>9} {'integ':>5} {'policy steps/s':>15} "
+        f"{'nworld':>7} {'engine':>9} {'thr':>3} {'variant':>16} {'refresh':>9} {'integ':>5} {'policy steps/s':>15} "
         f"{'raw physics/s':>14} {'raw policy/s':>13} {'ratio':>6} {'resets/step':>11}"
     )
     for r in records:
         print(
-            f"{r['nworld']:>7} {r['variant']:>16} {r['refresh']:>9} {r['integrator']:>5} "
+            f"{r['nworld']:>7} {r['engine']:>9} {r['cpu_threads'] or '-':>3} {r['variant']:>16} {r['refresh']:>9} "
+            f"{r['integrator']:>5} "
             f"{r['policy_steps_per_s']:>15,.0f} {r.get('raw_physics_steps_per_s', float('nan')):>14,.0f} "
             f"{r.get('raw_policy_steps_per_s', float('nan')):>13,.0f} {r.get('ratio_to_raw', float('nan')):>6.2f} "
             f"{r['resets_per_step']:>11.1f}"
@@ -389,7 +410,7 @@ def main(argv: list[str] | None = None) -> int:
     for r in records:
         if "profile" in r:
             print(
-                f"profile at {r['nworld']} envs, refresh={r['refresh']}: "
+                f"profile at {r['nworld']} envs, {r['engine']} x{r['cpu_threads'] or '-'}, refresh={r['refresh']}: "
                 + ", ".join(f"{k} {v:.2f}" for k, v in r["profile"].items())
             )
         if "refresh_parts_ms" in r:

@@ -66,6 +66,8 @@ class ImitationTaskConfig:
     njmax: int = 192  # constraint rows per world (MyoLeg needs about 128 standing)
     nconmax: int = 32  # contacts per world
     refresh: str = "kinematic"  # post-step refresh: "kinematic" (physics.py) or "full" (mjlab's forward)
+    cpu_engine: str = "mujoco"  # physics substeps on the CPU device: "mujoco" (C, threaded: cpu_engine.py) or "warp"
+    cpu_threads: int | None = None  # the C engine's threads (None: the machine's cores)
     defer_refresh: bool = True  # launch the refresh right before the observations (physics.py)
     sync_free_resets: bool = True  # reset bookkeeping without device syncs (imitation_env.py)
     seed: int = 0
@@ -82,6 +84,10 @@ class ImitationTaskConfig:
                 f"reference frame period 1/{FPS:g} s: the motion command advances one frame per step",
                 field="decimation",
             )
+        if self.cpu_engine not in ("mujoco", "warp"):
+            raise InputError(where, f"expected 'mujoco' or 'warp', got {self.cpu_engine!r}", field="cpu_engine")
+        if self.cpu_threads is not None and self.cpu_threads < 1:
+            raise InputError(where, f"cpu_threads must be >= 1, got {self.cpu_threads}", field="cpu_threads")
         if self.refresh not in ("kinematic", "full"):
             raise InputError(where, f"refresh must be 'kinematic' or 'full', got {self.refresh!r}", field="refresh")
         if self.termination_threshold_m <= 0:
@@ -206,11 +212,20 @@ def make_imitation_env_cfg(
 def make_imitation_env(task: ImitationTaskConfig, clips: "Sequence[MotionClip] | None" = None) -> "ImitationEnv":
     """Build the environment (first build on a fresh GPU machine compiles kernels for minutes)."""
     from uniexo.envs.imitation_env import ImitationEnv  # lazy: loads torch/mjlab
-    from uniexo.envs.physics import install_refresh  # lazy: loads warp and mujoco_warp
 
     env = ImitationEnv(make_imitation_env_cfg(task, clips), device=task.device, sync_free_resets=task.sync_free_resets)
-    install_refresh(env.sim, task.refresh, defer=task.defer_refresh)
+    install_physics(env.sim, task)
     return env
+
+
+def install_physics(sim, task: ImitationTaskConfig) -> None:
+    """The task's engine behind mjlab's `Simulation`: C MuJoCo substeps on the CPU (`cpu_engine.py`, unless
+    `cpu_engine` is "warp"), then the post-step refresh (`physics.py`), which wraps the engine's step."""
+    from uniexo.envs.cpu_engine import install_cpu_engine  # lazy: loads warp and mujoco
+    from uniexo.envs.physics import install_refresh  # lazy: loads warp and mujoco_warp
+
+    install_cpu_engine(sim, task.cpu_engine, task.cpu_threads)
+    install_refresh(sim, task.refresh, defer=task.defer_refresh)
 
 
 def rsl_rl_obs_groups(actor: tuple[str, ...] = GROUPS, critic: tuple[str, ...] = GROUPS) -> dict[str, tuple[str, ...]]:

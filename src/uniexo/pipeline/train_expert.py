@@ -12,6 +12,7 @@ from __future__ import annotations
 from uniexo import artifacts
 from uniexo.errors import InputError
 from uniexo.io import write_json
+from uniexo.motion.skills import ALL_LABELS
 from uniexo.pipeline.context import StageContext
 from uniexo.training.clips import skill_clips
 from uniexo.training.metrics import final_train_metrics
@@ -32,12 +33,19 @@ def run_train_expert(ctx: StageContext) -> None:
             "dvc.yaml", f"train_expert item must be one of {artifacts.SKILLS}, got {skill!r}", field="foreach"
         )
     sec = ctx.section
-    train = skill_clips(artifacts.retarget_train(), skill, "training split")
+    label = sec.train_on or skill
+    if label not in ALL_LABELS:
+        raise InputError(
+            "params.yaml", f"train_on must be one of {ALL_LABELS} or null, got {label!r}", field="train_expert.train_on"
+        )
+    train = skill_clips(artifacts.retarget_train(), label, "training split")
+    held = skill_clips(artifacts.retarget_validation(), label, "validation split", required=False)
     ctx.log(
-        f"{len(train)} {skill} training clips, {sum(c.num_frames for c in train) / 6000:.2f} min; "
+        f"{len(train)} {label} training clips, {sum(c.num_frames for c in train) / 6000:.2f} min; "
         f"{ctx.cfg.env.num_envs} envs on {ctx.cfg.env.device}"
     )
     venv = TrainingVecEnv(build_env(ctx.cfg.env, train, ctx.cfg.seed), metrics_fn=tracking_metrics)
+    check = periodic_heldout_check(ctx, held, sec) if sec.eval_every and held else None
     trainer = PpoTrainer(
         venv,
         sec,
@@ -46,6 +54,7 @@ def run_train_expert(ctx: StageContext) -> None:
         name=ctx.stage,
         log_metrics=lambda m, it: ctx.run.log_metrics(m, step=it),
         echo=lambda line: print(line, flush=True),
+        on_iteration=check,
     )
     state_dir = artifacts.training_state_dir(ctx.stage)
     inputs = [artifacts.retarget_train()]
@@ -56,7 +65,6 @@ def run_train_expert(ctx: StageContext) -> None:
     venv.close()
 
     # held out: the validation clips (the test clips are Table II's, read by `evaluate` alone)
-    held = skill_clips(artifacts.retarget_validation(), skill, "validation split", required=False)
     results = []
     if held:
         actor, _ = load_actor(checkpoint, ctx.cfg.env.device)
@@ -65,7 +73,7 @@ def run_train_expert(ctx: StageContext) -> None:
         results = evaluate_policy(eval_env, actor, episodes_per_clip=sec.eval_episodes_per_clip)
         eval_env.close()
     else:
-        ctx.log(f"no {skill} validation clip (a skill of one training clip keeps it): no held-out check")
+        ctx.log(f"no {label} validation clip (a skill of one training clip keeps it): no held-out check")
     heldout = summarize(results)
     counters = {"iterations": trainer.iteration, "total_steps": trainer.total_steps}
     heldout_metrics = {f"heldout/{k}": v for k, v in heldout.items()}
@@ -89,3 +97,23 @@ def run_train_expert(ctx: StageContext) -> None:
         f"{heldout.get('coverage', float('nan')):.3f}, "
         f"termination rate {heldout.get('termination_rate', float('nan')):.2f}"
     )
+
+
+def periodic_heldout_check(ctx: StageContext, held, sec):
+    """`on_iteration` for the trainer: every `sec.eval_every` iterations, the deterministic policy from frame 0 on
+    the validation clips (the end-of-stage check's protocol), as `heldout/...` metrics; nothing in between."""
+    from uniexo.eval.rollout import evaluate_policy, summarize  # slow import (torch)
+
+    env = build_env(ctx.cfg.env, held, ctx.cfg.seed, num_envs=len(held) * sec.eval_episodes_per_clip)
+
+    def check(trainer) -> dict[str, float]:
+        if trainer.iteration % sec.eval_every:
+            return {}
+        policy = trainer.alg.get_policy()
+        policy.eval()
+        summary = summarize(evaluate_policy(env, policy, episodes_per_clip=sec.eval_episodes_per_clip))
+        policy.train()
+        ctx.log(f"iteration {trainer.iteration}: held-out coverage {summary.get('coverage', float('nan')):.3f}")
+        return {f"heldout/{k}": v for k, v in summary.items() if isinstance(v, (int, float))}
+
+    return check

@@ -235,11 +235,14 @@ class PpoTrainer:
         echo: Callable[[str], None] = print,
         actor: dict | None = None,
         critic_warmup_iterations: int = 0,
+        on_iteration: "Callable[[PpoTrainer], dict[str, float]] | None" = None,
     ):
         """`actor`: a policy checkpoint (`rl.checkpoint`) to start the actor from (its class, sizes, observation
         groups and weights; e.g. the distilled student for fine-tuning) instead of a fresh `cfg.actor`.
         `critic_warmup_iterations`: the first iterations update the critic only (actor frozen, learning rate fixed),
-        so a fresh critic does not push a pretrained actor around with random advantages."""
+        so a fresh critic does not push a pretrained actor around with random advantages.
+        `on_iteration(trainer)`: called after each iteration; the metrics it returns join that iteration's (a stage's
+        periodic held-out check)."""
         cfg.validate()
         self.dist, device = distributed.init(device)
         self.env, self.cfg, self.device, self.seed, self.name = env, cfg, device, seed, name
@@ -255,6 +258,7 @@ class PpoTrainer:
             self.train_cfg["actor"] = {"class_name": actor["model_class"], **kwargs}
             self.train_cfg["obs_groups"]["actor"] = list(actor["obs_groups"]["actor"])
         self.critic_warmup_iterations = critic_warmup_iterations
+        self.on_iteration = on_iteration
         obs = env.get_observations().to(device)
         self.alg = PPO.construct_algorithm(obs, env, self.train_cfg, device)
         if actor is not None:
@@ -344,6 +348,7 @@ class PpoTrainer:
             m.update({f"loss/{k}": v for k, v in losses.items()})
             m["kl"] = self.kl.pop()
             m["replay_log_ratio"] = self.replay.pop()
+            m["explained_variance"] = explained_variance(self.alg.storage)
             m.update(
                 {
                     "learning_rate": self.alg.learning_rate,
@@ -355,6 +360,8 @@ class PpoTrainer:
                     "iteration": self.iteration,
                 }
             )
+            if self.on_iteration is not None:
+                m.update(self.on_iteration(self))
             self.history.append(m)
             done = self.iteration - start_it
             eta = (time.perf_counter() - t_start) / done * (total - self.iteration)
@@ -477,6 +484,14 @@ class PpoTrainer:
         if hidden is not None:
             self.alg.actor.reset(hidden_state=hidden.to(self.device).clone())
         set_rng_state(state["rng"])
+
+
+def explained_variance(storage) -> float:
+    """1 - Var(returns - values) / Var(returns) over the rollout: how much of the return the critic predicted
+    (1: all, 0: no better than the mean, < 0: worse). NaN for constant returns."""
+    returns, values = storage.returns.flatten(), storage.values.flatten()
+    var = float(returns.var())
+    return 1.0 - float((returns - values).var()) / var if var > 0 else math.nan
 
 
 def compile_models(alg) -> None:

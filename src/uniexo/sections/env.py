@@ -20,11 +20,15 @@ class EnvConfig:
     device: str = "cuda:0"  # "cpu" (Warp's CPU device) or "cuda" / "cuda:N"
     episode_length_s: float | None = field(default=None, metadata=bounds(gt=0))  # None: from the data
     termination_threshold_m: float = field(default=0.3, metadata=bounds(gt=0))  # paper: mean body error > 0.3 m ends
+    cpu_engine: str = "mujoco"  # on the CPU device: C MuJoCo substeps (threaded) or "warp" (Warp's serial kernels)
+    cpu_threads: int | None = field(default=None, metadata=bounds(ge=1))  # the C engine's threads; None: the cores
     rewards: RewardConfig = field(default_factory=RewardConfig)  # paper Eq. 1-5: (weight, alpha) per term
 
     def validate(self) -> None:
         if not _DEVICE.fullmatch(self.device):
             raise InputError("env", f"expected cpu, cuda or cuda:N, got {self.device!r}", field="device")
+        if self.cpu_engine not in ("mujoco", "warp"):
+            raise InputError("env", f"expected mujoco or warp, got {self.cpu_engine!r}", field="cpu_engine")
 
     def episode_length(self, longest_motion_s: float) -> float:
         """The episode time limit: the set value, or (None) the longest clip or stitched sequence."""

@@ -34,7 +34,12 @@ def build_task(
     if max_episode_s is not None:
         length = min(length, max_episode_s)
     count = env.num_envs if num_envs is None else num_envs
-    from_params = {"rewards": env.rewards, "termination_threshold_m": env.termination_threshold_m}
+    from_params = {
+        "rewards": env.rewards,
+        "termination_threshold_m": env.termination_threshold_m,
+        "cpu_engine": env.cpu_engine,
+        "cpu_threads": env.cpu_threads,
+    }
     return ImitationTaskConfig(
         num_envs=count, device=env.device, seed=seed, episode_length_s=length, **{**from_params, **knobs}
     )

@@ -29,8 +29,7 @@ from uniexo.envs.exo.actions import ACTION_NAME, ExoTorqueActionCfg
 from uniexo.envs.exo.config import ExoTaskConfig
 from uniexo.envs.exo.pose import ExoPoseSolver
 from uniexo.envs.imitation_env import ImitationEnv
-from uniexo.envs.imitation_env_cfg import ROBOT, ImitationTaskConfig, make_imitation_env_cfg, policy_dt
-from uniexo.envs.physics import install_refresh
+from uniexo.envs.imitation_env_cfg import ROBOT, ImitationTaskConfig, install_physics, make_imitation_env_cfg, policy_dt
 from uniexo.errors import InputError
 from uniexo.model.assembly import build_model
 from uniexo.model.myoleg import muscle_names
@@ -140,5 +139,5 @@ def make_exo_env(
         model=build_model(full.model),
         sync_free_resets=task.sync_free_resets,
     )
-    install_refresh(env.sim, task.refresh, defer=task.defer_refresh)
+    install_physics(env.sim, task)
     return env
