@@ -12,7 +12,8 @@ One `sim.step()` per world: the integration state and the inputs (time, qpos, qv
 qfrc_applied, xfrc_applied, eq_active) are packed from the Warp arrays with one vectorised copy per field,
 `mj_setState` / `mj_step` / `mj_getState` run through the C library (`ctypes` calls release the GIL; the
 bindings' `mujoco.mj_step` holds it), and the new state, the sensor values and `qacc` of the step's forward pass
-(as `mjwarp.step` leaves them) are unpacked. `mujoco.rollout` would not do: it returns neither the warm start nor
+and the derived quantities of that pass (as `mjwarp.step` leaves them: mjlab's terminations and rewards read them
+one substep stale) are unpacked. `mujoco.rollout` would not do: it returns neither the warm start nor
 `qacc`.
 
 Divergence: the C engine resets a world whose accelerations, positions or velocities turn bad and warns; Warp
@@ -56,6 +57,23 @@ STATE_IN = (
 )
 STATE_OUT = STATE_IN[:5]  # what a step changes
 FORWARD_OUT = ("sensordata", "qacc")  # of the step's forward pass, as mjwarp.step leaves them
+# Derived quantities of the step's forward pass (the pre-integration state), as mjwarp.step leaves them too: mjlab's
+# terminations and rewards read them one substep stale, before the post-step refresh (`ManagerBasedRlEnv.step`)
+DERIVED = (
+    "xpos",
+    "xquat",
+    "xmat",
+    "xipos",
+    "ximat",
+    "cvel",
+    "subtree_com",
+    "ten_length",
+    "ten_velocity",
+    "actuator_length",
+    "actuator_velocity",
+    "actuator_force",
+    "qfrc_actuator",
+)
 W = mujoco.mjtWarning
 BAD_STATE_WARNINGS = (int(W.mjWARN_BADQPOS), int(W.mjWARN_BADQVEL), int(W.mjWARN_BADQACC))  # the C engine resets
 
@@ -107,6 +125,9 @@ class CMujocoPhysics:
         self.views = {name: _view(sim, name) for name, _ in STATE_IN}  # the Warp arrays themselves
         self.views.update({name: _view(sim, name) for name in FORWARD_OUT})
         self.columns = self._columns(STATE_IN)
+        self.derived = {f: _view(sim, f) for f in DERIVED}
+        self.derived_c = {f: [getattr(d, f) for d in self.datas] for f in DERIVED}  # live views into each MjData
+        self.derived_buf = {f: np.empty((n, *getattr(self.datas[0], f).shape)) for f in DERIVED}
         self.forward = {name: np.zeros((n, self.views[name].shape[1])) for name in FORWARD_OUT}
         self.warnings = [d.warning.number for d in self.datas]  # live views of the warning counters
         self.warned = np.zeros((n, len(BAD_STATE_WARNINGS)), dtype=np.int64)
@@ -159,6 +180,9 @@ class CMujocoPhysics:
             self.views[name][:] = self.state_out[:, self.columns[name]]
         for name in FORWARD_OUT:
             self.views[name][:] = self.forward[name]
+        for name in DERIVED:
+            np.stack(self.derived_c[name], out=self.derived_buf[name])
+            self.derived[name][:] = self.derived_buf[name].reshape(self.sim.num_envs, -1)
         self._mark_diverged()
 
     def _mark_diverged(self) -> None:
