@@ -39,9 +39,14 @@ def test_ppo_start_replays_the_rollout_exactly():
     t.learn()
     assert [m["replay_log_ratio"] for m in t.history] == pytest.approx([0.0] * 3, abs=1e-5)
     assert torch.equal(t.alg.actor.obs_normalizer._mean, start["actor_state_dict"]["obs_normalizer._mean"])
-    # the mean latent alone is not enough: rsl_rl's normaliser, learning during the rollout, moves the ratio
+    # a learning normaliser replays exactly too, since the trainer defers its updates to after each update
+    # (`rl.trainer.DeferredNormalization`); rsl_rl's own per-step update, restored, moves the ratio
     learning = {**start, "model_kwargs": {**start["model_kwargs"], "freeze_obs_normalization": False}}
+    deferred = _trainer(learning, tiny_config(iterations=1))
+    deferred.learn()
+    assert deferred.history[0]["replay_log_ratio"] == pytest.approx(0.0, abs=1e-5)
     moved = _trainer(learning, tiny_config(iterations=1))
+    moved.alg.actor.update_normalization = moved.normalization.updates[0]
     moved.learn()
     assert moved.history[0]["replay_log_ratio"] > 1e-2
 
