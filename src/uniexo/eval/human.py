@@ -7,9 +7,10 @@ policy keeps its per-env latent, and each row takes its own policy's action) and
 job's impulse (`set_push_impulses`), so the experts, the distilled and the unified policy, every
 push level and the stitched sequences run side by side instead of one after another.
 
-The push is the env's `PelvisPush` event (a 0.25 s horizontal push at 0.90 m on the pelvis every 2 s
-at a random phase, paper "Robustness to perturbation"), built at the largest impulse; its force is
-set per env before each batch (impulse 0: no push).
+The push is the env's `PelvisPush` event (a 0.25 s horizontal push at 0.90 m on the pelvis in every 2 s
+of an episode, the first 2 s included, at a phase and direction drawn per env at its reset, paper
+"Robustness to perturbation"), built at the largest impulse; its force is set per env before each batch
+(impulse 0: no push).
 """
 
 from __future__ import annotations
