@@ -69,12 +69,24 @@ def test_one_body_off_by_6cm_is_10mm_mpjpe_over_the_six_non_pelvis_bodies():
 def test_termination_and_low_pelvis_are_not_upright():
     ref = _reference(50)
     terminated = episode_metrics(ref[:20], ref[:20], ref[:20, 0, 2], terminated=True, clip_frames=50)
-    assert not terminated["track"] and not terminated["upright"] and terminated["coverage"] == pytest.approx(0.4)
-    assert terminated["track_observed"]  # below 0.5 m on the 20 frames it ran: only the separate column counts it
+    assert not terminated["upright"] and terminated["coverage"] == pytest.approx(0.4)
     crouched = ref[:, 0, 2].copy()
     crouched[30] = 0.80  # must stay above 0.80 m
     assert not episode_metrics(ref, ref, crouched, terminated=False)["upright"]
     assert episode_metrics(ref, ref, crouched + 1e-6, terminated=False)["upright"]
+
+
+def test_track_is_the_papers_world_error_rule_and_track_full_also_needs_the_clips_end():
+    """Table II's Track.: the world error stays below 0.5 m, whether or not the 0.3 m deviation termination ended
+    the episode (the paper's run experts: Track. 100.0, Upright 93.8); `track_full` adds that it ran to the end."""
+    ref = _reference(50)
+    body = ref[:20] + np.array([0.2, 0.0, 0.0])  # 0.2 m off in the world frame until the termination at frame 20
+    ended = episode_metrics(body, ref[:20], body[:, 0, 2], terminated=True, clip_frames=50)
+    assert ended["track"] and not ended["track_full"] and not ended["upright"]
+    ran = episode_metrics(ref, ref, ref[:, 0, 2], terminated=False)
+    assert ran["track"] and ran["track_full"] and ran["upright"]
+    lost = ref[:20] + np.array([0.6, 0.0, 0.0])
+    assert not any(episode_metrics(lost, ref[:20], lost[:, 0, 2], t, 50)["track"] for t in (True, False))
 
 
 def test_a_diverged_simulation_fails_every_test():
@@ -82,7 +94,7 @@ def test_a_diverged_simulation_fails_every_test():
     body = ref.copy()
     body[10:] = np.nan
     m = episode_metrics(body, ref, body[:, 0, 2], terminated=False)
-    assert not m["track"] and not m["upright"] and m["coverage"] == pytest.approx(0.5)
+    assert not m["track"] and not m["track_full"] and not m["upright"] and m["coverage"] == pytest.approx(0.5)
 
 
 def test_bad_shapes_name_the_problem():

@@ -12,7 +12,14 @@ from uniexo.eval.report import build_report, write_report
 
 
 def _metrics(with_exo: bool) -> dict:
-    row = {"track_rate": 0.5, "upright_rate": 0.75, "coverage": 0.9, "mpjpe_mm": 31.25, "world_error_mm": 101.0}
+    row = {
+        "track_rate": 0.5,
+        "track_full_rate": 0.25,
+        "upright_rate": 0.75,
+        "coverage": 0.9,
+        "mpjpe_mm": 31.25,
+        "world_error_mm": 101.0,
+    }
     human = {s: {k: dict(row) for k in ("walk", "turn", "backward", "run", "mean")} for s in paper.TABLE_II}
     metrics = {
         "human": {**human, "distilled_round": 3},
@@ -46,8 +53,10 @@ def test_tables_show_ours_beside_the_papers(figure_dir):
     cfg = load_config()
     page = build_report(cfg, _metrics(with_exo=True), figure_dir, "osmesa", commit="abc123")
     assert "Walk (ours)" in page and "Walk (paper)" in page and "Mean (paper)" in page
-    assert "<td>50.0</td><td>75.0</td><td>90.0</td><td>31.2</td>" in page  # ours, in % and mm
-    assert "<td>95.8</td><td>93.8</td><td>97.8</td><td>28.9</td>" in page  # the paper's expert walk row
+    assert "<td>50.0</td><td>25.0</td><td>75.0</td><td>90.0</td><td>31.2</td>" in page  # ours, in % and mm
+    assert "<td>95.8</td><td>–</td><td>93.8</td><td>97.8</td><td>28.9</td>" in page  # the paper's expert walk row
+    assert page.count("<th>Track.</th><th>Track. (full clip)</th><th>Upright</th>") == 3  # the stricter: own column
+    assert "Track. (full clip), ours only: Track. and the episode ran to the clip's end" in page  # and the caption
     assert "6.0/0.4" in page and "94.4" in page and "walk (paper)" in page  # Table III, ours and the paper's
     assert "abc123" in page and f"profile <b>{cfg.profile}</b>" in page and "&quot;evaluate&quot;" in page
     assert page.count("data:image/") == 4 and "keyframes_walk.png" in page and "motion_walk.gif" in page

@@ -37,14 +37,15 @@ def test_oracle_covers_every_clip_and_a_limp_body_does_not(env):
     res = evaluate_policy(env, oracle, episodes_per_clip=1)
     assert [(r.clip, r.skill, r.frames) for r in res] == [("walk_a", "walk", 120), ("run_b", "run", 80)]
     for r in res:
-        assert r.coverage == 1.0 and not r.terminated and r.track and r.steps in (r.frames - 1, r.frames)
+        assert r.coverage == 1.0 and not r.terminated and r.track and r.track_full
+        assert r.steps in (r.frames - 1, r.frames)
         assert r.mean_world_error_m < 0.05 and r.mean_tracking_error_m < 0.05
         assert r.upright and r.mpjpe_mm == 1000 * r.mean_tracking_error_m and r.min_pelvis_height_m > 0.8
 
     limp = evaluate_policy(env, lambda obs: torch.zeros(env.num_envs, 80), episodes_per_clip=2)
     assert len(limp) == 4 and [r.episode for r in limp] == [0, 1, 0, 1]
     walk = [r for r in limp if r.clip == "walk_a"]
-    assert all(r.terminated and r.coverage < 1.0 and not r.track and not r.upright for r in walk)
+    assert all(r.terminated and r.coverage < 1.0 and not r.track_full and not r.upright for r in walk)
     s = summarize(limp)
     assert s["episodes"] == 4 and s["coverage"] < 1.0 and s["termination_rate"] >= 0.5
 

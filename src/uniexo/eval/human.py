@@ -161,7 +161,7 @@ def make_jobs(
 def _row(results: list[EpisodeResult]) -> dict[str, float]:
     return {
         "track_rate": rate(r.track for r in results),
-        "track_observed_rate": rate(r.track_observed for r in results),
+        "track_full_rate": rate(r.track_full for r in results),
         "upright_rate": rate(r.upright for r in results),
         "coverage": float(np.mean([r.coverage for r in results])) if results else float("nan"),
         "mpjpe_mm": float(np.mean([r.mpjpe_mm for r in results])) if results else float("nan"),

@@ -5,10 +5,11 @@ against the paper without an env:
 
 - Episode metrics (Table II): `episode_metrics` over the world positions of the seven tracked bodies
   (pelvis first), the pelvis height and whether the deviation termination fired.
-  Track.: the world-frame error averaged over the seven bodies stays below 0.5 m for the whole clip
-  (an episode the deviation termination ended early did not reach the rest of the clip, and the state
-  that ended it is reset inside the step, so it is not tracked; `track_observed` drops that condition:
-  below 0.5 m on the frames the episode ran); Upright: no deviation termination and the pelvis above
+  Track. (the paper's): the world-frame error averaged over the seven bodies stays below 0.5 m on every
+  frame the episode ran; the 0.3 m pelvis-referenced deviation termination does not enter it (the paper's
+  Table II has Track. above Upright, e.g. run experts 100.0 vs 93.8, which a Track. that excluded terminated
+  episodes could not give); `track_full` is the stricter rate we report beside it: Track. and the episode
+  ran to the clip's end (no deviation termination); Upright: no deviation termination and the pelvis above
   0.80 m throughout; Cov.: the fraction of the clip's frames done before that world error first exceeds
   0.3 m; MPJPE: the per-joint position error after pelvis alignment, |(p_i - p_1) - (p_ref_i - p_ref_1)|,
   averaged over the six non-pelvis bodies and the frames (the pelvis row is zero by construction after the
@@ -85,8 +86,8 @@ def episode_metrics_from_errors(
     covered = int(over[0]) if len(over) else len(world)
     finite = np.isfinite(world).all() and np.isfinite(aligned).all()
     return {
-        "track": bool(not terminated and finite and world.max() < TRACK_THRESHOLD_M),
-        "track_observed": bool(finite and world.max() < TRACK_THRESHOLD_M),
+        "track": bool(finite and world.max() < TRACK_THRESHOLD_M),
+        "track_full": bool(not terminated and finite and world.max() < TRACK_THRESHOLD_M),
         "upright": bool(not terminated and np.isfinite(height).all() and height.min() > UPRIGHT_PELVIS_HEIGHT_M),
         "coverage": min(covered / frames, 1.0),
         "mpjpe_mm": 1000.0 * float(aligned.mean()),
@@ -108,7 +109,7 @@ def episode_metrics(
     """Table II's metrics of one episode: `body_pos`, `ref_pos` (T, 7, 3) world positions of the tracked
     bodies (pelvis first), `pelvis_height` (T,), `terminated` the deviation termination fired.
 
-    Returns track, upright (bools), coverage (in [0, 1]), mpjpe_mm (pelvis-aligned), world_mpjpe_mm,
+    Returns track, track_full, upright (bools), coverage (in [0, 1]), mpjpe_mm (pelvis-aligned), world_mpjpe_mm,
     max_world_error_m, min_pelvis_height_m; see `episode_metrics_from_errors` for `clip_frames`.
     """
     body = np.asarray(body_pos, dtype=np.float64)

@@ -56,28 +56,36 @@ def _num(v, fmt: str = "{:.1f}") -> str:
     return "–" if v is None else fmt.format(v)
 
 
+TABLE_II_RATES = ("track_rate", "track_full_rate", "upright_rate", "coverage")  # our columns before MPJPE
+
+
 def table_ii(human: Mapping) -> str:
-    """Table II: per skill our row and the paper's (Track., Upright, Cov. in %, MPJPE in mm) for the three stages."""
-    head = "".join(f'<th colspan="4">{STAGE_LABELS[s]}</th>' for s in STAGES)
-    sub = "<th>Track.</th><th>Upright</th><th>Cov.</th><th>MPJPE</th>" * len(STAGES)
+    """Table II: per skill our row and the paper's (Track., Upright, Cov. in %, MPJPE in mm) for the three stages,
+    with our stricter "Track. (full clip)" beside the paper's Track. (the paper has no such column: "–")."""
+    head = "".join(f'<th colspan="5">{STAGE_LABELS[s]}</th>' for s in STAGES)
+    sub = "<th>Track.</th><th>Track. (full clip)</th><th>Upright</th><th>Cov.</th><th>MPJPE</th>" * len(STAGES)
     rows = []
     for skill in (*SKILL_ROWS, "mean"):
         ours, theirs = [], []
         for stage in STAGES:
             r = human.get(stage, {}).get(skill)
-            ours += [_pct(r and r.get(k)) for k in ("track_rate", "upright_rate", "coverage")] if r else ["–"] * 3
+            ours += [_pct(r and r.get(k)) for k in TABLE_II_RATES] if r else ["–"] * len(TABLE_II_RATES)
             ours.append(_num(r.get("mpjpe_mm")) if r else "–")
-            theirs += [f"{v:.1f}" for v in paper.TABLE_II[stage][skill]]
+            track, upright, cov, mpjpe = paper.TABLE_II[stage][skill]
+            theirs += [f"{v:.1f}" if v is not None else "–" for v in (track, None, upright, cov, mpjpe)]
         name = "Mean" if skill == "mean" else skill.capitalize()
         cls = ' class="mean"' if skill == "mean" else ""
         rows.append(f'<tr{cls}><td class="l">{name} (ours)</td>' + "".join(f"<td>{v}</td>" for v in ours) + "</tr>")
         rows.append(f'<tr class="paper"><td class="l">{name} (paper)</td>' + "".join(f"<td>{v}</td>" for v in theirs))
     return (
         f'<table><tr><th class="l" rowspan="2">Skill</th>{head}</tr><tr>{sub}</tr>{"".join(rows)}</table>'
-        "<p class=meta>Track., Upright and Cov. in %, MPJPE in mm. Track.: the world-frame error of the seven "
-        "tracked bodies stays below 0.5 m for the whole clip (an episode the 0.3 m deviation termination ended "
-        "early is not tracked). MPJPE: after pelvis alignment, averaged over the six non-pelvis bodies (the "
-        "pelvis's is zero by construction). Distilled: DAgger round "
+        "<p class=meta>Track., Upright and Cov. in %, MPJPE in mm. Track. (the paper's): the world-frame error of "
+        "the seven tracked bodies stays below 0.5 m on every frame the episode ran; an episode the 0.3 m deviation "
+        "termination ended early counts if it stayed below. Track. (full clip), ours only: Track. and the episode "
+        "ran to the clip's end (no deviation termination). Upright: no deviation termination and the pelvis above "
+        "0.80 m throughout. Cov.: fraction of the clip completed before the world error exceeds 0.3 m. MPJPE: "
+        "after pelvis alignment, averaged over the six non-pelvis bodies (the pelvis's is zero by construction). "
+        "Distilled: DAgger round "
         f"{human.get('distilled_round', '?')} (the one fine-tuning started from).</p>"
     )
 

@@ -42,11 +42,11 @@ class EpisodeResult:
     mean_tracking_error_m: float  # pelvis-aligned, mean over the 6 non-pelvis bodies and the observed frames
     mean_world_error_m: float
     max_world_error_m: float
-    track: bool  # world error stayed below 0.5 m throughout, and no termination (Table II's Track.)
+    track: bool  # world error below 0.5 m on every frame run (Table II's Track.; a termination does not enter)
     upright: bool = False  # no termination and the pelvis above 0.80 m throughout
     mpjpe_mm: float = float("nan")  # 1000 x mean_tracking_error_m
     min_pelvis_height_m: float = float("nan")
-    track_observed: bool = False  # world error below 0.5 m on the frames run, termination ignored
+    track_full: bool = False  # track, and the episode ran to the clip's end (no deviation termination)
     clip_index: int = -1  # the clip's index in the env's motion library
     traces: dict[str, np.ndarray] = field(default_factory=dict, repr=False)  # `record` signals, (observed, ...)
 
@@ -175,7 +175,7 @@ def evaluate_policy(
                     mean_world_error_m=m["world_mpjpe_mm"] / 1000.0,
                     max_world_error_m=m["max_world_error_m"],
                     track=m["track"],
-                    track_observed=m["track_observed"],
+                    track_full=m["track_full"],
                     upright=m["upright"],
                     mpjpe_mm=m["mpjpe_mm"],
                     min_pelvis_height_m=m["min_pelvis_height_m"],
@@ -201,7 +201,7 @@ def summarize(results: list[EpisodeResult]) -> dict[str, float]:
         "episodes": k,
         "coverage": sum(r.coverage for r in results) / k,
         "track_rate": sum(r.track for r in results) / k,
-        "track_observed_rate": sum(r.track_observed for r in results) / k,
+        "track_full_rate": sum(r.track_full for r in results) / k,
         "upright_rate": sum(r.upright for r in results) / k,
         "termination_rate": sum(r.terminated for r in results) / k,
         "tracking_error_m": sum(r.mean_tracking_error_m for r in results) / k,
