@@ -17,15 +17,19 @@ data:
   source: synthetic          # or a folder of real clips (BVH / SMPL .npz / MyoSkeleton .npz) with a MANIFEST.tsv
   manifest: MANIFEST.tsv
   on_bad_clip: error         # error | skip (skipped clips are listed in artifacts/data/skipped.csv)
-  test_fraction: 0.1         # paper Table I: ~9:1 train:test per skill
+  test_fraction: 0.0909      # 1/11, so train:validation:test = 9:1:1 per skill: Table I's ~9:1 train:test (827:93) holds with the validation split on top
   validation_fraction: 0.1   # open: carved from each skill's training clips (a skill of one training clip has none); the stages' checks and the fine-tuning round selection use it, the test clips only `evaluate`
-  synthetic:                 # uniexo.motion.synthetic.SyntheticConfig; paper counts/lengths follow Table I
+  synthetic:                 # uniexo.motion.synthetic.SyntheticConfig; paper lengths follow Table I's minutes per skill
+    # Paper counts: sized so the split leaves Table I's training clips (428/144/108/147 = 827) after the test and
+    # validation splits are taken, with 48/16/12/16 = 92 test clips (Table I: 48/19/10/16 = 93; one global test
+    # fraction cannot hit every skill) and 48/16/12/16 validation clips on top (tests/pipeline/test_splits.py).
+    # Smoke and fast counts stay small (CPU minutes / GPU hours), not Table I's.
     clips_per_skill:
-      walk: {smoke: 6, fast: 60, paper: 476}
-      turn: {smoke: 4, fast: 20, paper: 163}
-      backward: {smoke: 3, fast: 15, paper: 118}
-      run: {smoke: 3, fast: 20, paper: 163}
-      stand: {smoke: 2, fast: 4, paper: 20}
+      walk: {smoke: 6, fast: 60, paper: 524}
+      turn: {smoke: 4, fast: 20, paper: 176}
+      backward: {smoke: 3, fast: 15, paper: 132}
+      run: {smoke: 3, fast: 20, paper: 179}
+      stand: {smoke: 2, fast: 4, paper: 20}   # not a Table I skill (no expert trains on it), so not sized to it
     clip_seconds: [4.0, 6.0]
     turn_clip_seconds: [5.5, 8.0]
     clip_seconds_by_skill:     # per-skill lengths matching Table I's minutes per skill

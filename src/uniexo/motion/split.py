@@ -30,3 +30,27 @@ def split_clips(
         for chunk in np.array_split(np.array(idx), n_groups):
             out[int(rng.choice(chunk))] = "test"
     return out
+
+
+def split_with_validation(
+    skills: list[str],
+    heading_change: list[float],
+    duration: list[float],
+    test_fraction: float,
+    validation_fraction: float,
+    seed: int,
+) -> list[str]:
+    """Return "train" / "validation" / "test" for each clip: the test clips first (`split_clips`, `seed`), then
+    the validation clips carved from each skill's remaining clips the same way (`seed + 1`)."""
+    out = split_clips(skills, heading_change, duration, test_fraction, seed)
+    train = [i for i, s in enumerate(out) if s == "train"]
+    carved = split_clips(
+        [skills[i] for i in train],
+        [heading_change[i] for i in train],
+        [duration[i] for i in train],
+        validation_fraction,
+        seed + 1,
+    )
+    for i, s in zip(train, carved):
+        out[i] = "validation" if s == "test" else "train"
+    return out

@@ -7,7 +7,7 @@ import numpy as np
 from uniexo import artifacts
 from uniexo.errors import InputError
 from uniexo.io import atomic_path, write_json
-from uniexo.motion.split import split_clips
+from uniexo.motion.split import split_with_validation
 from uniexo.pipeline.context import StageContext
 
 
@@ -51,22 +51,14 @@ def run_data(ctx: StageContext) -> None:
     if len(set(ids)) != len(ids):
         raise InputError(d.source, "clip ids are not unique", field="clip_id")
     manifest = pd.DataFrame([clip_summary(c) for c in clips])
-    manifest["split"] = split_clips(
+    manifest["split"] = split_with_validation(  # the validation clips are carved from the training clips
         list(manifest.skill),
         list(manifest.heading_change_deg),
         list(manifest.duration_s),
         d.test_fraction,
+        d.validation_fraction,
         ctx.cfg.seed,
     )
-    train = manifest.index[manifest.split == "train"]  # the validation clips are carved from the training clips
-    carved = split_clips(
-        list(manifest.skill[train]),
-        list(manifest.heading_change_deg[train]),
-        list(manifest.duration_s[train]),
-        d.validation_fraction,
-        ctx.cfg.seed + 1,
-    )
-    manifest.loc[train, "split"] = ["validation" if s == "test" else "train" for s in carved]
     with atomic_path(artifacts.data_dir()) as tmp:
         tmp.mkdir()
         pq.write_table(pa.Table.from_pandas(manifest, preserve_index=False), tmp / artifacts.data_manifest().name)

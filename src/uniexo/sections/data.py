@@ -16,6 +16,7 @@ class DataConfig:
     source: str = "synthetic"  # "synthetic" or a folder of real clips (BVH / SMPL .npz / MyoSkeleton .npz)
     manifest: str = "MANIFEST.tsv"  # skill labels for real data: a file inside `source` (columns file, skill)
     on_bad_clip: Literal["error", "skip"] = "error"
-    test_fraction: float = field(default=0.1, metadata=bounds(gt=0, lt=1))  # every expert is evaluated on held-out
+    # 1/11: train:validation:test = 9:1:1, Table I's ~9:1 train:test with the validation split on top
+    test_fraction: float = field(default=0.0909, metadata=bounds(gt=0, lt=1))
     validation_fraction: float = field(default=0.1, metadata=bounds(gt=0, lt=1))  # of the training clips, per skill
     synthetic: SyntheticConfig = field(default_factory=SyntheticConfig)

@@ -27,9 +27,10 @@ class SyntheticConfig:
     results: its 53 / 45 / 51 % stance is the unified policy's outcome, an evaluation reference.
     """
 
-    # Table I's clip counts (params.yaml's paper profile; the smoke profile generates a handful)
+    # the paper profile's counts: the train/validation/test split leaves Table I's 428/144/108/147 training clips
+    # (params.yaml says why these numbers); the smoke profile generates a handful
     clips_per_skill: dict[str, int] = field(
-        default_factory=lambda: {"walk": 476, "turn": 163, "backward": 118, "run": 163, "stand": 20}
+        default_factory=lambda: {"walk": 524, "turn": 176, "backward": 132, "run": 179, "stand": 20}
     )
     clip_seconds: tuple[float, float] = (4.0, 6.0)  # walk, backward and run clips
     turn_clip_seconds: tuple[float, float] = (5.5, 8.0)  # lengthened where the turn needs it
