@@ -53,3 +53,42 @@ def test_power_metrics_per_skill_and_cycle_profiles():
     assert prof["cycles"] == 2 and prof["torque"].shape == (101,)  # the cycle before the first window is left out
     np.testing.assert_allclose(prof["power"], prof["torque"] * 1.0)
     assert cycle_profiles([(tr["tau"], tr["angle"], tr["vel"], [(0, 50)])], start=29) is None
+
+
+def velocity_controller(gain: float) -> Checkpoint:
+    """A linear controller, M = gain * (this leg's newest hip velocity): its command tau_exo is in phase with omega."""
+    cfg = ExoControllerConfig(hidden_dims=())
+    model = ExoController(cfg)
+    with torch.no_grad():
+        model.mlp[-1].weight.zero_()
+        model.mlp[-1].bias.zero_()
+        model.mlp[-1].weight[0, 2 * cfg.window_samples - 1] = gain  # vel_this, newest sample
+    return Checkpoint(model.eval(), cfg)
+
+
+def test_table_iii_integrates_the_delivered_torque_after_the_6_hz_low_pass():
+    """omega = 5 sin(2 pi 3 t) on both legs (antiphase), M = 0.1 omega: the command tau_exo = 7.5 sin(...) only ever
+    assists (P- = 0, eta+ = 1). The delivered torque lags it by the Butterworth's phase phi at 3 Hz (gain g), so
+    P = a (cos phi - cos(2 w t - phi)) with a = 7.5 * 5 * g / 2, and per period the negative lobe has area
+    N = 2 (sin phi - phi cos phi): P+ = a (cos phi + N / 2 pi), P- = a N / 2 pi, eta+ = (2 pi cos phi + N) /
+    (2 pi cos phi + 2 N). Those are the numbers Table III must print."""
+    from scipy.signal import sosfreqz
+
+    from uniexo.policies.exo_controller import butter_lowpass_sos
+
+    ck = velocity_controller(0.1)
+    f, rate = 3.0, ck.config.rate_hz
+    t = np.arange(int(40 * rate)) / rate  # 120 periods: the filter's start-up transient weighs < 1 %
+    vel = 5.0 * np.stack([np.sin(2 * np.pi * f * t), -np.sin(2 * np.pi * f * t)], 1)
+    angle = -5.0 / (2 * np.pi * f) * np.stack([np.cos(2 * np.pi * f * t), -np.cos(2 * np.pi * f * t)], 1)
+    q, qd = np.zeros((len(t), 28)), np.zeros((len(t), 28))
+    q[:, HIP], qd[:, HIP] = angle, vel
+    metrics, _ = evaluate_controllers({"stage1": ck}, [{"skill": "run", "q": q, "qd": qd}], dt=1.0 / rate)
+    m = metrics["stage1"]["run"]
+    _, h = sosfreqz(butter_lowpass_sos(ck.config), worN=[f], fs=rate)
+    g, phi = float(np.abs(h[0])), float(-np.angle(h[0]))
+    a, c, n = 7.5 * 5.0 * g / 2, np.cos(phi), 2 * (np.sin(phi) - phi * np.cos(phi))
+    assert 0.6 < phi < 0.9  # ~43 degrees of lag at 3 Hz: the two readings differ by a lot
+    assert m["p_plus_w"] == pytest.approx(a * (c + n / (2 * np.pi)), rel=0.01)
+    assert m["p_minus_w"] == pytest.approx(a * n / (2 * np.pi), rel=0.03)  # the command's would be 0
+    assert m["eta_plus"] == pytest.approx((2 * np.pi * c + n) / (2 * np.pi * c + 2 * n), abs=2e-3)  # not 1

@@ -58,6 +58,7 @@ def test_tables_show_ours_beside_the_papers(figure_dir):
     assert page.count("<th>Track.</th><th>Track. (full clip)</th><th>Upright</th>") == 3  # the stricter: own column
     assert "Track. (full clip), ours only: Track. and the episode ran to the clip's end" in page  # and the caption
     assert "6.0/0.4" in page and "94.4" in page and "walk (paper)" in page  # Table III, ours and the paper's
+    assert "τ is the delivered torque τ_cmd: the command τ_exo = 15 N·m clip(M, -1, 1) after its 6 Hz low-pass" in page
     assert "abc123" in page and f"profile <b>{cfg.profile}</b>" in page and "&quot;evaluate&quot;" in page
     assert page.count("data:image/") == 4 and "keyframes_walk.png" in page and "motion_walk.gif" in page
     without = build_report(cfg, _metrics(with_exo=False), figure_dir)

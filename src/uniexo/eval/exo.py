@@ -6,6 +6,16 @@ each `uniexo.policies.exo_controller` checkpoint (the predictor's and the co-ada
 maps every 300 ms window to M, per leg with shared weights, and tau = lowpass(tau_max clip(M, -1, 1)).
 The filter starts at zero with the first full window; the first N - 1 samples have no torque.
 Power P = tau * omega at the hip, metrics from `uniexo.eval.metrics.exo_power_metrics`.
+
+Which torque Table III integrates: the delivered one, tau_cmd = lowpass_6Hz(tau_exo) with
+tau_exo = tau_max clip(M, -1, 1) (Eq. 8), not tau_exo itself. Eq. 10 writes W_t = tau_exo,t omega_t dt,
+but the paper uses tau_exo for the torque that reaches the joint wherever it means power: Eq. 9's
+power term is "the mechanical power the exoskeleton delivers to the joint", its tau_muscle = tau_net -
+tau_exo is the muscles' share only for the delivered torque, and Table III reports power (W), which
+only a torque acting on the hip has; on the device the same W is computed from the logged command sent
+to the motors, after the filter (`eval.device_logs`, column tau_cmd). The co-adaptation's power reward
+uses the delivered torque for the same reasons (`envs.exo.rewards`), so Table III scores what Stage 2
+optimised. tests/eval/test_exo.py checks the phase lag of the filter shows in P- and eta+.
 """
 
 from __future__ import annotations
@@ -21,8 +31,8 @@ HIP = [JOINT_NAMES.index(j) for j in HIP_FLEXION_JOINTS]  # (l, r), the controll
 
 
 def controller_torque(checkpoint, angle: np.ndarray, vel: np.ndarray) -> np.ndarray:
-    """Commanded torque (T, 2) N m of a controller `Checkpoint` on hip angle/velocity (T, 2) in (l, r) order;
-    zero before the first full window (fewer samples than a window: all zero)."""
+    """Delivered torque tau_cmd (T, 2) N m, the 6 Hz-filtered command, of a controller `Checkpoint` on hip
+    angle/velocity (T, 2) in (l, r) order; zero before the first full window (fewer samples: all zero)."""
     from uniexo.policies.exo_controller import (  # lazy: torch; pipeline.evaluate imports this module
         build_windows,
         commanded_torque,

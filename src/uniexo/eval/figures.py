@@ -219,7 +219,11 @@ def plot_exo_cycles(per_skill: Mapping[str, Mapping], path: str | Path) -> Path:
                 ax.set_xlabel("gait cycle (%)")
         if axes[0, c].get_legend_handles_labels()[0]:
             axes[0, c].legend(fontsize=7)
-    fig.suptitle("Exoskeleton torque and power over the gait cycle, right leg, before/after co-adaptation", fontsize=10)
+    fig.suptitle(
+        "Exoskeleton torque (delivered, after the 6 Hz low-pass) and power over the gait cycle, right leg, "
+        "before/after co-adaptation",
+        fontsize=10,
+    )
     return save(fig, path)
 
 

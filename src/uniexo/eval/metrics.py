@@ -15,7 +15,8 @@ against the paper without an env:
   averaged over the six non-pelvis bodies and the frames (the pelvis row is zero by construction after the
   alignment; averaging it in would scale every MPJPE by 6/7).
 - Exoskeleton power (Table III): P+ / P- of one leg and eta+ = sum max(W_t, 0) / sum |W_t|,
-  W_t = tau_t * omega_t * dt summed over both legs (paper Eq. "positive-work fraction").
+  W_t = tau_t * omega_t * dt summed over both legs (paper Eq. "positive-work fraction"); tau is the delivered
+  torque, the command after its 6 Hz low-pass (`uniexo.eval.exo` says why).
 - Gait cycles (Fig. "gait cycle"): cycles segmented at each initial contact of the right foot
   (`uniexo.motion.gait_events`: the first foot joint down, so backward walking starts at forefoot
   contact), resampled to 101 points; stance fraction and joint-angle peaks.

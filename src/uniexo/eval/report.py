@@ -31,8 +31,9 @@ FIGURES = {  # file -> caption, in the paper's order; anything else in the folde
     "paper's values at 0 and 40 N·s: open squares).",
     "latent_lda.png": "The skill latent of the unified policy projected by LDA, coloured by skill; one stitched "
     "sequence coloured by time.",
-    "exo_cycle.png": "Exoskeleton torque (normalised to its peak) and power over the gait cycle, right leg, before "
-    "(Stage 1) and after (Stage 2) co-adaptation; triangles mark the peaks, stance shaded.",
+    "exo_cycle.png": "Exoskeleton torque (the delivered torque, after the 6 Hz low-pass; normalised to its peak) and "
+    "power over the gait cycle, right leg, before (Stage 1) and after (Stage 2) co-adaptation; triangles mark the "
+    "peaks, stance shaded.",
     "work_loops.png": "Work loops: exoskeleton torque against hip angle over the mean gait cycle.",
 }
 STYLE = """
@@ -138,8 +139,9 @@ def _table_iii_rows(exo: Mapping) -> str:
         rows.append(f'<tr class="paper"><td class=l>{skill} (paper)</td>' + "".join(f"<td>{c}</td>" for c in cells))
     note = (
         "<p class=meta>S1/S2: Stage 1 (predictor) / Stage 2 (co-adapted). P+/P- (W): mean positive/negative "
-        "power of the right leg; η+ (%): positive-work fraction over both legs; on the unified policy's "
-        "push-free test-clip episodes.</p>"
+        "power of the right leg; η+ (%): positive-work fraction over both legs, W = τ ω Δt. τ is the delivered "
+        "torque τ_cmd: the command τ_exo = 15 N·m clip(M, -1, 1) after its 6 Hz low-pass (Eq. 8), the torque that "
+        "reaches the hip and that the device logs. On the unified policy's push-free test-clip episodes.</p>"
     )
     return f"<table>{head}{''.join(rows)}</table>{note}"
 
