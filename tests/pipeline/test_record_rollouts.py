@@ -34,6 +34,15 @@ def test_to_rollout_unpacks_the_hip_trace_and_labels_the_gait_phase():
     np.testing.assert_allclose(r.phase[150, 0], 0.49)
 
 
+def test_the_log_counts_the_validation_clips_as_held_out():
+    from uniexo.pipeline.record_rollouts import items_line
+
+    items = [(None, "clip", "train"), (None, "sequence", "train"), (None, "clip", "validation")] + [
+        (None, "clip", "validation")
+    ]
+    assert items_line(items, 1) == "4 items (2 held out: validation clips) x 1 episodes"
+
+
 def test_summary_counts_rows_and_peaks_per_skill():
     from uniexo.pipeline.record_rollouts import summary, to_rollout
 

@@ -47,6 +47,13 @@ def rollout_items():
     return items
 
 
+def items_line(items, episodes_per_clip: int) -> str:
+    """What the log says is rolled out: the items, how many are held out (the validation clips; the test clips are
+    never rolled out here) and the episodes of each."""
+    held = sum(split == "validation" for _, _, split in items)
+    return f"{len(items)} items ({held} held out: validation clips) x {episodes_per_clip} episodes"
+
+
 def hip_record(env):
     """The per-frame recorder for `evaluate_policy`: the hip signals as one (N, 8) tensor, columns angle (l, r),
     velocity (l, r), moment (l, r), contact (l, r) as 0/1."""
@@ -177,10 +184,7 @@ def record(
     num_envs = min(sec.num_envs, jobs)
     task = build_task(env_cfg, clips, seed, num_envs=num_envs, max_episode_s=sec.max_seconds)  # 0.3 m termination
     limit = task.episode_length_s
-    log(
-        f"{len(items)} items ({sum(s == 'test' for _, _, s in items)} held out) x {episodes_per_clip} episodes, "
-        f"{num_envs} envs on {env_cfg.device}, up to {limit:.1f} s each"
-    )
+    log(f"{items_line(items, episodes_per_clip)}, {num_envs} envs on {env_cfg.device}, up to {limit:.1f} s each")
     t0 = time.perf_counter()
     env = make_imitation_env(task, clips)
     policy, state = load_actor(checkpoint, env_cfg.device)
