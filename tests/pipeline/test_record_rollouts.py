@@ -37,9 +37,8 @@ def test_to_rollout_unpacks_the_hip_trace_and_labels_the_gait_phase():
 def test_the_log_counts_the_validation_clips_as_held_out():
     from uniexo.pipeline.record_rollouts import items_line
 
-    items = [(None, "clip", "train"), (None, "sequence", "train"), (None, "clip", "validation")] + [
-        (None, "clip", "validation")
-    ]
+    splits = [("clip", "train"), ("sequence", "train"), ("clip", "validation"), ("clip", "validation")]
+    items = [(None, kind, split) for kind, split in splits]
     assert items_line(items, 1) == "4 items (2 held out: validation clips) x 1 episodes"
 
 
