@@ -40,7 +40,12 @@ def test_jobs_cover_stages_pushes_and_sequences_once():
     )
     keys = [(j.stage, j.clip, j.impulse, j.episode) for j in jobs]
     assert len(keys) == len(set(keys))  # impulse 0, episode 0 serves Table II and the push curve
-    per_stage = 3 * (2 + 2)  # clips x (impulse 0: 2 episodes, impulse 30: 2 episodes)
+    per_stage = 3 * (1 + 2)  # clips x (impulse 0: the one push-free episode, impulse 30: 2 episodes)
+    assert [(j.impulse, j.episode) for j in jobs if j.stage == "unified" and j.clip == 0] == [
+        (0.0, 0),
+        (30.0, 0),
+        (30.0, 1),
+    ]  # deterministic push-free episodes are not repeated for the 0 N s level
     assert sum(j.skill != "sequence" for j in jobs) == 3 * per_stage
     assert {j.policy for j in jobs if j.stage == "experts"} == {"experts/walk", "experts/run"}
     assert [j.clip for j in jobs if j.skill == "sequence"] == [3, 4]

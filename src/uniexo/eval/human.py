@@ -139,8 +139,10 @@ def make_jobs(
     push_episodes_per_clip: int,
 ) -> list[Job]:
     """Table II episodes (no push), push episodes at every impulse, and the unified policy on every stitched
-    sequence; an episode both need is run once. Traced: the unified policy's first push-free episode of
-    each clip and of the first sequence."""
+    sequence; an episode both need is run once. A zero impulse adds no episodes: a push-free episode is
+    deterministic (no action noise, frame 0), so its repeats would be copies, and the Table II episodes are the
+    push curve's 0 N s point. Traced: the unified policy's first push-free episode of each clip and of the first
+    sequence."""
     keys: dict[tuple, Job] = {}
     for stage in STAGES:
         if stage == "distilled" and distilled_round is None:
@@ -149,7 +151,7 @@ def make_jobs(
             name = f"experts/{skill}" if stage == "experts" else stage
             for c in clips:
                 wanted = [(0.0, e) for e in range(episodes_per_clip)]
-                wanted += [(float(p), e) for p in impulses for e in range(push_episodes_per_clip)]
+                wanted += [(float(p), e) for p in impulses if p > 0 for e in range(push_episodes_per_clip)]
                 for p, e in wanted:
                     traced = stage == "unified" and p == 0.0 and e == 0
                     keys.setdefault((stage, c, p, e), Job(stage, name, c, skill, p, e, traced))
@@ -196,7 +198,7 @@ def stage_table(
 def push_curves(
     jobs: Sequence[Job], results: Sequence[EpisodeResult], impulses: Sequence[float], episodes: int
 ) -> dict[str, dict[str, float]]:
-    """Upright rate per stage at each impulse, over the four skills' test clips."""
+    """Upright rate per stage at each impulse, over the four skills' test clips (at 0 N s: the push-free episodes)."""
     out: dict[str, dict[str, float]] = {}
     for stage in STAGES:
         curve = {}
