@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from tests.helpers import walking_motion
-from uniexo.eval import analysis, figures, paper
+from uniexo.eval import analysis, emg, figures, paper
 
 
 @pytest.fixture(scope="module")
@@ -66,7 +66,7 @@ def test_every_figure_draws_from_plain_arrays(tmp_path, walk):
     loop = (np.linspace(-0.3, 0.4, 101), 10 * np.sin(np.linspace(0, 6.3, 101)))
     paths = [
         figures.plot_gait_cycles(gait, tmp_path / "gait.png"),
-        figures.plot_muscles(profiles, paper.EMG_PEAKS, 0.6, tmp_path / "muscles.png", cycles=3),
+        figures.plot_muscles(profiles, emg.EMG_PEAKS, 0.6, tmp_path / "muscles.png", cycles=3),
         figures.plot_push({"unified": {"0": 1.0, "60": 0.2}}, paper.PUSH_UPRIGHT, tmp_path / "push.png"),
         figures.plot_latent(rng.normal(size=(30, 3)), ["walk", "run"] * 15, rng.normal(size=(9, 3)), tmp_path / "z"),
         figures.plot_latent(rng.normal(size=(30, 1)), ["walk", "run"] * 15, None, tmp_path / "z1.png"),

@@ -91,9 +91,11 @@ def plot_muscles(
     stance: float | None,
     path: str | Path,
     cycles: int = 0,
+    note: str = "green dashed: published EMG peak timing",
 ) -> Path:
     """Fig. "gait cycle" (b): activation of each muscle group over the walking cycle, normalised to its peak,
-    with the published EMG peak timing marked where a source gives one (`emg_peaks[name]["peak_pct"]`)."""
+    with the published EMG peak timing marked where a source gives one (`emg_peaks[name]["peak_pct"]`, labelled
+    with its `cite`); `note` (whose EMG it is) ends the title."""
     plt = pyplot()
     names = list(profiles)
     fig, axes = plt.subplots(2, (len(names) + 1) // 2, figsize=(12, 4.6), squeeze=False, constrained_layout=True)
@@ -109,6 +111,8 @@ def plot_muscles(
         ref = emg_peaks.get(name)
         if ref is not None:
             ax.axvline(ref["peak_pct"], color=EMG, ls="--", lw=1.2)
+            if ref.get("cite"):
+                ax.text(0.98, 0.04, ref["cite"], transform=ax.transAxes, ha="right", fontsize=7, color=EMG)
         ax.set_title(name, fontsize=9)
         ax.set_xlim(0, 100)
         ax.set_ylim(0, 1.05)
@@ -116,8 +120,7 @@ def plot_muscles(
     for ax in list(axes.flat)[len(names) :]:
         ax.axis("off")
     fig.suptitle(
-        f"Muscle activation over the walking cycle (n={cycles} cycles, normalised per muscle); "
-        "green dashed: published EMG peak timing",
+        f"Muscle activation over the walking cycle (n={cycles} cycles, normalised per muscle)\ngreen dashed: {note}",
         fontsize=10,
     )
     return save(fig, path)

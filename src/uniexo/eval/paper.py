@@ -50,15 +50,3 @@ PUSH_UPRIGHT: dict[str, dict[str, float]] = {
 NO_FALL_STITCHED = 92.0  # % of stitched multi-skill sequences without a fall
 STANCE_FRACTION = {"walk": 0.53, "run": 0.45, "backward": 0.51}  # of the policy's gait cycle
 RUN_KNEE_SWING_PEAK_DEG = {"policy": 56.0, "reference": 62.0}
-
-# Published EMG peak timing over the walking cycle (% from heel strike), marked on the muscle figure.
-# Iliopsoas is deep: no surface EMG (the paper says so too).
-EMG_PEAKS: dict[str, dict] = {
-    "GMax": {"peak_pct": 0.0, "source": "Ericson, Nisell & Ekholm 1986, J Rehabil Med 18:159 (peak at heel strike)"},
-    "RF": {"peak_pct": 0.0, "source": "Ericson, Nisell & Ekholm 1986 (peak at heel strike)"},
-    "VL": {"peak_pct": 0.0, "source": "Ericson, Nisell & Ekholm 1986 (peak at heel strike)"},
-    "BFlh": {"peak_pct": 0.0, "source": "Ericson, Nisell & Ekholm 1986 (peak at heel strike)"},
-    "MGas": {"peak_pct": 45.0, "source": "Ericson, Nisell & Ekholm 1986 (peak at push-off, placed at 45 %)"},
-    "Sol": {"peak_pct": 45.0, "source": "Ericson, Nisell & Ekholm 1986 (peak at push-off, placed at 45 %)"},
-    "TA": {"peak_pct": 2.0, "source": "Winter 1991, Biomechanics and Motor Control of Human Gait (loading response)"},
-}

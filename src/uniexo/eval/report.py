@@ -15,7 +15,7 @@ import json
 from collections.abc import Mapping
 from pathlib import Path
 
-from uniexo.eval import paper
+from uniexo.eval import emg, paper
 from uniexo.eval.human import STAGE_LABELS, STAGES
 from uniexo.io import atomic_path
 from uniexo.provenance import describe
@@ -25,8 +25,8 @@ FIGURES = {  # file -> caption, in the paper's order; anything else in the folde
     "gait_cycle.png": "Gait cycle of the unified policy, averaged over cycles segmented at heel strike (forefoot "
     "contact for backward walking): hip, knee and ankle angles, policy (red) and reference (black dashed), stance "
     "shaded.",
-    "muscle_activation.png": "Muscle activation during walking, normalised per muscle, with published EMG peak "
-    "timing (green dashed).",
+    "muscle_activation.png": "Muscle activation during walking, normalised per muscle; green dashed: "
+    f"{emg.source_note()}.",
     "push_robustness.png": "Upright rate under pelvis pushes for the three training stages (ours: lines; the "
     "paper's values at 0 and 40 N·s: open squares).",
     "latent_lda.png": "The skill latent of the unified policy projected by LDA, coloured by skill; one stitched "

@@ -26,7 +26,7 @@ from uniexo import artifacts
 from uniexo.config import resolved_params
 from uniexo.envs.imitation_env_cfg import make_imitation_env
 from uniexo.errors import InputError
-from uniexo.eval import analysis, exo, figures, keyframes, paper
+from uniexo.eval import analysis, emg, exo, figures, keyframes, paper
 from uniexo.eval.metrics import gait_cycles
 from uniexo.io import atomic_path, write_json
 from uniexo.motion.schema import FPS, read_motion
@@ -227,7 +227,9 @@ def human_figures(sec, ev: Rollout, gait: dict, muscles: tuple, push: dict, lda,
                 cols[f"{joint}_{who}_deg"] = np.rad2deg(g[who][0][:, k]) if g[who] is not None else nan
         _csv(plot_dir / f"gait_cycle_{skill}.csv", cols)
     profiles, cycles, stance = muscles
-    figures.plot_muscles(profiles, paper.EMG_PEAKS, stance, fig_dir / "muscle_activation.png", cycles)
+    figures.plot_muscles(
+        profiles, emg.EMG_PEAKS, stance, fig_dir / "muscle_activation.png", cycles, note=emg.source_note()
+    )
     normalised = {g: p / max(float(p.max()), 1e-9) if p is not None else nan for g, p in profiles.items()}
     _csv(plot_dir / "muscle_activation_walk.csv", {"phase_pct": x, **normalised})
     figures.plot_push(push, paper.PUSH_UPRIGHT, fig_dir / "push_robustness.png", human.STAGE_LABELS)
