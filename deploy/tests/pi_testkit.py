@@ -93,6 +93,22 @@ def write_bundle(
     return out
 
 
+def resign(out: Path, names=None, edit_sidecar=None) -> Path:
+    """Re-sign a bundle after a test changed it, as an attacker with the export's tools would: `edit_sidecar`
+    changes the sidecar's JSON first; the manifest then lists `names` (default: every plain file there)."""
+    if edit_sidecar is not None:
+        sc = json.loads((out / "sidecar.json").read_text())
+        edit_sidecar(sc)
+        (out / "sidecar.json").write_text(json.dumps(sc))
+    if names is None:
+        names = [p.name for p in out.iterdir() if p.name not in ("manifest.json", "SHA256SUMS")]
+    files = {n: sha256_file(out / n) for n in sorted(names)}
+    (out / "SHA256SUMS").write_text(sums_text(files))
+    manifest = {"format": BUNDLE_FORMAT, "files": files, "bundle_sha256": bundle_hash(files), "git_commit": "test"}
+    (out / "manifest.json").write_text(json.dumps(manifest, indent=2))
+    return out
+
+
 def gait(T: int, dt: float = 0.01, f: float = 1.0, amp: float = 0.45, offset: float = 0.2):
     """Sinusoidal hip flexion of both legs in anti-phase, (T, 2) angle and velocity."""
     t = np.arange(T) * dt
@@ -161,6 +177,7 @@ class Rig:
                 iq_limit_a=mc.iq_limit_a,
                 send_retries=mc.send_retries,
                 send_retry_s=mc.send_retry_s,
+                tau_limit_nm=self.cfg.safety.tau_max_nm,
             )
         self.bundle = load_bundle(bundle_dir)
         self.log = SessionLog(log_path, {"bundle_sha256": self.bundle.sha256}, fmt=log_format) if log_path else None

@@ -90,3 +90,155 @@ def test_window_buffer_layout():
     np.testing.assert_allclose(x[0, 120:], [np.abs(vel[sl, 0]).mean(), np.abs(vel[sl, 1]).mean()])
     np.testing.assert_allclose(x[1, :30], angle[sl, 1])
     np.testing.assert_allclose(x[1, 120:], x[0, 121:119:-1])
+
+
+# --- the bundle as a whole (issue 34) ------------------------------------------------------------
+
+
+def _verify_cli(bundle_dir, capsys, *extra):
+    from uniexo_pi.cli import main
+
+    code = main(["verify", str(bundle_dir), *extra])
+    return code, capsys.readouterr().err.strip()
+
+
+def test_a_manifest_that_leaves_the_sidecar_out_is_refused(bundle_dir, capsys):
+    """Was: only the listed files were checked, so a sidecar with tau_max raised passed `verify --selftest`."""
+    from pi_testkit import resign
+
+    def raise_tau(sc):
+        sc["output"]["tau_max"] = 25.0
+
+    names = ["policy.onnx", "parity_windows.npy", "parity_moments.npy"]
+    resign(bundle_dir, names=names, edit_sidecar=raise_tau)
+    with pytest.raises(BundleIntegrityError, match=r"sidecar\.json is not listed"):
+        verify_bundle(bundle_dir)
+    code, err = _verify_cli(bundle_dir, capsys, "--selftest")
+    assert code == 2 and err.count("\n") == 0 and "sidecar.json is not listed" in err
+
+
+def test_an_unlisted_file_a_link_or_a_folder_in_the_bundle_is_refused(bundle_dir, tmp_path):
+    (bundle_dir / "extra.onnx").write_bytes(b"x")
+    with pytest.raises(BundleIntegrityError, match=r"extra\.onnx: in the bundle but not in the manifest"):
+        verify_bundle(bundle_dir)
+    (bundle_dir / "extra.onnx").unlink()
+    # a link keeps the hash of what it points at today
+    outside = tmp_path / "outside.onnx"
+    outside.write_bytes((bundle_dir / "policy.onnx").read_bytes())
+    (bundle_dir / "policy.onnx").unlink()
+    (bundle_dir / "policy.onnx").symlink_to(outside)
+    with pytest.raises(BundleIntegrityError, match=r"policy\.onnx: is a link"):
+        verify_bundle(bundle_dir)
+    (bundle_dir / "policy.onnx").unlink()
+    (bundle_dir / "policy.onnx").mkdir()
+    with pytest.raises(BundleIntegrityError, match=r"policy\.onnx: is not a plain file"):
+        verify_bundle(bundle_dir)
+
+
+def test_the_bundle_folder_itself_may_be_a_link(bundle_dir, tmp_path):
+    """The Pi's `current` is a link to bundles/<hash>."""
+    (tmp_path / "current").symlink_to(bundle_dir)
+    assert verify_bundle(tmp_path / "current")["bundle_sha256"] == load_bundle(bundle_dir).sha256
+
+
+@pytest.mark.parametrize("name", ["../policy.onnx", "/tmp/policy.onnx", "sub/policy.onnx"])
+def test_a_sidecar_file_outside_the_bundle_is_refused(bundle_dir, tmp_path, name):
+    """Was: `onnx.file: ../x.onnx` loaded a graph nobody hashed."""
+    from pi_testkit import resign
+
+    (tmp_path / "policy.onnx").write_bytes((bundle_dir / "policy.onnx").read_bytes())
+
+    def elsewhere(sc):
+        sc["onnx"]["file"] = name
+
+    resign(bundle_dir, edit_sidecar=elsewhere)
+    with pytest.raises(DeployError, match=r"\[onnx\.file\]: .*not a file the manifest lists"):
+        load_bundle(bundle_dir)
+
+
+def test_a_manifest_file_name_outside_the_bundle_is_refused(bundle_dir):
+    m = json.loads((bundle_dir / "manifest.json").read_text())
+    m["files"]["../etc/passwd"] = "0" * 64
+    (bundle_dir / "manifest.json").write_text(json.dumps(m))
+    with pytest.raises(BundleIntegrityError, match=r"\[files\]: file name '\.\./etc/passwd' is not a plain"):
+        verify_bundle(bundle_dir)
+
+
+def _write_external_data_onnx(bundle_dir, location: str) -> None:
+    import onnx
+    from onnx import TensorProto
+
+    model = onnx.load(bundle_dir / "policy.onnx")
+    w = next(t for t in model.graph.initializer if t.name == "W0")
+    raw = w.raw_data
+    (bundle_dir.parent / "w0.bin").write_bytes(raw)
+    w.ClearField("raw_data")
+    w.data_location = TensorProto.EXTERNAL
+    for key, value in (("location", location), ("offset", "0"), ("length", str(len(raw)))):
+        entry = w.external_data.add()
+        entry.key, entry.value = key, value
+    (bundle_dir / "policy.onnx").write_bytes(model.SerializeToString())
+
+
+@pytest.mark.parametrize(
+    "make, field",
+    [
+        (lambda d: (d / "policy.onnx").write_bytes(b"not a graph"), "onnx.file"),
+        (lambda d: _write_external_data_onnx(d, "../w0.bin"), "onnx.file"),
+        (lambda d: np.save(d / "parity_windows.npy", np.array([{"a": 1}], dtype=object)), "parity.windows_file"),
+        (lambda d: np.save(d / "parity_windows.npy", np.zeros((4, 7), np.float32)), "parity.windows_file"),
+        (lambda d: np.save(d / "parity_moments.npy", np.full(16, np.nan)), "parity.moments_file"),
+    ],
+    ids=["garbage-onnx", "external-data-outside", "pickled-parity", "parity-shape", "parity-nan"],
+)
+def test_bad_graph_or_parity_data_is_one_line_naming_file_and_field(bundle_dir, capsys, make, field):
+    """Was: a traceback and exit 1, which systemd restarts every 5 s."""
+    from pi_testkit import resign
+
+    make(bundle_dir)
+    resign(bundle_dir)
+    assert verify_bundle(bundle_dir)  # the hashes are right: the contents are what is wrong
+    code, err = _verify_cli(bundle_dir, capsys, "--selftest")
+    assert code == 2 and "\n" not in err and f"[{field}]" in err, err
+    assert "Traceback" not in err
+
+
+@pytest.mark.parametrize(
+    "edit, field",
+    [
+        (lambda sc: sc["window"].__setitem__("samples", "thirty"), "window.samples"),
+        (lambda sc: sc["output"].__setitem__("tau_max", [15.0]), "output.tau_max"),
+        (lambda sc: sc["output"].__setitem__("tau_max", 1e6), "output.tau_max"),
+        (lambda sc: sc["normalization"].__setitem__("mean", "zeros"), "normalization.mean"),
+        (lambda sc: sc.__setitem__("window", [1, 2]), "window"),
+        (lambda sc: sc["onnx"].__setitem__("file", 3), "onnx.file"),
+        (lambda sc: sc["parity"].__setitem__("tolerance", None), "parity.tolerance"),
+    ],
+)
+def test_a_wrong_type_or_range_in_the_sidecar_names_the_field(bundle_dir, capsys, edit, field):
+    from pi_testkit import resign
+
+    resign(bundle_dir, edit_sidecar=edit)
+    with pytest.raises(DeployError) as err:
+        load_bundle(bundle_dir)
+    assert err.value.field == field and "sidecar.json" in err.value.where
+    code, line = _verify_cli(bundle_dir, capsys)
+    assert code == 2 and f"[{field}]" in line and "\n" not in line
+
+
+@pytest.mark.parametrize(
+    "victim, text, expected",
+    [
+        ("sidecar.json", "{not json", "sidecar.json: not valid JSON"),
+        ("manifest.json", "[1, 2]", "manifest.json: expected a JSON object, got list"),
+        ("manifest.json", "{not json", "manifest.json: not valid JSON"),
+    ],
+)
+def test_invalid_json_or_a_list_manifest_is_one_line(bundle_dir, capsys, victim, text, expected):
+    from pi_testkit import resign
+
+    (bundle_dir / victim).write_text(text)
+    if victim != "manifest.json":
+        resign(bundle_dir)
+    code, err = _verify_cli(bundle_dir, capsys)
+    assert code == 2 and expected in err and "\n" not in err

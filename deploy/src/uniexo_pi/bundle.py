@@ -23,6 +23,9 @@ BUNDLE_FORMAT = "uniexo-exo-bundle/1"
 MANIFEST = "manifest.json"
 SUMS = "SHA256SUMS"
 SIDECAR = "sidecar.json"
+# the ceiling of any torque limit (X8-25: 25 N*m peak); the device config holds its own, lower one
+MAX_TAU_NM = 30.0
+_MISSING = object()
 
 if TYPE_CHECKING:  # numpy is imported where arrays are made: `verify_bundle` needs only the stdlib
     import numpy as np
@@ -45,16 +48,42 @@ def bundle_hash(files: dict[str, str]) -> str:
     return hashlib.sha256(sums_text(files).encode()).hexdigest()
 
 
+def _read_json_object(path: Path, error=DeployError) -> dict[str, Any]:
+    """A JSON file that must hold one object: anything else is one line naming the file."""
+    try:
+        data = json.loads(path.read_bytes())
+    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+        raise error(path, f"not valid JSON ({exc})") from None
+    except OSError as exc:
+        raise error(path, f"cannot be read ({exc.strerror or exc})") from None
+    if not isinstance(data, dict):
+        raise error(path, f"expected a JSON object, got {type(data).__name__}")
+    return data
+
+
+def _plain_name(name: Any) -> bool:
+    """A file directly in the bundle folder: no folder part, no `..`, no absolute path."""
+    return isinstance(name, str) and name not in ("", ".", "..") and "/" not in name and "\\" not in name
+
+
 def verify_bundle(bundle_dir: str | Path) -> dict[str, Any]:
-    """Check every file against the manifest and the bundle hash; return the manifest."""
+    """Check the bundle as a whole and return its manifest.
+
+    The folder must hold exactly the manifest's files (plus `manifest.json` and `SHA256SUMS`), each a
+    plain file (no links, no folders) whose sha256 is the manifest's, and the manifest must list the
+    sidecar: a file the manifest leaves out is a file nobody hashed, and a link keeps its hash while
+    what it points at changes. The folder itself may be a link (the Pi's `current`).
+    """
     bundle_dir = Path(bundle_dir)
     mpath = bundle_dir / MANIFEST
-    if not mpath.is_file():
+    if not bundle_dir.is_dir() or not (mpath.is_file() or mpath.is_symlink()):
         raise BundleIntegrityError(mpath, "manifest not found; not an exported bundle")
-    try:
-        manifest = json.loads(mpath.read_text())
-    except json.JSONDecodeError as exc:
-        raise BundleIntegrityError(mpath, f"not valid JSON ({exc})") from exc
+    for entry in sorted(bundle_dir.iterdir()):
+        if entry.is_symlink():
+            raise BundleIntegrityError(entry, "is a link; a bundle holds plain files only")
+        if not entry.is_file():
+            raise BundleIntegrityError(entry, "is not a plain file (a folder?); a bundle holds plain files only")
+    manifest = _read_json_object(mpath, BundleIntegrityError)
     if manifest.get("format") != BUNDLE_FORMAT:
         raise BundleIntegrityError(
             mpath, f"format {manifest.get('format')!r}; expected {BUNDLE_FORMAT!r}", field="format"
@@ -62,11 +91,24 @@ def verify_bundle(bundle_dir: str | Path) -> dict[str, Any]:
     files = manifest.get("files")
     if not isinstance(files, dict) or not files:
         raise BundleIntegrityError(mpath, "expected a non-empty {name: sha256} mapping", field="files")
+    for name, expected in sorted(files.items(), key=lambda kv: str(kv[0])):
+        if not _plain_name(name) or name in (MANIFEST, SUMS):
+            raise BundleIntegrityError(
+                mpath, f"file name {name!r} is not a plain file name inside the bundle", field="files"
+            )
+        if not (isinstance(expected, str) and len(expected) == 64 and all(c in "0123456789abcdef" for c in expected)):
+            raise BundleIntegrityError(mpath, f"{expected!r} is not a sha256 (64 hex digits)", field=f"files.{name}")
+    if SIDECAR not in files:
+        raise BundleIntegrityError(mpath, f"{SIDECAR} is not listed, so nothing vouches for it", field="files")
+    present = {p.name for p in bundle_dir.iterdir()}
+    unlisted = sorted(present - set(files) - {MANIFEST, SUMS})
+    if unlisted:
+        raise BundleIntegrityError(
+            bundle_dir / unlisted[0], "in the bundle but not in the manifest (every file must be listed and hashed)"
+        )
     for name, expected in sorted(files.items()):
         p = bundle_dir / name
-        if Path(name).is_absolute() or ".." in Path(name).parts:
-            raise BundleIntegrityError(mpath, f"file name {name!r} escapes the bundle", field="files")
-        if not p.is_file():
+        if name not in present:
             raise BundleIntegrityError(p, "listed in the manifest but missing")
         actual = sha256_file(p)
         if actual != expected:
@@ -77,7 +119,7 @@ def verify_bundle(bundle_dir: str | Path) -> dict[str, Any]:
             mpath, f"bundle_sha256 {manifest.get('bundle_sha256')} != {expected_hash}", field="bundle_sha256"
         )
     sums = bundle_dir / SUMS
-    if sums.is_file() and sums.read_text() != sums_text(files):
+    if sums.is_file() and sums.read_bytes() != sums_text(files).encode():
         raise BundleIntegrityError(sums, "differs from the manifest's file hashes")
     return manifest
 
@@ -105,23 +147,60 @@ class Sidecar:
     def from_json(cls, data: dict[str, Any], where: str) -> "Sidecar":
         import numpy as np  # lazy: `uniexo-pi verify` must need the stdlib alone (verify_bundle)
 
-        def get(section: str, key: str) -> Any:
-            try:
-                return data[section][key]
-            except (KeyError, TypeError):
-                raise DeployError(where, "missing", field=f"{section}.{key}") from None
+        if not isinstance(data, dict):
+            raise DeployError(where, f"expected a JSON object, got {type(data).__name__}")
 
-        n = int(get("window", "samples"))
-        dim = int(get("window", "input_dim"))
+        def get(section: str, key: str, default: Any = _MISSING) -> Any:
+            block = data.get(section)
+            if block is None and default is not _MISSING:
+                block = {}
+            if not isinstance(block, dict):
+                raise DeployError(where, "missing or not an object", field=section)
+            if key not in block:
+                if default is _MISSING:
+                    raise DeployError(where, "missing", field=f"{section}.{key}")
+                return default
+            return block[key]
+
+        def number(section: str, key: str, default: Any = _MISSING) -> float:
+            v = get(section, key, default)
+            if isinstance(v, bool) or not isinstance(v, (int, float)):
+                raise DeployError(where, f"{v!r} is not a number", field=f"{section}.{key}")
+            return float(v)
+
+        def integer(section: str, key: str) -> int:
+            v = get(section, key)
+            if isinstance(v, bool) or not isinstance(v, int) or not 0 < v <= 10_000:
+                raise DeployError(where, f"{v!r}; expected an integer in 1 .. 10000", field=f"{section}.{key}")
+            return v
+
+        def text(section: str, key: str, default: Any = _MISSING) -> str | None:
+            v = get(section, key, default)
+            if v is None and default is None:
+                return None
+            if not isinstance(v, str) or not v:
+                raise DeployError(where, f"{v!r} is not a non-empty string", field=f"{section}.{key}")
+            return v
+
+        def array(section: str, key: str, dtype) -> "np.ndarray":
+            v = get(section, key)
+            try:
+                return np.asarray(v, dtype=dtype)
+            except (TypeError, ValueError):
+                raise DeployError(where, "expected an array of numbers", field=f"{section}.{key}") from None
+
+        n = integer("window", "samples")
+        dim = integer("window", "input_dim")
         if dim != 4 * n + 2:
             raise DeployError(
                 where, f"input_dim {dim} does not match 4 * samples + 2 = {4 * n + 2}", field="window.input_dim"
             )
-        legs = tuple(get("window", "legs"))
-        if legs != ("l", "r"):
-            raise DeployError(where, f"legs {legs}; the runtime drives ('l', 'r')", field="window.legs")
-        mean = np.asarray(get("normalization", "mean"), dtype=np.float32)
-        std = np.asarray(get("normalization", "std"), dtype=np.float32)
+        legs = get("window", "legs")
+        if not isinstance(legs, list) or tuple(legs) != ("l", "r"):
+            raise DeployError(where, f"legs {legs!r}; the runtime drives ['l', 'r']", field="window.legs")
+        legs = tuple(legs)
+        mean = array("normalization", "mean", np.float32)
+        std = array("normalization", "std", np.float32)
         for name, arr in (("mean", mean), ("std", std)):
             if arr.shape != (dim,) or not np.all(np.isfinite(arr)):
                 raise DeployError(
@@ -129,7 +208,7 @@ class Sidecar:
                 )
         if np.any(std <= 0):
             raise DeployError(where, "std must be > 0", field="normalization.std")
-        sos = np.asarray(get("filter", "sos"), dtype=np.float64)
+        sos = array("filter", "sos", np.float64)
         if sos.ndim != 2 or sos.shape[1] != 6 or not np.allclose(sos[:, 3], 1.0):
             raise DeployError(
                 where, f"shape {sos.shape}; expected (n, 6) second-order sections with a0 = 1", field="filter.sos"
@@ -139,14 +218,17 @@ class Sidecar:
             raise DeployError(
                 where, "expected finite coefficients with every pole inside the unit circle", field="filter.sos"
             )
-        tau_max = float(get("output", "tau_max"))
-        if not (math.isfinite(tau_max) and tau_max > 0):
-            raise DeployError(where, f"{tau_max}; expected finite and > 0 N*m", field="output.tau_max")
-        rate_hz = float(get("window", "rate_hz"))
-        if not (math.isfinite(rate_hz) and rate_hz > 0):
-            raise DeployError(where, f"{rate_hz}; expected finite and > 0 Hz", field="window.rate_hz")
-        parity = data.get("parity") or {}
-        tolerance = float(parity.get("tolerance", 1e-5))
+        tau_max = number("output", "tau_max")
+        if not (math.isfinite(tau_max) and 0 < tau_max <= MAX_TAU_NM):
+            raise DeployError(
+                where, f"{tau_max}; expected finite, > 0 and <= {MAX_TAU_NM:g} N*m", field="output.tau_max"
+            )
+        rate_hz = number("window", "rate_hz")
+        if not (math.isfinite(rate_hz) and 0 < rate_hz <= 1000):
+            raise DeployError(where, f"{rate_hz}; expected finite, in (0, 1000] Hz", field="window.rate_hz")
+        if data.get("parity") is not None and not isinstance(data["parity"], dict):
+            raise DeployError(where, "expected an object", field="parity")
+        tolerance = number("parity", "tolerance", 1e-5)
         if not (math.isfinite(tolerance) and tolerance >= 0):
             raise DeployError(where, f"{tolerance}; expected finite and >= 0", field="parity.tolerance")
         return cls(
@@ -158,13 +240,21 @@ class Sidecar:
             obs_std=std,
             tau_max=tau_max,
             filter_sos=sos,
-            onnx_file=str(get("onnx", "file")),
-            onnx_input=str(get("onnx", "input")),
-            onnx_output=str(get("onnx", "output")),
-            parity_windows_file=parity.get("windows_file"),
-            parity_moments_file=parity.get("moments_file"),
+            onnx_file=text("onnx", "file"),
+            onnx_input=text("onnx", "input"),
+            onnx_output=text("onnx", "output"),
+            parity_windows_file=text("parity", "windows_file", None),
+            parity_moments_file=text("parity", "moments_file", None),
             parity_tolerance=tolerance,
         )
+
+    def files(self) -> dict[str, str | None]:
+        """The bundle files the sidecar names, by their sidecar field."""
+        return {
+            "onnx.file": self.onnx_file,
+            "parity.windows_file": self.parity_windows_file,
+            "parity.moments_file": self.parity_moments_file,
+        }
 
 
 @dataclass(frozen=True)
@@ -183,12 +273,19 @@ class Bundle:
 
 
 def load_bundle(bundle_dir: str | Path, verify: bool = True) -> Bundle:
+    """The bundle, verified as a whole (`verify_bundle`), its sidecar parsed; every file the sidecar names is one
+    the manifest lists (hashed, inside the bundle). `verify=False` skips the hashing only, for a bundle verified
+    just before."""
     bundle_dir = Path(bundle_dir)
-    manifest = verify_bundle(bundle_dir) if verify else json.loads((bundle_dir / MANIFEST).read_text())
+    manifest = verify_bundle(bundle_dir) if verify else _read_json_object(bundle_dir / MANIFEST, BundleIntegrityError)
+    listed = manifest.get("files") if isinstance(manifest.get("files"), dict) else {}
     spath = bundle_dir / SIDECAR
     if not spath.is_file():
         raise DeployError(spath, "sidecar not found")
-    sidecar = Sidecar.from_json(json.loads(spath.read_text()), where=str(spath))
-    if not (bundle_dir / sidecar.onnx_file).is_file():
-        raise DeployError(spath, f"ONNX file {sidecar.onnx_file!r} not in the bundle", field="onnx.file")
+    sidecar = Sidecar.from_json(_read_json_object(spath), where=str(spath))
+    for field, name in sidecar.files().items():
+        if name is not None and (not _plain_name(name) or name not in listed):
+            raise DeployError(
+                spath, f"{name!r} is not a file the manifest lists (a plain name inside the bundle)", field=field
+            )
     return Bundle(bundle_dir, manifest, sidecar)

@@ -12,6 +12,9 @@ allocation overheads dominate at this size, more so with the caches cold after a
 
 from __future__ import annotations
 
+import hashlib
+from pathlib import Path
+
 import numpy as np
 
 from uniexo_pi.bundle import SIDECAR, Bundle
@@ -92,10 +95,31 @@ class OnnxPolicy:
         opts.execution_mode = ort.ExecutionMode.ORT_SEQUENTIAL
         opts.graph_optimization_level = ort.GraphOptimizationLevel.ORT_ENABLE_ALL
         opts.add_session_config_entry("session.intra_op.allow_spinning", "0")  # never burn the loop's core
-        self._session = ort.InferenceSession(
-            str(bundle.onnx_path), sess_options=opts, providers=["CPUExecutionProvider"]
-        )
         sc = bundle.sidecar
+        where = bundle.onnx_path
+        # the graph from the bytes whose sha256 is the manifest's (no window between the check and the load);
+        # external data, if any, only from the bundle folder, whose every file the manifest lists
+        graph = where.read_bytes()
+        if hashlib.sha256(graph).hexdigest() != bundle.manifest.get("files", {}).get(sc.onnx_file):
+            raise BundleIntegrityError(where, "sha256 differs from the manifest's (changed since verification?)")
+        opts.add_session_config_entry("session.model_external_initializers_file_folder_path", str(bundle.path))
+        try:
+            self._session = ort.InferenceSession(graph, sess_options=opts, providers=["CPUExecutionProvider"])
+        except Exception as exc:  # noqa: BLE001 - onnxruntime's errors share no base class (InvalidProtobuf, Fail, ...)
+            raise DeployError(where, f"onnxruntime cannot load it: {_first_line(exc)}", field="onnx.file") from None
+        inputs = {i.name: i.shape for i in self._session.get_inputs()}
+        outputs = {o.name for o in self._session.get_outputs()}
+        if sc.onnx_input not in inputs or len(inputs) != 1:
+            raise DeployError(
+                where, f"graph inputs {sorted(inputs)}; expected only {sc.onnx_input!r}", field="onnx.input"
+            )
+        if sc.onnx_output not in outputs:
+            raise DeployError(
+                where, f"graph outputs {sorted(outputs)}; expected {sc.onnx_output!r}", field="onnx.output"
+            )
+        shape = inputs[sc.onnx_input]
+        if len(shape) != 2 or (isinstance(shape[1], int) and shape[1] != sc.input_dim):
+            raise DeployError(where, f"input shape {shape}; expected [batch, {sc.input_dim}]", field="onnx.input")
         self._input, self._output = sc.onnx_input, sc.onnx_output
         self._outputs = [self._output]
         self._mean = sc.obs_mean.astype(np.float32)
@@ -128,11 +152,28 @@ def selftest(bundle: Bundle) -> float:
     sc = bundle.sidecar
     if not (sc.parity_windows_file and sc.parity_moments_file):
         raise DeployError(bundle.path / SIDECAR, "no parity data to self-test with", field="parity")
-    windows = np.load(bundle.path / sc.parity_windows_file)
-    expected = np.load(bundle.path / sc.parity_moments_file)
+    windows = _parity_array(bundle.path / sc.parity_windows_file, "parity.windows_file", (-1, sc.input_dim))
+    expected = _parity_array(bundle.path / sc.parity_moments_file, "parity.moments_file", (len(windows),))
     policy = OnnxPolicy(bundle)
     got = policy.moments(windows)
     err = float(np.max(np.abs(got - expected))) if len(expected) else 0.0
     if not err <= sc.parity_tolerance:
         raise BundleIntegrityError(bundle.path, f"on-device parity error {err:.3g} > tolerance {sc.parity_tolerance:g}")
     return err
+
+
+def _first_line(exc: BaseException) -> str:
+    return f"{type(exc).__name__}: " + (str(exc).strip().splitlines() or [""])[0][:300]
+
+
+def _parity_array(path: Path, field: str, shape: tuple[int, ...]) -> np.ndarray:
+    """A parity array: a plain numeric .npy (never a pickle), of `shape` (-1: any length), finite."""
+    try:
+        arr = np.load(path, allow_pickle=False)
+    except (ValueError, OSError, EOFError) as exc:
+        raise DeployError(path, f"not a plain numeric .npy array ({_first_line(exc)})", field=field) from None
+    ok_shape = arr.ndim == len(shape) and all(want in (-1, got) for want, got in zip(shape, arr.shape))
+    if arr.dtype.kind not in "fiu" or not ok_shape or not np.all(np.isfinite(arr)):
+        want = "(" + ", ".join("n" if d == -1 else str(d) for d in shape) + ("," if len(shape) == 1 else "") + ")"
+        raise DeployError(path, f"{arr.dtype} {arr.shape}; expected finite numbers of shape {want}", field=field)
+    return arr
