@@ -38,6 +38,7 @@ safety:
   max_missed_replies: 5
   imu_max_identical: 10        # bit-identical IMU readings in a row: a frozen unit, torque zero
   max_gap_s: 0.05              # a loop stall / clock jump longer than this: torque zero, soft start again
+  tau_max_nm: 15.0             # this device's own torque limit: a bundle asking for more is refused (exit 2)
 log:
   dir: ~/uniexo/logs
   format: parquet

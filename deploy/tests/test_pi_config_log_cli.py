@@ -133,3 +133,89 @@ def test_ble_source_parses_notifications_in_its_thread():
         np.testing.assert_allclose(s.gyro, [0.1, 0.2, 0.3], atol=1e-7)
     finally:
         src.close()
+
+
+# --- one line for every bad input, and a code the unit does not restart on (issue 34) ------------
+
+UNIT = Path(__file__).resolve().parents[1] / "systemd" / "uniexo-exo.service.in"
+
+
+def _no_restart_codes() -> set[int]:
+    line = next(x for x in UNIT.read_text().splitlines() if x.startswith("RestartPreventExitStatus="))
+    return {int(c) for c in line.split("=", 1)[1].split() if c.isdigit()}
+
+
+def _device_yaml(tmp_path, extra: str = "") -> Path:
+    p = tmp_path / "device.yaml"
+    p.write_text(
+        "imu:\n  backend: ble\n  characteristic: uuid\n  pelvis: {address: 'AA:01'}\n"
+        "  thigh_l: {address: 'AA:02', sensor_id: 2}\n  thigh_r: {address: 'AA:03', sensor_id: 3}\n"
+        f"log: {{dir: '{tmp_path / 'logs'}', format: csv}}\n" + extra
+    )
+    return p
+
+
+@pytest.mark.parametrize(
+    "yaml_text, field",
+    [
+        ("motors:\n  iq_limit_a: 8.0\n  iq_limit_a: 80.0\n", "iq_limit_a"),  # was: the second silently won
+        ("imu: {backend: sim}\nimu: {backend: ble}\n", "imu"),
+        ("motors: {kt_nm_per_a: 3.0, kt_nm_per_a: 30.0}\n", "kt_nm_per_a"),  # two on one line
+    ],
+)
+def test_duplicate_keys_in_the_device_config_are_refused(tmp_path, yaml_text, field):
+    p = tmp_path / "device.yaml"
+    p.write_text(yaml_text)
+    with pytest.raises(DeployError, match="key given twice") as err:
+        load_config(p)
+    assert err.value.field == field and str(p) in str(err.value)
+
+
+@pytest.mark.parametrize("yaml_text", ["imu: {backend: sim}\n1: 2\n", "imu: {backend: sim, 3: x}\n"])
+def test_mixed_type_keys_in_the_device_config_are_one_error(tmp_path, yaml_text):
+    """Was: a TypeError from sorting str against int keys."""
+    p = tmp_path / "device.yaml"
+    p.write_text(yaml_text)
+    with pytest.raises(DeployError, match="is not a name"):
+        load_config(p)
+
+
+def _run_cli(argv, monkeypatch, capsys):
+    import uniexo_pi.cli as cli
+
+    opened = []
+    monkeypatch.setattr(cli, "build_sources", lambda cfg: opened.append(cfg) or ({}, {}))
+    code = cli.main(argv)
+    return code, capsys.readouterr().err.strip(), opened
+
+
+@pytest.mark.parametrize(
+    "case, field",
+    [("rate", "window.rate_hz"), ("duration-nan", None), ("duration-negative", None), ("garbage-onnx", "onnx.file")],
+)
+def test_run_refuses_bad_input_before_any_hardware_or_log(bundle_dir, tmp_path, monkeypatch, capsys, case, field):
+    """Was: a traceback and exit 1 (systemd restarts every 5 s), and for the rate an empty session log each try."""
+    from pi_testkit import resign
+
+    cfg = _device_yaml(tmp_path, "loop: {rate_hz: 50}\n" if case == "rate" else "")
+    argv = ["run", "--bundle", str(bundle_dir), "--config", str(cfg)]
+    if case.startswith("duration"):
+        argv += ["--duration", "nan" if case == "duration-nan" else "-1"]
+    if case == "garbage-onnx":
+        (bundle_dir / "policy.onnx").write_bytes(b"\x00garbage")
+        resign(bundle_dir)
+    code, err, opened = _run_cli(argv, monkeypatch, capsys)
+    assert code == 2 and code in _no_restart_codes()
+    assert "\n" not in err and (f"[{field}]" in err if field else "--duration" in err), err
+    assert opened == [] and not (tmp_path / "logs").exists()
+
+
+def test_every_exit_of_verify_and_run_on_bad_input_is_one_the_unit_does_not_restart(bundle_dir, tmp_path, capsys):
+    from uniexo_pi.cli import EXIT_BAD_INPUT, EXIT_INTERNAL, main
+
+    assert {EXIT_BAD_INPUT, EXIT_INTERNAL} <= _no_restart_codes()
+    (bundle_dir / "manifest.json").write_text("[]")
+    assert main(["verify", str(bundle_dir), "--selftest"]) in _no_restart_codes()
+    assert main(["run", "--bundle", str(bundle_dir), "--config", str(_device_yaml(tmp_path))]) in _no_restart_codes()
+    err = capsys.readouterr().err
+    assert err.count("\n") == 2 and "Traceback" not in err

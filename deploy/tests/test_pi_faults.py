@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 from pi_testkit import Rig, read_log
 
+from uniexo_pi.bundle import load_bundle
 from uniexo_pi.controller import (
     FROZEN_IMU,
     NONFINITE,
@@ -588,3 +589,63 @@ def test_unit_file_prevents_restart_on_every_code_that_needs_a_person():
     codes = {int(c) for c in line.split("=", 1)[1].split() if c.isdigit()}
     assert codes == {cli.EXIT_BAD_INPUT, cli.EXIT_MOTOR_FAULT, cli.EXIT_INTERNAL}
     assert cli.EXIT_NOT_READY not in codes and "Restart=on-failure" in UNIT.read_text()
+
+
+# --- the device's own torque limit (issue 34) ----------------------------------------------------
+
+
+def test_a_bundle_above_the_devices_torque_limit_is_refused(tmp_path, weights, monkeypatch, capsys):
+    """Was: the bundle's tau_max was the only limit; a raised one drove about 25 N*m (the current cap) into the hip."""
+    from pi_testkit import write_bundle
+
+    import uniexo_pi.cli as cli
+
+    strong = write_bundle(tmp_path / "strong", weights, tau_max=25.0)
+    with pytest.raises(DeployError, match=r"\[output\.tau_max\]: 25 N\*m exceeds this device's limit"):
+        Rig(strong)
+    opened = []
+    monkeypatch.setattr(cli, "build_sources", lambda cfg: opened.append(cfg))
+    code = cli.main(["run", "--bundle", str(strong), "--config", str(_hardware_yaml(tmp_path))])
+    err = capsys.readouterr().err
+    assert code == cli.EXIT_BAD_INPUT and "safety.tau_max_nm = 15 N*m" in err and "refused" in err
+    assert opened == [] and not (tmp_path / "logs").exists()  # nothing opened, no empty session log
+
+
+def test_the_motor_link_holds_the_devices_torque_limit():
+    bus = _FakeBus()
+    link = MotorLink(bus, 1, kt_nm_per_a=3.13, direction=1, iq_limit_a=8.0, tau_limit_nm=15.0)
+    for tau in (25.0, -25.0, 10.0):
+        link.send_torque(tau)
+    iq = [_iq(f) for f in bus.sent]
+    assert iq[0] == pytest.approx(15.0 / 3.13, abs=0.01) and iq[1] == pytest.approx(-15.0 / 3.13, abs=0.01)
+    assert iq[2] == pytest.approx(10.0 / 3.13, abs=0.01)  # was 8 A (25 N*m) for the first two
+
+
+def test_the_controller_clamps_to_the_device_limit_even_unchecked(bundle_dir):
+    """A caller that skips the check (HIL tools, a test) still gets the smaller of the two limits."""
+    from uniexo_pi.config import SafetyConfig
+    from uniexo_pi.controller import Controller
+
+    bundle = load_bundle(bundle_dir)
+    safety = SafetyConfig(tau_max_nm=20.0)
+    assert Controller(bundle, safety, 100.0).tau_max == 15.0
+    with pytest.raises(DeployError, match=r"\[output\.tau_max\]"):
+        Controller(bundle, SafetyConfig(tau_max_nm=10.0), 100.0)
+
+
+@pytest.mark.parametrize(
+    "section, key, value, field",
+    [
+        ("safety", "tau_max_nm", 100.0, "safety.tau_max_nm"),
+        ("safety", "tau_max_nm", math.nan, "safety.tau_max_nm"),
+        ("motors", "iq_limit_a", 300.0, "motors.iq_limit_a"),  # 939 N*m of current cap
+        ("motors", "kt_nm_per_a", 50.0, "motors.iq_limit_a"),
+        ("motors", "status_every", 10**9, "motors.status_every"),  # error bits never read
+    ],
+)
+def test_torque_and_status_ranges_hold(section, key, value, field):
+    from uniexo_pi.config import config_from_dict
+
+    with pytest.raises(DeployError) as err:
+        config_from_dict({"imu": {"backend": "sim"}, section: {key: value}})
+    assert err.value.field == field

@@ -6,7 +6,7 @@
 Exit codes (the systemd unit restarts on 1 only; docs/deploy.md "Restart policy"):
   0  the session ended normally (duration reached, or a signal's soft stop)
   1  not ready before any torque: an IMU or a CAN interface could not be opened (systemd retries)
-  2  bad bundle or device config (nothing was started)
+  2  bad bundle, device config or argument (nothing was started; one line names the file and the field)
   3  motor fault: error bits, over temperature, missed replies or a CAN send that kept failing,
      during the session or found at start (a person must look before torque comes back)
   4  internal error: the session ended on an unexpected exception (motors were sent 0x80)
@@ -16,7 +16,9 @@ SIGINT/SIGTERM: first -> soft stop (torque ramps down, motors off); second -> mo
 from __future__ import annotations
 
 import argparse
+import importlib.util
 import json
+import math
 import signal
 import sys
 import time
@@ -34,13 +36,19 @@ def _verify(args) -> int:
     try:
         manifest = verify_bundle(args.bundle)
         msg = {"bundle": str(args.bundle), "bundle_sha256": manifest["bundle_sha256"], "files": len(manifest["files"])}
+        if importlib.util.find_spec("numpy") is not None:  # the sidecar too (a fresh install may lack numpy yet)
+            bundle = load_bundle(args.bundle, verify=False)
+            msg["sidecar"] = "checked"
         if args.selftest:
             from uniexo_pi.policy import selftest  # lazy: numpy, onnxruntime; verifying needs the stdlib alone
 
-            msg["parity_max_abs_err"] = selftest(load_bundle(args.bundle, verify=False))
+            msg["parity_max_abs_err"] = selftest(bundle)
     except DeployError as exc:
         print(f"uniexo-pi verify: FAILED: {exc}", file=sys.stderr)
-        return 2
+        return EXIT_BAD_INPUT
+    except Exception as exc:  # noqa: BLE001 - one line and a code the unit does not restart on, never a traceback
+        print(f"uniexo-pi verify: FAILED: {args.bundle}: internal error: {type(exc).__name__}: {exc}", file=sys.stderr)
+        return EXIT_INTERNAL
     print(json.dumps(msg))
     return 0
 
@@ -92,6 +100,7 @@ def build_sources(cfg):
             iq_limit_a=mc.iq_limit_a,
             send_retries=mc.send_retries,
             send_retry_s=mc.send_retry_s,
+            tau_limit_nm=cfg.safety.tau_max_nm,
         )
         for leg in ("l", "r")
     }
@@ -112,23 +121,38 @@ def session_metadata(bundle, cfg, extra: dict[str, str]) -> dict[str, str]:
     }
 
 
+def check_duration(duration: float | None) -> None:
+    """`--duration`: None (until a signal) or a finite number of seconds > 0 (NaN would never end the session)."""
+    if duration is not None and not (math.isfinite(duration) and duration > 0):
+        raise DeployError("--duration", f"{duration}; expected a finite number of seconds > 0 (or leave it out)")
+
+
 def _run(args) -> int:
     from uniexo_pi.bundle import load_bundle  # lazy: as in _verify
     from uniexo_pi.config import load_config  # lazy: ~8 ms (typing, inspect); only `run` reads a device config
+    from uniexo_pi.controller import check_bundle_fits  # lazy: numpy; `uniexo-pi verify` must need the stdlib alone
     from uniexo_pi.log import SessionLog  # lazy: numpy; `uniexo-pi verify` must need the stdlib alone
+    from uniexo_pi.policy import OnnxPolicy  # lazy: onnxruntime; as above
     from uniexo_pi.runtime import Runtime  # lazy: numpy, onnxruntime; `uniexo-pi verify` must need the stdlib alone
 
+    # every input is checked, and the network loaded, before any hardware is opened or a log is started
     try:
+        check_duration(args.duration)
         bundle = load_bundle(args.bundle)
         cfg = load_config(args.config)
         check_hardware_config(cfg, str(args.config))
+        check_bundle_fits(bundle, cfg.loop.rate_hz, cfg.safety, str(args.config))
         bad = [kv for kv in args.meta if "=" not in kv]
         if bad:
             raise DeployError("--meta", f"expected key=value tags, got {bad}")
         extra = dict(kv.split("=", 1) for kv in args.meta)
-    except (DeployError, ValueError) as exc:
+        policy = OnnxPolicy(bundle)
+    except DeployError as exc:
         print(f"uniexo-pi run: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT
+    except Exception as exc:  # noqa: BLE001 - nothing was started; one line and no restart, never a traceback
+        print(f"uniexo-pi run: internal error before start: {type(exc).__name__}: {exc}", file=sys.stderr)
+        return EXIT_INTERNAL
     try:
         imus, motors = build_sources(cfg)
     except (ConnectionError, OSError, ImportError) as exc:  # not ready yet: no torque has been sent
@@ -137,8 +161,14 @@ def _run(args) -> int:
     meta = session_metadata(bundle, cfg, extra)
     ext = "parquet" if cfg.log.format == "parquet" else "csv"
     path = Path(cfg.log.dir).expanduser() / f"session_{meta['start_utc'].replace(':', '')}_{meta['session_id']}.{ext}"
-    log = SessionLog(path, meta, fmt=cfg.log.format)
-    rt = Runtime(cfg, bundle, imus, motors, log)
+    try:
+        log = SessionLog(path, meta, fmt=cfg.log.format)
+    except OSError as exc:
+        for src in [*imus.values(), *motors.values()]:
+            src.close()
+        print(f"uniexo-pi run: {path.parent} [log.dir]: cannot write the session log ({exc.strerror})", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    rt = Runtime(cfg, bundle, imus, motors, log, policy=policy)
 
     def on_signal(signum, _frame):
         (rt.abort_event if rt.stop_event.is_set() else rt.stop_event).set()

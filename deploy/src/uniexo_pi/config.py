@@ -16,6 +16,7 @@ from typing import Any, get_type_hints
 
 import yaml
 
+from uniexo_pi.bundle import MAX_TAU_NM
 from uniexo_pi.errors import DeployError
 
 
@@ -90,6 +91,9 @@ class SafetyConfig:
     max_missed_replies: int = 5  # consecutive torque replies missing -> motors off
     imu_max_identical: int = 10  # this many bit-identical samples in a row: a frozen unit, treated as stale
     max_gap_s: float = 0.05  # a loop stall / clock jump longer than this: torque zero, state reset, soft start
+    # this device's own torque limit (N*m at the hip), whatever a bundle says: `uniexo-pi run` refuses a bundle
+    # whose tau_max exceeds it, and the motor link clamps every command to it
+    tau_max_nm: float = 15.0
 
 
 @dataclass
@@ -158,7 +162,12 @@ class DeviceConfig:
                 "motors.comm_timeout_ms",
                 "at least two ticks and at most 1000 ms (0 would switch the motor's own comm-loss stop off)",
             ),
-            (mc.status_every >= 1, "motors.status_every", ">= 1"),
+            (
+                _in(mc.kt_nm_per_a * mc.iq_limit_a, 0, MAX_TAU_NM),
+                "motors.iq_limit_a",
+                f"kt_nm_per_a * iq_limit_a (the motor's current cap as torque) <= {MAX_TAU_NM:g} N*m",
+            ),
+            (1 <= mc.status_every <= lp.rate_hz, "motors.status_every", "1 .. one second of ticks (loop.rate_hz)"),
             (0 <= mc.send_retries <= 10, "motors.send_retries", "0 .. 10"),
             (
                 _in(mc.send_retry_s, 0, dt / 8),
@@ -190,6 +199,11 @@ class DeviceConfig:
                 "safety.max_gap_s",
                 "finite, longer than one tick and at most motors.comm_timeout_ms",
             ),
+            (
+                _in(s.tau_max_nm, 0, MAX_TAU_NM) and s.tau_max_nm > 0,
+                "safety.tau_max_nm",
+                f"finite, in (0, {MAX_TAU_NM:g}] N*m",
+            ),
             (self.log.format in ("parquet", "csv"), "log.format", "parquet or csv"),
         ]
 
@@ -213,6 +227,11 @@ def _build(cls, data: Any, where: str, prefix: str):
         raise DeployError(where, f"expected a mapping, got {type(data).__name__}", field=prefix or None)
     hints = get_type_hints(cls)
     names = {f.name for f in fields(cls)}
+    odd = [k for k in data if not isinstance(k, str)]
+    if odd:
+        raise DeployError(
+            where, f"key {odd[0]!r} is not a name; expected some of {sorted(names)}", field=prefix or None
+        )
     unknown = sorted(set(data) - names)
     if unknown:
         raise DeployError(where, f"unknown keys {unknown}; expected some of {sorted(names)}", field=prefix or None)
@@ -249,7 +268,34 @@ def load_config(path: str | Path) -> DeviceConfig:
     if not path.is_file():
         raise DeployError(path, "device config not found")
     try:
-        data = yaml.safe_load(path.read_text())
-    except yaml.YAMLError as exc:
-        raise DeployError(path, f"not valid YAML ({exc})") from exc
+        data = yaml.load(path.read_text(), Loader=_UniqueKeyLoader)  # noqa: S506 - a SafeLoader subclass
+    except _DuplicateKey as exc:
+        raise DeployError(path, f"key given twice (lines {exc.lines}); keep one", field=exc.key) from None
+    except (yaml.YAMLError, UnicodeDecodeError) as exc:
+        raise DeployError(path, f"not valid YAML ({' '.join(str(exc).split())})") from None
+    except OSError as exc:
+        raise DeployError(path, f"cannot be read ({exc.strerror or exc})") from None
     return config_from_dict(data, where=str(path))
+
+
+class _DuplicateKey(Exception):
+    def __init__(self, key: str, lines: str):
+        self.key, self.lines = key, lines
+
+
+class _UniqueKeyLoader(yaml.SafeLoader):
+    """safe_load, but a key given twice in one mapping is an error: YAML lets the last one win silently, so a
+    second `iq_limit_a` or `imu:` would replace the first without a word."""
+
+    def construct_mapping(self, node, deep=False):
+        seen: dict = {}
+        for key_node, _ in node.value:
+            key = self.construct_object(key_node, deep=deep)
+            mark = key_node.start_mark
+            try:
+                first = seen.setdefault(key, mark)
+            except TypeError:  # an unhashable key (a list): SafeLoader says so itself
+                break
+            if first is not mark:
+                raise _DuplicateKey(str(key), f"{first.line + 1} and {mark.line + 1}")
+        return super().construct_mapping(node, deep=deep)

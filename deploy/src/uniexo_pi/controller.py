@@ -16,8 +16,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from uniexo_pi.bundle import Bundle
+from uniexo_pi.bundle import SIDECAR, Bundle
 from uniexo_pi.config import SafetyConfig
+from uniexo_pi.errors import DeployError
 from uniexo_pi.filters import SosFilter
 from uniexo_pi.policy import OnnxPolicy, WindowBuffer
 
@@ -66,14 +67,33 @@ class TickResult:
     flags: int
 
 
+def check_bundle_fits(bundle: Bundle, rate_hz: float, safety: SafetyConfig, config: str = "device config") -> None:
+    """Refuse a bundle this device must not run: trained at another loop rate, or asking for more torque than
+    the device's own limit (`safety.tau_max_nm` in `config`), which no bundle can raise."""
+    sc, where = bundle.sidecar, bundle.path / SIDECAR
+    if abs(sc.rate_hz - rate_hz) > 1e-9:
+        raise DeployError(
+            where,
+            f"{sc.rate_hz:g} Hz, but {config} runs the loop at loop.rate_hz = {rate_hz:g} Hz",
+            field="window.rate_hz",
+        )
+    if sc.tau_max > safety.tau_max_nm:
+        raise DeployError(
+            where,
+            f"{sc.tau_max:g} N*m exceeds this device's limit safety.tau_max_nm = {safety.tau_max_nm:g} N*m ({config}); "
+            "refused, not clamped: export within the device's limit",
+            field="output.tau_max",
+        )
+
+
 class Controller:
     """Holds the window, the network and the safety state; `step` runs once per tick."""
 
     def __init__(self, bundle: Bundle, safety: SafetyConfig, rate_hz: float, policy: OnnxPolicy | None = None):
         sc = bundle.sidecar
-        if abs(sc.rate_hz - rate_hz) > 1e-9:
-            raise ValueError(f"bundle trained at {sc.rate_hz} Hz; the loop runs at {rate_hz} Hz")
-        self.safety, self.dt, self.tau_max = safety, 1.0 / rate_hz, sc.tau_max
+        check_bundle_fits(bundle, rate_hz, safety)
+        # (the device's limit is the ceiling even where a caller skipped the check: min, not the bundle's alone)
+        self.safety, self.dt, self.tau_max = safety, 1.0 / rate_hz, min(sc.tau_max, safety.tau_max_nm)
         self.window = WindowBuffer(sc.window_samples)
         self.policy = policy or OnnxPolicy(bundle)
         self.lowpass = SosFilter(sc.filter_sos, 2)

@@ -140,7 +140,10 @@ class MotorLink:
         iq_limit_a: float = 10.0,
         send_retries: int = 3,
         send_retry_s: float = 0.001,
+        tau_limit_nm: float | None = None,
     ):
+        """`tau_limit_nm`: the device's own torque limit (`safety.tau_max_nm`); the current clamp is then the
+        smaller of `iq_limit_a` and `tau_limit_nm / kt`, whatever the controller asks for."""
         import can  # lazy: python-can ~0.1 s; the frame codecs and the runtime module load without it
 
         # the config checks these with the key named; a link built by hand must not invert the clamp either
@@ -148,12 +151,15 @@ class MotorLink:
             raise ValueError(f"motor {motor_id}: kt_nm_per_a must be finite and > 0, got {kt_nm_per_a}")
         if not (math.isfinite(iq_limit_a) and iq_limit_a > 0):
             raise ValueError(f"motor {motor_id}: iq_limit_a must be finite and > 0, got {iq_limit_a}")
+        if tau_limit_nm is not None and not (math.isfinite(tau_limit_nm) and tau_limit_nm > 0):
+            raise ValueError(f"motor {motor_id}: tau_limit_nm must be finite and > 0, got {tau_limit_nm}")
         if direction not in (1, -1):
             raise ValueError(f"motor {motor_id}: direction must be +1 or -1, got {direction}")
         if send_retries < 0 or not (math.isfinite(send_retry_s) and send_retry_s >= 0):
             raise ValueError(f"motor {motor_id}: send_retries >= 0 and a finite send_retry_s >= 0 expected")
         self.bus, self.motor_id = bus, motor_id
-        self.kt, self.direction, self.iq_limit = kt_nm_per_a, direction, iq_limit_a
+        self.kt, self.direction = kt_nm_per_a, direction
+        self.iq_limit = iq_limit_a if tau_limit_nm is None else min(iq_limit_a, tau_limit_nm / kt_nm_per_a)
         self.request_id, self.reply_id = REQUEST_BASE + motor_id, REPLY_BASE + motor_id
         self.send_retries, self.send_retry_s = send_retries, send_retry_s
         self.retried_sends = 0  # transient send errors that a retry cured
@@ -186,7 +192,8 @@ class MotorLink:
         ) from err
 
     def send_torque(self, tau_nm: float) -> int:
-        """0xA1 for `tau_nm` at the output, current clamped to +-iq_limit; NaN gives zero current."""
+        """0xA1 for `tau_nm` at the output, current clamped to +-iq_limit (and the device's torque limit); NaN gives
+        zero current."""
         iq = self.direction * tau_nm / self.kt
         lim = self.iq_limit
         if not (-lim <= iq <= lim):  # NaN fails both comparisons, so it lands here too

@@ -150,14 +150,17 @@ class Runtime:
         motors: dict[str, MotorLink],
         log: SessionLog | None = None,
         clock=None,
+        policy=None,
     ):
+        """`policy`: the bundle's network when the caller loaded it already (`uniexo-pi run` does, before any
+        hardware is opened, so a bad graph is a bad-input exit)."""
         missing = [n for n in IMU_NAMES if n not in imus] + [f"motor {leg}" for leg in LEGS if leg not in motors]
         if missing:
             raise ValueError(f"runtime needs {missing}")
         self.cfg, self.bundle, self.imus, self.motors, self.log = cfg, bundle, imus, motors, log
         self.clock = clock or RealClock()
         self.dt = 1.0 / cfg.loop.rate_hz
-        self.controller = Controller(bundle, cfg.safety, cfg.loop.rate_hz)
+        self.controller = Controller(bundle, cfg.safety, cfg.loop.rate_hz, policy=policy)
         oe = cfg.imu.one_euro
         self.one_euro = OneEuroFilter(4, oe.mincutoff, oe.beta, oe.dcutoff)
         self.axis = np.asarray(cfg.imu.flexion_axis, dtype=np.float64)

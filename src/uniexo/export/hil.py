@@ -167,6 +167,7 @@ def replay(
             iq_limit_a=cfg.motors.iq_limit_a,
             send_retries=cfg.motors.send_retries,
             send_retry_s=cfg.motors.send_retry_s,
+            tau_limit_nm=cfg.safety.tau_max_nm,
         )
     meta = {"bundle_sha256": bundle.sha256, "source": "hil_replay", **(metadata or {})}
     slog = SessionLog(log_path, meta, fmt="csv" if str(log_path).endswith(".csv") else "parquet")
