@@ -60,3 +60,29 @@ def test_stitch_is_deterministic_and_reports_worst(clips):
 def test_bad_blend_is_rejected(clips):
     with pytest.raises(InputError, match="stitch.blend_seconds"):
         build_sequence("s", clips[:2], standing_pose(clips), 1.0, 0.6)
+
+
+def test_stitch_refuses_a_negative_seed_and_nonfinite_input_in_one_line(tmp_path, clips):
+    """Was: `uniexo stitch --seed -1` a numpy traceback; NaN in the input went into sequences.parquet, exit 0."""
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+    from typer.testing import CliRunner
+
+    from uniexo.cli import app
+    from uniexo.motion.schema import write_motion
+
+    with pytest.raises(InputError, match="seed") as err:
+        stitch_sequences(clips, 1, 2, 3, 1.5, 0.5, seed=-1)
+    assert err.value.field == "seed"
+    src = tmp_path / "train.parquet"
+    write_motion(src, clips)
+    out = tmp_path / "out"
+    result = CliRunner().invoke(app, ["stitch", str(src), "--out", str(out), "--seed", "-1"])
+    assert result.exit_code != 0 and "[seed]" in result.output and "Traceback" not in result.output
+    table = pq.read_table(src)
+    values = table.column("root_pos_x").to_numpy().copy()
+    values[7] = np.nan
+    pq.write_table(table.set_column(table.column_names.index("root_pos_x"), "root_pos_x", pa.array(values)), src)
+    result = CliRunner().invoke(app, ["stitch", str(src), "--out", str(out)])
+    assert result.exit_code != 0 and "[root_pos_x]" in result.output and "clip w0" in result.output
+    assert not (out / "sequences.parquet").exists()

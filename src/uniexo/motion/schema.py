@@ -118,17 +118,30 @@ class MotionClip:
             if value.shape != shape:
                 raise InputError(where, f"clip {self.clip_id}: shape {value.shape}, expected {shape}", field=name)
             if name != "skill" and not np.all(np.isfinite(value)):
-                raise InputError(where, f"clip {self.clip_id}: non-finite values", field=name)
+                frame, *rest = np.argwhere(~np.isfinite(value))[0]
+                raise InputError(
+                    where,
+                    f"clip {self.clip_id}: non-finite value {value[(frame, *rest)]} at frame {frame}",
+                    field=_column_of(name, rest, value.shape[1:]),
+                )
+        if not np.all(np.isfinite(self.time)):
+            frame = int(np.argwhere(~np.isfinite(self.time))[0][0])
+            raise InputError(
+                where, f"clip {self.clip_id}: non-finite value {self.time[frame]} at frame {frame}", field="time"
+            )
         return self
 
 
-def to_table(clips: list[MotionClip]):
-    """Concatenate clips into one Arrow table in the retarget schema."""
+def to_table(clips: list[MotionClip], where: str = "motion table"):
+    """Concatenate clips into one Arrow table in the retarget schema; a NaN or inf in any clip is refused, naming
+    `where` (the file it is for), the clip and the column (Parquet would keep it, and every reader after)."""
     import pyarrow as pa  # lazy: pyarrow is slow; stages and env configs import this module
 
     schema = arrow_schema()
     if not clips:
         return schema.empty_table()
+    for c in clips:
+        c.check(where)
     columns: dict[str, np.ndarray] = {
         "clip_id": np.concatenate([np.full(c.num_frames, c.clip_id, dtype=object) for c in clips]),
         "skill": np.concatenate([np.asarray(c.skill, dtype=object) for c in clips]),
@@ -175,6 +188,7 @@ def from_table(table, where: str = "motion table") -> list[MotionClip]:
             where, f"not a uniexo motion table: missing columns {missing[:5]}{'...' if len(missing) > 5 else ''}"
         )
     clip_ids = np.asarray(table.column("clip_id").to_pylist(), dtype=object)
+    _check_columns(table, clip_ids, where)
     skills = np.asarray(table.column("skill").to_pylist(), dtype=object)
     time = table.column("time").to_numpy()
     flat = (
@@ -182,6 +196,12 @@ def from_table(table, where: str = "motion table") -> list[MotionClip]:
         if len(time)
         else np.zeros((0, len(FLOAT_COLS)))
     )
+    bad = ~np.isfinite(flat)
+    if bad.any() or not np.all(np.isfinite(time)):
+        row, j = np.argwhere(bad)[0] if bad.any() else (int(np.argwhere(~np.isfinite(time))[0][0]), None)
+        column = FLOAT_COLS[j] if j is not None else "time"
+        value = flat[row, j] if j is not None else time[row]
+        raise InputError(where, f"clip {clip_ids[row]}: non-finite value {value} in row {row}", field=column)
     out: list[MotionClip] = []
     if len(time) == 0:
         return out
@@ -221,6 +241,44 @@ def from_table(table, where: str = "motion table") -> list[MotionClip]:
     return out
 
 
+def _check_columns(table, clip_ids: np.ndarray, where: str) -> None:
+    """Every column of the schema holds its type and no nulls (a string in a float column, a missing clip id)."""
+    import pyarrow as pa  # lazy: as in arrow_schema
+
+    for f in arrow_schema():
+        col = table.column(f.name)
+        numeric = pa.types.is_floating(col.type) or pa.types.is_integer(col.type)
+        text = pa.types.is_string(col.type) or pa.types.is_large_string(col.type)
+        if not (text if pa.types.is_string(f.type) else numeric):
+            raise InputError(
+                where,
+                f"type {col.type}; expected {'strings' if pa.types.is_string(f.type) else 'numbers'}",
+                field=f.name,
+            )
+        if col.null_count:
+            row = int(np.flatnonzero(col.is_null().to_numpy(zero_copy_only=False))[0])
+            raise InputError(where, f"clip {clip_ids[row]}: null in row {row}; expected a value", field=f.name)
+
+
+def _column_of(name: str, index: list, shape: tuple[int, ...]) -> str:
+    """The table column of element `index` (after the frame axis, of `shape`) of MotionClip array `name`."""
+    cols = {
+        "root_pos": ROOT_POS_COLS,
+        "root_quat": ROOT_QUAT_COLS,
+        "root_linvel": ROOT_LINVEL_COLS,
+        "root_angvel": ROOT_ANGVEL_COLS,
+        "q": Q_COLS,
+        "qd": QD_COLS,
+        "body_pos": BODY_POS_COLS,
+        "body_vel": BODY_VEL_COLS,
+        "body_rot6d": BODY_ROT6D_COLS,
+    }.get(name)
+    if cols is None or not index:
+        return name
+    flat = int(np.ravel_multi_index(tuple(int(i) for i in index), shape))
+    return cols[flat] if flat < len(cols) else name
+
+
 def _version(table) -> str:
     meta = table.schema.metadata or {}
     return meta.get(b"uniexo_motion_schema", b"unknown").decode()
@@ -235,6 +293,4 @@ def read_motion(path: str | Path) -> list[MotionClip]:
 def write_motion(path: str | Path, clips: list[MotionClip], metadata: dict[str, str] | None = None) -> None:
     from uniexo.io import write_parquet  # lazy: as read_table
 
-    for c in clips:
-        c.check(str(path))
-    write_parquet(path, to_table(clips), metadata)
+    write_parquet(path, to_table(clips, where=str(path)), metadata)

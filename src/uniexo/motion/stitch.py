@@ -245,6 +245,8 @@ def stitch_sequences(
         raise InputError(
             "params.yaml", f"need 2 <= clips_min <= clips_max, got {clips_min}, {clips_max}", field="stitch.clips_min"
         )
+    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
+        raise InputError("seed", f"{seed!r}; expected an integer >= 0 (numpy's seeds are non-negative)", field="seed")
     rng = np.random.default_rng(seed)
     by_skill: dict[str, list[MotionClip]] = {}
     for c in clips:

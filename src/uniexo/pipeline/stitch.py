@@ -34,7 +34,8 @@ def stitch_and_write(clips, s, seed: int, out: Path, progress: Callable[[int, in
             field="stitch.max_junction_jump_m",
         )
     out = Path(out)
-    write_parquet(out / artifacts.stitch_sequences().name, to_table(seqs))
+    sequences = out / artifacts.stitch_sequences().name
+    write_parquet(sequences, to_table(seqs, where=str(sequences)))
     write_parquet(out / artifacts.stitch_provenance().name, provenance_table(provenance))
     return seqs, worst
 
