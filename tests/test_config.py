@@ -1,3 +1,4 @@
+import re
 import textwrap
 
 import pytest
@@ -216,3 +217,31 @@ def test_resolved_params_are_the_whole_file_at_its_profile(tmp_path):
     p.write_text("profile: paper\nenv:\n  num_envs: {smoke: 2, paper: 8192}\nseed: 1\n")
     assert resolved_params(p) == {"profile": "paper", "env": {"num_envs": 8192}, "seed": 1}
     assert set(resolved_params()) == {"profile", "seed", *SECTIONS}  # the real file, every section: what a report shows
+
+
+@pytest.mark.parametrize(
+    "text, problem",
+    [
+        ("profile: smoke\n1: 2\n", "key 1 is not a name (line 2)"),
+        ("profile: smoke\nstitch:\n  seed_x: 1\n  7: 2\n", "key 7 is not a name (line 4)"),
+        ("profile: smoke\n? [a, b]\n: 2\n", "key a sequence is not a name (line 2)"),
+    ],
+)
+def test_a_key_that_is_not_a_name_is_one_line(tmp_path, text, problem):
+    """Was: a TypeError from sorting str against int keys, or from hashing a list."""
+    with pytest.raises(InputError, match=re.escape(problem)) as info:
+        load_config(write(tmp_path, text))
+    assert "\n" not in str(info.value)
+
+
+def test_a_key_that_is_not_a_name_in_a_mapping_built_in_code_is_an_input_error():
+    from uniexo.typed_config import build
+
+    with pytest.raises(InputError, match="key 3 is not a name"):
+        build(RetargetConfig, {"iterations": 3, 3: "x"}, where="here")
+
+
+def test_the_controller_torque_limit_stays_within_the_devices_ceiling(tmp_path):
+    with pytest.raises(InputError) as info:
+        load_config(overrides={"predictor.controller.tau_max": 1e6}, sections=("predictor",))
+    assert info.value.field == "predictor.controller.tau_max"

@@ -88,7 +88,7 @@ def load_config(
     if profile not in PROFILES:
         raise InputError(path, f"must be one of {PROFILES}, got {profile!r}", field="profile")
     known = set(TOP_LEVEL) | set(SECTIONS)
-    unknown = sorted(k for k in raw if k not in known)
+    unknown = sorted(str(k) for k in raw if k not in known)
     if unknown:
         raise InputError(path, f"unknown key (known keys here: {sorted(known)})", field=unknown[0])
     cls = config_class(sections)
@@ -113,10 +113,17 @@ def _read(path: Path) -> dict[str, Any]:
     try:
         raw = yaml.load(path.read_text(), Loader=_unique_key_loader()) or {}
     except yaml.YAMLError as exc:
-        raise InputError(path, f"not valid YAML: {exc}") from exc
+        raise InputError(path, f"not valid YAML: {_one_line(exc)}") from None
     if not isinstance(raw, dict):
         raise InputError(path, "top level must be a mapping of sections")
     return raw
+
+
+def _one_line(exc) -> str:
+    """A YAML error as one line: what is wrong and where (PyYAML's own text spans several, with a caret)."""
+    mark = getattr(exc, "problem_mark", None)
+    problem = getattr(exc, "problem", None) or str(exc)
+    return " ".join((problem + (f" (line {mark.line + 1})" if mark else "")).split())
 
 
 def _unique_key_loader():
@@ -131,10 +138,11 @@ def _unique_key_loader():
         seen = set()
         for key_node, _ in node.value:
             key = loader.construct_object(key_node, deep=deep)
+            if not isinstance(key, str):  # a list as a key is unhashable; a number never names a params key
+                what = repr(key) if isinstance(key_node, yaml.ScalarNode) else f"a {key_node.id}"
+                raise yaml.constructor.ConstructorError(None, None, f"key {what} is not a name", key_node.start_mark)
             if key in seen:
-                raise yaml.constructor.ConstructorError(
-                    None, None, f"duplicate key {key!r} (line {key_node.start_mark.line + 1})", key_node.start_mark
-                )
+                raise yaml.constructor.ConstructorError(None, None, f"duplicate key {key!r}", key_node.start_mark)
             seen.add(key)
         return loader.construct_mapping(node, deep=deep)
 

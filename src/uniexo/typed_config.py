@@ -68,6 +68,11 @@ def build(cls: type[T], data: Any, *, where: str, prefix: str = "", profile: str
         raise InputError(where, f"expected a mapping, got {type(data).__name__}", field=prefix or "<root>")
     hints = typing.get_type_hints(cls)
     fields = {f.name: f for f in dataclasses.fields(cls) if f.init}
+    odd = [k for k in data if not isinstance(k, str)]
+    if odd:
+        raise InputError(
+            where, f"key {odd[0]!r} is not a name (known keys here: {sorted(fields)})", field=prefix or "<root>"
+        )
     unknown = sorted(set(data) - set(fields))
     if unknown:
         raise InputError(where, f"unknown key (known keys here: {sorted(fields)})", field=_join(prefix, unknown[0]))

@@ -119,6 +119,7 @@ def test_bad_inputs():
     [
         ({"hidden_dims": ["wide"]}, "config.hidden_dims[0]"),  # was a bare ValueError from int("wide")
         ({"tau_max": -1.0}, "config.tau_max"),
+        ({"tau_max": 1e6}, "config.tau_max"),  # was accepted: the export then wrote it into the bundle
         ({"lowpass_hz": 80.0}, "config.lowpass_hz"),
     ],
 )
@@ -127,3 +128,12 @@ def test_bad_checkpoint_config_names_the_dotted_key(tmp_path, config, key):
     with pytest.raises(InputError) as err:
         load_checkpoint(tmp_path / "c.pt")
     assert err.value.field == key and err.value.where == str(tmp_path / "c.pt")
+
+
+def test_the_torque_ceiling_is_the_pis():
+    from uniexo.policies.exo_controller import TAU_MAX_CEILING_NM
+    from uniexo_pi.bundle import MAX_TAU_NM
+
+    assert TAU_MAX_CEILING_NM == MAX_TAU_NM
+    with pytest.raises(InputError, match="tau_max"):
+        ExoControllerConfig(tau_max=float("nan")).validate()

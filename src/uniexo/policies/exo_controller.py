@@ -30,6 +30,9 @@ CHECKPOINT_FORMAT = "uniexo-exo-controller/1"
 WINDOW_LAYOUT = "angle_this,vel_this,angle_other,vel_other,mean_abs_vel_this,mean_abs_vel_other"
 
 
+TAU_MAX_CEILING_NM = 30.0  # the device runtime refuses any bundle above it (X8-25: 25 N*m peak)
+
+
 @dataclass(frozen=True)
 class ExoControllerConfig:
     """Shape and output mapping of pi_e; defaults are the paper's values."""
@@ -38,7 +41,8 @@ class ExoControllerConfig:
     rate_hz: float = field(default=100.0, metadata=bounds(gt=0))  # control and logging rate
     hidden_dims: tuple[int, ...] = field(default=(256, 128), metadata=bounds(ge=1))
     activation: str = "silu"
-    tau_max: float = field(default=15.0, metadata=bounds(gt=0))  # N*m, training and hardware experiments
+    # N*m, training and hardware experiments; never above the Pi's ceiling (uniexo_pi.bundle.MAX_TAU_NM)
+    tau_max: float = field(default=15.0, metadata=bounds(gt=0, le=TAU_MAX_CEILING_NM))
     lowpass_hz: float = 6.0  # command low-pass cutoff
     lowpass_order: int = field(default=2, metadata=bounds(ge=1))  # Butterworth order of the causal command filter
 
@@ -55,8 +59,8 @@ class ExoControllerConfig:
             raise InputError(where, f"window of {self.window_samples} samples; need >= 2", field="window_s")
         if not 0.0 < self.lowpass_hz < self.rate_hz / 2:
             raise InputError(where, f"{self.lowpass_hz} Hz; expected in (0, {self.rate_hz / 2})", field="lowpass_hz")
-        if self.tau_max <= 0:
-            raise InputError(where, f"{self.tau_max}; expected > 0", field="tau_max")
+        if not 0 < self.tau_max <= TAU_MAX_CEILING_NM:  # (also for a config built in code, not through `build`)
+            raise InputError(where, f"{self.tau_max}; expected > 0 and <= {TAU_MAX_CEILING_NM:g} N*m", field="tau_max")
         if self.activation not in _ACTIVATIONS:
             raise InputError(where, f"{self.activation!r}; expected one of {sorted(_ACTIVATIONS)}", field="activation")
 
