@@ -118,6 +118,10 @@ stages:
         - src/uniexo/__init__.py
         - src/uniexo/artifacts.py
         - src/uniexo/config.py
+        - src/uniexo/coadapt/__init__.py
+        - src/uniexo/coadapt/actor.py
+        - src/uniexo/policies/exo_controller.py
+        - src/uniexo/policies/unified.py
         - src/uniexo/training/__init__.py
         - src/uniexo/training/clips.py
         - src/uniexo/training/metrics.py
@@ -168,6 +172,9 @@ stages:
         - src/uniexo/__init__.py
         - src/uniexo/artifacts.py
         - src/uniexo/config.py
+        - src/uniexo/coadapt/__init__.py
+        - src/uniexo/coadapt/actor.py
+        - src/uniexo/policies/exo_controller.py
         - src/uniexo/training/__init__.py
         - src/uniexo/training/clips.py
         - src/uniexo/training/dagger.py
@@ -215,6 +222,9 @@ stages:
       - src/uniexo/__init__.py
       - src/uniexo/artifacts.py
       - src/uniexo/config.py
+      - src/uniexo/coadapt/__init__.py
+      - src/uniexo/coadapt/actor.py
+      - src/uniexo/policies/exo_controller.py
       - src/uniexo/training/__init__.py
       - src/uniexo/training/clips.py
       - src/uniexo/training/metrics.py
@@ -270,6 +280,9 @@ stages:
       - src/uniexo/__init__.py
       - src/uniexo/artifacts.py
       - src/uniexo/config.py
+      - src/uniexo/coadapt/__init__.py
+      - src/uniexo/coadapt/actor.py
+      - src/uniexo/policies/exo_controller.py
       - src/uniexo/training/__init__.py
       - src/uniexo/training/task.py
       - src/uniexo/sections/__init__.py
@@ -396,6 +409,8 @@ stages:
       - src/uniexo/__init__.py
       - src/uniexo/artifacts.py
       - src/uniexo/config.py
+      - src/uniexo/coadapt/__init__.py
+      - src/uniexo/coadapt/actor.py
       - src/uniexo/training/__init__.py
       - src/uniexo/training/task.py
       - src/uniexo/sections/__init__.py

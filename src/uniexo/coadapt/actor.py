@@ -13,11 +13,12 @@ from dataclasses import asdict
 from typing import Any
 
 import torch
-from rsl_rl.utils import resolve_callable, unpad_trajectories
+from rsl_rl.utils import unpad_trajectories
 from tensordict import TensorDict
 from torch import nn
 
 from uniexo.policies.exo_controller import ExoController, ExoControllerConfig
+from uniexo.rl.checkpoint import check_classes, resolve_distribution_class, resolve_model_class
 from uniexo.typed_config import build
 
 MODEL_CLASS = "uniexo.coadapt.actor:CoadaptActor"
@@ -38,7 +39,8 @@ class ExoActor(nn.Module):
         self.group = group
         self.controller = ExoController(cfg)
         dist = dict(distribution_cfg)
-        self.distribution = resolve_callable(dist.pop("class_name"))(1, **dist)  # one std, broadcast over the legs
+        # (an allow-listed class only: the config may come from a checkpoint, `rl.checkpoint.check_classes`)
+        self.distribution = resolve_distribution_class(dist.pop("class_name"))(1, **dist)  # one std for both legs
 
     def mean(self, obs, masks: torch.Tensor | None = None) -> torch.Tensor:
         x = obs[self.group]
@@ -81,7 +83,8 @@ class CoadaptActor(nn.Module):
         self.num_human_actions = int(human["num_actions"])
         if output_dim != self.num_human_actions + NUM_LEGS:
             raise ValueError(f"{output_dim} actions; the actors give {self.num_human_actions} + {NUM_LEGS}")
-        cls = resolve_callable(human["model_class"])
+        check_classes(human, "coadapt actor", "human.")
+        cls = resolve_model_class(human["model_class"], "coadapt actor", "human.model_class")
         self.human = cls(obs, {obs_set: groups}, obs_set, self.num_human_actions, **human["model_kwargs"])
         cfg = build(ExoControllerConfig, dict(exo), where="coadapt actor", prefix="exo")
         self.exo = ExoActor(obs, exo_group, cfg, distribution_cfg)

@@ -45,6 +45,7 @@ from uniexo.envs.snapshot import rng_state, set_rng_state
 from uniexo.errors import InputError, TimeBudgetReached, check_finite
 from uniexo.io import atomic_path, read_checkpoint
 from uniexo.rl import distributed
+from uniexo.rl.checkpoint import check_classes
 from uniexo.rl.config import TrainConfig, rsl_rl_train_cfg
 
 CHECKPOINT_FORMAT = 1
@@ -250,6 +251,7 @@ class PpoTrainer:
         self.train_cfg = rsl_rl_train_cfg(cfg, seed)
         self.train_cfg["multi_gpu"] = self.dist.multi_gpu_cfg()
         if actor is not None:
+            check_classes(actor, "actor")  # rsl_rl resolves the names below: allow-listed classes only
             kwargs = dict(actor["model_kwargs"])
             kwargs["distribution_cfg"] = dict(kwargs["distribution_cfg"])
             self.train_cfg["actor"] = {"class_name": actor["model_class"], **kwargs}
