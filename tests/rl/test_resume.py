@@ -58,7 +58,7 @@ def test_the_same_run_resumes_and_more_iterations_continue_it(tmp_path):
     assert all(torch.equal(a, b) for a, b in zip(again.alg.actor.parameters(), first.alg.actor.parameters()))
 
 
-def test_no_state_is_said_and_a_fresh_run_deletes_the_old_state(tmp_path):
+def test_no_state_is_said_and_a_fresh_run_moves_the_old_state_aside(tmp_path):
     data = tmp_path / "train.parquet"
     data.write_bytes(b"clips v1")
     cfg = tiny_config()
@@ -66,9 +66,42 @@ def test_no_state_is_said_and_a_fresh_run_deletes_the_old_state(tmp_path):
     resume_or_start(_trainer(cfg), tmp_path / "none", True, _identity(cfg, data), lines.append)
     assert "no training state" in lines[0]
     _finished_run(tmp_path, cfg, data)
-    assert (tmp_path / "state" / "last.pt").exists()
-    resume_or_start(_trainer(cfg), tmp_path / "state", False, _identity(cfg, data), print)
-    assert not (tmp_path / "state" / "last.pt").exists()
+    state = tmp_path / "state"
+    old = (state / "last.pt").read_bytes()
+    lines.clear()
+    resume_or_start(_trainer(cfg), state, False, _identity(cfg, data), lines.append)
+    assert not (state / "last.pt").exists()  # a later `resume: true` cannot pick it up ...
+    assert (state / "previous.pt").read_bytes() == old and str(state / "previous.pt") in lines[0]  # ... but it is kept
+
+
+def test_a_fresh_run_that_fails_before_saving_loses_no_earlier_state(tmp_path):
+    """Was: `resume: false` deleted last.pt at stage start, so one failed `dvc repro` threw away a long run."""
+    data = tmp_path / "train.parquet"
+    data.write_bytes(b"clips v1")
+    cfg = tiny_config()
+    _finished_run(tmp_path, cfg, data)
+    state = tmp_path / "state"
+    old = (state / "last.pt").read_bytes()
+    for _ in range(2):  # two fresh runs in a row that both fail at their first iteration
+        trainer = _trainer(cfg)
+        resume_or_start(trainer, state, False, _identity(cfg, data), print)
+
+        def broken(*a, **k):
+            raise RuntimeError("first iteration failed")
+
+        trainer.alg.update = broken
+        with pytest.raises(RuntimeError):
+            trainer.learn(2, checkpoint_dir=state)
+    assert (state / "previous.pt").read_bytes() == old
+
+
+def test_the_identity_holds_the_library_versions():
+    from uniexo.rl.resume import LIBRARIES
+
+    identity = run_identity({"seed": 1}, [], code="c")
+    assert set(identity["libraries"]) == set(LIBRARIES) and identity["libraries"]["torch"] == torch.__version__
+    other = {**identity, "libraries": {**identity["libraries"], "mjlab": "0.0.1"}}
+    assert identity_differences(identity, other)[0].startswith("libraries.mjlab:")
 
 
 def test_a_state_without_identity_differs():

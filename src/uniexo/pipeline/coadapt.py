@@ -22,6 +22,7 @@ from uniexo import artifacts
 from uniexo.errors import InputError
 from uniexo.io import write_json
 from uniexo.pipeline.context import StageContext
+from uniexo.pipeline.dvcfile import code_fingerprint
 from uniexo.training.clips import unified_set
 from uniexo.training.metrics import final_train_metrics
 from uniexo.training.resume import resume_or_start
@@ -142,7 +143,9 @@ def run_coadapt(ctx: StageContext) -> None:
     ]
     state_dir = artifacts.training_state_dir(ctx.stage)
     history = trainer.learn(
-        checkpoint_dir=resume_or_start(trainer, state_dir, ctx.stage, sec, env_cfg, ctx.cfg.seed, inputs, ctx.log)
+        checkpoint_dir=resume_or_start(
+            trainer, state_dir, ctx.stage, sec, env_cfg, ctx.cfg.seed, inputs, ctx.log, code_fingerprint(ctx.stage)
+        )
     )
     venv.close()
     save_outputs(artifacts.coadapt_dir(), trainer, human, predictor, tau_max=predictor.config.tau_max)

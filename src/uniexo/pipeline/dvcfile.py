@@ -72,3 +72,25 @@ def params_sections(stage: str, root: str | Path = ".") -> tuple[str, ...] | Non
         return None
     wanted = {p.split(".")[0] for p in paths(found, "params")} | {stage.split("@")[0]}
     return tuple(n for n in SECTIONS if n in wanted)
+
+
+def code_fingerprint(stage: str, root: str | Path = ".") -> str:
+    """sha256 over exactly the code `stage` runs: the source deps dvc.yaml lists for it (each file, and the .py
+    files of each listed folder), by path and content. Without a dvc.yaml that declares the stage (a scratch
+    folder), all of the imported uniexo package: more than the stage runs, never less."""
+    import hashlib  # lazy: only the training stages fingerprint their code
+
+    found = declared(stage, root)
+    if found is None:
+        package = Path(__file__).resolve().parents[1]
+        files = [(f.relative_to(package.parent).as_posix(), f) for f in sorted(package.rglob("*.py"))]
+    else:
+        files = []
+        for dep in sorted(p for p in paths(found, "deps") if not p.startswith("artifacts/")):
+            path = Path(root, dep)
+            found_files = sorted(path.rglob("*.py")) if path.is_dir() else [path]
+            files += [(f.relative_to(root).as_posix(), f) for f in found_files]
+    h = hashlib.sha256()
+    for name, f in files:
+        h.update(f"{name}\0".encode() + (f.read_bytes() if f.is_file() else b"<missing>") + b"\0")
+    return h.hexdigest()[:16]

@@ -19,6 +19,7 @@ from uniexo.errors import InputError
 from uniexo.io import atomic_path, write_json
 from uniexo.motion.schema import read_motion
 from uniexo.pipeline.context import StageContext
+from uniexo.pipeline.dvcfile import code_fingerprint
 from uniexo.training.clips import unified_set
 from uniexo.training.metrics import final_train_metrics
 from uniexo.training.resume import resume_or_start
@@ -127,7 +128,9 @@ def run_finetune(ctx: StageContext) -> None:
     inputs = [artifacts.dagger_round_dir(best) / "student.pt", artifacts.retarget_train(), artifacts.stitch_sequences()]
     state_dir = artifacts.training_state_dir(ctx.stage)
     history = trainer.learn(
-        checkpoint_dir=resume_or_start(trainer, state_dir, ctx.stage, sec, env_cfg, ctx.cfg.seed, inputs, ctx.log)
+        checkpoint_dir=resume_or_start(
+            trainer, state_dir, ctx.stage, sec, env_cfg, ctx.cfg.seed, inputs, ctx.log, code_fingerprint(ctx.stage)
+        )
     )
     venv.close()
     with atomic_path(artifacts.finetune_dir()) as tmp:  # the policy and the selection table, or nothing

@@ -13,6 +13,7 @@ from uniexo import artifacts
 from uniexo.errors import InputError
 from uniexo.io import write_json
 from uniexo.pipeline.context import StageContext
+from uniexo.pipeline.dvcfile import code_fingerprint
 from uniexo.training.clips import skill_clips
 from uniexo.training.metrics import final_train_metrics
 from uniexo.training.resume import resume_or_start
@@ -50,7 +51,9 @@ def run_train_expert(ctx: StageContext) -> None:
     state_dir = artifacts.training_state_dir(ctx.stage)
     inputs = [artifacts.retarget_train()]
     history = trainer.learn(
-        checkpoint_dir=resume_or_start(trainer, state_dir, ctx.stage, sec, ctx.cfg.env, ctx.cfg.seed, inputs, ctx.log)
+        checkpoint_dir=resume_or_start(
+            trainer, state_dir, ctx.stage, sec, ctx.cfg.env, ctx.cfg.seed, inputs, ctx.log, code_fingerprint(ctx.stage)
+        )
     )
     checkpoint = save_policy(trainer, artifacts.expert_checkpoint(skill), skill=skill, profile=ctx.cfg.profile)
     venv.close()

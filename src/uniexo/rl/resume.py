@@ -31,6 +31,7 @@ CODE_PACKAGES = (
     "training",
 )  # what a training run executes
 STATE_FILE = "last.pt"
+PREVIOUS_FILE = "previous.pt"  # a fresh run's predecessor, kept until it has saved its own state
 
 
 def file_sha256(path: str | Path, chunk: int = 1 << 20) -> str:
@@ -66,6 +67,23 @@ def code_fingerprint(packages: Iterable[str] = CODE_PACKAGES) -> str:
     return h.hexdigest()[:16]
 
 
+LIBRARIES = ("torch", "rsl-rl-lib", "mjlab", "mujoco", "mujoco-warp", "warp-lang")  # what computes a run's numbers
+
+
+def library_versions(names: Iterable[str] = LIBRARIES) -> dict[str, str]:
+    """The installed version of each library a training run computes with ("absent" where not installed): a
+    state trained under one torch or mjlab is not the same run under another."""
+    from importlib import metadata  # lazy: only a training stage's identity needs it
+
+    out = {}
+    for name in names:
+        try:
+            out[name] = metadata.version(name)
+        except metadata.PackageNotFoundError:
+            out[name] = "absent"
+    return out
+
+
 def _plain(value: Any) -> Any:
     if is_dataclass(value) and not isinstance(value, type):
         value = asdict(value)
@@ -74,12 +92,18 @@ def _plain(value: Any) -> Any:
 
 def run_identity(config: Mapping[str, Any], inputs: Iterable[str | Path], code: str | None = None) -> dict[str, Any]:
     """What defines a run: `config` (each value a dataclass or plain data; schedule keys dropped from the top level
-    of each), the inputs' hashes and the code fingerprint."""
+    of each), the inputs' hashes, the code fingerprint (`code`: the stage's own, `pipeline.dvcfile.code_fingerprint`;
+    default: the training packages) and the versions of the libraries that compute it."""
     resolved = {}
     for name, value in config.items():
         v = _plain(value)
         resolved[name] = {k: x for k, x in v.items() if k not in SCHEDULE_KEYS} if isinstance(v, dict) else v
-    return {"config": resolved, "inputs": input_hashes(inputs), "code": code or code_fingerprint()}
+    return {
+        "config": resolved,
+        "inputs": input_hashes(inputs),
+        "code": code or code_fingerprint(),
+        "libraries": library_versions(),
+    }
 
 
 def identity_differences(saved: Mapping[str, Any] | None, current: Mapping[str, Any], limit: int = 6) -> list[str]:
@@ -102,13 +126,21 @@ def identity_differences(saved: Mapping[str, Any] | None, current: Mapping[str, 
 def resume_or_start(trainer, state_dir: str | Path, resume: bool, identity: dict, log: Callable[[str], None]) -> Path:
     """The run's training-state folder, after resuming `trainer` from its last state when `resume` asks for it and
     the state belongs to this run (an error naming the differences otherwise). A fresh run (`resume: false`)
-    deletes an old state, so that a later `resume: true` cannot pick it up."""
+    moves an old state aside (`previous.pt`, said in the log), so that a later `resume: true` cannot pick it up
+    and a fresh run that fails early loses nothing; a state of its own replaces the one aside only where the
+    fresh run got as far as saving (a failed fresh run leaves `last.pt` absent, so the next fresh run keeps the
+    older `previous.pt`)."""
     state_dir = Path(state_dir)
     last = state_dir / STATE_FILE
     trainer.run_identity = identity
     if not resume:
-        if last.exists():
-            last.unlink()
+        if last.exists():  # kept, not deleted: this run may fail before it saves its own
+            aside = state_dir / PREVIOUS_FILE
+            last.replace(aside)
+            log(
+                f"resume: false: the previous training state is kept as {aside} until this run saves its own "
+                f"(rename it to {STATE_FILE} and set resume: true to continue that run)"
+            )
         return state_dir
     if not last.exists():
         log(f"resume: no training state at {last}; starting a fresh run")
@@ -120,7 +152,7 @@ def resume_or_start(trainer, state_dir: str | Path, resume: bool, identity: dict
             last,
             "this training state belongs to another run, so resuming would hand on its weights "
             "as this run's: " + "; ".join(diffs) + ". Set resume: false to start afresh (the old "
-            "state is then deleted)",
+            f"state is then kept as {PREVIOUS_FILE})",
             field="resume",
         )
     trainer.load(last, state)

@@ -20,9 +20,11 @@ def resume_or_start(
     seed: int,
     inputs: Sequence[Path],
     log: Callable[[str], None],
+    code: str | None = None,
 ) -> Path:
     """`state_dir`, after resuming `trainer` from its last state there when `section.resume` asks for it and the
-    state is this run's: the same run name, params `section`, `env` params, seed, `inputs` and training code. A
-    fresh run deletes an old state, so that a later `resume: true` cannot pick it up."""
-    identity = run_identity({"stage": run, "section": section, "env": env, "seed": seed}, inputs)
+    state is this run's: the same run name, params `section`, `env` params, seed, `inputs`, code (`code`: the
+    stage's own fingerprint, `pipeline.dvcfile.code_fingerprint`) and library versions. A fresh run moves an old
+    state aside (`rl.resume`), so that a later `resume: true` cannot pick it up."""
+    identity = run_identity({"stage": run, "section": section, "env": env, "seed": seed}, inputs, code=code)
     return resume_run(trainer, state_dir, section.resume, identity, log)
