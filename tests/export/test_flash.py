@@ -46,8 +46,14 @@ def fake_pi(tmp_path, monkeypatch):
 @pytest.fixture
 def device_yaml(tmp_path):
     p = tmp_path / "device.yaml"
-    p.write_text("imu: {backend: sim}\nmotors: {interface: virtual}\n")
+    p.write_text(HARDWARE_YAML)
     return p
+
+
+HARDWARE_YAML = (
+    "imu:\n  backend: ble\n  characteristic: uuid\n  pelvis: {address: 'AA:01'}\n"
+    "  thigh_l: {address: 'AA:02', sensor_id: 2}\n  thigh_r: {address: 'AA:03', sensor_id: 3}\n"
+)
 
 
 def _target(home):
@@ -195,3 +201,25 @@ def test_dry_run_of_a_registry_version_that_does_not_exist_fails(checkpoint, tmp
     assert lines == []  # refused before any command was planned
     res = flash("models:/uniexo-exo-controller/1", _target(fake_pi), dry_run=True, echo=lines.append)
     assert res["bundle_sha256"] == m["bundle_sha256"] and not (fake_pi / ".ssh_calls").exists()
+
+
+@pytest.mark.parametrize(
+    "extra, field",
+    [
+        ("motors: {interface: virtual}\n", "motors.interface"),  # no motors on it: the Pi refuses it at start
+        ("motors: {iq_limit_a: 8.0, iq_limit_a: 80.0}\n", "iq_limit_a"),
+        ("safety: {tau_max_nm: 10.0}\n", "output.tau_max"),  # the bundle's 15 N*m above this device's limit
+        ("loop: {rate_hz: 50}\n", "window.rate_hz"),
+    ],
+)
+def test_a_device_config_the_pi_would_refuse_is_refused_before_planning(checkpoint, tmp_path, fake_pi, extra, field):
+    """Was: planned and flashed; the Pi refused it only after its unit had been replaced."""
+    export_bundle(checkpoint, tmp_path / "bundle")
+    cfg = tmp_path / "device.yaml"
+    cfg.write_text(HARDWARE_YAML + extra)
+    lines = []
+    for dry_run in (True, False):
+        with pytest.raises(InputError, match="device config rejected") as err:
+            flash(tmp_path / "bundle", _target(fake_pi), device_config=cfg, dry_run=dry_run, echo=lines.append)
+        assert err.value.field == field and "\n" not in str(err.value)
+    assert lines == [] and not (fake_pi / ".ssh_calls").exists()

@@ -29,7 +29,7 @@ from pathlib import Path
 from uniexo.errors import InputError
 from uniexo.export.registry import registry_version, resolve_bundle
 from uniexo_pi.bundle import verify_bundle
-from uniexo_pi.errors import BundleIntegrityError
+from uniexo_pi.errors import DeployError
 
 log = logging.getLogger(__name__)
 
@@ -169,8 +169,8 @@ def flash(
             mv = registry_version(str(bundle_ref))
             bundle, bhash = Path(f"<download of {bundle_ref}>"), mv.tags.get("bundle_sha256") or "<bundle_sha256>"
             run.echo(f"[dry-run] resolve {bundle_ref} via the MLflow registry (version {mv.version} exists)")
-        if device_config is not None and not Path(device_config).is_file():
-            raise InputError(device_config, "device config not found")
+        if device_config is not None:
+            check_device_config(device_config, bundle if bundle.is_dir() else None)
         wheel = build_wheel(work, run)
         ssh = target.ssh()
         # the remote home, asked once (a dry run assumes the usual /home/USER)
@@ -226,11 +226,31 @@ def flash(
         shutil.rmtree(work, ignore_errors=True)
 
 
+def check_device_config(path: str | Path, bundle: Path | None = None):
+    """The device.yaml to install, read as `uniexo-pi run` reads it on the Pi (real IMUs and motors only; the
+    bundle within its torque limit and at its loop rate): refused here, before any command is planned, rather
+    than by the Pi after its unit was replaced."""
+    from uniexo_pi.cli import check_hardware_config  # lazy: as verify_bundle's module, the Pi's own checks
+    from uniexo_pi.config import load_config
+
+    try:
+        cfg = load_config(path)
+        check_hardware_config(cfg, str(path))
+        if bundle is not None:
+            from uniexo_pi.bundle import load_bundle
+            from uniexo_pi.controller import check_bundle_fits  # lazy: numpy, onnxruntime
+
+            check_bundle_fits(load_bundle(bundle, verify=False), cfg.loop.rate_hz, cfg.safety, str(path))
+    except DeployError as exc:
+        raise InputError(exc.where, f"device config rejected: {exc.problem}", field=exc.field) from None
+    return cfg
+
+
 def _verify_local(bundle: Path) -> dict:
     """The Pi's own check (`uniexo_pi.bundle.verify_bundle`), before anything leaves this machine."""
     try:
         return verify_bundle(bundle)
-    except BundleIntegrityError as exc:
+    except DeployError as exc:
         raise InputError(bundle, f"{exc}; re-export the bundle") from exc
 
 
