@@ -10,6 +10,8 @@ import hashlib
 import json
 from pathlib import Path
 
+from uniexo.errors import InputError
+
 ARROW_TO_MLFLOW = {
     "double": "double",
     "float": "float",
@@ -42,9 +44,13 @@ def md5(path: Path) -> str:
 
 def describe(path: Path) -> dict[str, str]:
     """The fields of an MLflow Dataset for one Parquet file (schema as MLflow's colspec, rows as profile)."""
-    import pyarrow.parquet as pq  # lazy: pyarrow is slow; pipeline.common imports this module via tracking
+    import pyarrow as pa  # lazy: pyarrow is slow; pipeline.common imports this module via tracking
+    import pyarrow.parquet as pq  # lazy: as pyarrow
 
-    meta = pq.ParquetFile(path)
+    try:
+        meta = pq.ParquetFile(path)
+    except (pa.ArrowException, OSError) as exc:  # the named error `read_table` gives, before the stage reads it
+        raise InputError(path, f"not a readable Parquet table ({type(exc).__name__}: {exc})") from None
     cols = [
         {"name": f.name, "type": ARROW_TO_MLFLOW.get(str(f.type), "binary" if "binary" in str(f.type) else str(f.type))}
         for f in meta.schema_arrow

@@ -56,3 +56,59 @@ def test_coadapt_without_its_actors_names_the_missing_checkpoint(tmp_path):
     assert r.returncode == 2, r.stderr
     assert "artifacts/finetune/model.pt" in r.stderr and "dvc repro finetune" in r.stderr
     assert "Traceback" not in r.stderr and not (tmp_path / "artifacts" / "coadapt").exists()
+
+
+def _stage_main_in(tmp_path, monkeypatch, body):
+    """`stage_main("stitch", body)` in `tmp_path`, its exit code and stderr."""
+    import pytest
+
+    from uniexo.pipeline.common import stage_main
+
+    (tmp_path / "params.yaml").write_text("profile: smoke\n")
+    monkeypatch.chdir(tmp_path)
+    monkeypatch.setenv("MLFLOW_TRACKING_URI", f"sqlite:///{tmp_path}/mlflow.db")
+    monkeypatch.setattr(sys, "argv", ["stitch"])
+    with pytest.raises(SystemExit) as stop:
+        stage_main("stitch", body)
+    return stop.value.code
+
+
+def test_an_unwritable_output_folder_fails_before_the_work(tmp_path, monkeypatch, capsys):
+    """Was: found only when the results were written, after every training iteration had run."""
+    import uniexo.pipeline.common as common
+
+    def refuse(*a, **k):
+        raise PermissionError(13, "Permission denied")
+
+    monkeypatch.setattr(common.tempfile, "TemporaryFile", refuse)  # (root ignores a read-only mode bit)
+    ran = []
+    assert _stage_main_in(tmp_path, monkeypatch, ran.append) == 2
+    err = capsys.readouterr().err
+    assert ran == [] and "[outs]: not writable" in err and "Permission denied" in err and "Traceback" not in err
+
+
+def test_a_full_disk_is_one_line(tmp_path, monkeypatch, capsys):
+    """Was: 48 lines of traceback."""
+
+    def body(ctx):
+        raise OSError(28, "No space left on device", "artifacts/finetune/model.pt")
+
+    assert _stage_main_in(tmp_path, monkeypatch, body) == 1
+    err = capsys.readouterr().err
+    ours = [line for line in err.splitlines() if line.startswith("uniexo stitch")]  # (MLflow logs its own lines)
+    assert len(ours) == 1 and "Traceback" not in err
+    assert "No space left on device" in ours[0] and "artifacts/finetune/model.pt" in ours[0]
+
+
+def test_a_dep_that_is_not_parquet_is_named_before_mlflow_logs_it(tmp_path):
+    """Was: the MLflow input logging (before the stage's own `read_table`) raised a pyarrow traceback."""
+    import pytest
+
+    from uniexo.dataset_inputs import describe
+    from uniexo.errors import InputError
+
+    bad = tmp_path / "train.parquet"
+    bad.write_text("clip,frame\na,0\n")
+    with pytest.raises(InputError, match="not a readable Parquet table") as err:
+        describe(bad)
+    assert err.value.where == str(bad)

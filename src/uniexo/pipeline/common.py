@@ -28,6 +28,8 @@ def stage_main(name: str, body: Callable[[StageContext], None], params: str | Pa
         if removed:  # a killed earlier run's half-written outputs (gigabytes for a DAgger round at paper sizes)
             print(f"[{stage}] removed {len(removed)} temp folder(s) a killed run left: {removed[0]} ...", flush=True)
         cfg = load_config(params, sections=params_sections(stage))  # only what it reads: see uniexo.sections
+        for out in stage_outputs(stage) or ["artifacts/.", "reports/."]:  # before the work, not after hours of it
+            check_writable(Path(out).parent, field="outs")
         section = getattr(cfg, name, None)
         logged = {"profile": cfg.profile, "seed": cfg.seed, **({name: section} if section is not None else {})}
         with StageRun(stage, params=logged, profile=cfg.profile) as run:
@@ -38,6 +40,9 @@ def stage_main(name: str, body: Callable[[StageContext], None], params: str | Pa
         print(f"uniexo {stage}: error: {exc}", file=sys.stderr)
         sys.exit(2)
     except NonFiniteError as exc:
+        print(f"uniexo {stage}: error: {exc}", file=sys.stderr)
+        sys.exit(1)
+    except OSError as exc:  # a full disk, a folder made read-only meanwhile: one line, not a traceback
         print(f"uniexo {stage}: error: {exc}", file=sys.stderr)
         sys.exit(1)
     except TimeBudgetReached as exc:  # not a result: no outputs, DVC keeps the stage out of date
