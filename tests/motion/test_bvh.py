@@ -161,6 +161,16 @@ def _broken(tmp_path, **kw) -> Path:
             ),
             "CHANNELS",
         ),
+        (  # was a scipy ValueError naming no file, which `on_bad_clip: skip` did not skip
+            lambda tp: write(
+                tp,
+                bvh_text().replace(
+                    "CHANNELS 3 Zrotation Yrotation Xrotation", "CHANNELS 3 Zrotation Zrotation Xrotation", 1
+                ),
+                "broken.bvh",
+            ),
+            "CHANNELS",
+        ),
     ],
     ids=[
         "truncated",
@@ -175,6 +185,7 @@ def _broken(tmp_path, **kw) -> Path:
         "no-motion",
         "unbalanced",
         "bad-channels",
+        "repeated-axes",
     ],
 )
 def test_bad_input_names_file_and_field(tmp_path, make, field):
@@ -201,3 +212,15 @@ def test_real_cmu_conventions(shared_mocap):
         assert 0.75 < np.mean(leg) < 0.9, rel
         # Standing height: the pelvis about a leg length above the lowest toe.
         assert 0.8 < joints[:, 0, 2].mean() - joints[:, SMPL_INDEX["left_foot"], 2].min() < 1.1, rel
+
+
+def test_a_clip_with_repeated_rotation_axes_is_skipped_when_asked(tmp_path):
+    from uniexo.motion.sources import collect_real_clips
+
+    write(tmp_path, bvh_text(), "good.bvh")
+    text = bvh_text().replace("CHANNELS 3 Zrotation Yrotation Xrotation", "CHANNELS 3 Zrotation Zrotation Xrotation", 1)
+    write(tmp_path, text, "repeated.bvh")
+    (tmp_path / "MANIFEST.tsv").write_text("file\tskill\ngood.bvh\twalk\nrepeated.bvh\twalk\n")
+    clips, skipped = collect_real_clips(tmp_path, "MANIFEST.tsv", "skip")
+    assert len(clips) == 1 and [s["path"] for s in skipped] == [str(tmp_path / "repeated.bvh")]
+    assert "an axis repeated" in skipped[0]["reason"]

@@ -244,9 +244,16 @@ def _parse_hierarchy(path: Path, head: str) -> list[BvhJoint]:
                 n = int(tokens[i + 1])
                 chans = tokens[i + 2 : i + 2 + n]
                 valid = {f"{a}{k}" for a in "XYZ" for k in ("position", "rotation")}
-                if len(chans) != n or any(c not in valid for c in chans):
+                rot_axes = [c[0] for c in chans if c.endswith("rotation")]
+                pos_axes = [c[0] for c in chans if c.endswith("position")]
+                # an axis twice (Zrotation Zrotation) is no Euler order: refused here, naming the file and joint
+                repeated = len(set(rot_axes)) != len(rot_axes) or len(set(pos_axes)) != len(pos_axes)
+                if len(chans) != n or any(c not in valid for c in chans) or repeated:
                     raise InputError(
-                        path, f"joint {joints[stack[-1]].name}: bad CHANNELS {' '.join(chans)}", field="CHANNELS"
+                        path,
+                        f"joint {joints[stack[-1]].name}: bad CHANNELS {' '.join(chans)}"
+                        + (" (an axis repeated)" if repeated else ""),
+                        field="CHANNELS",
                     )
                 j = joints[stack[-1]]
                 j.channels, j.channel_start = list(chans), nch
