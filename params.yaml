@@ -127,6 +127,8 @@ train_expert:                # uniexo.sections.train_expert.TrainExpertConfig; p
   fused_optimizer: {smoke: false, paper: true}   # torch's fused Adam (CUDA only)
   compile: false   # open: torch.compile of the layer stacks; off until a GPU run shows it pays back (benchmarks/train_throughput.py ours+compile)
   eval_episodes_per_clip: 1                      # deterministic policy from frame 0: one episode per held-out clip
+  eval_every: null                               # open: held-out check every N iterations too (a learning curve of the coverage); null: at the end only
+  train_on: null                                 # open: the clip label trained on; null: the expert's own skill (the CPU ladder's stand rung sets stand)
   actor:
     hidden_dims: {smoke: [64, 64], fast: [512, 256, 128], paper: [2048, 1536, 1024, 1024, 512, 512]}   # paper (KINESIS sizes)
     activation: silu                             # paper

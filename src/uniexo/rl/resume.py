@@ -19,7 +19,7 @@ from typing import Any
 
 from uniexo.errors import InputError
 
-SCHEDULE_KEYS = frozenset({"iterations", "save_interval", "resume", "max_minutes"})  # how long, not what
+SCHEDULE_KEYS = frozenset({"iterations", "save_interval", "resume", "max_minutes", "eval_every"})  # how long, not what
 CODE_PACKAGES = (
     "rl",
     "envs",
