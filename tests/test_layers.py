@@ -17,6 +17,7 @@ LAYERS = {
     "io": 0,
     "artifacts": 0,
     "provenance": 0,
+    "console": 0,
     "model": 1,
     "motion": 1,
     "envs": 2,

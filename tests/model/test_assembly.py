@@ -142,3 +142,18 @@ def test_from_dict_round_trip_and_unknown_keys():
     with pytest.raises(InputError, match="params.yaml:model") as err:
         build(ModelConfig, {"tau_maxx": 1.0}, where="params.yaml:model")
     assert err.value.field == "tau_maxx"
+
+
+def test_the_spec_mjlab_gets_leaves_its_options_to_mujococfg():
+    """Options left on the entity spec made mjlab warn at attach and compile, and MuJoCo print a conflict."""
+    from mjlab.sim import MujocoCfg
+    from mjlab.utils.spec import non_default_option_fields
+
+    cfg = ModelConfig(timestep=1.0 / 250.0, iterations=7)
+    spec = build_model_spec(cfg)
+    assert set(non_default_option_fields(spec.option)) >= {"timestep", "iterations", "jacobian"}
+    assert non_default_option_fields(assembly.without_options(spec).option) == []
+    model = spec.compile()
+    MujocoCfg(**assembly.mjlab_mujoco_kwargs(cfg)).apply(model)  # what mjlab's Simulation does with them
+    assert model.opt.timestep == pytest.approx(1.0 / 250.0) and model.opt.iterations == 7
+    assert model.opt.jacobian == mujoco.mjtJacobian.mjJAC_SPARSE

@@ -19,7 +19,7 @@ from typing import TYPE_CHECKING
 
 from uniexo.envs.layout import GROUPS, LAYOUT, check_layout
 from uniexo.errors import InputError
-from uniexo.model.assembly import ModelConfig, build_model_spec, mjlab_mujoco_kwargs
+from uniexo.model.assembly import ModelConfig, build_model_spec, mjlab_mujoco_kwargs, without_options
 from uniexo.motion.schema import FPS
 
 if TYPE_CHECKING:
@@ -119,7 +119,7 @@ def make_imitation_env_cfg(
     check_layout()
     if clips is None and not task.motion_files:
         raise InputError("imitation task config", "no motion files given", field="motion_files")
-    spec = build_model_spec(task.model)
+    spec = without_options(build_model_spec(task.model))  # the options travel in MujocoCfg below
 
     funcs = {
         "foot_contacts": obs.foot_contacts,

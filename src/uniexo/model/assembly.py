@@ -162,21 +162,26 @@ def build_model(cfg: ModelConfig = ModelConfig()) -> "mujoco.MjModel":
     return build_model_spec(cfg).compile()
 
 
+OPTION_FIELDS = ("timestep", "integrator", "solver", "jacobian", "cone", "iterations", "ls_iterations", "tolerance")
+
+
 def mjlab_mujoco_kwargs(cfg: ModelConfig) -> dict:
     """Keyword arguments for `mjlab.sim.MujocoCfg` matching the options set on the spec.
 
     mjlab overwrites `model.opt` with its MujocoCfg, so the env must pass these explicitly.
     """
-    return {
-        "timestep": cfg.timestep,
-        "integrator": cfg.integrator,
-        "solver": cfg.solver,
-        "jacobian": cfg.jacobian,
-        "cone": cfg.cone,
-        "iterations": cfg.iterations,
-        "ls_iterations": cfg.ls_iterations,
-        "tolerance": cfg.tolerance,
-    }
+    return {name: getattr(cfg, name) for name in OPTION_FIELDS}
+
+
+def without_options(spec: "mujoco.MjSpec") -> "mujoco.MjSpec":
+    """`spec` with MuJoCo's default `<option>`, for mjlab: it takes the options from `MujocoCfg`
+    (`mjlab_mujoco_kwargs`), and any left on an entity make it warn twice and MuJoCo print an attach conflict."""
+    import mujoco  # lazy: as _set_options
+
+    default = mujoco.MjSpec().option
+    for name in OPTION_FIELDS:
+        setattr(spec.option, name, getattr(default, name))
+    return spec
 
 
 def exo_joint_names() -> tuple[str, ...]:
