@@ -100,6 +100,27 @@ def test_progress_line_and_metrics_per_iteration(tmp_path):
     assert (tmp_path / "last.pt").exists()  # written at the end (3 is not a multiple of save_interval 2)
 
 
+def test_progress_line_never_prints_nan_before_an_episode_ends():
+    from uniexo.rl.trainer import PpoTrainer
+
+    lines = []
+    t = PpoTrainer(FakeVecEnv(horizon=1000), tiny_config(iterations=2), "cpu", seed=0, echo=lines.append)
+    t.learn()
+    assert math.isnan(t.history[-1]["mean_reward"])  # the metric stays NaN (MLflow skips it) ...
+    assert all("no episode finished yet" in line and "nan" not in line for line in lines)  # ... the line says so
+
+
+def test_episode_progress_is_a_running_mean_over_the_episodes_that_ended():
+    from uniexo.rl.trainer import episode_progress
+
+    nothing = {"episodes": 0.0, "mean_reward": math.nan, "mean_episode_length": math.nan, "termination_rate": math.nan}
+    first = {"episodes": 1.0, "mean_reward": 1.0, "mean_episode_length": 10.0, "termination_rate": 1.0}
+    later = {"episodes": 3.0, "mean_reward": 2.0, "mean_episode_length": 30.0, "termination_rate": 0.0}
+    assert episode_progress([nothing]) == "no episode finished yet"
+    assert episode_progress([first, nothing, later]) == "reward 1.750 | ep len 25.0 | term 0.25 (4 ep)"
+    assert episode_progress([first, nothing, later], window=3) == "reward 2.000 | ep len 30.0 | term 0.00 (3 ep)"
+
+
 def test_episode_stats_count_only_finished_episodes():
     from uniexo.rl.trainer import EpisodeStats
 

@@ -360,8 +360,8 @@ class PpoTrainer:
             eta = (time.perf_counter() - t_start) / done * (total - self.iteration)
             self.echo(
                 f"[{self.name}] it {self.iteration}/{total} | {m['steps_per_s']:,.0f} steps/s "
-                f"(rollout {m['rollout_s']:.2f} s, update {m['update_s']:.2f} s) | reward {m['mean_reward']:.3f} "
-                f"| ep len {m['mean_episode_length']:.1f} | term {m['termination_rate']:.2f} | ETA {_hms(eta)}"
+                f"(rollout {m['rollout_s']:.2f} s, update {m['update_s']:.2f} s) | {episode_progress(self.history)} "
+                f"| ETA {_hms(eta)}"
             )
             if self.log_metrics is not None and self.dist.is_main:
                 self.log_metrics(m, self.iteration)
@@ -505,6 +505,27 @@ def _set_precision(precision: str) -> None:
 def _sync(device: str) -> None:
     if str(device).startswith("cuda"):
         torch.cuda.synchronize()
+
+
+def episode_progress(history: list[dict[str, float]], window: int = 100) -> str:
+    """The progress line's episode part: running means over the last `window` or more episodes that ended (as
+    rsl_rl's 100-episode buffers), weighted by each iteration's count; no NaN before the first one ends."""
+    episodes = reward = length = terms = 0.0
+    for m in reversed(history):
+        n = m.get("episodes", 0.0)
+        if n:
+            episodes += n
+            reward += n * m["mean_reward"]
+            length += n * m["mean_episode_length"]
+            terms += n * m["termination_rate"]
+        if episodes >= window:
+            break
+    if not episodes:
+        return "no episode finished yet"
+    return (
+        f"reward {reward / episodes:.3f} | ep len {length / episodes:.1f} | term {terms / episodes:.2f} "
+        f"({episodes:.0f} ep)"
+    )
 
 
 def _hms(seconds: float) -> str:
