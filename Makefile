@@ -11,7 +11,7 @@ include mk/team.mk
 .PHONY: help install repro lint test test-fast ui metrics clean-artifacts deploy
 
 help:
-	@echo "make repro   - set up .venv and run the default (smoke) pipeline with dvc repro"
+	@echo "make repro   - set up .venv, run the default (smoke) pipeline with dvc repro, print its summary"
 	@echo "make test    - set up .venv and run the test suite (includes a smoke dvc repro)"
 	@echo "make lint    - ruff (120 columns, import order, formatting)"
 	@echo "make ui      - MLflow dashboard on http://127.0.0.1:5000"
@@ -26,8 +26,7 @@ install: $(STAMP)
 
 repro: $(STAMP)
 	test -d .dvc || $(BIN)/dvc init -q
-	$(BIN)/dvc repro
-	$(BIN)/dvc metrics show
+	@since=$$(date +%s) && echo "$(BIN)/dvc repro" && $(BIN)/dvc repro && $(BIN)/uniexo summary --since $$since
 
 lint: $(STAMP)
 	$(BIN)/ruff check .

@@ -11,6 +11,7 @@ stages:
       - src/uniexo/__init__.py
       - src/uniexo/artifacts.py
       - src/uniexo/config.py
+      - src/uniexo/pipeline/plan.py
       - src/uniexo/sections/__init__.py
       - src/uniexo/sections/data.py
       - src/uniexo/typed_config.py
@@ -45,6 +46,7 @@ stages:
       - src/uniexo/__init__.py
       - src/uniexo/artifacts.py
       - src/uniexo/config.py
+      - src/uniexo/pipeline/plan.py
       - src/uniexo/sections/__init__.py
       - src/uniexo/sections/retarget.py
       - src/uniexo/typed_config.py
@@ -81,6 +83,7 @@ stages:
       - src/uniexo/__init__.py
       - src/uniexo/artifacts.py
       - src/uniexo/config.py
+      - src/uniexo/pipeline/plan.py
       - src/uniexo/sections/__init__.py
       - src/uniexo/sections/stitch.py
       - src/uniexo/typed_config.py
@@ -118,6 +121,8 @@ stages:
         - src/uniexo/__init__.py
         - src/uniexo/artifacts.py
         - src/uniexo/config.py
+        - src/uniexo/console.py
+        - src/uniexo/pipeline/plan.py
         - src/uniexo/training/__init__.py
         - src/uniexo/training/clips.py
         - src/uniexo/training/metrics.py
@@ -168,6 +173,8 @@ stages:
         - src/uniexo/__init__.py
         - src/uniexo/artifacts.py
         - src/uniexo/config.py
+        - src/uniexo/console.py
+        - src/uniexo/pipeline/plan.py
         - src/uniexo/training/__init__.py
         - src/uniexo/training/clips.py
         - src/uniexo/training/dagger.py
@@ -215,6 +222,8 @@ stages:
       - src/uniexo/__init__.py
       - src/uniexo/artifacts.py
       - src/uniexo/config.py
+      - src/uniexo/console.py
+      - src/uniexo/pipeline/plan.py
       - src/uniexo/training/__init__.py
       - src/uniexo/training/clips.py
       - src/uniexo/training/metrics.py
@@ -270,6 +279,8 @@ stages:
       - src/uniexo/__init__.py
       - src/uniexo/artifacts.py
       - src/uniexo/config.py
+      - src/uniexo/console.py
+      - src/uniexo/pipeline/plan.py
       - src/uniexo/training/__init__.py
       - src/uniexo/training/task.py
       - src/uniexo/sections/__init__.py
@@ -317,6 +328,7 @@ stages:
       - src/uniexo/__init__.py
       - src/uniexo/artifacts.py
       - src/uniexo/config.py
+      - src/uniexo/pipeline/plan.py
       - src/uniexo/sections/__init__.py
       - src/uniexo/typed_config.py
       - src/uniexo/errors.py
@@ -351,6 +363,8 @@ stages:
       - src/uniexo/__init__.py
       - src/uniexo/artifacts.py
       - src/uniexo/config.py
+      - src/uniexo/console.py
+      - src/uniexo/pipeline/plan.py
       - src/uniexo/training/__init__.py
       - src/uniexo/training/clips.py
       - src/uniexo/training/metrics.py
@@ -396,6 +410,8 @@ stages:
       - src/uniexo/__init__.py
       - src/uniexo/artifacts.py
       - src/uniexo/config.py
+      - src/uniexo/console.py
+      - src/uniexo/pipeline/plan.py
       - src/uniexo/training/__init__.py
       - src/uniexo/training/task.py
       - src/uniexo/sections/__init__.py
@@ -467,6 +483,7 @@ stages:
       - src/uniexo/__init__.py
       - src/uniexo/artifacts.py
       - src/uniexo/config.py
+      - src/uniexo/pipeline/plan.py
       - src/uniexo/sections/__init__.py
       - src/uniexo/sections/export.py
       - src/uniexo/typed_config.py
@@ -504,6 +521,7 @@ stages:
       - src/uniexo/__init__.py
       - src/uniexo/artifacts.py
       - src/uniexo/config.py
+      - src/uniexo/pipeline/plan.py
       - src/uniexo/sections/__init__.py
       - src/uniexo/sections/deploy.py
       - src/uniexo/sections/export.py

@@ -19,7 +19,7 @@ def uniexo(*args, cwd=None):
 def test_help_lists_subcommands_without_heavy_imports():
     r = uniexo("--help")
     assert r.returncode == 0
-    for sub in ("params", "retarget", "stitch", "relog", "export", "deploy"):
+    for sub in ("params", "summary", "retarget", "stitch", "relog", "export", "deploy"):
         assert sub in r.stdout
     # --help must not pay for the training stack: nothing heavy is imported by the CLI module.
     probe = "import sys, uniexo.cli; print(','.join(m for m in %r if m in sys.modules))" % (HEAVY,)

@@ -35,6 +35,7 @@ LAYERS = {
     "export": 5,
     "training": 5,
     "pipeline": 6,
+    "summary": 6,
     "cli": 7,
 }
 

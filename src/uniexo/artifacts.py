@@ -124,6 +124,12 @@ def training_state_dir(stage: str) -> Path:
     return ARTIFACTS / "training-state" / stage.replace("@", "-")
 
 
+def stage_timing(stage: str) -> Path:
+    """A stage's last run, its wall time and its execution (`uniexo summary`): outside every DVC output, as
+    the training state, since a wall time is no result (two runs must write the same outputs)."""
+    return ARTIFACTS / "timings" / f"{stage.replace('@', '-')}.json"
+
+
 def dagger_round_dir(r: int | str) -> Path:
     """Stage `dagger@<r>`: the unified policy after DAgger round r (0-based)."""
     if not str(r).isdigit():

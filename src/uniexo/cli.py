@@ -38,6 +38,19 @@ def params_cmd(
     typer.echo(json.dumps(dataclasses.asdict(cfg), indent=2))
 
 
+@app.command("summary")
+def summary_cmd(
+    root: Path = typer.Option(Path("."), "--root", help="checkout whose reports/ and dvc.yaml to read"),
+    since: Optional[float] = typer.Option(
+        None, help="Unix time the run began: stages that finished before it count as cached (default: latest run)"
+    ),
+) -> None:
+    """The pipeline on one screen: each stage (ran or cached, wall time, a headline number), Tables II-III."""
+    from uniexo.summary import summary  # lazy: yaml and dvc.yaml parsing (~80 ms); --help must not pay for it
+
+    typer.echo(summary(root, since=since))
+
+
 @app.command("retarget")
 def retarget_cmd(
     files: list[Path] = typer.Argument(..., help="motion files: CMU BVH, SMPL joint-position .npz, MyoSkeleton .npz"),

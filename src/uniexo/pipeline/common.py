@@ -8,11 +8,14 @@ import time
 from collections.abc import Callable
 from pathlib import Path
 
+from uniexo.artifacts import stage_timing
 from uniexo.config import load_config
 from uniexo.errors import InputError, NonFiniteError, TimeBudgetReached
-from uniexo.io import remove_stale_temps
+from uniexo.execution import current_execution
+from uniexo.io import remove_stale_temps, write_json
 from uniexo.pipeline.context import StageContext
 from uniexo.pipeline.dvcfile import artifact_deps, params_sections, stage_outputs
+from uniexo.pipeline.plan import start_line
 from uniexo.tracking import StageRun
 
 EXIT_TIME_BUDGET = 3  # a training stage stopped at its max_minutes, state saved (exit 2: bad input, 1: failure)
@@ -28,12 +31,15 @@ def stage_main(name: str, body: Callable[[StageContext], None], params: str | Pa
         if removed:  # a killed earlier run's half-written outputs (gigabytes for a DAgger round at paper sizes)
             print(f"[{stage}] removed {len(removed)} temp folder(s) a killed run left: {removed[0]} ...", flush=True)
         cfg = load_config(params, sections=params_sections(stage))  # only what it reads: see uniexo.sections
+        print(f"uniexo {start_line(name, item, cfg)}", flush=True)
         section = getattr(cfg, name, None)
         logged = {"profile": cfg.profile, "seed": cfg.seed, **({name: section} if section is not None else {})}
         with StageRun(stage, params=logged, profile=cfg.profile) as run:
             run.log_inputs(artifact_deps(stage))
             body(StageContext(stage=stage, name=name, item=item, cfg=cfg, section=section, run=run))
-            run.log_metrics({"stage_seconds": time.perf_counter() - t0})
+            seconds = time.perf_counter() - t0
+            run.log_metrics({"stage_seconds": seconds})
+            record_timing(stage, seconds)
     except InputError as exc:
         print(f"uniexo {stage}: error: {exc}", file=sys.stderr)
         sys.exit(2)
@@ -48,6 +54,15 @@ def stage_main(name: str, body: Callable[[StageContext], None], params: str | Pa
         f"uniexo {stage}: done in {time.perf_counter() - t0:.1f} s"
         + (f"; runs of this execution: {url}" if url else "")
     )
+
+
+def record_timing(stage: str, seconds: float, root: str | Path = ".") -> Path:
+    """Note how long `stage` took and in which execution (one `dvc repro`), for `uniexo summary`."""
+    execution = current_execution()
+    path = Path(root) / stage_timing(stage)
+    record = {"stage": stage, "seconds": seconds, "finished": time.time(), "execution": execution and execution.key}
+    write_json(path, record)
+    return path
 
 
 def check_writable(folder: Path, field: str = "--out") -> None:
