@@ -22,7 +22,7 @@ from mjlab.managers.action_manager import ActionManager
 from mjlab.managers.reward_manager import RewardManager
 from mjlab.managers.termination_manager import TerminationManager
 
-from uniexo.console import quiet_simulation
+from uniexo.console import quiet_libraries
 from uniexo.envs.buffers import fill_rows
 
 
@@ -63,7 +63,7 @@ class ImitationEnv(ManagerBasedRlEnv):
 
     def __init__(self, cfg: ManagerBasedRlEnvCfg, device: str, sync_free_resets: bool = True, **kwargs):
         self.sync_free_resets = sync_free_resets  # read by load_managers, which the base __init__ calls
-        quiet_simulation()  # Warp's module loads and mjlab's tables: only with UNIEXO_VERBOSE=1
+        quiet_libraries()  # Warp, mjlab and rsl_rl printouts: only with UNIEXO_VERBOSE=1
         super().__init__(cfg, device, **kwargs)
 
     def load_managers(self) -> None:
