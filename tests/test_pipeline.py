@@ -30,6 +30,22 @@ def test_repro_writes_every_declared_output(smoke_repro):
             assert json.loads((smoke_repro / path).read_text()), f"stage {name} wrote empty metrics {path}"
 
 
+def test_repro_output_is_short_and_its_progress_lines_print_no_nan(smoke_repro):
+    """Issue 36, a newcomer's terminal: the libraries quiet, one start line per stage, no nan, then the summary."""
+    from uniexo.pipeline.dvcfile import stages as dvc_stages
+    from uniexo.summary import WIDTH, stage_lines, summary
+
+    log = (smoke_repro / "repro.log").read_text().splitlines()
+    assert len(log) <= 300, f"{len(log)} lines"
+    noise = ("load on device", "<RewardManager>", "Setting seed:", "Actor Model:", "Resolved observation sets")
+    assert not [line for line in log if any(n in line for n in noise)]
+    assert not [line for line in log if "nan" in line.lower().split()], "a progress line prints nan"
+    for stage in dvc_stages(smoke_repro):
+        assert any(line.startswith(f"uniexo {stage}: ") and line.endswith(" (smoke)") for line in log), stage
+    assert all(s.status == "ran" and s.seconds for s in stage_lines(smoke_repro))  # all in this one execution
+    assert max(map(len, summary(smoke_repro).splitlines())) <= WIDTH
+
+
 def test_second_repro_is_up_to_date(smoke_repro):
     env = pipeline_env(smoke_repro)
     status = subprocess.run(["dvc", "status"], cwd=smoke_repro, env=env, capture_output=True, text=True, check=True)
