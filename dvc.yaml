@@ -11,6 +11,7 @@ stages:
       - src/uniexo/__init__.py
       - src/uniexo/artifacts.py
       - src/uniexo/config.py
+      - src/uniexo/pipeline/plan.py
       - src/uniexo/sections/__init__.py
       - src/uniexo/sections/data.py
       - src/uniexo/typed_config.py
@@ -45,6 +46,7 @@ stages:
       - src/uniexo/__init__.py
       - src/uniexo/artifacts.py
       - src/uniexo/config.py
+      - src/uniexo/pipeline/plan.py
       - src/uniexo/sections/__init__.py
       - src/uniexo/sections/retarget.py
       - src/uniexo/typed_config.py
@@ -81,6 +83,7 @@ stages:
       - src/uniexo/__init__.py
       - src/uniexo/artifacts.py
       - src/uniexo/config.py
+      - src/uniexo/pipeline/plan.py
       - src/uniexo/sections/__init__.py
       - src/uniexo/sections/stitch.py
       - src/uniexo/typed_config.py
@@ -122,6 +125,8 @@ stages:
         - src/uniexo/coadapt/actor.py
         - src/uniexo/policies/exo_controller.py
         - src/uniexo/policies/unified.py
+        - src/uniexo/console.py
+        - src/uniexo/pipeline/plan.py
         - src/uniexo/training/__init__.py
         - src/uniexo/training/clips.py
         - src/uniexo/training/metrics.py
@@ -175,6 +180,8 @@ stages:
         - src/uniexo/coadapt/__init__.py
         - src/uniexo/coadapt/actor.py
         - src/uniexo/policies/exo_controller.py
+        - src/uniexo/console.py
+        - src/uniexo/pipeline/plan.py
         - src/uniexo/training/__init__.py
         - src/uniexo/training/clips.py
         - src/uniexo/training/dagger.py
@@ -225,6 +232,8 @@ stages:
       - src/uniexo/coadapt/__init__.py
       - src/uniexo/coadapt/actor.py
       - src/uniexo/policies/exo_controller.py
+      - src/uniexo/console.py
+      - src/uniexo/pipeline/plan.py
       - src/uniexo/training/__init__.py
       - src/uniexo/training/clips.py
       - src/uniexo/training/metrics.py
@@ -283,6 +292,8 @@ stages:
       - src/uniexo/coadapt/__init__.py
       - src/uniexo/coadapt/actor.py
       - src/uniexo/policies/exo_controller.py
+      - src/uniexo/console.py
+      - src/uniexo/pipeline/plan.py
       - src/uniexo/training/__init__.py
       - src/uniexo/training/task.py
       - src/uniexo/sections/__init__.py
@@ -330,6 +341,7 @@ stages:
       - src/uniexo/__init__.py
       - src/uniexo/artifacts.py
       - src/uniexo/config.py
+      - src/uniexo/pipeline/plan.py
       - src/uniexo/sections/__init__.py
       - src/uniexo/typed_config.py
       - src/uniexo/errors.py
@@ -364,6 +376,8 @@ stages:
       - src/uniexo/__init__.py
       - src/uniexo/artifacts.py
       - src/uniexo/config.py
+      - src/uniexo/console.py
+      - src/uniexo/pipeline/plan.py
       - src/uniexo/training/__init__.py
       - src/uniexo/training/clips.py
       - src/uniexo/training/metrics.py
@@ -411,6 +425,8 @@ stages:
       - src/uniexo/config.py
       - src/uniexo/coadapt/__init__.py
       - src/uniexo/coadapt/actor.py
+      - src/uniexo/console.py
+      - src/uniexo/pipeline/plan.py
       - src/uniexo/training/__init__.py
       - src/uniexo/training/task.py
       - src/uniexo/sections/__init__.py
@@ -482,6 +498,7 @@ stages:
       - src/uniexo/__init__.py
       - src/uniexo/artifacts.py
       - src/uniexo/config.py
+      - src/uniexo/pipeline/plan.py
       - src/uniexo/sections/__init__.py
       - src/uniexo/sections/export.py
       - src/uniexo/typed_config.py
@@ -519,6 +536,7 @@ stages:
       - src/uniexo/__init__.py
       - src/uniexo/artifacts.py
       - src/uniexo/config.py
+      - src/uniexo/pipeline/plan.py
       - src/uniexo/sections/__init__.py
       - src/uniexo/sections/deploy.py
       - src/uniexo/sections/export.py
