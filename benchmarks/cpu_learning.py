@@ -30,8 +30,11 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 SHARED = ROOT.parent / "shared"
 # Shared by both rungs: the C engine on one thread (the two rungs run side by side on the 2 cores), 64 envs,
-# 64-64 networks (the CPU probe's, issue 33), 24 steps x 64 envs per iteration, 5 epochs of 4 mini-batches, the
-# paper's PPO otherwise (lr 5e-5 adapted to a KL of 0.01, now that the normalisers no longer break the schedule).
+# 64-64 networks (the CPU probe's, issue 33), 24 steps x 64 envs per iteration, 5 epochs of 4 mini-batches, and a
+# fixed learning rate of 5e-4 (the probe's learner). The paper's schedule (5e-5 adapted to a KL of 0.01) sat at
+# rsl_rl's 1e-5 floor for all of 540 iterations even with the normalisers deferred: at 1e-5 one update's mean KL
+# over 80 excitations was 0.021-0.028, above the 0.02 at which the rate falls
+# (benchmarks/results/cpu_learning_adaptive.json, docs/learning.md).
 COMMON = [
     "profile=smoke",
     "env.device=cpu",
@@ -46,6 +49,8 @@ COMMON = [
     "train_expert.critic.hidden_dims=[64,64]",
     "train_expert.ppo.num_learning_epochs=5",
     "train_expert.ppo.num_mini_batches=4",
+    "train_expert.ppo.schedule=fixed",
+    "train_expert.ppo.learning_rate=5e-4",
 ]
 RUNGS: dict[str, dict] = {
     # 1. stand: synthetic standing clips of 12-20 s (episodes start at a random frame, so short clips would end
