@@ -50,7 +50,7 @@ COMMON = [
     "train_expert.ppo.num_learning_epochs=5",
     "train_expert.ppo.num_mini_batches=4",
     "train_expert.ppo.schedule=fixed",
-    "train_expert.ppo.learning_rate=5e-4",
+    "train_expert.ppo.learning_rate=5.0e-4",
 ]
 RUNGS: dict[str, dict] = {
     # 1. stand: synthetic standing clips of 12-20 s (episodes start at a random frame, so short clips would end
