@@ -36,12 +36,12 @@ def main() -> None:
     name = args.config or best(records)
     rates = [r["steps_per_s"] for r in records if r["config"] == name and r.get("steps_per_s")]
     _, envs, steps, *_ = CANDIDATES[name]
-    iterations = max(1, int(0.9 * args.minutes * 60 * (sum(rates) / len(rates)) / (envs * steps)))
+    iterations = max(1, int(0.75 * args.minutes * 60 * (sum(rates) / len(rates)) / (envs * steps)))
     print(f"best candidate {name}: {iterations} iterations", file=sys.stderr)
     budget = [
         f"train_expert.iterations={iterations}",
         f"train_expert.save_interval={max(1, iterations // 4)}",
-        f"train_expert.max_minutes={args.minutes * 1.5:g}",
+        f"train_expert.max_minutes={args.minutes * 2:g}",
     ]
     print(" ".join([*candidate_params(name), *budget]))
 
