@@ -40,3 +40,14 @@ def test_each_export_is_a_new_version_and_resolves_back(checkpoint, tmp_path, tr
         resolve_bundle("models:/uniexo-exo-controller/latest")
     with pytest.raises(InputError, match="not a bundle"):
         resolve_bundle(tmp_path)
+
+
+def test_an_unusable_sqlite_registry_is_one_line_naming_the_version(tmp_path, monkeypatch):
+    """Was: a traceback from the client's store check (or, before it, ~100 s of SQLAlchemy retries)."""
+    monkeypatch.setenv("MLFLOW_TRACKING_URI", f"sqlite:///{tmp_path / 'gone' / 'mlflow.db'}")
+    with pytest.raises(InputError) as err:
+        resolve_bundle("models:/uniexo-exo-controller/3", tmp_path / "dl")
+    assert str(err.value) == (
+        f"models:/uniexo-exo-controller/3: the model registry at sqlite:///{tmp_path / 'gone' / 'mlflow.db'} cannot be "
+        f"used (TrackingStoreError: its folder {tmp_path / 'gone'} does not exist (create it first))"
+    )

@@ -18,7 +18,7 @@ from pathlib import Path
 from typing import Any
 
 from uniexo.errors import InputError
-from uniexo.tracking import describe_error, experiment_id, tracking_client, tracking_uri
+from uniexo.tracking import TrackingStoreError, describe_error, experiment_id, tracking_client, tracking_uri
 
 log = logging.getLogger(__name__)
 
@@ -118,7 +118,10 @@ def registry_version(ref: str):
     from mlflow.exceptions import MlflowException  # lazy: as mlflow
 
     name, version = parse_model_uri(ref)
-    client = tracking_client()
+    try:
+        client = tracking_client()
+    except TrackingStoreError as exc:
+        raise InputError(ref, f"the model registry at {tracking_uri()} cannot be used ({describe_error(exc)})") from exc
     try:
         return client.get_model_version(name, version)
     except MlflowException as exc:

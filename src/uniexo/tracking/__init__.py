@@ -10,7 +10,8 @@ Default tracking URI: `sqlite:///<repo>/mlflow.db`; `MLFLOW_TRACKING_URI` overri
 server, see docs/team.md). Runs are tagged with the git commit, the DVC stage and the profile.
 
 Modules: `stage_run` (the run a stage opens), `journal` (its local record and the pending folder), `relog`
-(replaying pending journals), `client` (the server connection), `experiment` (the experiment runs go to),
+(replaying pending journals), `client` (the server connection), `local_store` (the sqlite file, checked before
+MLflow opens it), `experiment` (the experiment runs go to),
 `views` (UI links and the saved runs view), `runs` (parent and dead runs), `batch` (params, metrics, inputs).
 """
 
@@ -18,6 +19,7 @@ Modules: `stage_run` (the run a stage opens), `journal` (its local record and th
 from uniexo.tracking.client import describe_error, tracking_client, tracking_uri
 from uniexo.tracking.experiment import EXPERIMENT, EXPERIMENT_KIND, experiment_id, experiment_name
 from uniexo.tracking.journal import PENDING_DIR, Journal, pending, save_pending
+from uniexo.tracking.local_store import TrackingStoreError, check_sqlite_store
 from uniexo.tracking.relog import RelogError, relog_pending
 from uniexo.tracking.runs import fail_dead_runs
 from uniexo.tracking.stage_run import StageRun
@@ -50,6 +52,8 @@ __all__ = [
     "Journal",
     "RelogError",
     "StageRun",
+    "TrackingStoreError",
+    "check_sqlite_store",
     "describe_error",
     "ensure_runs_view",
     "experiment_id",

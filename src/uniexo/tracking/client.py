@@ -1,7 +1,7 @@
 """The tracking server: where it is, a client that gives up fast, and one line for why a call failed.
 
-Every other module reaches MLflow through `tracking_client`, so a dead server costs seconds and its failure is
-reported in words a user can act on, not MLflow's whole URL dump.
+Every other module reaches MLflow through `tracking_client`, so a dead server or an unusable sqlite file costs
+seconds and its failure is reported in words a user can act on, not MLflow's whole URL dump.
 """
 
 from __future__ import annotations
@@ -9,6 +9,8 @@ from __future__ import annotations
 import os
 import time
 from pathlib import Path
+
+from uniexo.tracking.local_store import check_sqlite_store
 
 
 def tracking_uri(root: Path | None = None) -> str:
@@ -25,9 +27,13 @@ def tracking_client(root: Path | None = None):
     os.environ.setdefault("MLFLOW_HTTP_REQUEST_MAX_RETRIES", "2")
     os.environ.setdefault("MLFLOW_HTTP_REQUEST_BACKOFF_FACTOR", "1")
     os.environ.setdefault("MLFLOW_HTTP_REQUEST_TIMEOUT", "10")
+    uri = tracking_uri(root)
+    # And an unusable sqlite file should cost milliseconds, not SQLAlchemy's ~100 s (the registry's too, if its own).
+    for store in dict.fromkeys([uri, os.environ.get("MLFLOW_REGISTRY_URI") or uri]):
+        check_sqlite_store(store)
     from mlflow.tracking import MlflowClient  # lazy: mlflow is slow to import
 
-    return MlflowClient(tracking_uri=tracking_uri(root))
+    return MlflowClient(tracking_uri=uri)
 
 
 def _now_ms() -> int:

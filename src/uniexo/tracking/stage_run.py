@@ -83,11 +83,10 @@ class StageRun:
             return
         self.journal.run_id = self._run_id
         where = self.journal.tracking_uri
+        back = "the store is fixed" if where.startswith("sqlite:") else "the server is back"
         try:
             self.pending_path = save_pending(self.journal)
-            saved = (
-                f"the run is saved in {_rel(self.pending_path)}; re-log it with `uniexo relog` once the server is back"
-            )
+            saved = f"the run is saved in {_rel(self.pending_path)}; re-log it with `uniexo relog` once {back}"
         except Exception as err:  # noqa: BLE001 - e.g. a full disk: say so, still do not fail the stage
             saved = f"and saving it to {PENDING_DIR}/ failed too ({describe_error(err)}): this run's tracking is lost"
         outcome = "the stage's outputs are intact" if exc_type is None else "the stage itself failed too"
