@@ -23,6 +23,16 @@ def test_unlabelled_clip_stops_the_stage_by_default(tmp_path):
         collect_real_clips(tmp_path, "MANIFEST.tsv", "error")
 
 
+def test_a_clip_the_manifest_does_not_list_is_named_as_such(tmp_path):
+    (tmp_path / "MANIFEST.tsv").write_text("file\tskill\n")  # a header alone: it lists nothing (was: "needs columns")
+    (tmp_path / "walk_01.npz").write_bytes(b"")
+    with pytest.raises(InputError) as err:
+        collect_real_clips(tmp_path, "MANIFEST.tsv", "error")
+    assert str(err.value).startswith(
+        f"{tmp_path / 'walk_01.npz'} [skill]: no skill label in MANIFEST.tsv (the file is not listed there; expected "
+    )
+
+
 def test_missing_manifest_and_folder(tmp_path):
     with pytest.raises(InputError, match="manifest"):
         collect_real_clips(tmp_path, "MANIFEST.tsv", "error")

@@ -112,3 +112,50 @@ def test_a_dep_that_is_not_parquet_is_named_before_mlflow_logs_it(tmp_path):
     with pytest.raises(InputError, match="not a readable Parquet table") as err:
         describe(bad)
     assert err.value.where == str(bad)
+
+
+def _data_of_one_positions_clip(tmp_path, params_tail: str = "") -> str:
+    """The data stage run on a folder of one real SMPL-positions clip (its joints in a line: IK cannot use them)."""
+    import numpy as np
+
+    clips = tmp_path / "clips"
+    clips.mkdir()
+    (clips / "MANIFEST.tsv").write_text("file\tskill\nwalk_01.npz\twalk\n")
+    joints = np.zeros((40, 24, 3))
+    joints[:, :, 2] = np.linspace(0.0, 1.7, 24)
+    joints[:, :, 0] += np.linspace(0.0, 1.3, 40)[:, None]
+    np.savez(clips / "walk_01.npz", positions=joints, fps=np.array(30.0))
+    params = f"profile: smoke\ndata:\n  source: {clips}\n{params_tail}"
+    r = run_stage(tmp_path, "data", params)
+    assert r.returncode == 0, r.stderr
+    return params
+
+
+def test_a_positions_clip_missing_from_the_data_manifest_is_one_line(tmp_path):
+    """Dropped from manifest.parquet after the data stage: retarget was a `KeyError` traceback naming no file."""
+    import pandas as pd
+
+    params = _data_of_one_positions_clip(tmp_path)
+    manifest = tmp_path / "artifacts" / "data" / "manifest.parquet"
+    pd.read_parquet(manifest).iloc[0:0].to_parquet(manifest, index=False)
+    r = run_stage(tmp_path, "retarget", params)
+    assert r.returncode == 2, r.stderr
+    ours = [line for line in r.stderr.splitlines() if line.startswith("uniexo retarget")]
+    assert ours == [
+        "uniexo retarget: error: artifacts/data/positions.parquet [clip_id]: clip 'walk_01' is not in the manifest "
+        "artifacts/data/manifest.parquet (the data stage writes both: `dvc repro data`)"
+    ], r.stderr
+    assert "Traceback" not in r.stderr and not (tmp_path / "artifacts" / "retarget").exists()
+
+
+def test_retarget_skipping_every_clip_is_one_line(tmp_path):
+    """Was: a `KeyError: 'clip'` traceback from writing the empty quality table."""
+    params = _data_of_one_positions_clip(tmp_path, "retarget:\n  on_bad_clip: skip\n")
+    r = run_stage(tmp_path, "retarget", params)
+    assert r.returncode == 2, r.stderr
+    ours = [line for line in r.stderr.splitlines() if line.startswith("uniexo retarget")]
+    assert len(ours) == 1 and "Traceback" not in r.stderr, r.stderr
+    assert ours[0].startswith(
+        "uniexo retarget: error: artifacts/data/manifest.parquet: no clip could be retargeted (1 skipped, the first: "
+    )
+    assert ours[0].endswith("; nothing written") and not (tmp_path / "artifacts" / "retarget").exists()

@@ -22,7 +22,7 @@ def manifest_rows(path: Path) -> list[tuple[int, str, str]]:
     with path.open(newline="") as fh:
         reader = csv.DictReader(fh, delimiter="\t")
         rows = [(reader.line_num, r) for r in reader]
-    if not rows or "file" not in rows[0][1] or "skill" not in rows[0][1]:
+    if not {"file", "skill"} <= set(reader.fieldnames or ()):  # a header alone is a manifest listing nothing
         raise InputError(path, "manifest needs tab-separated columns `file` and `skill`", field="columns")
     return [(n, r["file"].strip(), (r.get("skill") or "").strip()) for n, r in rows if (r.get("file") or "").strip()]
 

@@ -35,10 +35,9 @@ def collect_real_clips(folder: Path, manifest_name: str, on_bad_clip: str) -> tu
             raw = manifest_label(path, folder, manifest_name, manifests)
             skill = skill_from_label(raw) if raw else None
             if skill is None:
+                got = "the file is not listed there" if raw is None else f"got {raw!r}"
                 raise InputError(
-                    path,
-                    f"no skill label in {manifest_name} (got {raw!r}; expected one of {ALL_LABELS})",
-                    field="skill",
+                    path, f"no skill label in {manifest_name} ({got}; expected one of {ALL_LABELS})", field="skill"
                 )
             clips.extend(load_source(path, skill=skill, clip_id=rel.rsplit(".", 1)[0].replace("/", "__")))
         except InputError as exc:

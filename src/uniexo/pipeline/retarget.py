@@ -60,12 +60,15 @@ def run_retarget(ctx: StageContext) -> None:
     if not manifest_path.exists():
         raise InputError(manifest_path, "missing: run `dvc repro data` first")
     manifest = pd.read_parquet(manifest_path)
-    clips = read_source_clips(artifacts.data_dir(), manifest)
+    clips = read_source_clips(artifacts.data_dir(), manifest, manifest_path)
     ik = ctx.section.ik
     workers = ctx.section.workers
     ctx.log(f"retargeting {len(clips)} clips with {workers} worker(s)")
     split_of = dict(zip(manifest.clip_id, manifest.split))
     motions, quality, skipped = retarget_clips(clips, ik, workers=workers, on_bad_clip=ctx.section.on_bad_clip)
+    if not motions:  # every clip skipped: there is no table to write (was a KeyError on the empty quality table)
+        first = f", the first: {skipped[0][1].splitlines()[0]}" if skipped else ""  # (numpy errors span lines)
+        raise InputError(manifest_path, f"no clip could be retargeted ({len(skipped)} skipped{first}); nothing written")
     with atomic_path(artifacts.retarget_dir()) as tmp:
         tmp.mkdir()
         write_retarget(tmp, motions, quality, split_of)
