@@ -157,7 +157,8 @@ train_expert:                # uniexo.sections.train_expert.TrainExpertConfig; p
     normalize_advantage_per_mini_batch: false    # open: rsl_rl's default (whole-batch normalisation)
 
 dagger:                      # uniexo.sections.dagger.DaggerStageConfig; paper Sec. III-B, Eq. 7 (stages dagger@0..3)
-  rounds: 4                                      # paper: rounds 0-3 (round 0 experts act, beta = 1; then the student)
+  rounds: 4                                      # paper: rounds 0-3
+  beta: [1.0, 0.0, 0.0, 0.0]                     # paper: P(the expert acts) per round: round 0 the experts (no student yet), then the student
   sequence_length: {smoke: 10, paper: 30}        # paper: 30-step sequences, one per env and round
   envs_per_skill: {smoke: 2, fast: 4096, paper: 8192}        # paper: 4 skills x 8192 envs x 30 steps = 983,040 pairs per round
   lambda_kl: 0.001                               # paper Eq. 7
@@ -288,15 +289,11 @@ coadapt:                     # uniexo.coadapt.config.CoadaptConfig; paper Sec. "
     smoothness_torque: command                   # Eq. 9: tau_bar = tau_exo / tau_max, the command before the 6 Hz filter (the filter would hide a jittery command)
     hip_muscles: [iliacus_l, psoas_l, recfem_l, sart_l, tfl_l, glmax1_l, glmax2_l, glmax3_l, bflh_l, semimem_l, semiten_l,
                   iliacus_r, psoas_r, recfem_r, sart_r, tfl_r, glmax1_r, glmax2_r, glmax3_r, bflh_r, semimem_r, semiten_r]  # paper: the 22 sagittal hip muscles (5 flexors + 6 extensors per side), checked against the model
-    rewards:                 # paper Eq. 9
-      power: 1.0
-      power_gain: 0.3
-      power_regularizer: 0.15
-      offload: 3.0
-      offload_alpha: 0.025
-      muscle_saving: 1.0
-      muscle_saving_alpha: 4.0
-      smoothness: -4.0
+    rewards:                 # paper Eq. 9: each term's weight and parameters (uniexo.envs.exo.rewards.TERMS)
+      exo_power: {weight: 1.0, gain: 0.3, regularizer: 0.15}   # paper: 1.0 sum_j (0.3 tau_j omega_j - 0.15 tau_j^2)
+      exo_offload: {weight: 3.0, alpha: 0.025}                 # paper: 3.0 exp(-0.025 |tau_muscle|), alpha in 1 / (N m)
+      exo_muscle_saving: {weight: 1.0, alpha: 4.0}             # paper: 1.0 exp(-4 a_hip)
+      exo_smoothness: {weight: -4.0}                           # paper: -4.0 ||tau_t - tau_{t-1}||^2
   critic:                                        # open: a fresh critic of the experts' size
     hidden_dims: {smoke: [64, 64], fast: [512, 256, 128], paper: [2048, 1536, 1024, 1024, 512, 512]}
     activation: silu

@@ -112,6 +112,8 @@ def test_repo_library_sections_are_valid():
         ("train_expert:\n  ppo:\n    learning_rate: 0\n", "train_expert.ppo.learning_rate", "> 0"),
         ("train_expert:\n  actor:\n    activation: swish\n", "train_expert.actor.activation", "silu"),
         ("dagger:\n  rounds: 3\n", "dagger.rounds", "dvc.yaml runs rounds 0-3"),
+        ("dagger:\n  beta: [1.0, 0.0]\n", "dagger.beta", "one beta per round: 4 rounds, 2 values"),
+        ("dagger:\n  beta: [1.5, 0.0, 0.0, 0.0]\n", "dagger.beta[0]", "<= 1"),
         ("data:\n  synthetic:\n    fps: 0.0\n", "data.synthetic.fps", "10..1000"),
         ("data:\n  synthetic:\n    clips_per_skill: {walk: 1.5}\n", "data.synthetic.clips_per_skill.walk", "integer"),
         ("env:\n  num_envs: 0\n", "env.num_envs", ">= 1"),

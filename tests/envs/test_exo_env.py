@@ -8,11 +8,14 @@ import numpy as np
 import pytest
 import torch
 
+from tests.conftest import REPO
+from uniexo.config import load_config
 from uniexo.envs.exo import rewards as rw
 from uniexo.envs.exo.actions import exo_action
 from uniexo.policies.exo_controller import ExoControllerConfig
 
 pytestmark = pytest.mark.filterwarnings("ignore")
+EXO = load_config(REPO / "params.yaml", sections=("coadapt",)).coadapt.exo  # the exo task the stage builds
 
 
 def _clips():
@@ -26,14 +29,11 @@ def _clips():
 
 @pytest.fixture(scope="module")
 def env():
-    from uniexo.envs.exo.config import ExoTaskConfig
     from uniexo.envs.exo.env_cfg import make_exo_env
     from uniexo.envs.imitation_env_cfg import ImitationTaskConfig
     from uniexo.policies.exo_controller import ExoControllerConfig
 
-    e = make_exo_env(
-        ImitationTaskConfig(num_envs=2, device="cpu", seed=3), ExoTaskConfig(), ExoControllerConfig(), _clips()
-    )
+    e = make_exo_env(ImitationTaskConfig(num_envs=2, device="cpu", seed=3), EXO, ExoControllerConfig(), _clips())
     e.reset()
     yield e
     e.close()
@@ -140,10 +140,9 @@ def rw_windows(hist: torch.Tensor) -> tuple[torch.Tensor, ...]:
 
 
 def test_eq9_terms_as_wired_are_the_pure_functions(env):
-    from uniexo.envs.exo.config import ExoTaskConfig
-
+    """Each term as its weight and parameters in params.yaml times its Eq. 9 expression, by hand."""
     env.reset()
-    cfg = ExoTaskConfig()
+    cfg, w = EXO, EXO.rewards
     tau_max = ExoControllerConfig().tau_max  # the env was built with this controller: its limit is the env's
     term = exo_action(env)
     moments = [[[0.5, -0.4], [1.5, 0.2]], [[0.5, -0.4], [1.5, 0.2]], [[0.2, 0.1], [-2.0, 0.2]]]  # a known sequence
@@ -157,17 +156,24 @@ def test_eq9_terms_as_wired_are_the_pure_functions(env):
     torch.testing.assert_close(term.command / tau_max, command)
     smooth = ((command - prev) ** 2).sum(-1)  # env 0: 0.3^2 + 0.5^2; env 1: 2^2 (1 -> -1)
     torch.testing.assert_close(smooth, torch.tensor([0.34, 4.0]))
-    torch.testing.assert_close(got["exo_smoothness"], -4.0 * smooth)
+    torch.testing.assert_close(got["exo_smoothness"], w["exo_smoothness"]["weight"] * smooth)
     delivered = term.delivered / tau_max  # the power that reaches the joint, regularised on the command
     omega = rw.scaled_velocity(term.step_omega, cfg.omega_scale)
-    torch.testing.assert_close(got["exo_power"], (0.3 * delivered * omega - 0.15 * command**2).sum(-1))
-    torch.testing.assert_close(got["exo_offload"], 3.0 * rw.net_moment_offload(term.step_tau_muscle))
+    power = w["exo_power"]
+    expected = (power["gain"] * delivered * omega - power["regularizer"] * command**2).sum(-1)
+    torch.testing.assert_close(got["exo_power"], power["weight"] * expected)
+    offload = w["exo_offload"]
+    expected = torch.exp(-offload["alpha"] * term.step_tau_muscle.abs().mean(-1))  # mean of the legs' |tau_muscle|
+    torch.testing.assert_close(got["exo_offload"], offload["weight"] * expected)
     assert (term.delivered.abs() > 0.5).all() and not torch.allclose(delivered, command)
     from uniexo.envs.state import TrackingState
 
     act = TrackingState.of(env).activations()
     hip = [env.sim.mj_model.actuator(f"robot/{m}").id for m in cfg.hip_muscles]
-    torch.testing.assert_close(got["exo_muscle_saving"], torch.exp(-4.0 * act[:, hip].mean(-1)))
+    saving = w["exo_muscle_saving"]
+    torch.testing.assert_close(
+        got["exo_muscle_saving"], saving["weight"] * torch.exp(-saving["alpha"] * act[:, hip].mean(-1))
+    )
 
 
 def _single(exo_on: bool):

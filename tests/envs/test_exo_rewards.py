@@ -57,11 +57,11 @@ def test_work_and_positive_work_fraction():
     assert math.isnan(rw.positive_work_fraction(0.0, 0.0))
 
 
-def test_paper_weights_and_the_22_hip_muscles():
+def test_the_four_terms_of_eq9_and_the_22_hip_muscles():
+    """The weights themselves are params.yaml's (tests/test_defaults.py ties the registry's paper values to it)."""
     cfg = ExoTaskConfig()
-    r = cfg.rewards
-    assert (r.power, r.power_gain, r.power_regularizer, r.offload, r.offload_alpha) == (1.0, 0.3, 0.15, 3.0, 0.025)
-    assert (r.muscle_saving, r.muscle_saving_alpha, r.smoothness) == (1.0, 4.0, -4.0)
+    assert list(rw.TERMS) == ["exo_power", "exo_offload", "exo_muscle_saving", "exo_smoothness"]
+    assert list(cfg.rewards) == list(rw.TERMS) and rw.TERMS["exo_smoothness"].weight < 0  # a penalty
     assert ExoControllerConfig().tau_max == 15.0  # paper: 15 N m, the controller's limit the exo task takes
     assert len(cfg.hip_muscles) == 22 and {m[-2:] for m in cfg.hip_muscles} == {"_l", "_r"}
 

@@ -7,6 +7,9 @@ import numpy as np
 import pytest
 import torch
 
+from tests.conftest import REPO
+from uniexo.config import load_config
+
 pytestmark = pytest.mark.filterwarnings("ignore")
 
 
@@ -110,8 +113,9 @@ def test_reset_state_tracks_its_reference_exactly(env):
     cmd.version += 1
     r.compute(dt=env.step_dt)
     step = {n: float(v) for n, v in zip(r.active_terms, r._step_reward[0])}
-    assert step["body_position"] == pytest.approx(0.5, abs=1e-4)
-    assert step["joint_angle"] == pytest.approx(0.4, abs=1e-6)
+    weights = load_config(REPO / "params.yaml", sections=("env",)).env.rewards  # (weight, alpha); the env's too
+    assert step["body_position"] == pytest.approx(weights["body_position"][0], abs=1e-4)  # exp(0) times the weight
+    assert step["joint_angle"] == pytest.approx(weights["joint_angle"][0], abs=1e-6)
 
 
 def test_clip_end_is_a_time_out_not_a_failure(env):

@@ -9,6 +9,9 @@ import pytest
 import torch
 from torch.distributions import Normal, kl_divergence
 
+from tests.conftest import REPO
+from uniexo.config import load_config
+
 
 def test_latent_prior_kl_equals_torch_closed_form():
     from uniexo.learning.dagger import latent_prior_kl
@@ -42,13 +45,17 @@ def test_dagger_loss_is_summed_squared_error_plus_weighted_kl():
         dagger_loss(student, teacher[:1], mu, std, z)
 
 
-def test_beta_schedule_expert_first_then_student():
+def test_beta_is_the_rounds_entry_of_the_params_schedule():
     from uniexo.learning.dagger import beta, expert_acts
+    from uniexo.sections.dagger import DAGGER_STAGE_ROUNDS
 
-    assert [beta(r) for r in range(4)] == [1.0, 0.0, 0.0, 0.0]
-    with pytest.raises(ValueError):
-        beta(-1)
-    assert expert_acts(beta(0), 6).all() and not expert_acts(beta(3), 6).any()
+    schedule = load_config(REPO / "params.yaml", sections=("dagger",)).dagger.beta
+    assert len(schedule) == DAGGER_STAGE_ROUNDS  # one per stage dagger@r
+    assert [beta((0.9, 0.5, 0.25), r) for r in range(3)] == [0.9, 0.5, 0.25]
+    for outside in (-1, len(schedule)):
+        with pytest.raises(ValueError, match="one beta per round"):
+            beta(schedule, outside)
+    assert expert_acts(beta((1.0, 0.0), 0), 6).all() and not expert_acts(beta((1.0, 0.0), 1), 6).any()
     half = expert_acts(0.5, 4000, generator=torch.Generator().manual_seed(0))
     assert 0.45 < half.float().mean().item() < 0.55
 

@@ -3,12 +3,12 @@ train_expert, dagger, finetune, record_rollouts, coadapt and evaluate, kept here
 
 from __future__ import annotations
 
-from dataclasses import replace
+from dataclasses import fields, replace
 from types import SimpleNamespace
 
 import pytest
 
-from uniexo.envs.imitation_env_cfg import ImitationTaskConfig
+from uniexo.envs.imitation_env_cfg import ImitationTaskConfig, episode_length
 from uniexo.errors import InputError
 from uniexo.sections.env import EnvConfig
 from uniexo.training import task as task_module
@@ -108,3 +108,21 @@ def test_build_env_tracks_the_clips_it_sized_the_task_by(monkeypatch):
     monkeypatch.setattr(task_module, "make_imitation_env", lambda task, motions: built.append((task, motions)))
     build_env(ENV, HELD, SEED, num_envs=2, root_velocity_reward=True)
     assert built == [(build_task(ENV, HELD, SEED, num_envs=2, root_velocity_reward=True), HELD)]
+
+
+def test_a_task_built_in_code_defaults_to_the_env_sections_values():
+    """`ImitationTaskConfig` does not shadow the `env` section: each field the two share defaults to the section's
+    default, so a task built in code (a benchmark, a test) runs what the stages run."""
+    shared = {f.name for f in fields(EnvConfig)} & {f.name for f in fields(ImitationTaskConfig)}
+    assert {"num_envs", "termination_threshold_m", "episode_length_s", "rewards", "cpu_engine"} <= shared
+    task, env = ImitationTaskConfig(), EnvConfig()
+    assert {k: getattr(task, k) for k in sorted(shared)} == {k: getattr(env, k) for k in sorted(shared)}
+
+
+def test_no_episode_length_is_the_longest_clips_as_in_the_env_section():
+    task = ImitationTaskConfig()
+    assert task.episode_length_s is None
+    assert episode_length(task, TRAIN) == longest(TRAIN) == ENV.episode_length(longest(TRAIN))
+    assert episode_length(replace(task, episode_length_s=4.0), TRAIN) == 4.0
+    with pytest.raises(InputError, match="episode_length_s"):
+        episode_length(task, None)

@@ -18,6 +18,8 @@ from dataclasses import dataclass, field
 from typing import TYPE_CHECKING
 
 from uniexo.envs.layout import GROUPS, LAYOUT, check_layout
+from uniexo.envs.reward_terms import check_names, mjlab_terms
+from uniexo.envs.rewards import TERMS, paper_weights
 from uniexo.errors import InputError
 from uniexo.model.assembly import ModelConfig, build_model_spec, mjlab_mujoco_kwargs
 from uniexo.motion.schema import FPS
@@ -32,28 +34,19 @@ ROBOT = "robot"
 
 
 @dataclass
-class RewardConfig:
-    """Weights w and alphas of Eq. (1)-(4), summed in Eq. (5); `root_velocity` (Eq. 4) is used in fine-tuning only."""
-
-    body_position: tuple[float, float] = (0.5, 200.0)
-    body_velocity: tuple[float, float] = (0.05, 5.0)
-    joint_angle: tuple[float, float] = (0.4, 20.0)
-    joint_velocity: tuple[float, float] = (0.05, 1.0)
-    upright: tuple[float, float] = (0.1, 3.0)
-    muscle_energy: tuple[float, float] = (0.05, 0.05)
-    root_velocity: tuple[float, float] = (0.2, 5.0)
-
-
-@dataclass
 class ImitationTaskConfig:
+    """The fields it shares with the `env` params section (`sections.env.EnvConfig`) default to that section's
+    defaults (tests/training/test_task.py), so a task built in code runs what the stages run."""
+
     num_envs: int = 8192
     device: str = "cuda:0"
     motion_files: tuple[str, ...] = ()
     skills: tuple[str, ...] | None = None  # keep clips whose labels are all in this set
-    rewards: RewardConfig = field(default_factory=RewardConfig)
+    # (weight, alpha) of each term of `rewards.TERMS` (Eq. 1-5), by name
+    rewards: dict[str, tuple[float, float]] = field(default_factory=paper_weights)
     root_velocity_reward: bool = False  # on when fine-tuning the unified policy (Sec. III-D)
     termination_threshold_m: float = 0.3
-    episode_length_s: float = 20.0  # clip ends also time out
+    episode_length_s: float | None = None  # None: the longest of the clips given (clip ends also time out)
     push_impulse_ns: float = 0.0  # 0 = no pushes; evaluation uses 0-60 N s
     push_period_s: float = 2.0
     push_duration_s: float = 0.25
@@ -94,7 +87,25 @@ class ImitationTaskConfig:
             raise InputError(where, "termination_threshold_m must be > 0", field="termination_threshold_m")
         if self.push_impulse_ns < 0:
             raise InputError(where, "push_impulse_ns must be >= 0", field="push_impulse_ns")
+        if self.episode_length_s is not None and not self.episode_length_s > 0:
+            raise InputError(
+                where, "episode_length_s must be > 0 (or None: the longest clip)", field="episode_length_s"
+            )
+        check_names(TERMS, self.rewards, where)
         return self
+
+
+def episode_length(task: ImitationTaskConfig, clips: "Sequence[MotionClip] | None") -> float:
+    """The episode time limit: the task's, or (None) the longest of `clips`, as the `env` params' null."""
+    if task.episode_length_s is not None:
+        return task.episode_length_s
+    if not clips:
+        raise InputError(
+            "imitation task config",
+            "None takes the longest clip: pass the clips or set a length",
+            field="episode_length_s",
+        )
+    return max(c.num_frames for c in clips) / FPS
 
 
 def policy_dt(task: ImitationTaskConfig) -> float:
@@ -109,14 +120,12 @@ def make_imitation_env_cfg(
     from mjlab.envs import ManagerBasedRlEnvCfg  # lazy: mjlab is slow; stages import this config
     from mjlab.managers.event_manager import EventTermCfg  # lazy: mjlab is slow; stages import this config
     from mjlab.managers.observation_manager import ObservationGroupCfg, ObservationTermCfg  # lazy: as above
-    from mjlab.managers.reward_manager import RewardTermCfg  # lazy: mjlab is slow; stages import this config
     from mjlab.managers.termination_manager import TerminationTermCfg  # lazy: as above
     from mjlab.scene import SceneCfg  # lazy: mjlab is slow; stages import this config
     from mjlab.sim import MujocoCfg, SimulationCfg  # lazy: mjlab is slow; stages import this config
 
     from uniexo.envs import events  # lazy: loads torch/mjlab
     from uniexo.envs import observations as obs  # lazy: loads torch/mjlab
-    from uniexo.envs import rewards as rw  # lazy: loads torch/mjlab
     from uniexo.envs import terminations as term  # lazy: loads torch/mjlab
     from uniexo.envs.actions import MuscleExcitationActionCfg  # lazy: loads torch/mjlab
     from uniexo.envs.motion_command import MotionCommandCfg  # lazy: loads torch/mjlab
@@ -149,18 +158,11 @@ def make_imitation_env_cfg(
         for group in GROUPS
     }
 
-    r = task.rewards
-    reward_terms = {
-        "body_position": (rw.body_position, r.body_position),
-        "body_velocity": (rw.body_velocity, r.body_velocity),
-        "joint_angle": (rw.joint_angle, r.joint_angle),
-        "joint_velocity": (rw.joint_velocity, r.joint_velocity),
-        "upright": (rw.upright_term, r.upright),
-        "muscle_energy": (rw.muscle_energy_term, r.muscle_energy),
-    }
-    if task.root_velocity_reward:
-        reward_terms["root_velocity"] = (rw.root_velocity_term, r.root_velocity)
-    rewards = {k: RewardTermCfg(func=f, weight=w, params={"alpha": a}) for k, (f, (w, a)) in reward_terms.items()}
+    rewards = mjlab_terms(
+        TERMS,
+        {name: (w, {"alpha": a}) for name, (w, a) in task.rewards.items()},
+        flags=vars(task),  # a term's `switch` names a field of the task
+    )
 
     terminations = {
         "tracking_failure": TerminationTermCfg(
@@ -204,7 +206,7 @@ def make_imitation_env_cfg(
             nconmax=task.nconmax,
             mujoco=MujocoCfg(**mjlab_mujoco_kwargs(task.model)),
         ),
-        episode_length_s=task.episode_length_s,
+        episode_length_s=episode_length(task, clips),
         scale_rewards_by_dt=False,
     )
 

@@ -10,6 +10,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Literal
 
+from uniexo.errors import InputError
 from uniexo.typed_config import bounds
 
 
@@ -18,6 +19,9 @@ class DaggerConfig:
     """DAgger rounds and the student's retraining (Eq. 7)."""
 
     rounds: int = field(default=4, metadata=bounds(ge=1))  # paper: rounds 0-3
+    # beta_r, the probability that the expert acts in round r, one per round. Paper: 1 in round 0 (no student
+    # yet), then 0 (the student acts, its states labelled by the experts)
+    beta: tuple[float, ...] = field(default=(1.0, 0.0, 0.0, 0.0), metadata=bounds(ge=0, le=1))
     sequence_length: int = field(default=30, metadata=bounds(ge=1))  # paper: 30-step sequences
     lambda_kl: float = field(default=0.001, metadata=bounds(ge=0))  # paper Eq. 7
     latent_rho: float = field(default=0.95, metadata=bounds(ge=0, lt=1))  # paper Eq. 7 prior
@@ -32,3 +36,9 @@ class DaggerConfig:
     shard_sequences: int = field(default=1024, metadata=bounds(ge=1))  # ~90 MB per shard at paper sizes
     selection_action_noise: float = field(default=0.1, metadata=bounds(ge=0))  # open: excitation noise std to pick
     # the round by tracking success (the paper picks round 3 this way without the level)
+
+    def validate(self) -> None:
+        if len(self.beta) != self.rounds:
+            raise InputError(
+                "dagger", f"one beta per round: {self.rounds} rounds, {len(self.beta)} values", field="beta"
+            )

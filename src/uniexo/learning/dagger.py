@@ -9,7 +9,7 @@ dimensions, averaged over the state-action pairs of the batch.
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Mapping, Sequence
 from typing import Any, NamedTuple
 
 import torch
@@ -61,11 +61,12 @@ def dagger_loss(
     return DaggerLoss(action + lambda_kl * kl, action, kl)
 
 
-def beta(round_index: int) -> float:
-    """Probability that the expert acts in a round: 1 in round 0 (no student yet), 0 later (paper)."""
-    if round_index < 0:
-        raise ValueError(f"round must be >= 0, got {round_index}")
-    return 1.0 if round_index == 0 else 0.0
+def beta(schedule: Sequence[float], round_index: int) -> float:
+    """Probability that the expert acts in a round: the round's entry of `schedule` (`DaggerConfig.beta`, the paper's
+    1 in round 0, when there is no student yet, then 0)."""
+    if not 0 <= round_index < len(schedule):
+        raise ValueError(f"round must be in 0..{len(schedule) - 1} (one beta per round), got {round_index}")
+    return float(schedule[round_index])
 
 
 def expert_acts(

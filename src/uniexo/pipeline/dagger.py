@@ -1,6 +1,6 @@
 """Stage `dagger@<r>`: one DAgger round of the unified policy's distillation (paper Sec. III-B, Eq. 7).
 
-Round 0 rolls out the frozen experts (beta = 1), rounds 1-3 the previous round's student (beta = 0),
+Round 0 rolls out the frozen experts (beta = 1), rounds 1-3 the previous round's student (beta = 0; `dagger.beta`),
 on each skill's training clips in an env of its own, every state labelled by its skill's expert
 (`training.dagger`). The round's labelled 30-step sequences are appended to the aggregate set of the
 round before (out of core, `learning.aggregate`; each round's output is self-contained for DVC) and
@@ -64,7 +64,7 @@ def run_dagger(ctx: StageContext) -> None:
                 f"student action std: the experts' learned std, mean {float(std.mean()):.3f} per action "
                 f"(distillation does not train it; fine-tuning's PPO starts from it)"
             )
-    p_expert = beta(r)
+    p_expert = beta(sec.beta, r)
     acting = None if p_expert == 1.0 else student.eval()
     who = "experts" if acting is None else "student"
     clips = {s: skill_clips(artifacts.retarget_train(), s, "training split") for s in artifacts.SKILLS}

@@ -30,3 +30,4 @@ class DaggerStageConfig(DaggerConfig):
                 f"paper); got {self.rounds}: change dvc.yaml's dagger foreach list with it",
                 field="rounds",
             )
+        super().validate()

@@ -1,4 +1,4 @@
-"""What the exo-on task takes: the omega scale, Eq. 9's weights and the hip muscles it averages.
+"""What the exo-on task takes: the omega scale, Eq. 9's weights (`rewards.TERMS`) and the hip muscles it averages.
 
 The torque limit tau_max is the controller's (`policies.exo_controller.ExoControllerConfig`, from params'
 `predictor.controller` through the Stage-1 checkpoint), so training, export and the device share one value.
@@ -12,26 +12,13 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Literal
 
+from uniexo.envs.exo.rewards import TERMS, paper_weights
+from uniexo.envs.reward_terms import check_names
 from uniexo.errors import InputError
 from uniexo.model.myoleg import SAGITTAL_HIP_MUSCLES
 from uniexo.typed_config import bounds
 
 NUM_HIP_MUSCLES = 22  # paper: "the mean activation of the 22 sagittal hip muscles"
-
-
-@dataclass
-class ExoRewardConfig:
-    """Eq. 9: r_exo = power (gain tau omega - regularizer tau^2, summed over legs) + offload exp(-alpha |tau_muscle|)
-    + muscle_saving exp(-alpha a_hip) + smoothness ||tau_t - tau_{t-1}||^2 (its weight is negative: a penalty)."""
-
-    power: float = 1.0  # paper Eq. 9
-    power_gain: float = field(default=0.3, metadata=bounds(ge=0))  # paper: 0.3 tau omega
-    power_regularizer: float = field(default=0.15, metadata=bounds(ge=0))  # paper: 0.15 tau^2
-    offload: float = 3.0  # paper
-    offload_alpha: float = field(default=0.025, metadata=bounds(ge=0))  # paper: 1 / (N m)
-    muscle_saving: float = 1.0  # paper
-    muscle_saving_alpha: float = field(default=4.0, metadata=bounds(ge=0))  # paper
-    smoothness: float = field(default=-4.0, metadata=bounds(le=0))  # paper: - 4.0 ||tau_t - tau_{t-1}||^2
 
 
 @dataclass
@@ -43,13 +30,25 @@ class ExoTaskConfig:
     # omega_bar = clip(omega / omega_scale, -1, 1). Open: 8 rad/s is about the peak hip flexion velocity of
     # running (walking peaks near 3 rad/s), so only the fastest swings saturate; the stage logs the clipped share.
     omega_scale: float = field(default=8.0, metadata=bounds(gt=0))
-    rewards: ExoRewardConfig = field(default_factory=ExoRewardConfig)
+    # Eq. 9: {weight, **params} of each term of `envs.exo.rewards.TERMS`, by name (the smoothness weight is negative:
+    # a penalty)
+    rewards: dict[str, dict[str, float]] = field(default_factory=paper_weights)
     hip_muscles: tuple[str, ...] = SAGITTAL_HIP_MUSCLES  # the 22 of the muscle-saving term (model.myoleg)
     # Which torque the smoothness term differences: "command" (Eq. 9's tau_bar = tau_exo / tau_max, before the 6 Hz
     # filter; the filter would hide most of a jittery command from a "delivered" term) or "delivered".
     smoothness_torque: Literal["delivered", "command"] = "command"
 
     def validate(self, where: str = "coadapt.exo") -> "ExoTaskConfig":
+        check_names(TERMS, self.rewards, where)
+        for name, values in self.rewards.items():
+            expected = {"weight", *TERMS[name].params}
+            if set(values) != expected:
+                raise InputError(
+                    where, f"expected the keys {sorted(expected)}, got {sorted(values)}", field=f"rewards.{name}"
+                )
+            negative = sorted(k for k, v in values.items() if k != "weight" and v < 0)
+            if negative:
+                raise InputError(where, "must be >= 0 (a rate or a gain)", field=f"rewards.{name}.{negative[0]}")
         if len(self.hip_muscles) != NUM_HIP_MUSCLES or len(set(self.hip_muscles)) != NUM_HIP_MUSCLES:
             raise InputError(
                 where,

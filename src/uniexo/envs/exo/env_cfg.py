@@ -21,7 +21,6 @@ from typing import TYPE_CHECKING
 
 import torch
 from mjlab.managers.observation_manager import ObservationGroupCfg, ObservationTermCfg
-from mjlab.managers.reward_manager import RewardTermCfg
 
 from uniexo.envs.exo import observations as obs
 from uniexo.envs.exo import rewards as rw
@@ -30,6 +29,7 @@ from uniexo.envs.exo.config import ExoTaskConfig
 from uniexo.envs.exo.pose import ExoPoseSolver
 from uniexo.envs.imitation_env import ImitationEnv
 from uniexo.envs.imitation_env_cfg import ROBOT, ImitationTaskConfig, install_physics, make_imitation_env_cfg, policy_dt
+from uniexo.envs.reward_terms import mjlab_terms
 from uniexo.errors import InputError
 from uniexo.model.assembly import build_model
 from uniexo.model.myoleg import muscle_names
@@ -87,26 +87,14 @@ def make_exo_env_cfg(
 
     cfg.observations[EXO_GROUP] = group({"hip_windows": obs.hip_windows_obs})
     cfg.observations[EXO_STATE_GROUP] = group({"exo_state": obs.exo_state_obs})
-    r = exo.rewards
-    cfg.rewards.update(
-        {
-            "exo_power": RewardTermCfg(
-                func=rw.exo_power,
-                weight=r.power,
-                params={"omega_scale": exo.omega_scale, "gain": r.power_gain, "regularizer": r.power_regularizer},
-            ),
-            "exo_offload": RewardTermCfg(func=rw.exo_offload, weight=r.offload, params={"alpha": r.offload_alpha}),
-            "exo_muscle_saving": RewardTermCfg(
-                func=rw.exo_muscle_saving,
-                weight=r.muscle_saving,
-                params={"columns": hip_muscle_columns(model, exo.hip_muscles), "alpha": r.muscle_saving_alpha},
-            ),
-            "exo_smoothness": RewardTermCfg(
-                func=rw.exo_smoothness, weight=r.smoothness, params={"torque": exo.smoothness_torque}
-            ),
-        }
-    )
-    assert tuple(k for k in cfg.rewards if k.startswith("exo_")) == rw.TERMS
+    values = {name: (v["weight"], {k: x for k, x in v.items() if k != "weight"}) for name, v in exo.rewards.items()}
+    context = {
+        "omega_scale": exo.omega_scale,
+        "hip_columns": hip_muscle_columns(model, exo.hip_muscles),
+        "smoothness_torque": exo.smoothness_torque,
+    }
+    cfg.rewards.update(mjlab_terms(rw.TERMS, values, context))
+    assert tuple(k for k in cfg.rewards if k.startswith("exo_")) == tuple(rw.TERMS)
     return cfg
 
 

@@ -17,7 +17,10 @@ tau_bar^2 is "against saturation", which only the command has (the clip of M), s
 Smoothness differences the torque `smoothness_torque` names (default the command: Eq. 9's tau_bar). Offload
 uses the delivered torque: tau_net - tau_exo is then exactly the muscles' and passive structures' moment.
 Weights are the reward terms' weights (mjlab), so each term is logged
-on its own. Pure functions first (unit-tested on hand-made states), then the mjlab terms.
+on its own. Pure functions first (unit-tested on hand-made states), then the mjlab terms, each with its entry of
+`TERMS` (`envs.reward_terms.RewardTerm`): the paper's weight and parameters, which params.yaml's
+`coadapt.exo.rewards` sets by name. The terms take the exo task's values by argument name (`omega_scale`,
+`hip_columns`, `smoothness_torque`: `envs.exo.env_cfg`).
 """
 
 from __future__ import annotations
@@ -27,13 +30,12 @@ from typing import TYPE_CHECKING
 
 import torch
 
-from uniexo.envs.exo.actions import exo_action
-from uniexo.envs.state import TrackingState
+from uniexo.envs.reward_terms import RewardTerm
 
 if TYPE_CHECKING:
     from mjlab.envs import ManagerBasedRlEnv
 
-TERMS = ("exo_power", "exo_offload", "exo_muscle_saving", "exo_smoothness")  # the reward names of Eq. 9's terms
+    from uniexo.envs.exo.actions import ExoTorqueAction
 
 
 def scaled_velocity(omega: torch.Tensor, scale: float) -> torch.Tensor:
@@ -83,10 +85,22 @@ def positive_work_fraction(positive: float, absolute: float) -> float:
 # mjlab terms ----------------------------------------------------------------------------------
 
 
+def _exo(env: "ManagerBasedRlEnv") -> "ExoTorqueAction":
+    from uniexo.envs.exo.actions import exo_action  # lazy: mjlab; the `coadapt` params section reads TERMS
+
+    return exo_action(env)
+
+
+def _activations(env: "ManagerBasedRlEnv") -> torch.Tensor:
+    from uniexo.envs.state import TrackingState  # lazy: mujoco, mjlab, warp; the `coadapt` params section reads TERMS
+
+    return TrackingState.of(env).activations()
+
+
 def exo_power(env: "ManagerBasedRlEnv", omega_scale: float, gain: float, regularizer: float) -> torch.Tensor:
     """Also records the step's exo work, velocity and torque on the action term for `exo_metrics`: here, before the
     resets of the step clear the torques (the training metrics are read after the step)."""
-    term = exo_action(env)
+    term = _exo(env)
     omega = term.hip.angle_velocity()[1]
     term.step_work.copy_(work(term.delivered, omega, env.step_dt))
     term.step_omega.copy_(omega)
@@ -97,15 +111,15 @@ def exo_power(env: "ManagerBasedRlEnv", omega_scale: float, gain: float, regular
 
 
 def exo_offload(env: "ManagerBasedRlEnv", alpha: float) -> torch.Tensor:
-    term = exo_action(env)
+    term = _exo(env)
     term.step_tau_muscle.copy_(term.hip.human_moment())  # recorded for `exo_metrics`, as in `exo_power`
     return net_moment_offload(term.step_tau_muscle, alpha)
 
 
-def exo_muscle_saving(env: "ManagerBasedRlEnv", columns: tuple[int, ...], alpha: float) -> torch.Tensor:
-    """`columns`: the hip muscles' places among the model's muscles (`TrackingState.activations` order)."""
-    act = TrackingState.of(env).activations()
-    return muscle_saving(act[:, _index(columns, str(act.device))], alpha)
+def exo_muscle_saving(env: "ManagerBasedRlEnv", hip_columns: tuple[int, ...], alpha: float) -> torch.Tensor:
+    """`hip_columns`: the hip muscles' places among the model's muscles (`TrackingState.activations` order)."""
+    act = _activations(env)
+    return muscle_saving(act[:, _index(hip_columns, str(act.device))], alpha)
 
 
 @lru_cache(maxsize=8)
@@ -113,9 +127,9 @@ def _index(columns: tuple[int, ...], device: str) -> torch.Tensor:
     return torch.tensor(columns, device=device)  # once: a per-step host-to-device copy would wait on the GPU
 
 
-def exo_smoothness(env: "ManagerBasedRlEnv", torque: str) -> torch.Tensor:
-    term = exo_action(env)
-    if torque == "command":
+def exo_smoothness(env: "ManagerBasedRlEnv", smoothness_torque: str) -> torch.Tensor:
+    term = _exo(env)
+    if smoothness_torque == "command":
         now, prev = term.command, term.prev_command
     else:
         now, prev = term.delivered, term.prev_delivered
@@ -123,11 +137,24 @@ def exo_smoothness(env: "ManagerBasedRlEnv", torque: str) -> torch.Tensor:
     return smoothness(now * s, prev * s)
 
 
+TERMS: dict[str, RewardTerm] = {  # Eq. 9, added after the human terms in this order
+    "exo_power": RewardTerm(exo_power, 1.0, {"gain": 0.3, "regularizer": 0.15}),  # paper: 0.3 tau omega - 0.15 tau^2
+    "exo_offload": RewardTerm(exo_offload, 3.0, {"alpha": 0.025}),  # paper: alpha in 1 / (N m)
+    "exo_muscle_saving": RewardTerm(exo_muscle_saving, 1.0, {"alpha": 4.0}),  # paper
+    "exo_smoothness": RewardTerm(exo_smoothness, -4.0),  # paper: - 4.0 ||tau_t - tau_{t-1}||^2, a penalty
+}
+
+
+def paper_weights() -> dict[str, dict[str, float]]:
+    """{"weight": w, **params} of every term, the paper's: the default of `coadapt.exo.rewards`."""
+    return {name: {"weight": t.weight, **t.params} for name, t in TERMS.items()}
+
+
 def exo_metrics(env: "ManagerBasedRlEnv", omega_scale: float) -> dict[str, torch.Tensor]:
     """Per-step means over envs (device scalars) of what the reward terms recorded this step: positive and
     absolute exo work (J; their sums give eta+, Eq. 10), |tau_muscle| (N m), the delivered |torque| (N m) and
     the share of hip velocities beyond `omega_scale` (clipped in omega_bar)."""
-    term = exo_action(env)
+    term = _exo(env)
     w = term.step_work
     return {
         "exo/positive_work_j": w.clamp(min=0.0).mean(),
