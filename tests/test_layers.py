@@ -34,6 +34,7 @@ LAYERS = {
     "export": 5,
     "training": 5,
     "pipeline": 6,
+    "dev": 7,
     "cli": 7,
 }
 

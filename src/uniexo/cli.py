@@ -13,9 +13,11 @@ from typing import Optional
 
 import typer
 
+from uniexo.dev.cli import app as dev_app
 from uniexo.errors import InputError
 
 app = typer.Typer(add_completion=False, no_args_is_help=True, help=__doc__.splitlines()[0])
+app.add_typer(dev_app, name="dev")
 
 
 def _fail(exc: Exception) -> None:

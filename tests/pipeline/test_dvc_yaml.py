@@ -8,22 +8,24 @@ from pathlib import Path
 
 import pytest
 
-from tests.pipeline.dvc_yaml import (
-    REPO,
-    SOURCE_PREFIXES,
-    SRC,
-    covered,
-    dep_problems,
-    entry_point,
-    import_closure,
-    paths,
-    stages,
-)
+from tests.conftest import REPO
 from uniexo import artifacts
 from uniexo.config import Config
-from uniexo.pipeline.dvcfile import params_sections
+from uniexo.dev.deps import SOURCE_PREFIXES, dep_problems, import_closure, stages
+from uniexo.dev.deps import covered as _covered
+from uniexo.dev.deps import entry_point as _entry_point
+from uniexo.pipeline.dvcfile import params_sections, paths
 
-STAGES = stages()
+SRC = REPO / "src"
+STAGES = stages(REPO)
+
+
+def covered(path, deps):
+    return _covered(path, deps, REPO)
+
+
+def entry_point(stage):
+    return _entry_point(stage, REPO)
 
 
 def test_every_declared_output_and_input_is_an_artifacts_path():
@@ -48,7 +50,7 @@ def test_the_data_source_folder_is_a_dependency():
 def test_closure_helper_sees_imports_inside_functions(tmp_path):
     entry = tmp_path / "entry.py"
     entry.write_text("def f():\n    from uniexo.motion import stitch\n")
-    closure = import_closure(entry)
+    closure = import_closure(entry, SRC)
     assert SRC / "uniexo" / "motion" / "stitch.py" in closure
     assert SRC / "uniexo" / "motion" / "__init__.py" in closure and SRC / "uniexo" / "__init__.py" in closure
 
@@ -59,8 +61,8 @@ def test_deps_are_exactly_the_code_the_stage_runs(name):
     e.g. editing one section's config module must not re-run stages that never load that section."""
     deps = paths(STAGES[name], "deps")
     assert entry_point(STAGES[name]).relative_to(REPO).as_posix() in deps, f"{name}: its entry point is not a dep"
-    missing, needless = dep_problems(name, STAGES)
-    fix = "python -m tests.pipeline.dvc_yaml --write"
+    missing, needless = dep_problems(name, REPO, STAGES)
+    fix = "uniexo dev deps --write"
     assert not missing, f"{name}: deps miss modules the stage runs: {missing} ({fix})"
     assert not needless, f"{name}: deps list code it never runs (an edit re-runs it for nothing): {needless} ({fix})"
     for d in deps:

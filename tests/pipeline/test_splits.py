@@ -5,14 +5,17 @@ from __future__ import annotations
 
 import ast
 
-from tests.pipeline.dvc_yaml import SRC, stages
+from tests.conftest import REPO
+from uniexo.pipeline.dvcfile import stages
+
+SRC = REPO / "src"
 
 
 def test_only_evaluate_depends_on_the_test_split():
     readers = sorted(
         {
             name.split("@")[0]
-            for name, st in stages().items()
+            for name, st in stages(REPO).items()
             if "artifacts/retarget/test.parquet"
             in [d if isinstance(d, str) else next(iter(d)) for d in st.get("deps", [])]
         }

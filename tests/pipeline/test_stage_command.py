@@ -7,14 +7,15 @@ import shutil
 import subprocess
 import sys
 
-from tests.pipeline.dvc_yaml import REPO, stages
+from tests.conftest import REPO
+from uniexo.pipeline.dvcfile import stages
 
 PLAIN_SHELL = {"PATH": "/usr/bin:/bin", "HOME": os.environ.get("HOME", "/tmp")}  # no venv, no PYTHONPATH
 PROBE = "import sys, uniexo; print(sys.executable); print(uniexo.__file__)"
 
 
 def test_every_stage_command_goes_through_the_wrapper():
-    for name, stage in stages().items():
+    for name, stage in stages(REPO).items():
         assert stage["cmd"].startswith("sh stages/python.sh stages/"), (
             f"{name}: {stage['cmd']!r} depends on the shell's python"
         )
