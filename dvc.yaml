@@ -1,4 +1,5 @@
-# The uniexo pipeline (GUIDE.md). Every stage logs one MLflow run; metrics also go to reports/.
+# The uniexo pipeline, one stage per paper step (docs/architecture.md). Every stage logs one MLflow run; metrics
+# also go to reports/.
 # Paths are the ones src/uniexo/artifacts.py names; each stage's deps cover the import closure of its
 # entry point (tests/pipeline/test_dvc_yaml.py checks both); params list only the keys a stage reads.
 # `sh stages/python.sh` runs the checkout's .venv python, so `dvc repro` needs no activated venv.

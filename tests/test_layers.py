@@ -1,5 +1,5 @@
-"""The dependency direction of GUIDE.md: thin stage entry points -> stage bodies -> evaluation, training
-and environments -> model/motion primitives. Nothing imports a module of a higher layer, and no
+"""The dependency direction (docs/architecture.md's layers): thin stage entry points -> stage bodies ->
+evaluation, training and environments -> model/motion primitives. Nothing imports a module of a higher layer, and no
 modules import each other in a cycle (imports inside functions count: they are imports too)."""
 
 from __future__ import annotations
@@ -25,11 +25,11 @@ LAYERS = {
     "learning": 3,
     "predictor": 3,
     "coadapt": 3,
+    "tracking": 3,  # MLflow knows no params schema: it sits below config
+    "execution": 3,
+    "dataset_inputs": 3,
     "config": 4,
     "sections": 4,
-    "tracking": 5,
-    "execution": 5,
-    "dataset_inputs": 5,
     "eval": 5,
     "export": 5,
     "training": 5,

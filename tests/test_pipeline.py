@@ -89,7 +89,7 @@ RERUN = (
 
 
 def test_rerun_with_same_params_writes_identical_outputs(smoke_repro, tmp_path):
-    """GUIDE.md: a stage run twice with the same params and seed writes the same outputs on CPU."""
+    """Reproducible stages: a stage run twice with the same params and seed writes the same outputs on CPU."""
     import shutil
 
     from uniexo.pipeline.dvcfile import stages as dvc_stages

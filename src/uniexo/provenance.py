@@ -1,8 +1,8 @@
 """Which source a pipeline output came from: the git commit, and whether the checkout's sources differed from it.
 
 The pipeline's own outputs (`dvc.lock`, `reports/`) change while `dvc repro` runs, so they do not make a
-checkout "dirty" here: a stage run twice on the same sources records the same state (GUIDE.md: a rerun
-writes the same outputs), whichever stages ran before it.
+checkout "dirty" here: a stage run twice on the same sources records the same state (as it writes the same
+outputs: same params and seed, same files on CPU), whichever stages ran before it.
 """
 
 from __future__ import annotations

@@ -28,7 +28,9 @@ from pathlib import Path
 
 from uniexo.errors import InputError
 from uniexo.export.registry import registry_version, resolve_bundle
-from uniexo_pi.bundle import verify_bundle
+from uniexo_pi.bundle import load_bundle, verify_bundle
+from uniexo_pi.cli import check_hardware_config
+from uniexo_pi.config import load_config
 from uniexo_pi.errors import DeployError
 
 log = logging.getLogger(__name__)
@@ -230,14 +232,10 @@ def check_device_config(path: str | Path, bundle: Path | None = None):
     """The device.yaml to install, read as `uniexo-pi run` reads it on the Pi (real IMUs and motors only; the
     bundle within its torque limit and at its loop rate): refused here, before any command is planned, rather
     than by the Pi after its unit was replaced."""
-    from uniexo_pi.cli import check_hardware_config  # lazy: as verify_bundle's module, the Pi's own checks
-    from uniexo_pi.config import load_config
-
     try:
         cfg = load_config(path)
         check_hardware_config(cfg, str(path))
         if bundle is not None:
-            from uniexo_pi.bundle import load_bundle
             from uniexo_pi.controller import check_bundle_fits  # lazy: numpy, onnxruntime
 
             check_bundle_fits(load_bundle(bundle, verify=False), cfg.loop.rate_hz, cfg.safety, str(path))

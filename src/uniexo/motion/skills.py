@@ -1,4 +1,4 @@
-"""Skill names and ids shared by every stage (GUIDE.md conventions)."""
+"""Skill names and ids shared by every stage: the paper's four skills, lower-case; a skill's id is its place here."""
 
 from __future__ import annotations
 

@@ -54,11 +54,9 @@ def build_coadapt(
     name: str = "coadapt",
     log_metrics=None,
     echo=print,
-    num_envs: int | None = None,
-    critic_warmup_iterations: int | None = None,
 ):
-    """The exo-on task on `motions` and the multi-agent PPO trainer of `coadapt` params `sec` (the stage and the
-    benchmark share it): (TrainingVecEnv, PpoTrainer). `human`: the fine-tuned policy checkpoint; `predictor`: the
+    """The exo-on task on `motions` and the multi-agent PPO trainer of `coadapt` params `sec`:
+    (TrainingVecEnv, PpoTrainer). `human`: the fine-tuned policy checkpoint; `predictor`: the
     Stage-1 `policies.exo_controller.Checkpoint`; `log_metrics(m, it)` gets each iteration's metrics together with
     `iteration_summary` and the exo's exploration std."""
     from uniexo.coadapt.actor import joint_start  # slow import (rsl_rl, torch)
@@ -69,9 +67,7 @@ def build_coadapt(
     from uniexo.rl.vecenv import TrainingVecEnv  # slow import (mjlab, torch)
 
     # the coadapt params size the task (paper: 2048 envs), not the env params' num_envs
-    task = build_task(
-        env_cfg, motions, seed, num_envs=num_envs or sec.num_envs, root_velocity_reward=sec.root_velocity_reward
-    )
+    task = build_task(env_cfg, motions, seed, num_envs=sec.num_envs, root_velocity_reward=sec.root_velocity_reward)
     omega_scale = sec.exo.omega_scale
 
     def metrics(env) -> dict:
@@ -84,7 +80,6 @@ def build_coadapt(
         if log_metrics is not None:
             log_metrics({**m, **iteration_summary(m), "exo_action_std": trainer.alg.actor.exo_std}, it)
 
-    warmup = sec.critic_warmup_iterations if critic_warmup_iterations is None else critic_warmup_iterations
     trainer = PpoTrainer(
         venv,
         sec,
@@ -92,7 +87,7 @@ def build_coadapt(
         seed=seed,
         name=name,
         actor=joint_start(human, predictor.model, sec.exo_init_std),
-        critic_warmup_iterations=warmup,
+        critic_warmup_iterations=sec.critic_warmup_iterations,
         log_metrics=log,
         echo=echo,
     )

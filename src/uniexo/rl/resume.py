@@ -14,6 +14,7 @@ import hashlib
 import json
 from collections.abc import Callable, Iterable, Mapping
 from dataclasses import asdict, is_dataclass
+from importlib import metadata
 from pathlib import Path
 from typing import Any
 
@@ -73,8 +74,6 @@ LIBRARIES = ("torch", "rsl-rl-lib", "mjlab", "mujoco", "mujoco-warp", "warp-lang
 def library_versions(names: Iterable[str] = LIBRARIES) -> dict[str, str]:
     """The installed version of each library a training run computes with ("absent" where not installed): a
     state trained under one torch or mjlab is not the same run under another."""
-    from importlib import metadata  # lazy: only a training stage's identity needs it
-
     out = {}
     for name in names:
         try:

@@ -9,6 +9,8 @@ params.yaml.
 
 from __future__ import annotations
 
+import importlib
+
 SECTIONS: dict[str, str] = {
     "data": "uniexo.sections.data:DataConfig",
     "retarget": "uniexo.sections.retarget:RetargetStageConfig",
@@ -33,7 +35,5 @@ def section_module(name: str) -> str:
 
 def section_class(name: str) -> type:
     """Section `name`'s dataclass (its module imported on first use)."""
-    import importlib  # inline: the whole point is importing only the sections asked for
-
     module, cls = SECTIONS[name].split(":")
     return getattr(importlib.import_module(module), cls)

@@ -13,7 +13,6 @@ from pathlib import Path
 from typing import Any
 
 from uniexo import dataset_inputs, provenance
-from uniexo.config import to_flat_dict
 from uniexo.execution import current_execution, process_start
 from uniexo.tracking.batch import _is_number, _log_inputs, _log_metrics, _log_params, _param_str
 from uniexo.tracking.client import _now_ms, describe_error, tracking_client, tracking_uri
@@ -21,6 +20,7 @@ from uniexo.tracking.experiment import experiment_id, experiment_name
 from uniexo.tracking.journal import PENDING_DIR, Journal, _rel, save_pending
 from uniexo.tracking.runs import _parent_run, _process_tags, fail_dead_runs
 from uniexo.tracking.views import UI_RUNS_VIEW, runs_view_url, ui_base
+from uniexo.typed_config import to_flat_dict
 
 
 class StageRun:
