@@ -27,10 +27,10 @@ def quiet_libraries() -> None:
     `print_info` and rsl_rl's module and observation-set printouts print nothing; with `UNIEXO_VERBOSE=1`
     all of them as they come. Process-wide settings, set again by every env build (cheap)."""
     import rsl_rl.algorithms.ppo  # lazy: only env builders call this; warp, mjlab and torch are loaded by then
-    import rsl_rl.utils.utils
-    import warp
-    from mjlab.envs import manager_based_rl_env
-    from mjlab.utils.logging import print_info
+    import rsl_rl.utils.utils  # lazy: as above
+    import warp  # lazy: as above
+    from mjlab.envs import manager_based_rl_env  # lazy: as above
+    from mjlab.utils.logging import print_info  # lazy: as above
 
     loud = verbose()
     warp.config.log_level = warp.LOG_INFO if loud else warp.LOG_WARNING  # module loads ("... took 0.4 ms (cached)")
