@@ -9,10 +9,13 @@
    scaled by each dof's effective inertia), muscles unexcited: the 7 tracked bodies' errors, foot penetration and
    the vertical contact force along the clip. A kinematically consistent reference tracks to millimetres with the
    feet touching, not pressing into, the floor.
-3. Muscle capacity: `mj_inverse` on the reference (qpos and qvel of the clip, qacc by central differences) gives
-   the generalized forces the motion needs; at each pose the muscles' range (activation 0 to 1, at zero and at the
-   reference velocity) bounds what they can give; ratios needed/available at hip flexion, hip adduction, knee
-   (with its 7 coupled coordinates) and ankle, and the residual the free root needs (dofs 0-5).
+3. Muscle capacity: `mj_inverse` on the reference (qpos and qvel of the clip, qacc by central differences, contacts
+   off) gives the generalized forces the motion needs; the floor force is fitted at the foot points near the floor
+   (non-negative, in the friction pyramid, `physics_checks.fit_contact_forces`) and what it cannot supply is the
+   root's residual (dofs 0-5); the joints' share is then compared, at hip flexion, hip adduction, knee (with its
+   7 coupled coordinates) and ankle, with the muscles' range at the pose (activation 0 to 1, at zero and at the
+   reference velocity). MyoLeg's own soft contacts push only where a foot penetrates, so `mj_inverse` with them
+   leaves about the body weight on the root wherever the reference's feet hover a millimetre above the floor.
 4. Reward scales at the start: per-term rewards of an untrained policy (zero excitation; Gaussian around 0, std
    0.3, clamped) over the first steps of episodes, their length, and the termination that ends them.
 5. Termination threshold and RSI: first-episode lengths at 0.3 / 0.5 / 1.0 m with random-frame and frame-0 starts.
@@ -63,6 +66,8 @@ MAIN_JOINTS = (
     "ankle_angle_l",
 )
 GRAVITY = 9.81
+RIDGE = 0.1  # check 3's floor-force fit: ridge per point (fit_contact_forces), growing by 1 per RIDGE_GAP_M of gap
+RIDGE_GAP_M = 0.005
 
 
 # -- model helpers (plain MuJoCo) -------------------------------------------------------------------------
@@ -283,28 +288,31 @@ def main_joint_projections(info: ModelInfo) -> dict[str, tuple[int, list]]:
     return out
 
 
-def contact_candidates(info: ModelInfo, data, tol: float) -> tuple[np.ndarray, np.ndarray]:
-    """Points on the foot geoms within `tol` of the floor (their nearest points to it) and the (P, 6, 3) maps of a
-    world force there to the root's 6 dofs; the (P, 3, nv) full translational Jacobians."""
+def contact_candidates(info: ModelInfo, data, tol: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Points on the foot geoms within `tol` of the floor (their nearest points to it): the (P, 6, 3) maps of a
+    world force there to the root's 6 dofs, the (P, 3, nv) full translational Jacobians, the (P,) clearances."""
     import mujoco
 
     m = info.model
     fromto = np.zeros(6)
     jacp = np.zeros((3, m.nv))
-    jacs = []
+    jacs, gaps = [], []
     for g in info.foot_geoms:
-        if mujoco.mj_geomDistance(m, data, int(g), info.floor, 1.0, fromto) < tol:
+        gap = mujoco.mj_geomDistance(m, data, int(g), info.floor, 1.0, fromto)
+        if gap < tol:
             mujoco.mj_jac(m, data, jacp, None, fromto[:3].copy(), int(m.geom_bodyid[g]))
             jacs.append(jacp.copy())
+            gaps.append(gap)
     full = np.array(jacs).reshape(-1, 3, m.nv)
-    return full[:, :, 0:6].transpose(0, 2, 1), full
+    return full[:, :, 0:6].transpose(0, 2, 1), full, np.array(gaps)
 
 
 def muscle_capacity(clips: list[MotionClip], info: ModelInfo, stride: int, contact_tol: float) -> dict:
     """mj_inverse on every `stride`-th frame. The model's own contacts give the floor force only where a foot
     penetrates (soft contacts), so the needed forces are computed without contacts and the floor force fitted
     (`physics_checks.fit_contact_forces`) at foot points within `contact_tol` of the floor, friction pyramid of
-    the floor's friction; what the fit cannot supply is the root residual. Joint moments: the contact-free inverse
+    the floor's friction, a ridge that spreads the load and prefers the nearest points; what the fit cannot supply
+    is the root residual. Joint moments: the contact-free inverse
     less the fitted floor forces' share, compared with the muscles' range at the pose."""
     import mujoco
 
@@ -338,8 +346,9 @@ def muscle_capacity(clips: list[MotionClip], info: ModelInfo, stride: int, conta
             tau = d.qfrc_inverse.copy()
             need_force.append(np.linalg.norm(tau[0:3]) / weight)
             need_vertical.append(tau[2] / weight)
-            root_jac, full_jac = contact_candidates(info, d, contact_tol)
-            forces, rest = pc.fit_contact_forces(root_jac, tau[0:6], mu)
+            root_jac, full_jac, gaps = contact_candidates(info, d, contact_tol)
+            ridge = RIDGE * (1.0 + np.maximum(gaps, 0.0) / RIDGE_GAP_M)  # spread the load, nearest points first
+            forces, rest = pc.fit_contact_forces(root_jac, tau[0:6], mu, ridge=ridge)
             contact_free_frames.append(len(forces) == 0)
             fit_res_f.append(np.linalg.norm(rest[0:3]) / weight)
             fit_res_t.append(np.linalg.norm(rest[3:6]))

@@ -101,3 +101,18 @@ def test_fit_contact_forces_supplies_a_reachable_wrench_and_leaves_the_rest():
 def test_friction_pyramid_edges_lie_on_the_cone():
     dirs = pc.friction_pyramid(0.5, edges=4)
     np.testing.assert_allclose(np.linalg.norm(dirs[:, :2], axis=1), 0.5 * dirs[:, 2])
+
+
+def test_fit_contact_forces_ridge_spreads_the_load_and_prefers_cheap_points():
+    # two points 0.1 m either side of the root, 1 m below it: the weight alone fixes only their sum
+    jac = np.zeros((2, 6, 3))
+    for p, x in enumerate((-0.1, 0.1)):
+        r = np.array([x, 0.0, -1.0])
+        jac[p, 0:3] = np.eye(3)
+        jac[p, 3:6] = np.array([[0, -r[2], r[1]], [r[2], 0, -r[0]], [-r[1], r[0], 0]])
+    weight = np.array([0, 0, 700.0, 0, 0, 0])
+    forces, rest = pc.fit_contact_forces(jac, weight, mu=1.0, ridge=0.1)
+    np.testing.assert_allclose(forces[:, 2], [350.0, 350.0], rtol=1e-2)  # the ridge shrinks by ~0.1 %
+    assert np.abs(rest).max() < 1.0
+    forces, _ = pc.fit_contact_forces(jac, weight, mu=1.0, ridge=np.array([0.1, 10.0]))
+    assert forces[0, 2] > forces[1, 2]  # the cheaper point carries more

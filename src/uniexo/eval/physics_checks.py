@@ -108,20 +108,24 @@ def friction_pyramid(mu: float, edges: int = 4) -> np.ndarray:
     return np.stack([mu * np.cos(t), mu * np.sin(t), np.ones(edges)], axis=1)
 
 
-def fit_contact_forces(jac: np.ndarray, target: np.ndarray, mu: float, edges: int = 4):
+def fit_contact_forces(jac: np.ndarray, target: np.ndarray, mu: float, edges: int = 4, ridge=0.0):
     """The floor forces at candidate contact points that best supply `target` (6,), the generalized force the free
     root needs (`mj_inverse`'s `qfrc_inverse[0:6]` without contacts): a non-negative least-squares fit over the
     friction pyramid's edges at each point. `jac` (P, 6, 3) maps a world force at point p to the root's 6 dofs
-    (`mj_jac`'s translational Jacobian, root columns, transposed). Returns (forces (P, 3), the unexplained rest
-    target - sum_p jac[p] @ forces[p], (6,))."""
+    (`mj_jac`'s translational Jacobian, root columns, transposed). `ridge` (scalar or (P,)) adds
+    ridge[p]^2 |beta|^2 per point: the fit is otherwise not unique (many points, 6 equations) and loads a few points
+    arbitrarily; a small ridge spreads the load, a larger one on farther points keeps it on the nearest.
+    Returns (forces (P, 3), the unexplained rest target - sum_p jac[p] @ forces[p], (6,))."""
     from scipy.optimize import nnls  # lazy: scipy is slow to import, and only this fit needs it
 
     target = np.asarray(target, dtype=float)
     jac = np.asarray(jac, dtype=float).reshape(-1, 6, 3)
-    if jac.shape[0] == 0:
+    points = jac.shape[0]
+    if points == 0:
         return np.zeros((0, 3)), target.copy()
     dirs = friction_pyramid(mu, edges)
     columns = np.einsum("pij,ej->ipe", jac, dirs).reshape(6, -1)  # (6, P * edges)
-    beta, _ = nnls(columns, target)
+    weights = np.repeat(np.broadcast_to(np.asarray(ridge, dtype=float), (points,)), edges)
+    beta, _ = nnls(np.vstack([columns, np.diag(weights)]), np.concatenate([target, np.zeros(points * edges)]))
     forces = beta.reshape(-1, edges) @ dirs
     return forces, target - columns @ beta
