@@ -519,7 +519,8 @@ def rollout(env, policy: str, mode: str, threshold: float, horizon: int, seed: i
     start(env, mode)
     n = env.num_envs
     rm = env.reward_manager
-    rewards, dones, terms = [], [], []
+    pelvis = env.sim.mj_model.body("robot/pelvis").id
+    rewards, dones, terms, heights = [], [], [], []
     for t in range(horizon):
         a = torch.zeros(n, 80) if policy == "zero" else 0.3 * torch.randn(n, 80, generator=gen)
         _, _, term, trunc, _ = env.step(a)
@@ -527,11 +528,14 @@ def rollout(env, policy: str, mode: str, threshold: float, horizon: int, seed: i
         rewards.append(copy(rm._step_reward))
         dones.append(copy(term | trunc))
         terms.append(copy(term))
+        heights.append(env_numpy(env, "xpos")[:, pelvis, 2])
         if pc.first_episodes(np.array(dones), np.array(terms))["ended"].all():
             break
     dones, terms, rewards = np.array(dones), np.array(terms), np.array(rewards)
     ep = pc.first_episodes(dones, terms)
     mask = pc.first_episode_mask(dones)
+    alive = mask & ~dones  # states of the first episode (a done step's state is the next episode's reset)
+    lowest = np.where(alive, np.array(heights), np.inf).min(axis=0)
     names = list(rm._term_names)
     weights = {k: rm.get_term_cfg(k).weight for k in names}
     first10 = mask & (np.arange(len(dones))[:, None] < 10)
@@ -560,7 +564,9 @@ def rollout(env, policy: str, mode: str, threshold: float, horizon: int, seed: i
         "ended_by_tracking_failure": int(ep["terminated"].sum()),
         "ended_by_time_out": int((ep["ended"] & ~ep["terminated"]).sum()),
         "still_running_at_horizon": int((~ep["ended"]).sum()),
+        "min_pelvis_height_m": pc.stats(np.where(np.isfinite(lowest), lowest, np.nan), (50,)),
         "reward_per_step_first_10": float(total[first10].mean()),
+        "reward_per_step_max": float(sum(weights.values())),
         "return_first_episode_mean": float(np.where(mask, total, 0.0).sum(axis=0).mean()),
         "terms": per_term,
     }
