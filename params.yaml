@@ -144,8 +144,8 @@ train_expert:                # uniexo.sections.train_expert.TrainExpertConfig; p
   ppo:
     num_learning_epochs: {smoke: 2, fast: 5, paper: 10}   # paper
     num_mini_batches: {smoke: 2, paper: 4}       # paper
-    learning_rate: 5.0e-5                        # paper, adapted to the target KL
-    schedule: adaptive                           # paper
+    learning_rate: {smoke: 5.0e-4, fast: 5.0e-4, paper: 5.0e-5}   # paper: 5e-5 adapted to the target KL; smoke/fast: a fixed 5e-4 (docs/learning.md)
+    schedule: {smoke: fixed, fast: fixed, paper: adaptive}         # paper; off the paper profile the adaptive rate sat at rsl_rl's 1e-5 floor (KL 0.021-0.028 per update there, 64-64 nets, CPU ladder)
     desired_kl: 0.01                             # paper
     gamma: 0.99                                  # paper
     lam: 0.95                                    # paper
