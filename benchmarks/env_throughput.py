@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 import time
 from pathlib import Path
@@ -144,6 +145,7 @@ def bench_env(
         "variant": variant,
         "engine": "mujoco-warp" if device.startswith("cuda") else ("c-mujoco" if c_engine else "warp-cpu"),
         "cpu_threads": c_engine.threads if c_engine else None,
+        "omp_wait_policy": os.environ.get("OMP_WAIT_POLICY"),  # PASSIVE: torch's idle workers leave the cores alone
         "diverged_worlds": c_engine.diverged if c_engine else None,
         "defer_refresh": task.defer_refresh,
         "sync_free_resets": task.sync_free_resets,

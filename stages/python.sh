@@ -13,4 +13,7 @@ elif [ -x "$root/.venv/bin/python" ]; then
 else
   py=python
 fi
+# torch's OpenMP workers spin after each parallel region by default, taking the cores the C MuJoCo engine's threads
+# need between substeps: 1,112 vs 1,866 policy steps/s at 64 envs on 2 cores (env_throughput_cpu_engines.json)
+export OMP_WAIT_POLICY="${OMP_WAIT_POLICY:-PASSIVE}"
 PYTHONPATH="$root/src${PYTHONPATH:+:$PYTHONPATH}" exec "$py" "$@"

@@ -10,11 +10,11 @@ engines, and after the substeps the same Warp kinematic refresh (`envs.physics`)
 
 One `sim.step()` per world: the integration state and the inputs (time, qpos, qvel, act, the warm start, ctrl,
 qfrc_applied, xfrc_applied, eq_active) are packed from the Warp arrays with one vectorised copy per field,
-`mj_setState` / `mj_step` / `mj_getState` run through the C library (`ctypes` calls release the GIL; the
-bindings' `mujoco.mj_step` holds it), and the new state, the sensor values and `qacc` of the step's forward pass
-and the derived quantities of that pass (as `mjwarp.step` leaves them: mjlab's terminations and rewards read them
-one substep stale) are unpacked. `mujoco.rollout` would not do: it returns neither the warm start nor
-`qacc`.
+`mj_setState` / `mj_step` / `mj_getState` run through the C library (`mj_step` in a `ctypes` call that releases
+the GIL, which the bindings' `mujoco.mj_step` holds: `_CLibrary`), and the new state, the sensor values and `qacc`
+of the step's forward pass and the derived quantities of that pass (as `mjwarp.step` leaves them: mjlab's
+terminations and rewards read them one substep stale) are unpacked. `mujoco.rollout` would not do: it returns
+neither the warm start nor `qacc`.
 
 Divergence: the C engine resets a world whose accelerations, positions or velocities turn bad and warns; Warp
 lets the NaN through to the termination. To keep Warp's behaviour the warning counters are checked after every
@@ -83,18 +83,26 @@ def default_threads() -> int:
     return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1
 
 
-def _libmujoco() -> ctypes.CDLL:
-    """The C library the bindings loaded (the same handle: one global MuJoCo state)."""
-    folder = os.path.dirname(mujoco.__file__)
-    name = next(f for f in sorted(os.listdir(folder)) if f.startswith("libmujoco.so"))
-    lib = ctypes.CDLL(os.path.join(folder, name))
-    ptr = ctypes.c_void_p
-    lib.mj_step.argtypes = [ptr, ptr]
-    lib.mj_setState.argtypes = [ptr, ptr, ptr, ctypes.c_uint]
-    lib.mj_getState.argtypes = [ptr, ptr, ptr, ctypes.c_uint]
-    for f in (lib.mj_step, lib.mj_setState, lib.mj_getState):
-        f.restype = None
-    return lib
+class _CLibrary:
+    """The C calls of a substep. `mj_step` (~150 us on MyoLeg) through `ctypes.CDLL`, which releases the GIL, so
+    the threads step in parallel; the short copies (`mj_setState`, `mj_getState`, `memmove`: ~1 us each) through
+    `ctypes.PyDLL`, which keeps it: released and taken back around every short call, the GIL's hand-offs between the
+    threads cost more than the calls (64 worlds, 2 threads: 6.2 ms a substep with every call releasing it, 5.3 ms
+    like this, 8.7 ms on one thread)."""
+
+    def __init__(self):
+        folder = os.path.dirname(mujoco.__file__)
+        name = next(f for f in sorted(os.listdir(folder)) if f.startswith("libmujoco.so"))
+        path = os.path.join(folder, name)  # the library the bindings loaded: one global MuJoCo state
+        ptr = ctypes.c_void_p
+        self.mj_step = ctypes.CDLL(path).mj_step
+        self.mj_step.argtypes, self.mj_step.restype = [ptr, ptr], None
+        held = ctypes.PyDLL(path)
+        self.mj_setState, self.mj_getState = held.mj_setState, held.mj_getState
+        for f in (self.mj_setState, self.mj_getState):
+            f.argtypes, f.restype = [ptr, ptr, ptr, ctypes.c_uint], None
+        self.memmove = ctypes.PyDLL(None).memmove  # libc's, through the process's own symbols
+        self.memmove.argtypes, self.memmove.restype = [ptr, ptr, ctypes.c_size_t], ptr
 
 
 def _view(sim: "Simulation", name: str) -> np.ndarray:
@@ -114,7 +122,7 @@ class CMujocoPhysics:
         if sim.wp_device.is_cuda:
             raise ValueError("the C MuJoCo engine is for the CPU device; CUDA runs MuJoCo Warp")
         self.sim, self.model = sim, sim.mj_model
-        self.lib = _libmujoco()
+        self.lib = _CLibrary()
         self.threads = max(1, min(threads or default_threads(), sim.num_envs))
         self.datas = [mujoco.MjData(self.model) for _ in range(sim.num_envs)]
         self.spec_in = sum(int(bit) for _, bit in STATE_IN)
@@ -125,10 +133,14 @@ class CMujocoPhysics:
         self.views = {name: _view(sim, name) for name, _ in STATE_IN}  # the Warp arrays themselves
         self.views.update({name: _view(sim, name) for name in FORWARD_OUT})
         self.columns = self._columns(STATE_IN)
-        self.derived = {f: _view(sim, f) for f in DERIVED}
-        self.derived_c = {f: [getattr(d, f) for d in self.datas] for f in DERIVED}  # live views into each MjData
-        self.derived_buf = {f: np.empty((n, *getattr(self.datas[0], f).shape)) for f in DERIVED}
         self.forward = {name: np.zeros((n, self.views[name].shape[1])) for name in FORWARD_OUT}
+        self.derived = {f: _view(sim, f) for f in DERIVED}
+        self.forward.update({f: np.zeros((n, self.derived[f].shape[1])) for f in DERIVED})  # float64, row per world
+        for f, buf in self.forward.items():
+            if buf[0].nbytes != getattr(self.datas[0], f).nbytes:
+                raise RuntimeError(
+                    f"{f}: Warp holds {buf.shape[1]} values a world, C MuJoCo {getattr(self.datas[0], f).size}"
+                )
         self.warnings = [d.warning.number for d in self.datas]  # live views of the warning counters
         self.warned = np.zeros((n, len(BAD_STATE_WARNINGS)), dtype=np.int64)
         self.diverged = 0
@@ -142,7 +154,10 @@ class CMujocoPhysics:
                 d._address,
                 self.state_in[w].ctypes.data,
                 self.state_out[w].ctypes.data,
-                [(self.forward[f][w].ctypes.data, (a := getattr(d, f)).ctypes.data, a.nbytes) for f in FORWARD_OUT],
+                [
+                    (self.forward[f][w].ctypes.data, (a := getattr(d, f)).ctypes.data, a.nbytes)
+                    for f in (*FORWARD_OUT, *DERIVED)
+                ],
             )
             for w, d in enumerate(self.datas)
         ]
@@ -167,7 +182,7 @@ class CMujocoPhysics:
             lib.mj_step(m, d)
             lib.mj_getState(m, d, state_out, spec_out)
             for dst, src, nbytes in forward:
-                ctypes.memmove(dst, src, nbytes)
+                lib.memmove(dst, src, nbytes)
 
     def step(self) -> None:
         for name, _ in STATE_IN:
@@ -181,8 +196,7 @@ class CMujocoPhysics:
         for name in FORWARD_OUT:
             self.views[name][:] = self.forward[name]
         for name in DERIVED:
-            np.stack(self.derived_c[name], out=self.derived_buf[name])
-            self.derived[name][:] = self.derived_buf[name].reshape(self.sim.num_envs, -1)
+            self.derived[name][:] = self.forward[name]
         self._mark_diverged()
 
     def _mark_diverged(self) -> None:
