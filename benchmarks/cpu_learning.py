@@ -138,13 +138,16 @@ def collect(root: Path, out: Path) -> None:
             keep = {k: v for k, v in h.items() if isinstance(v, (int, float))}
             keep["cpu_minutes"] = cpu_s / 60.0
             curve.append(keep)
+        ran_at = subprocess.run(["git", "-C", str(ws), "rev-parse", "--short", "HEAD"], capture_output=True, text=True)
         records[rung] = {
+            "code_commit": ran_at.stdout.strip(),  # the scratch checkout's commit: the code the rung ran
+            "engine": "C MuJoCo (env.cpu_engine: mujoco), one thread",
             "settings": [*COMMON, *RUNGS[rung]["settings"]],
             "target": RUNGS[rung]["target"],
             "iterations": len(hist),
             "curve": curve,
         }
-    payload = {"device": device_name("cpu"), "code_commit": code_commit(), "rungs": records}
+    payload = {"device": device_name("cpu"), "collected_at": code_commit(), "rungs": records}
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text(json.dumps(payload, indent=1))
     plot(records, out.with_suffix(".png"), payload["device"])
@@ -191,7 +194,11 @@ def plot(records: dict, path: Path, device: str) -> None:
             ax.set_yscale("log")
         ax.grid(alpha=0.3)
     axes.flat[0].legend()
-    fig.suptitle(f"CPU learnability ladder: train_expert on {device}; paper: 2.9-4.9e9 steps per expert", fontsize=10)
+    fig.suptitle(
+        f"CPU learnability ladder: the train_expert stage, C MuJoCo engine, one core per rung "
+        f"({device.split(' (')[0]}, 2 cores); paper: 2.9-4.9e9 steps per expert",
+        fontsize=10,
+    )
     fig.tight_layout()
     fig.savefig(path, dpi=100)
 
