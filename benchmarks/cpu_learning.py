@@ -71,6 +71,13 @@ RUNGS: dict[str, dict] = {
         "settings": ["data.source=../shared/mocap/cmu_more"],
         "target": "held-out coverage >= 0.25 and mean episode length >= 3x the untrained one within 120 CPU-minutes",
     },
+    # 2b. the walk rung with an entropy bonus: does keeping the std up (it fell 0.30 -> 0.15 on `walk` while three
+    #     quarters of the episodes still ended by the termination) move the plateau? 0.002 x 80 excitations puts the
+    #     pull on the log-std that rsl_rl's legged-robot default (0.01 x 12 joints) puts on it
+    "walk_entropy": {
+        "settings": ["data.source=../shared/mocap/cmu_more", "train_expert.ppo.entropy_coef=0.002"],
+        "target": "as walk; compared with walk at the same CPU-minutes",
+    },
 }
 STATE = "artifacts/training-state/train_expert-walk/last.pt"
 

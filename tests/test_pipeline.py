@@ -165,7 +165,8 @@ def test_experts_are_trained_evaluated_and_logged_per_iteration(smoke_repro):
 
     for skill in ("walk", "turn", "backward", "run"):
         report = json.loads((smoke_repro / f"reports/experts/{skill}.json").read_text())
-        assert report["skill"] == skill and report["iterations"] == 3 and report["total_steps"] == 3 * 8 * 2
+        warm_up = 1  # the observation normalisers' warm-up rollout (rl.trainer.DeferredNormalization)
+        assert report["skill"] == skill and report["iterations"] == 3 and report["total_steps"] == (3 + warm_up) * 8 * 2
         assert report["heldout/episodes"] >= 1 and 0.0 <= report["heldout/coverage"] <= 1.0
         assert {e["skill"] for e in report["heldout_episodes"]} == {skill}
         assert "train/steps_per_s" not in report  # wall-clock: MLflow only, so a re-run writes the same file

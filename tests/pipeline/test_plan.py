@@ -4,12 +4,13 @@ from __future__ import annotations
 
 import pytest
 
-from tests.pipeline.dvc_yaml import REPO, stages
+from tests.conftest import REPO
 from uniexo.config import load_config
+from uniexo.dev.deps import stages as dvc_stages
 from uniexo.pipeline.dvcfile import params_sections
 from uniexo.pipeline.plan import PLANS, start_line
 
-STAGES = sorted(stages())
+STAGES = sorted(dvc_stages(REPO))
 
 
 def test_every_stage_has_a_plan():
