@@ -130,12 +130,10 @@ class CMujocoPhysics:
         n = sim.num_envs
         self.state_in = np.zeros((n, mujoco.mj_stateSize(self.model, self.spec_in)))
         self.state_out = np.zeros((n, mujoco.mj_stateSize(self.model, self.spec_out)))
-        self.views = {name: _view(sim, name) for name, _ in STATE_IN}  # the Warp arrays themselves
-        self.views.update({name: _view(sim, name) for name in FORWARD_OUT})
-        self.columns = self._columns(STATE_IN)
-        self.forward = {name: np.zeros((n, self.views[name].shape[1])) for name in FORWARD_OUT}
-        self.derived = {f: _view(sim, f) for f in DERIVED}
-        self.forward.update({f: np.zeros((n, self.derived[f].shape[1])) for f in DERIVED})  # float64, row per world
+        # the Warp arrays themselves, and float64 rows per world for what each step's forward pass leaves
+        self.views = {name: _view(sim, name) for name in (*(f for f, _ in STATE_IN), *FORWARD_OUT, *DERIVED)}
+        self.columns = self._columns()
+        self.forward = {f: np.zeros((n, self.views[f].shape[1])) for f in (*FORWARD_OUT, *DERIVED)}
         for f, buf in self.forward.items():
             if buf[0].nbytes != getattr(self.datas[0], f).nbytes:
                 raise RuntimeError(
@@ -154,21 +152,19 @@ class CMujocoPhysics:
                 d._address,
                 self.state_in[w].ctypes.data,
                 self.state_out[w].ctypes.data,
-                [
-                    (self.forward[f][w].ctypes.data, (a := getattr(d, f)).ctypes.data, a.nbytes)
-                    for f in (*FORWARD_OUT, *DERIVED)
-                ],
+                [(buf[w].ctypes.data, (a := getattr(d, f)).ctypes.data, a.nbytes) for f, buf in self.forward.items()],
             )
             for w, d in enumerate(self.datas)
         ]
 
-    def _columns(self, fields) -> dict[str, slice]:
+    def _columns(self) -> dict[str, slice]:
+        """Each STATE_IN field's columns in the packed state (STATE_OUT is its prefix, packed alike)."""
         out, start = {}, 0
-        for name, _ in fields:
+        for name, _ in STATE_IN:
             width = self.views[name].shape[1]
             out[name] = slice(start, start + width)
             start += width
-        if start != self.state_in.shape[1] and fields is STATE_IN:
+        if start != self.state_in.shape[1]:
             raise RuntimeError(f"state layout {start} values, mj_stateSize {self.state_in.shape[1]}")
         return out
 
@@ -193,10 +189,8 @@ class CMujocoPhysics:
             list(self.pool.map(self._step_worlds, self.chunks))
         for name, _ in STATE_OUT:
             self.views[name][:] = self.state_out[:, self.columns[name]]
-        for name in FORWARD_OUT:
-            self.views[name][:] = self.forward[name]
-        for name in DERIVED:
-            self.derived[name][:] = self.forward[name]
+        for name, buf in self.forward.items():
+            self.views[name][:] = buf
         self._mark_diverged()
 
     def _mark_diverged(self) -> None:
