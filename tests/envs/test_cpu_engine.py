@@ -13,7 +13,6 @@ from __future__ import annotations
 
 import dataclasses
 
-import numpy as np
 import pytest
 import torch
 
@@ -148,5 +147,7 @@ def test_the_engine_is_a_param_and_warp_stays_selectable():
 
     with pytest.raises(InputError, match="cpu_engine"):
         EnvConfig(device="cpu", cpu_engine="bullet").validate()
-    assert dataclasses.replace(EnvConfig(), cpu_engine="warp").cpu_engine == "warp"
-    assert np.isfinite(EnvConfig().termination_threshold_m)
+    from uniexo.training.task import build_task
+
+    task = build_task(dataclasses.replace(EnvConfig(device="cpu"), cpu_engine="warp", cpu_threads=3), _clips(), 0)
+    assert (task.cpu_engine, task.cpu_threads) == ("warp", 3)  # the params reach the task the stages build
